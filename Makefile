@@ -1,0 +1,25 @@
+# doorway: `make demo` and `make test` both create the virtual environment if it is missing.
+PYTHON ?= python3
+VENV   ?= .venv
+BIN    := $(VENV)/bin
+
+.PHONY: demo test lint clean
+
+$(BIN)/doorway: pyproject.toml
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e '.[dev]'
+	touch $(BIN)/doorway
+
+demo: $(BIN)/doorway
+	MPLBACKEND=Agg $(BIN)/doorway demo -o doorway-demo
+
+test: $(BIN)/doorway
+	$(BIN)/ruff check src tests
+	MPLBACKEND=Agg $(BIN)/python -m pytest -q
+
+lint: $(BIN)/doorway
+	$(BIN)/ruff check src tests
+	$(BIN)/ruff format --check src tests
+
+clean:
+	rm -rf $(VENV) doorway-demo build src/*.egg-info .pytest_cache

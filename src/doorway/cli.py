@@ -1,0 +1,147 @@
+"""Command line: a thin skin over :func:`doorway.plan`, :func:`doorway.verify` and the plotter.
+
+Exit codes: 0 success; 1 planning or verification failed; 2 bad input (scene or plan file).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from importlib import resources
+from pathlib import Path
+
+from .exceptions import DoorwayError
+from .formulation import FORMULATIONS
+from .plan import Plan, load_plan, save_plan
+from .scene import Scene, load_scene
+
+
+def _print_plan_summary(scene: Scene, plan: Plan) -> None:
+    v = plan.verification or {}
+    opening = math.degrees(plan.theta_door[-1] - scene.door.closed_angle)
+    print(f"  status {plan.status}  solve {plan.solve_time_s * 1000:.0f} ms  "
+          f"iterations {plan.solver.get('iterations', '?')}  duration {plan.duration:.1f} s  "
+          f"door opened {opening:+.0f} deg  "
+          f"goal error {v.get('goal_distance_m', float('nan')):.3f} m"
+          f"  min clearance {v.get('min_clearance_m', float('nan')):+.3f} m")
+
+
+def _plan_one(scene: Scene, out: Path | None, plot: Path | None, formulation: str | None,
+              solver: str | None, verbose: bool) -> Plan:
+    from .planner import plan as run_plan
+
+    print(f"{scene.name}: {scene.door_type} door, {scene.robot.drive} base, "
+          f"formulation {formulation or scene.planner.formulation}, N = {scene.planner.steps}, "
+          f"T = {scene.planner.duration:g} s", flush=True)
+    result = run_plan(scene, formulation=formulation, solver=solver, verbose=verbose)
+    _print_plan_summary(scene, result)
+    if out is not None:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        save_plan(result, out)
+    if plot is not None and len(result.t) > 2:
+        from .plot import plot_plan
+
+        plot.parent.mkdir(parents=True, exist_ok=True)
+        plot_plan(scene, result, plot)
+    return result
+
+
+def cmd_plan(args: argparse.Namespace) -> int:
+    scene = load_scene(args.scene)
+    result = _plan_one(scene, args.output, args.plot, args.formulation, args.solver, args.verbose)
+    if result.status != "solved":
+        print(f"doorway plan: FAILED: {result.message}", file=sys.stderr)
+        if args.output:
+            print(f"doorway plan: the failed plan was written to {args.output} with "
+                  f'"status": "failed" for debugging', file=sys.stderr)
+        return 1
+    if args.output:
+        print(f"  wrote {args.output}")
+    if args.plot:
+        print(f"  wrote {args.plot}")
+    return 0
+
+
+def cmd_verify(args: argparse.Namespace) -> int:
+    from .verify import verify
+
+    scene = load_scene(args.scene)
+    plan = load_plan(args.plan)
+    report = verify(scene, plan, substeps=args.substeps)
+    width = max(len(c.name) for c in report.checks)
+    for c in report.checks:
+        mark = "ok  " if c.ok else "FAIL"
+        print(f"{mark} {c.name:<{width}}  {c.detail}")
+    if not report.ok:
+        print(f"doorway verify: FAILED: {report.failure_reason()}", file=sys.stderr)
+        return 1
+    print(f"doorway verify: plan holds ({len(report.checks)} checks)")
+    return 0
+
+
+def example_scenes() -> list[Path]:
+    """The built-in example scene files, sorted by name."""
+    folder = resources.files("doorway") / "examples"
+    return sorted(Path(str(p)) for p in folder.iterdir() if p.name.endswith(".toml"))
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    out_dir: Path = args.output
+    out_dir.mkdir(parents=True, exist_ok=True)
+    failures = []
+    scenes = example_scenes()
+    for i, path in enumerate(scenes, 1):
+        scene = load_scene(path)
+        print(f"[{i}/{len(scenes)}] ", end="")
+        result = _plan_one(scene, out_dir / f"{scene.name}.json", out_dir / f"{scene.name}.png",
+                           args.formulation, None, False)
+        if result.status != "solved":
+            failures.append(f"{scene.name}: {result.message}")
+    print(f"demo: {len(scenes) - len(failures)}/{len(scenes)} scenes solved and verified; "
+          f"plans and figures in {out_dir}/")
+    for f in failures:
+        print(f"doorway demo: FAILED: {f}", file=sys.stderr)
+    return 1 if failures else 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="doorway",
+        description="Plan and verify door traversal for mobile manipulators (NMPC, CasADi/IPOPT).")
+    sub = p.add_subparsers(dest="command", required=True)
+
+    pp = sub.add_parser("plan", help="plan a scene; exit 0 only if solved and verified")
+    pp.add_argument("scene", type=Path, help="scene TOML file")
+    pp.add_argument("-o", "--output", type=Path, help="write the plan JSON here")
+    pp.add_argument("--plot", type=Path, help="write a PNG figure of the plan here")
+    pp.add_argument("--formulation", choices=sorted(FORMULATIONS),
+                    help="robust (default) or the paper-faithful baseline")
+    pp.add_argument("--solver", choices=["ipopt"], help="NLP backend (default ipopt)")
+    pp.add_argument("-v", "--verbose", action="store_true", help="show the solver's log")
+    pp.set_defaults(func=cmd_plan)
+
+    pv = sub.add_parser("verify", help="check a plan against its scene; exit 0 only if it holds")
+    pv.add_argument("scene", type=Path)
+    pv.add_argument("plan", type=Path)
+    pv.add_argument("--substeps", type=int, default=10, help="fine-grid sub-steps per interval")
+    pv.set_defaults(func=cmd_verify)
+
+    pd = sub.add_parser("demo", help="plan the built-in example scenes, write JSONs and PNGs")
+    pd.add_argument("-o", "--output", type=Path, default=Path("doorway-demo"))
+    pd.add_argument("--formulation", choices=sorted(FORMULATIONS))
+    pd.set_defaults(func=cmd_demo)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args))
+    except DoorwayError as exc:
+        print(f"doorway {args.command}: error: {exc}", file=sys.stderr)
+        return exc.exit_code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

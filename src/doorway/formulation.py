@@ -1,0 +1,50 @@
+"""Formulations: which variant of each part of the paper's NLP is used.
+
+Each field is one departure from the paper, so each can be switched alone and measured
+(see docs/formulation.md). ``PAPER`` is the faithful baseline; ``ROBUST`` is the default.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Weights:
+    """Cost weights. The paper gives none; these are ours."""
+
+    effort: tuple[float, ...] = (1.0, 0.5, 1.0)  # R diagonal for (v, omega_base, omega_door)
+    effort_omni_lateral: float = 1.0  # R entry for vy (omni only)
+    manipulation: float = 1000.0  # w_m [cost] / ([m^2] [rad/s])
+    terminal: tuple[float, float, float, float] = (1000.0, 1000.0, 100.0, 1000.0)  # Q_f diagonal
+    terminal_heading: float = 20.0  # [cost] per (1 - cos heading error) (robust)
+    terminal_position: float = 100.0  # [cost] / [m^2] inside the goal box (robust)
+    smoothness: float = 2.0  # [cost] / ([u]^2) on u_{k+1} - u_k, per step (robust)
+
+
+@dataclass(frozen=True)
+class Formulation:
+    name: str
+    dynamics: str  # "euler" (paper eq. 13) or "exact" (arc under held input)
+    clearance: str  # "paper" (three-case closest point, eqs. 7-8) or "clamped" (C1 clamp)
+    door_segment: str  # "handle" (paper: hinge -> handle) or "panel" (hinge -> free edge)
+    reach: str  # "penalty" (paper eq. 6, soft) or "phases" (hard reach while the door moves)
+    guess: str  # "straight" (paper-style line) or "three-phase" (collision-free)
+    midpoint_clearance: bool  # also keep clearance at each interval's midpoint
+    terminal: str  # "quadratic" (paper Q_f) or "constrained" (hard goal + door, heading in cost)
+    weights: Weights = Weights()
+
+
+PAPER = Formulation(
+    name="paper", dynamics="euler", clearance="paper", door_segment="handle", reach="penalty",
+    guess="straight", midpoint_clearance=False, terminal="quadratic",
+    weights=Weights(smoothness=0.0))
+
+ROBUST = Formulation(
+    name="robust", dynamics="exact", clearance="clamped", door_segment="panel", reach="phases",
+    guess="three-phase", midpoint_clearance=True, terminal="constrained")
+
+FORMULATIONS = {f.name: f for f in (PAPER, ROBUST)}
+
+GOAL_BOX = 0.02  # [m] half-width of the terminal position box (robust)
+PHASE_DT_RANGE = (0.25, 1.6)  # [-] each phase's step may shrink/stretch to this times T/N

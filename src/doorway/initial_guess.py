@@ -1,0 +1,274 @@
+"""Initial guesses: the paper's straight line, and a collision-free three-phase guess.
+
+The three-phase guess (approach, manipulate, exit) is what makes pull doors solvable:
+
+1. *approach*: a collision-free polyline (visibility graph around the inflated walls, the closed
+   panel and the discs) from the start to a grasp pose beside the handle;
+2. *manipulate*: while the door swings from closed to open, the base keeps a slowly varying polar
+   position ``hinge + rho [cos, sin](theta_door + side * beta)`` relative to the panel. ``side`` is
+   the start's side of the wall, so on a push door the base follows behind the panel and on a pull
+   door it backs away around the hinge, ahead of the panel. ``rho`` and ``beta`` (start and end
+   values) are picked by a vectorised search for the largest clearance/reach margin;
+3. *exit*: a collision-free polyline around the open panel to the goal.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .exceptions import PlanningError
+from .geometry import points_segments_distance, segments_distance, wrap_angle
+from .scene import Scene
+
+GUESS_BUFFER = 0.04  # [m] extra clearance the guess keeps beyond R_base + d_s
+NOMINAL_SPEED_FRACTION = 0.6  # [-] fraction of the speed limits used to allocate time to phases
+
+
+@dataclass(frozen=True)
+class Guess:
+    states: np.ndarray  # (N+1, 4)
+    controls: np.ndarray  # (N, nu)
+    t: np.ndarray  # (N+1,) [s]
+    phases: tuple[int, int, int]  # intervals in approach, manipulate, exit (sum N)
+
+
+def straight_line_guess(scene: Scene, goal_heading: float) -> Guess:
+    """The paper-style guess: every state interpolated linearly from start to goal."""
+    n, T = scene.planner.steps, scene.planner.duration
+    s = np.linspace(0.0, 1.0, n + 1)
+    st, g, door = scene.start, scene.goal, scene.door
+    states = np.column_stack([
+        st.x + s * (g.x - st.x), st.y + s * (g.y - st.y),
+        st.heading + s * (goal_heading - st.heading),
+        door.closed_angle + s * door.swing])
+    t = s * T
+    return Guess(states, _controls_from_states(scene, states, t), t, (0, n, 0))
+
+
+def three_phase_guess(scene: Scene) -> Guess:
+    """Collision-free approach / manipulate / exit guess (see module docstring)."""
+    robot, door = scene.robot, scene.door
+    infl = robot.radius + robot.safety_margin + GUESS_BUFFER
+    arc = _manipulation_arc(scene, infl)
+    start = np.array([scene.start.x, scene.start.y])
+    goal = np.array([scene.goal.x, scene.goal.y])
+    approach = _free_path(scene, start, arc[0, :2], door.closed_angle, infl)
+    exit_path = _free_path(scene, arc[-1, :2], goal, door.open_angle, infl)
+
+    n, T = scene.planner.steps, scene.planner.duration
+    frac = NOMINAL_SPEED_FRACTION
+    t_app = _length(approach) / (frac * robot.max_speed)
+    t_man = max(abs(door.swing) / (frac * robot.max_door_rate),
+                _length(arc[:, :2]) / (frac * robot.max_speed))
+    t_exit = _length(exit_path) / (frac * robot.max_speed)
+    need = (t_app + t_man + t_exit) * frac
+    if need > T:
+        raise PlanningError(
+            f"the door needs at least about {need:.1f} s at full speed but [planner] duration = "
+            f"{T:g} s; raise [planner] duration (and steps)")
+    times = np.array([t_app, t_man, t_exit]) + 1e-3
+    counts = np.maximum(4, np.round(n * times / times.sum())).astype(int)
+    counts[int(np.argmax(counts))] += n - counts.sum()
+    n_app, n_man, n_exit = (int(c) for c in counts)
+
+    pts_app = _resample(approach, n_app + 1)
+    pts_exit = _resample(exit_path, n_exit + 1)
+    s = np.linspace(0.0, 1.0, n_man + 1)
+    arc_s = np.linspace(0.0, 1.0, len(arc))
+    pts_man = np.column_stack([np.interp(s, arc_s, arc[:, 0]), np.interp(s, arc_s, arc[:, 1])])
+    door_man = door.closed_angle + s * door.swing
+
+    xy = np.vstack([pts_app, pts_man[1:], pts_exit[1:]])
+    theta_door = np.concatenate([np.full(n_app + 1, door.closed_angle), door_man[1:],
+                                 np.full(n_exit, door.open_angle)])
+    heading = _headings(scene, xy)
+    states = np.column_stack([xy, heading, theta_door])
+    t = np.linspace(0.0, T, n + 1)
+    return Guess(states, _controls_from_states(scene, states, t), t, (n_app, n_man, n_exit))
+
+
+# ---- pieces --------------------------------------------------------------------------------
+
+def _obstacle_segments(scene: Scene, door_angle: float) -> np.ndarray:
+    segs = [*scene.wall_segments, (scene.door.hinge, scene.door.free_edge(door_angle))]
+    return np.array(segs, dtype=float)  # (S, 2, 2)
+
+
+def _discs(scene: Scene) -> tuple[np.ndarray, np.ndarray]:
+    if not scene.obstacles:
+        return np.zeros((0, 2)), np.zeros(0)
+    return (np.array([o.center for o in scene.obstacles], dtype=float),
+            np.array([o.radius for o in scene.obstacles], dtype=float))
+
+
+def _in_bounds(scene: Scene, p: np.ndarray, inset: float) -> np.ndarray:
+    if scene.bounds is None:
+        return np.ones(p.shape[:-1], dtype=bool)
+    (x0, x1), (y0, y1) = scene.bounds
+    return ((p[..., 0] >= x0 + inset) & (p[..., 0] <= x1 - inset)
+            & (p[..., 1] >= y0 + inset) & (p[..., 1] <= y1 - inset))
+
+
+def _manipulation_arc(scene: Scene, infl: float, samples: int = 16) -> np.ndarray:
+    """Base positions (samples, 2) while the door swings, from the best (rho, beta) candidate."""
+    door, robot = scene.door, scene.robot
+    side = scene.start_side
+    theta = door.closed_angle + np.linspace(0.0, 1.0, samples) * door.swing  # (S,)
+    rho_lo, rho_hi = infl, door.handle_distance + robot.r_max
+    rhos = np.linspace(rho_lo, rho_hi, 8)
+    betas = np.radians(np.linspace(8.0, 88.0, 9))
+    r0, r1, b0, b1 = np.meshgrid(rhos, rhos, betas, betas, indexing="ij")
+    r0, r1, b0, b1 = (a.reshape(-1, 1) for a in (r0, r1, b0, b1))  # (C, 1)
+    s = np.linspace(0.0, 1.0, samples)[None, :]
+    rho = r0 + (r1 - r0) * s
+    beta = b0 + (b1 - b0) * s
+    ang = theta[None, :] + side * beta
+    hinge = np.array(door.hinge)
+    p = hinge + rho[..., None] * np.stack([np.cos(ang), np.sin(ang)], axis=-1)  # (C, S, 2)
+
+    handle = hinge + door.handle_distance * np.stack([np.cos(theta), np.sin(theta)], -1)  # (S, 2)
+    d = np.linalg.norm(p - handle[None], axis=-1)
+    span = robot.r_max - robot.r_min
+    reach_pad = min(0.03, 0.25 * span)
+    margin = np.minimum(d - (robot.r_min + reach_pad), (robot.r_max - reach_pad) - d)
+    edge = hinge + door.width * np.stack([np.cos(theta), np.sin(theta)], -1)
+    margin = np.minimum(margin, points_segments_distance(p, hinge, edge[None]) - infl)
+    for a, b in scene.wall_segments:
+        margin = np.minimum(margin, points_segments_distance(p, np.array(a), np.array(b)) - infl)
+    centers, radii = _discs(scene)
+    for c, r in zip(centers, radii, strict=True):
+        margin = np.minimum(margin, np.linalg.norm(p - c, axis=-1) - (r + infl))
+    margin = np.where(_in_bounds(scene, p, 0.02), margin, -1.0)
+    worst = margin.min(axis=1)  # (C,)
+    if worst.max() < 0.0:
+        raise PlanningError(
+            "no collision-free way to hold the handle while the door swings was found for the "
+            "initial guess (reach annulus vs panel, walls and obstacles); check [robot] reach, "
+            "radius and [door] handle_distance")
+    length = np.linalg.norm(np.diff(p, axis=1), axis=-1).sum(axis=1)
+    score = np.where(worst >= 0.0, 10.0 * np.minimum(worst, 0.08) - 0.1 * length, -np.inf)
+    return p[int(np.argmax(score))]
+
+
+def _free_path(scene: Scene, a: np.ndarray, b: np.ndarray, door_angle: float,
+               infl: float) -> np.ndarray:
+    """Shortest polyline from a to b avoiding inflated segments and discs (visibility graph)."""
+    segs = _obstacle_segments(scene, door_angle)
+    centers, radii = _discs(scene)
+
+    def clear(p: np.ndarray, q: np.ndarray, pad: float) -> np.ndarray:
+        """Edge (p[i], q[i]) keeps ``infl - pad`` from every obstacle; p, q (E, 2)."""
+        ok = np.ones(len(p), dtype=bool)
+        for s0, s1 in segs:
+            ok &= segments_distance(p, q, s0[None], s1[None]) >= infl - pad
+        for c, r in zip(centers, radii, strict=True):
+            ok &= points_segments_distance(c[None], p, q) >= r + infl - pad
+        return ok
+
+    if clear(a[None], b[None], 0.02)[0]:
+        return np.array([a, b])
+    ring = np.linspace(0.0, 2.0 * np.pi, 12, endpoint=False)
+    circle = np.stack([np.cos(ring), np.sin(ring)], axis=-1)
+    nodes = [a, b]
+    for s0, s1 in segs:
+        for end in (s0, s1):
+            nodes.extend(end + (1.15 * infl + 0.02) * circle)
+    for c, r in zip(centers, radii, strict=True):
+        nodes.extend(c + (1.15 * (r + infl) + 0.02) * circle)
+    pts = np.array(nodes)
+    free = clear(pts, pts, 0.0) & _in_bounds(scene, pts, 0.02)
+    free[:2] = True
+    pts = pts[free]
+    m = len(pts)
+    ii, jj = np.triu_indices(m, k=1)
+    # the endpoints themselves may sit inside the buffer (grasp poses do): allow a small pad there
+    pad = np.where((ii < 2) | (jj < 2), 0.02, 0.0)
+    ok = clear(pts[ii], pts[jj], 0.0) | (clear(pts[ii], pts[jj], 0.02) & (pad > 0))
+    adj: list[list[tuple[int, float]]] = [[] for _ in range(m)]
+    for i, j in zip(ii[ok], jj[ok], strict=True):
+        w = float(np.linalg.norm(pts[i] - pts[j]))
+        adj[i].append((j, w))
+        adj[j].append((i, w))
+    dist = np.full(m, np.inf)
+    prev = np.full(m, -1)
+    dist[0] = 0.0
+    heap = [(0.0, 0)]
+    while heap:
+        dcur, i = heapq.heappop(heap)
+        if i == 1:
+            break
+        if dcur > dist[i]:
+            continue
+        for j, w in adj[i]:
+            if dcur + w < dist[j]:
+                dist[j], prev[j] = dcur + w, i
+                heapq.heappush(heap, (dcur + w, j))
+    if not np.isfinite(dist[1]):
+        raise PlanningError(
+            f"no collision-free path found from ({a[0]:.2f}, {a[1]:.2f}) to ({b[0]:.2f}, "
+            f"{b[1]:.2f}) for the initial guess; check [bounds] and [[obstacles]] leave a way")
+    path = [1]
+    while path[-1] != 0:
+        path.append(int(prev[path[-1]]))
+    return pts[path[::-1]]
+
+
+def _length(poly: np.ndarray) -> float:
+    return float(np.linalg.norm(np.diff(poly, axis=0), axis=1).sum())
+
+
+def _resample(poly: np.ndarray, count: int) -> np.ndarray:
+    """``count`` points spaced evenly by arc length along a polyline (ends kept)."""
+    seg = np.linalg.norm(np.diff(poly, axis=0), axis=1)
+    cum = np.concatenate([[0.0], np.cumsum(seg)])
+    if cum[-1] <= 1e-12:
+        return np.repeat(poly[:1], count, axis=0)
+    # ease in and out so the guess starts and ends at rest
+    s = 0.5 - 0.5 * np.cos(np.linspace(0.0, np.pi, count))
+    target = s * cum[-1]
+    return np.column_stack([np.interp(target, cum, poly[:, 0]), np.interp(target, cum, poly[:, 1])])
+
+
+def _headings(scene: Scene, xy: np.ndarray) -> np.ndarray:
+    """Heading per knot: along the motion (forward or reversed, whichever turns less)."""
+    n1 = len(xy)
+    heading = np.empty(n1)
+    heading[0] = scene.start.heading
+    if scene.robot.drive == "omni":
+        goal = unwrap_near(scene.goal.heading, scene.start.heading)
+        return scene.start.heading + np.linspace(0.0, 1.0, n1) * (goal - scene.start.heading)
+    for k in range(1, n1):
+        step = xy[min(k, n1 - 1)] - xy[k - 1]
+        if np.linalg.norm(step) < 1e-6:
+            heading[k] = heading[k - 1]
+            continue
+        fwd = math.atan2(step[1], step[0])
+        cands = [unwrap_near(fwd, heading[k - 1]), unwrap_near(fwd + math.pi, heading[k - 1])]
+        heading[k] = min(cands, key=lambda h: abs(h - heading[k - 1]))
+    return heading
+
+
+def unwrap_near(angle: float, reference: float) -> float:
+    """``angle`` shifted by a multiple of 2*pi to lie within pi of ``reference``."""
+    return reference + float(wrap_angle(angle - reference))
+
+
+def _controls_from_states(scene: Scene, states: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Finite-difference controls for a guess, clipped to the limits."""
+    r = scene.robot
+    dt = np.diff(t)[:, None]
+    d = np.diff(states, axis=0) / dt
+    th = states[:-1, 2]
+    fwd = np.cos(th) * d[:, 0] + np.sin(th) * d[:, 1]
+    lat = -np.sin(th) * d[:, 0] + np.cos(th) * d[:, 1]
+    w = np.clip(d[:, 2], -r.max_turn_rate, r.max_turn_rate)
+    wd = np.clip(d[:, 3], -r.max_door_rate, r.max_door_rate)
+    fwd = np.clip(fwd, -r.max_speed, r.max_speed)
+    if r.drive == "unicycle":
+        return np.column_stack([fwd, w, wd])
+    lat = np.clip(lat, -r.max_speed, r.max_speed)
+    return np.column_stack([fwd, lat, w, wd])

@@ -1,0 +1,180 @@
+"""Plan: the planner's output record and its JSON file format (a public contract)."""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .exceptions import PlanFileError
+
+CONTROL_NAMES: dict[str, tuple[str, ...]] = {
+    "unicycle": ("v", "omega_base", "omega_door"),
+    "omni": ("vx", "vy", "omega_base", "omega_door"),
+}
+STATE_NAMES = ("x", "y", "theta_base", "theta_door")
+
+
+@dataclass
+class Plan:
+    """A base path and door-angle trajectory on knots ``t[0..N]`` with piecewise-constant controls.
+
+    States are at the knots (N+1 values each); controls hold over ``[t[k], t[k+1])`` (N values).
+    For a unicycle, ``v`` is the forward speed; for an omni base, ``vx``/``vy`` are body-frame.
+    Between knots the base follows the exact motion under constant controls (a circular arc).
+    """
+
+    scene: str
+    status: str  # "solved" or "failed"
+    drive: str  # "unicycle" or "omni"
+    door_type: str  # "push" or "pull"
+    t: np.ndarray  # [s] (N+1,)
+    x: np.ndarray  # [m] (N+1,)
+    y: np.ndarray  # [m] (N+1,)
+    theta_base: np.ndarray  # [rad] (N+1,), unwrapped
+    theta_door: np.ndarray  # [rad] (N+1,), absolute panel angle
+    controls: dict[str, np.ndarray]  # (N,) each, names from CONTROL_NAMES[drive]
+    solve_time_s: float = 0.0  # [s] wall time from parsed scene to plan, verification excluded
+    formulation: str = "robust"
+    solver: dict[str, Any] = field(default_factory=dict)  # name, return_status, iterations, ...
+    verification: dict[str, Any] | None = None
+    message: str = ""  # why a failed plan failed
+
+    def __post_init__(self) -> None:
+        for name in ("t", *STATE_NAMES):
+            setattr(self, name, np.asarray(getattr(self, name), dtype=float))
+        self.controls = {k: np.asarray(v, dtype=float) for k, v in self.controls.items()}
+
+    @property
+    def n_steps(self) -> int:
+        return len(self.t) - 1
+
+    @property
+    def dt(self) -> np.ndarray:
+        return np.diff(self.t)
+
+    @property
+    def states(self) -> np.ndarray:
+        """(N+1, 4) array of ``[x, y, theta_base, theta_door]``."""
+        return np.column_stack([self.x, self.y, self.theta_base, self.theta_door])
+
+    @property
+    def body_velocity(self) -> tuple[np.ndarray, np.ndarray]:
+        """Body-frame (forward, lateral) velocity per interval [m/s]; lateral 0 for a unicycle."""
+        if self.drive == "unicycle":
+            v = self.controls["v"]
+            return v, np.zeros_like(v)
+        return self.controls["vx"], self.controls["vy"]
+
+    @property
+    def duration(self) -> float:
+        return float(self.t[-1] - self.t[0])
+
+    def to_json_dict(self) -> dict[str, Any]:
+        def arr(a: np.ndarray) -> list[float]:
+            return [float(v) for v in a]
+
+        return {
+            "scene": self.scene,
+            "status": self.status,
+            "drive": self.drive,
+            "door_type": self.door_type,
+            "formulation": self.formulation,
+            "message": self.message,
+            "t": arr(self.t),
+            "x": arr(self.x),
+            "y": arr(self.y),
+            "theta_base": arr(self.theta_base),
+            "theta_door": arr(self.theta_door),
+            "controls": {k: arr(v) for k, v in self.controls.items()},
+            "solve_time_s": float(self.solve_time_s),
+            "solver": _jsonable(self.solver),
+            "verification": _jsonable(self.verification),
+        }
+
+    @classmethod
+    def from_json_dict(cls, data: Any, source: str = "plan") -> Plan:
+        if not isinstance(data, dict):
+            raise PlanFileError(f"{source}: a plan file must hold a JSON object")
+
+        def need(key: str) -> Any:
+            if key not in data:
+                raise PlanFileError(f"{source}: key '{key}' is missing; is this a doorway plan?")
+            return data[key]
+
+        drive = need("drive")
+        if drive not in CONTROL_NAMES:
+            raise PlanFileError(f"{source}: drive = {drive!r} must be 'unicycle' or 'omni'")
+        arrays = {}
+        for key in ("t", *STATE_NAMES):
+            arrays[key] = _float_array(need(key), key, source)
+        n1 = len(arrays["t"])
+        if n1 < 2:
+            raise PlanFileError(f"{source}: 't' needs at least 2 knots, got {n1}")
+        for key in STATE_NAMES:
+            if len(arrays[key]) != n1:
+                raise PlanFileError(f"{source}: '{key}' has {len(arrays[key])} values, "
+                                    f"'t' has {n1}: both must be N+1 long")
+        raw_controls = need("controls")
+        if not isinstance(raw_controls, dict):
+            raise PlanFileError(f"{source}: 'controls' must be an object")
+        controls = {}
+        for key in CONTROL_NAMES[drive]:
+            if key not in raw_controls:
+                raise PlanFileError(f"{source}: controls.{key} is missing for drive {drive!r}")
+            controls[key] = _float_array(raw_controls[key], f"controls.{key}", source)
+            if len(controls[key]) != n1 - 1:
+                raise PlanFileError(f"{source}: controls.{key} has {len(controls[key])} values; "
+                                    f"expected N = {n1 - 1}")
+        return cls(scene=str(data.get("scene", "")), status=str(need("status")), drive=drive,
+                   door_type=str(data.get("door_type", "")), controls=controls,
+                   solve_time_s=float(data.get("solve_time_s", 0.0)),
+                   formulation=str(data.get("formulation", "")),
+                   solver=dict(data.get("solver") or {}),
+                   verification=data.get("verification"),
+                   message=str(data.get("message", "")), **arrays)
+
+
+def _float_array(value: Any, key: str, source: str) -> np.ndarray:
+    if not isinstance(value, list) or not all(
+            isinstance(v, int | float) and not isinstance(v, bool) for v in value):
+        raise PlanFileError(f"{source}: '{key}' must be a list of numbers")
+    a = np.asarray(value, dtype=float)
+    if not np.all(np.isfinite(a)):
+        raise PlanFileError(f"{source}: '{key}' holds non-finite values")
+    return a
+
+
+def _jsonable(v: Any) -> Any:
+    if isinstance(v, dict):
+        return {str(k): _jsonable(x) for k, x in v.items()}
+    if isinstance(v, list | tuple):
+        return [_jsonable(x) for x in v]
+    if isinstance(v, np.ndarray):
+        return [_jsonable(x) for x in v.tolist()]
+    if isinstance(v, np.generic):
+        v = v.item()
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    return v
+
+
+def save_plan(plan: Plan, path: str | Path) -> None:
+    Path(path).write_text(json.dumps(plan.to_json_dict(), indent=1) + "\n", encoding="utf-8")
+
+
+def load_plan(path: str | Path) -> Plan:
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise PlanFileError(f"{path}: cannot read plan file ({exc.strerror})") from exc
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise PlanFileError(f"{path}: invalid JSON: {exc}") from exc
+    return Plan.from_json_dict(data, source=str(path))

@@ -1,0 +1,573 @@
+"""Figure of a plan: a top-down view of the scene next to the time histories of the plan.
+
+The figure is drawn with matplotlib's object API (:class:`~matplotlib.figure.Figure` plus the Agg
+canvas), so it never needs a display and never touches pyplot's global state.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from matplotlib import colormaps
+from matplotlib.artist import Artist
+from matplotlib.axes import Axes
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.cm import ScalarMappable
+from matplotlib.colors import Colormap, ListedColormap, Normalize, to_rgb
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.patches import Circle, Rectangle, Wedge
+
+from .plan import Plan
+from .scene import Scene
+
+__all__ = ["plot_plan"]
+
+FIGSIZE = (15.0, 8.0)  # [in]
+DPI = 110
+MOVE_TOL = 1e-4  # [rad] per-interval door-angle change above which the door counts as moving
+N_DOOR_SNAPSHOTS = 6
+N_BASE_SNAPSHOTS = 12
+N_REACH_SNAPSHOTS = 3
+VIEW_MARGIN = 0.35  # [m] around everything shown in the top-down view
+
+# colours (colour-blind safe, print friendly)
+C_WALL = "0.15"
+C_BASE_PATH = "#d95f02"
+C_HANDLE = "#c2185b"
+C_REACH = "#1b9e77"
+C_OBSTACLE = "0.55"
+C_LIMIT = "0.35"
+C_MOVING = "#fdd9a0"
+
+
+@dataclass(frozen=True)
+class _Fine:
+    """The plan resampled between knots: exact motion under the piecewise-constant controls."""
+
+    t: np.ndarray  # [s]
+    x: np.ndarray  # [m]
+    y: np.ndarray  # [m]
+    theta_base: np.ndarray  # [rad]
+    theta_door: np.ndarray  # [rad]
+
+
+def plot_plan(
+    scene: Scene,
+    plan: Plan,
+    path: str | Path,
+    *,
+    title: str | None = None,
+    substeps: int = 10,
+) -> Path:
+    """Draw ``plan`` in ``scene`` and write the figure as a PNG to ``path``.
+
+    Left: top-down view (walls, door panel snapshots coloured by time, handle and base paths, base
+    footprints, reach annulus, start/goal, obstacles, bounds). Right: velocity, base turn rate,
+    door rate, door opening angle and base-to-handle distance against time, with their limits.
+
+    ``substeps`` is the number of points per knot interval used to draw the base path (the exact
+    arc under constant controls); 1 draws straight lines between knots.
+    Returns the path written.
+    """
+    path = Path(path)
+    fine = _resample(plan, max(1, int(substeps)))
+    moving = _moving_intervals(plan)
+    cmap = _time_colormap()
+    t0, t1 = float(plan.t[0]), float(plan.t[-1])
+    norm = Normalize(vmin=t0, vmax=t1 if t1 > t0 else t0 + 1.0)
+
+    fig = Figure(figsize=FIGSIZE, dpi=DPI, layout="constrained")
+    FigureCanvasAgg(fig)
+    grid = fig.add_gridspec(1, 2, width_ratios=(2.05, 1.0))
+    left = grid[0, 0].subgridspec(2, 1, height_ratios=(1.0, 0.11))
+    right = grid[0, 1].subgridspec(5, 1)
+    ax_map = fig.add_subplot(left[0, 0])
+    ax_legend = fig.add_subplot(left[1, 0])
+    ax_legend.set_axis_off()
+    axes = [fig.add_subplot(right[0, 0])]
+    axes += [fig.add_subplot(right[i, 0], sharex=axes[0]) for i in range(1, 5)]
+
+    handles, labels = _draw_map(ax_map, scene, plan, fine, moving, cmap, norm)
+    ax_legend.legend(
+        handles,
+        labels,
+        loc="center",
+        ncol=5,
+        fontsize=8.5,
+        frameon=False,
+        handlelength=2.4,
+        columnspacing=1.6,
+    )
+    # time colour scale, above the map's top-right corner (never over the scene)
+    cax = ax_map.inset_axes((0.72, 1.015, 0.28, 0.018))
+    fig.colorbar(ScalarMappable(norm=norm, cmap=cmap), cax=cax, orientation="horizontal")
+    cax.xaxis.set_ticks_position("top")
+    cax.tick_params(labelsize=7.5, length=2, pad=1)
+    cax.set_ylabel("t [s]  ", fontsize=8.5, rotation=0, ha="right", va="center")
+    _draw_time_plots(axes, scene, plan, fine, moving)
+
+    if title is None:
+        title = f"{plan.scene}: {plan.door_type} door, {plan.drive}, status {plan.status}"
+    fig.suptitle(title, fontsize=14)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=DPI, format="png")
+    return path
+
+
+# ---- data preparation ------------------------------------------------------------------------
+
+
+def _resample(plan: Plan, substeps: int) -> _Fine:
+    """States on ``substeps`` points per interval, following the constant-control motion.
+
+    Within interval k the base moves along the exact arc of the body-frame velocity and turn rate,
+    started at knot k; any mismatch with knot k+1 (a plan whose states and controls do not agree
+    exactly) is spread linearly over the interval so the curve passes through every knot.
+    """
+    t, x, y, th, thd = plan.t, plan.x, plan.y, plan.theta_base, plan.theta_door
+    n = plan.n_steps
+    try:
+        vx, vy = plan.body_velocity
+        om = plan.controls["omega_base"]
+        have_controls = len(vx) == n and len(vy) == n and len(om) == n
+    except (KeyError, TypeError):
+        have_controls = False
+    if n < 1 or substeps == 1:
+        return _Fine(t.copy(), x.copy(), y.copy(), th.copy(), thd.copy())
+
+    s = np.arange(substeps) / substeps  # fraction of the interval, [0, 1)
+    dt = np.diff(t)
+    tau = dt[:, None] * s[None, :]  # (N, S) time into each interval
+    if have_controls:
+        w = om[:, None]
+        a0 = th[:-1, None]
+        a = a0 + w * tau
+        small = np.abs(w) < 1e-9
+        ws = np.where(small, 1.0, w)
+        sin_d, cos_d = np.sin(a) - np.sin(a0), np.cos(a) - np.cos(a0)
+        # integral of R(theta) [vx, vy] dtau; the series limit where omega ~ 0
+        ix = np.where(small, tau * np.cos(a0), sin_d / ws)  # int cos(theta)
+        iy = np.where(small, tau * np.sin(a0), -cos_d / ws)  # int sin(theta)
+        px = x[:-1, None] + vx[:, None] * ix - vy[:, None] * iy
+        py = y[:-1, None] + vx[:, None] * iy + vy[:, None] * ix
+        # end-of-interval defect, spread linearly
+        a1 = th[:-1] + om * dt
+        small1 = np.abs(om) < 1e-9
+        ws1 = np.where(small1, 1.0, om)
+        ix1 = np.where(small1, dt * np.cos(th[:-1]), (np.sin(a1) - np.sin(th[:-1])) / ws1)
+        iy1 = np.where(small1, dt * np.sin(th[:-1]), -(np.cos(a1) - np.cos(th[:-1])) / ws1)
+        ex = x[1:] - (x[:-1] + vx * ix1 - vy * iy1)
+        ey = y[1:] - (y[:-1] + vx * iy1 + vy * ix1)
+        eth = th[1:] - a1
+        px = px + ex[:, None] * s
+        py = py + ey[:, None] * s
+        pth = a + eth[:, None] * s
+    else:
+        px = x[:-1, None] + np.diff(x)[:, None] * s
+        py = y[:-1, None] + np.diff(y)[:, None] * s
+        pth = th[:-1, None] + np.diff(th)[:, None] * s
+    pthd = thd[:-1, None] + np.diff(thd)[:, None] * s  # omega_door constant: linear
+
+    def join(a: np.ndarray, last: float) -> np.ndarray:
+        return np.append(a.ravel(), last)
+
+    return _Fine(
+        join(t[:-1, None] + tau, t[-1]),
+        join(px, x[-1]),
+        join(py, y[-1]),
+        join(pth, th[-1]),
+        join(pthd, thd[-1]),
+    )
+
+
+def _moving_intervals(plan: Plan) -> list[tuple[int, int]]:
+    """Runs of knot intervals in which the door moves, as (first knot, last knot) pairs."""
+    step = np.abs(np.diff(plan.theta_door)) > MOVE_TOL
+    runs: list[tuple[int, int]] = []
+    k = 0
+    while k < len(step):
+        if step[k]:
+            j = k
+            while j + 1 < len(step) and step[j + 1]:
+                j += 1
+            runs.append((k, j + 1))
+            k = j + 1
+        else:
+            k += 1
+    return runs
+
+
+def _time_colormap() -> Colormap:
+    """Light-to-dark sequential colormap for time, without its near-white start."""
+    return ListedColormap(colormaps["Blues"](np.linspace(0.3, 1.0, 256)), name="doorway_time")
+
+
+def _handle_xy(scene: Scene, theta_door: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    hx, hy = scene.door.hinge
+    d = scene.door.handle_distance
+    return hx + d * np.cos(theta_door), hy + d * np.sin(theta_door)
+
+
+def _snapshot_knots(first: int, last: int, count: int) -> list[int]:
+    """About ``count`` knot indices evenly spaced over [first, last], without repeats."""
+    if last <= first:
+        return [first]
+    return sorted({round(v) for v in np.linspace(first, last, count)})
+
+
+# ---- top-down view ---------------------------------------------------------------------------
+
+
+def _draw_map(
+    ax: Axes,
+    scene: Scene,
+    plan: Plan,
+    fine: _Fine,
+    moving: list[tuple[int, int]],
+    cmap: Colormap,
+    norm: Normalize,
+) -> tuple[list[Artist], list[str]]:
+    """Draw the top-down view; return the legend's handles and labels."""
+    door, robot = scene.door, scene.robot
+    hinge = door.hinge
+    n = plan.n_steps
+    view: list[tuple[float, float]] = []  # points the view must show
+
+    # walls
+    for i, (a, b) in enumerate(scene.wall_segments):
+        ax.plot(
+            [a[0], b[0]],
+            [a[1], b[1]],
+            color=C_WALL,
+            lw=6,
+            solid_capstyle="butt",
+            zorder=3,
+            label="wall" if i == 0 else None,
+        )
+
+    # bounds
+    if scene.bounds is not None:
+        (x0, x1), (y0, y1) = scene.bounds
+        ax.add_patch(
+            Rectangle(
+                (x0, y0),
+                x1 - x0,
+                y1 - y0,
+                fill=False,
+                ls=":",
+                lw=1.3,
+                ec="0.3",
+                zorder=1,
+                label="bounds",
+            )
+        )
+        view += [(x0, y0), (x1, y1)]
+
+    # obstacles
+    for i, o in enumerate(scene.obstacles):
+        ax.add_patch(
+            Circle(
+                o.center,
+                o.radius,
+                fc=C_OBSTACLE,
+                ec="0.3",
+                lw=0.8,
+                zorder=2,
+                label="obstacle" if i == 0 else None,
+            )
+        )
+        view += [
+            (o.center[0] - o.radius, o.center[1] - o.radius),
+            (o.center[0] + o.radius, o.center[1] + o.radius),
+        ]
+
+    # door panel snapshots over the time the door moves
+    if moving:
+        k_first, k_last = moving[0][0], moving[-1][1]
+    else:
+        k_first = k_last = 0
+    door_knots = _snapshot_knots(k_first, k_last, N_DOOR_SNAPSHOTS) if moving else []
+    for k in door_knots:
+        edge = door.free_edge(float(plan.theta_door[k]))
+        ax.plot(
+            [hinge[0], edge[0]],
+            [hinge[1], edge[1]],
+            color=cmap(norm(plan.t[k])),
+            lw=2.2,
+            solid_capstyle="round",
+            zorder=4,
+        )
+        view.append(edge)
+    closed_edge = door.free_edge(door.closed_angle)
+    final_edge = door.free_edge(float(plan.theta_door[-1]))
+    ax.plot(
+        [hinge[0], closed_edge[0]],
+        [hinge[1], closed_edge[1]],
+        color="0.1",
+        lw=4.2,
+        ls=(0, (1.2, 0.8)),
+        solid_capstyle="butt",
+        zorder=5,
+        label="door closed" if moving else "door (never moves)",
+    )
+    if moving:
+        ax.plot(
+            [hinge[0], final_edge[0]],
+            [hinge[1], final_edge[1]],
+            color=cmap(1.0),
+            lw=4.2,
+            solid_capstyle="round",
+            zorder=5,
+            label=f"door, final (t = {plan.t[-1]:.3g} s)",
+        )
+    view += [closed_edge, final_edge]
+    ax.plot(
+        [hinge[0]],
+        [hinge[1]],
+        "o",
+        ms=8,
+        mfc="0.1",
+        mec="white",
+        mew=1.2,
+        zorder=7,
+        label="hinge",
+    )
+
+    # handle path
+    hx, hy = _handle_xy(scene, fine.theta_door)
+    ax.plot(hx, hy, ls="--", lw=1.6, color=C_HANDLE, zorder=6, label="handle path")
+    view += list(zip(hx.tolist(), hy.tolist(), strict=True))
+
+    # reach annulus and arm at a few instants while the door moves
+    reach_knots = _snapshot_knots(k_first, k_last, N_REACH_SNAPSHOTS)
+    r_min, r_max = robot.reach
+    for i, k in enumerate(reach_knots):
+        c = (float(plan.x[k]), float(plan.y[k]))
+        ax.add_patch(
+            Wedge(
+                c,
+                r_max,
+                0.0,
+                360.0,
+                width=r_max - r_min,
+                fc=(*to_rgb(C_REACH), 0.07),
+                ec=(*to_rgb(C_REACH), 0.6),
+                ls="--",
+                lw=0.8,
+                zorder=1.5,
+                label=f"reach [{r_min:g}, {r_max:g}] m" if i == 0 else None,
+            )
+        )
+        h = door.handle(float(plan.theta_door[k]))
+        ax.plot(
+            [c[0], h[0]],
+            [c[1], h[1]],
+            color=C_REACH,
+            lw=1.4,
+            zorder=6,
+            marker="o",
+            ms=3.5,
+            markevery=[1],
+            label="arm (base to handle)" if i == 0 else None,
+        )
+        view += [(c[0] - r_max, c[1] - r_max), (c[0] + r_max, c[1] + r_max)]
+
+    # base path and footprints
+    ax.plot(fine.x, fine.y, color=C_BASE_PATH, lw=1.8, zorder=5, label="base path")
+    r = robot.radius
+    for k in _snapshot_knots(0, n, N_BASE_SNAPSHOTS):
+        c = (float(plan.x[k]), float(plan.y[k]))
+        color = cmap(norm(plan.t[k]))
+        ax.add_patch(Circle(c, r, fc=color, alpha=0.10, ec="none", zorder=2))
+        ax.add_patch(Circle(c, r, fill=False, ec=color, lw=0.9, zorder=2.2))
+        th = float(plan.theta_base[k])
+        ax.plot(
+            [c[0], c[0] + 0.8 * r * math.cos(th)],
+            [c[1], c[1] + 0.8 * r * math.sin(th)],
+            color=color,
+            lw=1.6,
+            solid_capstyle="round",
+            zorder=2.2,
+        )
+    view += [(float(np.min(fine.x)) - r, float(np.min(fine.y)) - r)]
+    view += [(float(np.max(fine.x)) + r, float(np.max(fine.y)) + r)]
+
+    # start and goal
+    for pose, name, face in ((scene.start, "start", "white"), (scene.goal, "goal", "0.1")):
+        ax.plot(
+            [pose.x],
+            [pose.y],
+            marker=(3, 0, math.degrees(pose.heading) - 90.0),
+            ms=13,
+            mfc=face,
+            mec="0.1",
+            mew=1.3,
+            ls="none",
+            zorder=8,
+        )
+        ax.annotate(
+            name,
+            (pose.x, pose.y - r - 0.04),
+            ha="center",
+            va="top",
+            fontsize=10,
+            fontweight="bold",
+            zorder=9,
+            bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none", "alpha": 0.8},
+        )
+        view += [(pose.x - r, pose.y - r), (pose.x + r, pose.y + r)]
+
+    # view limits: the region of interest, not the full wall extent
+    pts = np.array([p for p in view if np.all(np.isfinite(p))], dtype=float)
+    if len(pts) == 0:
+        pts = np.array([hinge], dtype=float)
+    lo, hi = pts.min(axis=0) - VIEW_MARGIN, pts.max(axis=0) + VIEW_MARGIN
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+    ax.set_aspect("equal", adjustable="box")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.grid(True, lw=0.4, color="0.88", zorder=0)
+    ax.set_axisbelow(True)
+    ax.set_title("top-down view", fontsize=11, loc="left", y=1.008)
+
+    handles, labels = ax.get_legend_handles_labels()
+    extra = [
+        (
+            Line2D([], [], color=cmap(0.55), lw=2.2),
+            "door, while moving",
+        ),
+        (
+            Line2D(
+                [],
+                [],
+                marker="o",
+                ms=13,
+                mfc=(*cmap(0.55)[:3], 0.12),
+                mec=cmap(0.55),
+                ls="none",
+            ),
+            "base footprint + heading",
+        ),
+        (
+            Line2D([], [], marker=(3, 0, -90), ms=9, mfc="white", mec="0.1", ls="none"),
+            "start / goal (heading)",
+        ),
+    ]
+    if moving:  # the door-snapshot entry goes next to the other door entries
+        order = labels.index("hinge") if "hinge" in labels else len(labels)
+        handles[order:order] = [extra[0][0]]
+        labels[order:order] = [extra[0][1]]
+    handles += [h for h, _ in extra[1:]]
+    labels += [lab for _, lab in extra[1:]]
+    return handles, labels
+
+
+# ---- time plots ------------------------------------------------------------------------------
+
+
+def _steps(ax: Axes, t: np.ndarray, u: np.ndarray, **kw: object) -> None:
+    """Piecewise-constant control ``u`` (N values) on knots ``t`` (N+1) as a step line."""
+    ax.plot(t, np.append(u, u[-1]) if len(u) else u, drawstyle="steps-post", **kw)
+
+
+def _limits(ax: Axes, bound: float, values: np.ndarray, label: str | None = None) -> None:
+    """Dashed lines at +-bound; y range symmetric with headroom for a legend."""
+    for i, b in enumerate((bound, -bound)):
+        ax.axhline(b, color=C_LIMIT, ls="--", lw=0.9, label=label if i == 0 else None)
+    finite = np.abs(values[np.isfinite(values)])
+    top = max(1.5 * bound, 1.1 * float(finite.max()) if finite.size else 0.0)
+    ax.set_ylim(-top, top)
+
+
+def _draw_time_plots(
+    axes: list[Axes],
+    scene: Scene,
+    plan: Plan,
+    fine: _Fine,
+    moving: list[tuple[int, int]],
+) -> None:
+    robot, door = scene.robot, scene.door
+    t = plan.t
+    n = plan.n_steps
+    ax_v, ax_w, ax_wd, ax_th, ax_d = axes
+
+    for i, ax in enumerate(axes):
+        for j, (k0, k1) in enumerate(moving):
+            ax.axvspan(
+                t[k0],
+                t[k1],
+                color=C_MOVING,
+                alpha=0.55,
+                lw=0,
+                zorder=0,
+                label="door moving" if (i == 4 and j == 0) else None,
+            )
+
+    # (1) translational velocity
+    if plan.drive == "omni" and "vx" in plan.controls:
+        vx, vy = plan.controls["vx"], plan.controls["vy"]
+        speed = np.hypot(vx, vy)
+        _steps(ax_v, t, vx, color="#1f77b4", lw=1.5, label="$v_x$")
+        _steps(ax_v, t, vy, color="#d95f02", lw=1.5, label="$v_y$")
+        _steps(ax_v, t, speed, color="0.45", lw=0.9, ls=":", label="$|v|$")
+        ax_v.set_ylabel("$v_x, v_y$ [m/s]")
+    else:
+        speed = plan.controls.get("v", np.zeros(n))
+        _steps(ax_v, t, speed, color="#1f77b4", lw=1.5, label="$v$")
+        ax_v.set_ylabel("$v$ [m/s]")
+    _limits(ax_v, robot.max_speed, speed, "limit")
+
+    # (2) base turn rate
+    omega = plan.controls.get("omega_base", np.zeros(n))
+    _steps(ax_w, t, omega, color="#1f77b4", lw=1.5)
+    _limits(ax_w, robot.max_turn_rate, omega)
+    ax_w.set_ylabel(r"$\omega_\mathrm{base}$ [rad/s]")
+
+    # (3) door rate
+    omega_door = plan.controls.get("omega_door", np.zeros(n))
+    _steps(ax_wd, t, omega_door, color="#1f77b4", lw=1.5)
+    _limits(ax_wd, robot.max_door_rate, omega_door)
+    ax_wd.set_ylabel(r"$\omega_\mathrm{door}$ [rad/s]")
+
+    # (4) door opening
+    ax_th.plot(fine.t, np.degrees(fine.theta_door - door.closed_angle), color="#1f77b4", lw=1.5)
+    ax_th.axhline(0.0, color=C_LIMIT, ls=":", lw=0.9)
+    ax_th.axhline(math.degrees(door.swing), color=C_LIMIT, ls="--", lw=0.9)
+    ax_th.set_ylabel("opening [deg]")
+    ax_th.text(
+        0.01,
+        math.degrees(door.swing),
+        f" full swing {math.degrees(door.swing):+.0f}°",
+        transform=ax_th.get_yaxis_transform(),
+        ha="left",
+        va="top" if door.swing > 0 else "bottom",
+        fontsize=8,
+        color=C_LIMIT,
+    )
+
+    # (5) base-to-handle distance
+    hx, hy = _handle_xy(scene, fine.theta_door)
+    ax_d.plot(fine.t, np.hypot(fine.x - hx, fine.y - hy), color="#1f77b4", lw=1.5)
+    ax_d.axhline(robot.r_min, color=C_LIMIT, ls="--", lw=0.9)
+    ax_d.axhline(robot.r_max, color=C_LIMIT, ls="--", lw=0.9, label="$r_\\min$, $r_\\max$")
+    ax_d.set_ylabel("base–handle [m]")
+    ax_d.set_xlabel("t [s]")
+
+    for ax in axes:
+        ax.grid(True, lw=0.4, color="0.88")
+        ax.set_axisbelow(True)
+        ax.tick_params(labelsize=8.5)
+        ax.yaxis.label.set_size(9.5)
+        ax.margins(x=0, y=0.08)
+    for ax in axes[:-1]:
+        ax.tick_params(labelbottom=False)
+    legend_style = {"fontsize": 7.5, "frameon": True, "framealpha": 0.85, "borderpad": 0.3}
+    ax_v.legend(loc="upper right", ncol=4, **legend_style)
+    ax_d.legend(loc="best", ncol=2, **legend_style)
+    ax_v.set_title("controls and states", fontsize=11)
+    ax_v.set_xlim(float(t[0]), float(t[-1]) if t[-1] > t[0] else float(t[0]) + 1.0)

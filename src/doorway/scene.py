@@ -1,0 +1,460 @@
+"""Scene: the robot, the door in its wall, obstacles, start and goal, read from a TOML file.
+
+The TOML schema is a public contract (see README). Every key is validated before any solving;
+a bad key raises :class:`SceneError` naming the key and the value.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+from .exceptions import SceneError
+
+Point = tuple[float, float]
+
+DRIVES = ("unicycle", "omni")
+FORMULATIONS = ("robust", "paper")
+SOLVERS = ("ipopt",)
+
+
+@dataclass(frozen=True)
+class Robot:
+    """Planar model of the mobile manipulator (paper Sec. 2.1)."""
+
+    drive: str  # "unicycle" (v, omega) or "omni" (body-frame vx, vy, omega)
+    radius: float  # [m] base collision circle R_base
+    safety_margin: float  # [m] d_s, added to R_base in the planner's clearance constraint
+    reach: tuple[float, float]  # [m] (r_min, r_max) base-centre-to-handle distances for a grasp
+    max_speed: float  # [m/s] |v| (unicycle) or |(vx, vy)| (omni)
+    max_turn_rate: float  # [rad/s] |omega_base|
+    max_door_rate: float  # [rad/s] |omega_door|
+
+    @property
+    def r_min(self) -> float:
+        return self.reach[0]
+
+    @property
+    def r_max(self) -> float:
+        return self.reach[1]
+
+
+@dataclass(frozen=True)
+class Door:
+    """A hinged door panel; angles are absolute, world frame, counter-clockwise positive."""
+
+    hinge: Point  # [m] world frame
+    closed_angle: float  # [rad] hinge -> free edge when closed; the wall lies on this line
+    swing: float  # [rad] signed rotation from closed to fully open
+    width: float  # [m] panel length = clear doorway width
+    handle_distance: float  # [m] hinge to handle along the panel
+
+    @property
+    def open_angle(self) -> float:
+        """Absolute panel angle when fully open [rad]."""
+        return self.closed_angle + self.swing
+
+    @property
+    def angle_range(self) -> tuple[float, float]:
+        """(lower, upper) absolute panel angle over the swing [rad]."""
+        return (min(self.closed_angle, self.open_angle), max(self.closed_angle, self.open_angle))
+
+    def direction(self, angle: float) -> Point:
+        return (math.cos(angle), math.sin(angle))
+
+    @property
+    def normal(self) -> Point:
+        """Unit normal of the wall, the closed direction turned by +90 degrees."""
+        c, s = self.direction(self.closed_angle)
+        return (-s, c)
+
+    def handle(self, angle: float) -> Point:
+        """Handle position for panel angle ``angle`` (paper eq. 3) [m]."""
+        c, s = self.direction(angle)
+        return (self.hinge[0] + self.handle_distance * c, self.hinge[1] + self.handle_distance * s)
+
+    def free_edge(self, angle: float) -> Point:
+        c, s = self.direction(angle)
+        return (self.hinge[0] + self.width * c, self.hinge[1] + self.width * s)
+
+
+@dataclass(frozen=True)
+class Obstacle:
+    center: Point  # [m]
+    radius: float  # [m]
+
+
+@dataclass(frozen=True)
+class Pose:
+    x: float  # [m]
+    y: float  # [m]
+    heading: float  # [rad]
+
+
+@dataclass(frozen=True)
+class PlannerSettings:
+    duration: float = 20.0  # [s] horizon length T
+    steps: int = 100  # horizon steps N
+    formulation: str = "robust"  # "robust" (default) or "paper" (faithful baseline)
+    solver: str = "ipopt"
+    max_iterations: int = 3000  # IPOPT iterations
+
+    @property
+    def dt(self) -> float:
+        return self.duration / self.steps
+
+
+@dataclass(frozen=True)
+class Scene:
+    robot: Robot
+    door: Door
+    start: Pose
+    goal: Pose
+    wall_extent: float = 5.0  # [m] wall length beyond each side of the doorway
+    bounds: tuple[tuple[float, float], tuple[float, float]] | None = None  # [m] ((x), (y))
+    obstacles: tuple[Obstacle, ...] = ()
+    planner: PlannerSettings = field(default_factory=PlannerSettings)
+    name: str = "scene"
+
+    # ---- derived geometry -------------------------------------------------------------------
+    def side_of_wall(self, p: Point) -> float:
+        """Signed distance of ``p`` from the wall line, positive on the normal's side [m]."""
+        nx, ny = self.door.normal
+        return (p[0] - self.door.hinge[0]) * nx + (p[1] - self.door.hinge[1]) * ny
+
+    @property
+    def start_side(self) -> int:
+        return 1 if self.side_of_wall((self.start.x, self.start.y)) > 0 else -1
+
+    @property
+    def door_type(self) -> str:
+        """"push" when the panel sweeps away from the start side, "pull" when toward it."""
+        swept_side = 1 if self.door.swing > 0 else -1
+        return "pull" if swept_side == self.start_side else "push"
+
+    @property
+    def wall_segments(self) -> tuple[tuple[Point, Point], tuple[Point, Point]]:
+        """The two wall segments on either side of the doorway."""
+        hx, hy = self.door.hinge
+        ex, ey = self.door.direction(self.door.closed_angle)
+        w, ext = self.door.width, self.wall_extent
+        left = ((hx - ext * ex, hy - ext * ey), (hx, hy))
+        right = ((hx + w * ex, hy + w * ey), (hx + (w + ext) * ex, hy + (w + ext) * ey))
+        return (left, right)
+
+    def transformed(self, rotation: float, translation: Point) -> Scene:
+        """This scene rotated by ``rotation`` [rad] about the origin, then translated [m].
+
+        Bounds are dropped (an axis-aligned box does not rotate into a box).
+        """
+        c, s = math.cos(rotation), math.sin(rotation)
+
+        def tp(p: Point) -> Point:
+            return (c * p[0] - s * p[1] + translation[0], s * p[0] + c * p[1] + translation[1])
+
+        def tpose(q: Pose) -> Pose:
+            x, y = tp((q.x, q.y))
+            return Pose(x, y, q.heading + rotation)
+
+        door = replace(self.door, hinge=tp(self.door.hinge),
+                       closed_angle=self.door.closed_angle + rotation)
+        obstacles = tuple(Obstacle(tp(o.center), o.radius) for o in self.obstacles)
+        return replace(self, door=door, start=tpose(self.start), goal=tpose(self.goal),
+                       obstacles=obstacles, bounds=None)
+
+    def to_toml_dict(self) -> dict[str, Any]:
+        """The scene as the TOML schema's nested dict (degrees for angles)."""
+        r, d = self.robot, self.door
+        out: dict[str, Any] = {
+            "name": self.name,
+            "robot": {"drive": r.drive, "radius": r.radius, "safety_margin": r.safety_margin,
+                      "reach": list(r.reach), "max_speed": r.max_speed,
+                      "max_turn_rate": r.max_turn_rate, "max_door_rate": r.max_door_rate},
+            "door": {"hinge": list(d.hinge), "closed_angle_deg": math.degrees(d.closed_angle),
+                     "open_angle_deg": math.degrees(d.swing), "width": d.width,
+                     "handle_distance": d.handle_distance},
+            "wall": {"extent": self.wall_extent},
+            "start": {"pose": [self.start.x, self.start.y, math.degrees(self.start.heading)]},
+            "goal": {"pose": [self.goal.x, self.goal.y, math.degrees(self.goal.heading)]},
+            "planner": {"duration": self.planner.duration, "steps": self.planner.steps,
+                        "formulation": self.planner.formulation, "solver": self.planner.solver,
+                        "max_iterations": self.planner.max_iterations},
+        }
+        if self.bounds is not None:
+            out["bounds"] = {"x": list(self.bounds[0]), "y": list(self.bounds[1])}
+        if self.obstacles:
+            out["obstacles"] = [{"center": list(o.center), "radius": o.radius}
+                                for o in self.obstacles]
+        return out
+
+
+# ---- reading and validation ----------------------------------------------------------------
+
+_MISSING = object()
+
+_SCHEMA: dict[str, tuple[str, ...]] = {
+    "": ("name", "robot", "door", "wall", "start", "goal", "bounds", "obstacles", "planner"),
+    "robot": ("drive", "radius", "safety_margin", "reach", "max_speed", "max_turn_rate",
+              "max_door_rate"),
+    "door": ("hinge", "closed_angle_deg", "open_angle_deg", "width", "handle_distance"),
+    "wall": ("extent",),
+    "start": ("pose",),
+    "goal": ("pose",),
+    "bounds": ("x", "y"),
+    "obstacles": ("center", "radius"),
+    "planner": ("duration", "steps", "formulation", "solver", "max_iterations"),
+}
+
+
+class _Table:
+    """A TOML table with typed, named getters that raise :class:`SceneError` on bad input."""
+
+    def __init__(self, data: Any, section: str, source: str) -> None:
+        self.section = section
+        self.source = source
+        label = f"[{section}]" if section else "the top level"
+        if not isinstance(data, Mapping):
+            self.fail(None, data, f"{label} must be a table")
+        self.data = data
+        schema_key = section.split("[")[0].strip("[]")
+        known = _SCHEMA.get(schema_key, ())
+        for key in data:
+            if key not in known:
+                hint = difflib.get_close_matches(key, known, n=1)
+                extra = (f"; did you mean '{hint[0]}'?" if hint
+                         else f"; known keys: {', '.join(known)}")
+                self.fail(key, data[key], "is not a known key" + extra)
+
+    def where(self, key: str | None) -> str:
+        if key is None:
+            return f"[{self.section}]" if self.section else "scene"
+        return f"[{self.section}] {key}" if self.section else key
+
+    def fail(self, key: str | None, value: Any, why: str) -> None:
+        shown = "" if value is _MISSING else f" = {value!r}"
+        raise SceneError(f"{self.source}: {self.where(key)}{shown} {why}")
+
+    def raw(self, key: str, default: Any = _MISSING) -> Any:
+        if key in self.data:
+            return self.data[key]
+        if default is _MISSING:
+            self.fail(key, _MISSING, "is missing (required)")
+        return default
+
+    def number(self, key: str, default: Any = _MISSING, *, low: float | None = None,
+               low_open: bool = False, high: float | None = None, unit: str = "") -> float:
+        value = self.raw(key, default)
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            self.fail(key, value, f"must be a number{unit and ' [' + unit + ']'}")
+        value = float(value)
+        if not math.isfinite(value):
+            self.fail(key, value, "must be finite")
+        if low is not None and (value <= low if low_open else value < low):
+            self.fail(key, value, f"must be {'>' if low_open else '>='} {low:g}"
+                      f"{unit and ' ' + unit}")
+        if high is not None and value > high:
+            self.fail(key, value, f"must be <= {high:g}{unit and ' ' + unit}")
+        return value
+
+    def integer(self, key: str, default: Any = _MISSING, *, low: int) -> int:
+        value = self.raw(key, default)
+        if isinstance(value, bool) or not isinstance(value, int):
+            self.fail(key, value, "must be an integer")
+        if value < low:
+            self.fail(key, value, f"must be >= {low}")
+        return int(value)
+
+    def vector(self, key: str, length: int, default: Any = _MISSING, unit: str = "") -> list[float]:
+        value = self.raw(key, default)
+        ok = isinstance(value, list) and len(value) == length and all(
+            isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+            for v in value)
+        if not ok:
+            self.fail(key, value, f"must be a list of {length} finite numbers"
+                      f"{unit and ' [' + unit + ']'}")
+        return [float(v) for v in value]
+
+    def choice(self, key: str, options: tuple[str, ...], default: Any = _MISSING) -> str:
+        value = self.raw(key, default)
+        if value not in options:
+            self.fail(key, value, f"must be one of {', '.join(repr(o) for o in options)}")
+        return str(value)
+
+    def table(self, key: str, default: Any = _MISSING) -> _Table:
+        return _Table(self.raw(key, default), key, self.source)
+
+
+def load_scene(path: str | Path) -> Scene:
+    """Read and validate a scene TOML file."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise SceneError(f"{path}: cannot read scene file ({exc.strerror}); "
+                         "check the path") from exc
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise SceneError(f"{path}: invalid TOML: {exc}") from exc
+    return parse_scene(data, source=str(path), default_name=path.stem)
+
+
+def parse_scene(data: Mapping[str, Any], source: str = "scene",
+                default_name: str = "scene") -> Scene:
+    """Validate a scene given as the TOML schema's nested dict."""
+    top = _Table(data, "", source)
+    name = top.raw("name", default_name)
+    if not isinstance(name, str) or not name.strip():
+        top.fail("name", name, "must be a non-empty string")
+
+    rt = top.table("robot")
+    radius = rt.number("radius", low=0.0, low_open=True, unit="m")
+    margin = rt.number("safety_margin", 0.05, low=0.0, unit="m")
+    reach = rt.vector("reach", 2, unit="m")
+    if reach[0] < 0 or reach[0] >= reach[1]:
+        rt.fail("reach", reach, "must be [r_min, r_max] with 0 <= r_min < r_max [m]")
+    robot = Robot(
+        drive=rt.choice("drive", DRIVES),
+        radius=radius,
+        safety_margin=margin,
+        reach=(reach[0], reach[1]),
+        max_speed=rt.number("max_speed", low=0.0, low_open=True, unit="m/s"),
+        max_turn_rate=rt.number("max_turn_rate", low=0.0, low_open=True, unit="rad/s"),
+        max_door_rate=rt.number("max_door_rate", low=0.0, low_open=True, unit="rad/s"),
+    )
+
+    dt_ = top.table("door")
+    hinge = dt_.vector("hinge", 2, unit="m")
+    closed = dt_.number("closed_angle_deg", unit="deg")
+    swing = dt_.number("open_angle_deg", unit="deg")
+    if swing == 0.0 or abs(swing) > 180.0:
+        dt_.fail("open_angle_deg", swing, "must be non-zero and within [-180, 180] deg")
+    width = dt_.number("width", low=0.0, low_open=True, unit="m")
+    min_width = 2.0 * (robot.radius + robot.safety_margin)
+    if width < min_width:
+        dt_.fail("width", width, f"is narrower than 2*(radius + safety_margin) = {min_width:g} m: "
+                 "the base cannot pass")
+    handle = dt_.number("handle_distance", low=0.0, low_open=True, high=width, unit="m")
+    door = Door(hinge=(hinge[0], hinge[1]), closed_angle=math.radians(closed),
+                swing=math.radians(swing), width=width, handle_distance=handle)
+    if robot.r_max <= 0.0:
+        rt.fail("reach", reach, "r_max must be > 0")
+
+    wt = top.table("wall", {})
+    extent = wt.number("extent", 5.0, low=0.0, low_open=True, unit="m")
+
+    def pose(section: str) -> Pose:
+        t = top.table(section)
+        v = t.vector("pose", 3, unit="m, m, deg")
+        return Pose(v[0], v[1], math.radians(v[2]))
+
+    start, goal = pose("start"), pose("goal")
+
+    bounds = None
+    if "bounds" in data:
+        bt = top.table("bounds")
+        bx, by = bt.vector("x", 2, unit="m"), bt.vector("y", 2, unit="m")
+        for key, b in (("x", bx), ("y", by)):
+            if b[0] >= b[1]:
+                bt.fail(key, b, "must be [min, max] with min < max [m]")
+        bounds = ((bx[0], bx[1]), (by[0], by[1]))
+
+    obstacles: list[Obstacle] = []
+    raw_obs = top.raw("obstacles", [])
+    if not isinstance(raw_obs, list):
+        top.fail("obstacles", raw_obs, "must be an array of tables [[obstacles]]")
+    for i, item in enumerate(raw_obs):
+        ot = _Table(item, f"obstacles[{i}]", source)
+        c = ot.vector("center", 2, unit="m")
+        obstacles.append(Obstacle((c[0], c[1]),
+                                  ot.number("radius", low=0.0, low_open=True, unit="m")))
+
+    pt = top.table("planner", {})
+    settings = PlannerSettings(
+        duration=pt.number("duration", 20.0, low=0.0, low_open=True, unit="s"),
+        steps=pt.integer("steps", 100, low=10),
+        formulation=pt.choice("formulation", FORMULATIONS, "robust"),
+        solver=pt.choice("solver", SOLVERS, "ipopt"),
+        max_iterations=pt.integer("max_iterations", 3000, low=1),
+    )
+
+    scene = Scene(robot=robot, door=door, start=start, goal=goal, wall_extent=extent,
+                  bounds=bounds, obstacles=tuple(obstacles), planner=settings, name=name)
+    _check_poses(scene, top)
+    return scene
+
+
+def _check_poses(scene: Scene, top: _Table) -> None:
+    """Refuse start/goal poses that collide, lie outside the bounds, or do not cross the wall."""
+    from .geometry import point_segment_distance  # local: geometry is numpy-only and light
+
+    door, r = scene.door, scene.robot.radius
+    for section, q, panel_angle in (("start", scene.start, door.closed_angle),
+                                    ("goal", scene.goal, door.open_angle)):
+        p = (q.x, q.y)
+        key = f"{section}.pose"
+        shown = [q.x, q.y, round(math.degrees(q.heading), 6)]
+        side = scene.side_of_wall(p)
+        if abs(side) < 1e-9:
+            top.fail(key, shown, "lies on the wall line; put it on one side of the wall")
+        segments = [*scene.wall_segments, (door.hinge, door.free_edge(panel_angle))]
+        names = ["wall", "wall", "door panel"]
+        for (a, b), what in zip(segments, names, strict=True):
+            d = point_segment_distance(p, a, b)
+            if d < r:
+                top.fail(key, shown, f"is in collision with the {what}: base centre {d:.3f} m "
+                         f"from it < radius {r:g} m")
+        for i, o in enumerate(scene.obstacles):
+            d = math.dist(p, o.center)
+            if d < r + o.radius:
+                top.fail(key, shown, f"is in collision with obstacles[{i}]: centres {d:.3f} m "
+                         f"apart < {r + o.radius:g} m")
+        if scene.bounds is not None:
+            (x0, x1), (y0, y1) = scene.bounds
+            if not (x0 <= q.x <= x1 and y0 <= q.y <= y1):
+                top.fail(key, shown, f"lies outside [bounds] x = {[x0, x1]}, y = {[y0, y1]}")
+    if scene.side_of_wall((scene.goal.x, scene.goal.y)) * scene.start_side > 0:
+        top.fail("goal.pose", [scene.goal.x, scene.goal.y],
+                 "is on the same side of the wall as the start: nothing to traverse")
+
+
+def write_scene(scene: Scene, path: str | Path) -> None:
+    """Write ``scene`` as a TOML scene file that :func:`load_scene` reads back to the same scene."""
+    Path(path).write_text(dumps_toml(scene.to_toml_dict()), encoding="utf-8")
+
+
+def dumps_toml(data: Mapping[str, Any]) -> str:
+    """Minimal TOML writer for the scene schema (scalars, number lists, tables, table arrays)."""
+
+    def value(v: Any) -> str:
+        if isinstance(v, bool):
+            return "true" if v else "false"
+        if isinstance(v, int):
+            return str(v)
+        if isinstance(v, float):
+            return repr(v)
+        if isinstance(v, str):
+            return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+        if isinstance(v, list | tuple):
+            return "[" + ", ".join(value(x) for x in v) + "]"
+        raise TypeError(f"cannot write {type(v).__name__} to TOML")
+
+    lines: list[str] = []
+    tables = []
+    for k, v in data.items():
+        if isinstance(v, Mapping) or (isinstance(v, list) and v and isinstance(v[0], Mapping)):
+            tables.append((k, v))
+        else:
+            lines.append(f"{k} = {value(v)}")
+    for k, v in tables:
+        items = v if isinstance(v, list) else [v]
+        for item in items:
+            lines.append("")
+            lines.append(f"[[{k}]]" if isinstance(v, list) else f"[{k}]")
+            lines.extend(f"{kk} = {value(vv)}" for kk, vv in item.items())
+    return "\n".join(lines) + "\n"

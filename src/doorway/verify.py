@@ -1,0 +1,494 @@
+"""Independent check of a plan against its scene: the verdict on whether a plan is "solved".
+
+The verifier shares no code with the planner (no CasADi, no planner modules): it re-derives the
+base motion between knots from the controls (exact arcs under constant body velocities), samples
+it on a fine grid and measures clearance, reach, limits and consistency with plain numpy.
+
+Every check reports its worst value even when it passes, so a report doubles as a plan summary.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .geometry import points_segments_distance, wrap_angle
+from .plan import CONTROL_NAMES, STATE_NAMES, Plan
+from .scene import Scene
+
+Array = NDArray[np.float64]
+Metric = float | int | None  # a summary number in VerificationReport.metrics
+
+# ---- tolerances ------------------------------------------------------------------------------
+MIN_SUBSTEPS = 10  # [-] fewest fine-grid sub-steps per knot interval that verify() samples
+TIME_ORIGIN_TOL = 1e-9  # [s] allowed |t[0]|
+START_POSITION_TOL = 1e-3  # [m] knot 0 position vs the scene's start position
+START_HEADING_TOL = 1e-3  # [rad] knot 0 heading vs the start heading, modulo 2 pi
+START_DOOR_TOL = 1e-3  # [rad] theta_door[0] vs door.closed_angle
+GOAL_TOL = 0.10  # [m] final base position vs the goal position
+DOOR_OPEN_FRACTION = 0.9  # [-] least final opening, as a fraction of the signed swing
+DOOR_RANGE_TOL = 1e-3  # [rad] allowed excursion of the door angle outside its swing
+CLEARANCE_TOL = 0.002  # [m] allowed overlap of the base disc (no safety margin) with anything
+DOOR_MOVING_TOL = 1e-4  # [rad] |theta_door[k+1] - theta_door[k]| above which interval k moves
+REACH_TOL = 1e-3  # [m] allowed base-centre-to-handle distance outside [r_min, r_max]
+RATE_REL_TOL = 1e-6  # [-] relative slack on speed / turn-rate / door-rate limits
+RATE_ABS_TOL = 1e-6  # [m/s or rad/s] absolute slack on the same limits
+KINEMATIC_TOL = 0.005  # [m] knot k+1 position vs the exact motion from knot k
+HEADING_DEFECT_TOL = 1e-3  # [rad] knot k+1 heading vs theta_base[k] + omega_base * dt
+DOOR_DEFECT_TOL = 1e-3  # [rad] knot k+1 door angle vs theta_door[k] + omega_door * dt
+SIDE_SLIP_TOL = 0.005  # [m] unicycle chord offset sideways from the interval's mean heading
+BOUNDS_TOL = 1e-3  # [m] allowed excursion of the base centre outside scene.bounds
+
+
+@dataclass(frozen=True)
+class Check:
+    """Outcome of one named check: the worst value found and the bound it is compared to."""
+
+    name: str
+    ok: bool
+    worst: float  # worst value found, in `unit`
+    limit: float  # the bound `worst` is compared to, in `unit`
+    unit: str  # "m", "rad", "rad/s", "m/s", "s", "fraction"
+    time_s: float | None  # [s] plan time of the worst value (None if not applicable)
+    detail: str  # one human sentence
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"ok": self.ok, "worst": _json_float(self.worst), "limit": _json_float(self.limit),
+                "unit": self.unit, "time_s": _json_float(self.time_s), "detail": self.detail}
+
+
+@dataclass(frozen=True)
+class VerificationReport:
+    """All checks of one plan; ``ok`` when every check passes."""
+
+    checks: tuple[Check, ...]
+    metrics: dict[str, Metric] = field(default_factory=dict)  # flat summary numbers
+
+    @property
+    def ok(self) -> bool:
+        return all(c.ok for c in self.checks)
+
+    @property
+    def failed(self) -> tuple[Check, ...]:
+        return tuple(c for c in self.checks if not c.ok)
+
+    def check(self, name: str) -> Check:
+        """The check called ``name`` (KeyError if there is none)."""
+        for c in self.checks:
+            if c.name == name:
+                return c
+        raise KeyError(f"no check named {name!r}; have {', '.join(c.name for c in self.checks)}")
+
+    def failure_reason(self) -> str:
+        """"" if ok, else "<check name>: <detail>" of the first failing check."""
+        bad = self.failed
+        return f"{bad[0].name}: {bad[0].detail}" if bad else ""
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-able summary: ok, flat metrics, and every check by name (non-finite -> None)."""
+        out: dict[str, Any] = {"ok": self.ok}
+        out.update({k: _json_float(v) for k, v in self.metrics.items()})
+        out["checks"] = {c.name: c.to_dict() for c in self.checks}
+        return out
+
+
+# ---- motion between knots --------------------------------------------------------------------
+
+
+def arc_displacement(theta0: Array, omega: Array, v_forward: Array, v_lateral: Array,
+                     tau: Array) -> tuple[Array, Array]:
+    """World displacement after ``tau`` [s] at constant body velocity and turn rate (broadcasts).
+
+    p(tau) - p(0) = tau * sinc(omega*tau/2) * R(theta0 + omega*tau/2) @ [v_forward, v_lateral].
+    """
+    half = 0.5 * np.asarray(omega, dtype=float) * tau  # [rad]
+    scale = tau * np.sinc(half / np.pi)  # [s]; np.sinc(x) = sin(pi x)/(pi x), 1 at 0
+    mid = theta0 + half  # [rad] chord direction in the body frame's x
+    c, s = np.cos(mid), np.sin(mid)
+    return scale * (c * v_forward - s * v_lateral), scale * (s * v_forward + c * v_lateral)
+
+
+def predicted_knots(plan: Plan) -> tuple[Array, Array, Array, Array]:
+    """Knots 1..N as the controls of intervals 0..N-1 produce them from knots 0..N-1."""
+    _require_consistent(plan)
+    dt = np.diff(plan.t)
+    vf, vl = plan.body_velocity
+    om = plan.controls["omega_base"]
+    th0 = plan.theta_base[:-1]
+    dx, dy = arc_displacement(th0, om, vf, vl, dt)
+    return (plan.x[:-1] + dx, plan.y[:-1] + dy, th0 + om * dt,
+            plan.theta_door[:-1] + plan.controls["omega_door"] * dt)
+
+
+def interpolate(plan: Plan, substeps: int = MIN_SUBSTEPS
+                ) -> tuple[Array, Array, Array, Array, Array]:
+    """Fine grid ``(t, x, y, theta_base, theta_door)``, N*substeps + 1 points.
+
+    Interval k contributes tau = j*dt_k/substeps for j = 0..substeps-1, moving exactly under the
+    controls from knot k; the door angle is linear between its knots. The grid ends with the last
+    knot, so ``out[i][::substeps]`` are the plan's knots.
+    """
+    _require_consistent(plan)
+    if int(substeps) < 1:
+        raise ValueError(f"substeps = {substeps!r} must be >= 1")
+    frac = np.arange(int(substeps)) / int(substeps)  # [-] (S,) fraction of each interval
+    dt = np.diff(plan.t)[:, None]  # [s] (N, 1)
+    tau = dt * frac  # [s] (N, S)
+    vf, vl = plan.body_velocity
+    om = plan.controls["omega_base"][:, None]
+    th0 = plan.theta_base[:-1, None]
+    dx, dy = arc_displacement(th0, om, vf[:, None], vl[:, None], tau)
+    door0 = plan.theta_door[:-1, None]
+    door = door0 + (plan.theta_door[1:, None] - door0) * frac
+
+    def join(inner: Array, last: float) -> Array:
+        return np.append(inner.ravel(), last)
+
+    return (join(plan.t[:-1, None] + tau, plan.t[-1]), join(plan.x[:-1, None] + dx, plan.x[-1]),
+            join(plan.y[:-1, None] + dy, plan.y[-1]), join(th0 + om * tau, plan.theta_base[-1]),
+            join(door, plan.theta_door[-1]))
+
+
+# ---- the verifier ----------------------------------------------------------------------------
+
+
+def verify(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> VerificationReport:
+    """Check ``plan`` against ``scene``; the fine grid uses max(substeps, MIN_SUBSTEPS) sub-steps.
+
+    Raises ValueError only for a structurally broken plan (array lengths, missing controls);
+    every other defect, NaN included, is reported as a failing check.
+    """
+    _require_consistent(plan)
+    results = [
+        check_time(plan),
+        check_start_pose(scene, plan),
+        check_goal(scene, plan),
+        check_door_opened(scene, plan),
+        check_door_range(scene, plan),
+        check_clearance(scene, plan, max(int(substeps), MIN_SUBSTEPS)),
+        check_reach(scene, plan),
+        *check_rate_limits(scene, plan),
+        check_kinematics(scene, plan),
+        check_side_slip(scene, plan),
+        check_bounds(scene, plan, max(int(substeps), MIN_SUBSTEPS)),
+    ]
+    metrics: dict[str, Metric] = {}
+    for _, m in results:
+        metrics.update(m)
+    return VerificationReport(tuple(c for c, _ in results), metrics)
+
+
+Result = tuple[Check, dict[str, Metric]]
+
+
+def check_time(plan: Plan) -> Result:
+    """t finite, strictly increasing, starting at 0; worst = shortest interval [s]."""
+    t = plan.t
+    dt = np.diff(t)
+    k = _worst_index(dt, largest=False)
+    min_dt = float(dt[k])
+    bad_t = np.flatnonzero(~np.isfinite(t))
+    if bad_t.size:
+        detail = f"t[{bad_t[0]}] = {t[bad_t[0]]} is not finite"
+    elif not min_dt > 0.0:
+        detail = f"t[{k + 1}] = {t[k + 1]:.6g} s does not come after t[{k}] = {t[k]:.6g} s"
+    elif abs(t[0]) > TIME_ORIGIN_TOL:
+        detail = f"t[0] = {t[0]:.6g} s, must be 0"
+    else:
+        detail = (f"{plan.n_steps} intervals over {t[-1]:.2f} s, shortest {min_dt:.4g} s "
+                  f"(t[{k}] to t[{k + 1}])")
+    ok = not bad_t.size and min_dt > 0.0 and abs(t[0]) <= TIME_ORIGIN_TOL
+    check = Check("time", bool(ok), min_dt, 0.0, "s", _time(t[k]), detail)
+    return check, {"duration_s": float(t[-1] - t[0]), "min_dt_s": min_dt}
+
+
+def check_start_pose(scene: Scene, plan: Plan) -> Result:
+    """Knot 0 is the scene's start pose, with the door closed; worst = position error [m]."""
+    start, door = scene.start, scene.door
+    pos = math.hypot(plan.x[0] - start.x, plan.y[0] - start.y)
+    heading = abs(float(wrap_angle(plan.theta_base[0] - start.heading)))
+    door_err = abs(float(plan.theta_door[0] - door.closed_angle))
+    problems = []
+    if not pos <= START_POSITION_TOL:
+        problems.append(f"position is {pos:.4g} m from the start "
+                        f"(allowed {START_POSITION_TOL:g} m)")
+    if not heading <= START_HEADING_TOL:
+        problems.append(f"heading is {heading:.4g} rad from the start heading "
+                        f"(allowed {START_HEADING_TOL:g} rad)")
+    if not door_err <= START_DOOR_TOL:
+        problems.append(f"door angle is {door_err:.4g} rad from closed "
+                        f"(allowed {START_DOOR_TOL:g} rad)")
+    if problems:
+        detail = "knot 0 " + "; ".join(problems)
+    else:
+        detail = (f"knot 0 is the start pose (off by {pos:.2g} m, heading {heading:.2g} rad, "
+                  f"door {door_err:.2g} rad)")
+    check = Check("start_pose", not problems, pos, START_POSITION_TOL, "m", _time(plan.t[0]),
+                  detail)
+    return check, {"start_position_error_m": pos, "start_heading_error_rad": heading,
+                   "start_door_error_rad": door_err}
+
+
+def check_goal(scene: Scene, plan: Plan) -> Result:
+    """The final base position is within GOAL_TOL of the goal position (heading not checked)."""
+    dist = math.hypot(plan.x[-1] - scene.goal.x, plan.y[-1] - scene.goal.y)
+    ok = dist <= GOAL_TOL
+    detail = (f"final base position is {dist:.3f} m from the goal at t = {plan.t[-1]:.2f} s "
+              f"(allowed {GOAL_TOL:g} m)")
+    check = Check("goal", bool(ok), dist, GOAL_TOL, "m", _time(plan.t[-1]), detail)
+    return check, {"goal_distance_m": dist}
+
+
+def check_door_opened(scene: Scene, plan: Plan) -> Result:
+    """The door ends at least DOOR_OPEN_FRACTION of its swing open; worst = that fraction."""
+    door = scene.door
+    frac = float((plan.theta_door[-1] - door.closed_angle) / door.swing) + 0.0  # no "-0.0"
+    ok = frac >= DOOR_OPEN_FRACTION
+    detail = (f"door ends {100.0 * frac:.1f}% open "
+              f"(at least {100.0 * DOOR_OPEN_FRACTION:g}% of the swing required)")
+    check = Check("door_opened", bool(ok), frac, DOOR_OPEN_FRACTION, "fraction",
+                  _time(plan.t[-1]), detail)
+    return check, {"final_door_fraction": frac}
+
+
+def check_door_range(scene: Scene, plan: Plan) -> Result:
+    """The door angle stays within its swing at every knot; worst = largest excursion [rad]."""
+    lo, hi = scene.door.angle_range
+    th = plan.theta_door
+    excursion = np.maximum(np.maximum(lo - th, th - hi), 0.0)
+    k = _worst_index(excursion, largest=True)
+    worst = float(excursion[k])
+    ok = worst <= DOOR_RANGE_TOL
+    if ok:
+        detail = f"door angle stays within its swing [{lo:.4f}, {hi:.4f}] rad"
+    else:
+        detail = (f"door angle {th[k]:.4f} rad leaves its swing [{lo:.4f}, {hi:.4f}] rad by "
+                  f"{worst:.4g} rad at t = {plan.t[k]:.2f} s (allowed {DOOR_RANGE_TOL:g} rad)")
+    check = Check("door_range", bool(ok), worst, DOOR_RANGE_TOL, "rad", _time(plan.t[k]), detail)
+    return check, {"max_door_range_violation_rad": worst}
+
+
+def check_clearance(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> Result:
+    """Base disc (no safety margin) vs door panel, walls and obstacles on the fine grid [m].
+
+    The grid is :func:`interpolate` plus each interval's own end point (which differs from the
+    next knot by the kinematic defect).
+    """
+    t, x, y, door_angle = _sample_points(plan, substeps)
+    p = np.column_stack([x, y])
+    r = scene.robot.radius
+    door = scene.door
+    hinge = np.asarray(door.hinge, dtype=float)
+    edge = hinge + door.width * np.column_stack([np.cos(door_angle), np.sin(door_angle)])
+    names = ["door panel", "wall"]
+    clear = [points_segments_distance(p, hinge, edge) - r,
+             np.minimum.reduce([points_segments_distance(p, a, b) - r
+                                for a, b in scene.wall_segments])]
+    for i, o in enumerate(scene.obstacles):
+        names.append(f"obstacles[{i}]")
+        clear.append(np.hypot(x - o.center[0], y - o.center[1]) - r - o.radius)
+    table = np.vstack(clear)  # (kinds, points)
+    flat = _worst_index(table.ravel(), largest=False)
+    kind, i = divmod(flat, table.shape[1])
+    worst = float(table[kind, i])
+    what = names[kind] if kind >= 2 else f"the {names[kind]}"
+    ok = worst >= -CLEARANCE_TOL
+    if not math.isfinite(worst):
+        detail = f"base position or door angle is not finite at t = {t[i]:.2f} s"
+    elif ok:
+        detail = f"closest approach {worst:.3f} m, to {what} at t = {t[i]:.2f} s"
+    else:
+        detail = (f"base overlaps {what} by {-worst:.3f} m at t = {t[i]:.2f} s "
+                  f"(allowed {CLEARANCE_TOL:g} m)")
+
+    def kind_min(rows: list[Array]) -> float | None:
+        return float(np.min(np.vstack(rows))) if rows else None
+
+    check = Check("clearance", bool(ok), worst, -CLEARANCE_TOL, "m", _time(t[i]), detail)
+    return check, {"min_clearance_m": worst, "min_clearance_door_m": kind_min(clear[:1]),
+                   "min_clearance_wall_m": kind_min(clear[1:2]),
+                   "min_clearance_obstacle_m": kind_min(clear[2:])}
+
+
+def check_reach(scene: Scene, plan: Plan) -> Result:
+    """While the door moves, the handle is within [r_min, r_max] of the base centre at both knots.
+
+    worst = largest distance outside the annulus [m] over the knots of moving intervals.
+    """
+    robot, door = scene.robot, scene.door
+    step = np.abs(np.diff(plan.theta_door))
+    moving = ~(step <= DOOR_MOVING_TOL)  # NaN counts as moving
+    knots = np.flatnonzero(np.append(moving, False) | np.insert(moving, 0, False))
+    if knots.size == 0:
+        check = Check("reach", True, 0.0, REACH_TOL, "m", None,
+                      "the door never moves, so no grasp is needed")
+        return check, {"max_reach_violation_m": 0.0, "moving_intervals": 0}
+    handles = np.array([door.handle(a) for a in plan.theta_door[knots]])
+    dist = np.hypot(plan.x[knots] - handles[:, 0], plan.y[knots] - handles[:, 1])
+    margin = np.minimum(dist - robot.r_min, robot.r_max - dist)  # [m] < 0 outside the annulus
+    j = _worst_index(margin, largest=False)
+    worst, k = max(-float(margin[j]), 0.0), int(knots[j])
+    if math.isnan(margin[j]):
+        worst = math.nan
+    ok = worst <= REACH_TOL
+    where = (f"the base centre is {dist[j]:.3f} m from the handle at t = {plan.t[k]:.2f} s "
+             f"(knot {k}) while the door moves")
+    if ok:
+        detail = f"closest to the edge of reach [{robot.r_min:g}, {robot.r_max:g}] m: {where}"
+    else:
+        detail = (f"{where}, outside reach [{robot.r_min:g}, {robot.r_max:g}] m by {worst:.3f} m "
+                  f"(allowed {REACH_TOL:g} m)")
+    check = Check("reach", bool(ok), worst, REACH_TOL, "m", _time(plan.t[k]), detail)
+    return check, {"max_reach_violation_m": worst, "moving_intervals": int(np.sum(moving))}
+
+
+def check_rate_limits(scene: Scene, plan: Plan) -> list[Result]:
+    """Speed, turn rate and door rate within the robot's limits on every interval."""
+    robot = scene.robot
+    vf, vl = plan.body_velocity
+    specs = [
+        ("speed", "speed", np.hypot(vf, vl), robot.max_speed, "m/s", "max_speed",
+         "max_speed_m_s"),
+        ("turn_rate", "|omega_base|", np.abs(plan.controls["omega_base"]), robot.max_turn_rate,
+         "rad/s", "max_turn_rate", "max_turn_rate_rad_s"),
+        ("door_rate", "|omega_door|", np.abs(plan.controls["omega_door"]), robot.max_door_rate,
+         "rad/s", "max_door_rate", "max_door_rate_rad_s"),
+    ]
+    out = []
+    for name, label, values, bound, unit, bound_name, key in specs:
+        limit = bound * (1.0 + RATE_REL_TOL) + RATE_ABS_TOL
+        k = _worst_index(values, largest=True)
+        worst = float(values[k])
+        ok = worst <= limit
+        verb = "within" if ok else "exceeds"
+        detail = (f"{label} {worst:.4g} {unit} over t = [{plan.t[k]:.2f}, {plan.t[k + 1]:.2f}] s "
+                  f"{verb} {bound_name} {bound:g} {unit}")
+        out.append((Check(name, bool(ok), worst, limit, unit, _time(plan.t[k]), detail),
+                    {key: worst}))
+    return out
+
+
+def check_kinematics(scene: Scene, plan: Plan) -> Result:
+    """Knot k+1 is where interval k's controls lead from knot k; worst = position defect [m]."""
+    px, py, pth, pdoor = predicted_knots(plan)
+    pos = np.hypot(px - plan.x[1:], py - plan.y[1:])
+    head = np.abs(pth - plan.theta_base[1:])
+    door = np.abs(pdoor - plan.theta_door[1:])
+    k = _worst_index(pos, largest=True)
+    kh = _worst_index(head, largest=True)
+    kd = _worst_index(door, largest=True)
+    worst, worst_h, worst_d = float(pos[k]), float(head[kh]), float(door[kd])
+    problems = []
+    if plan.drive != scene.robot.drive:
+        problems.append(f"the plan is for drive {plan.drive!r} but the robot's drive is "
+                        f"{scene.robot.drive!r}")
+    if not worst <= KINEMATIC_TOL:
+        problems.append(f"knot {k + 1} is {worst:.4g} m from where the controls of interval {k} "
+                        f"(t = {plan.t[k]:.2f} s) lead (allowed {KINEMATIC_TOL:g} m)")
+    if not worst_h <= HEADING_DEFECT_TOL:
+        problems.append(f"heading at knot {kh + 1} is {worst_h:.4g} rad off theta_base + "
+                        f"omega_base*dt (allowed {HEADING_DEFECT_TOL:g} rad)")
+    if not worst_d <= DOOR_DEFECT_TOL:
+        problems.append(f"door angle at knot {kd + 1} is {worst_d:.4g} rad off theta_door + "
+                        f"omega_door*dt (allowed {DOOR_DEFECT_TOL:g} rad)")
+    if problems:
+        detail = "; ".join(problems)
+    else:
+        detail = (f"knots follow the controls: defects at most {worst:.2g} m, "
+                  f"{worst_h:.2g} rad heading, {worst_d:.2g} rad door")
+    check = Check("kinematics", not problems, worst, KINEMATIC_TOL, "m", _time(plan.t[k]),
+                  detail)
+    return check, {"max_kinematic_defect_m": worst, "max_heading_defect_rad": worst_h,
+                   "max_door_defect_rad": worst_d}
+
+
+def check_side_slip(scene: Scene, plan: Plan) -> Result:
+    """Unicycle only: each knot chord runs along the interval's mean heading [m]."""
+    if scene.robot.drive != "unicycle":
+        check = Check("side_slip", True, 0.0, SIDE_SLIP_TOL, "m", None,
+                      f"not applicable to drive {scene.robot.drive!r}")
+        return check, {"max_side_slip_m": 0.0}
+    dx, dy = np.diff(plan.x), np.diff(plan.y)
+    mean = 0.5 * (plan.theta_base[:-1] + plan.theta_base[1:])
+    slip = np.abs(-np.sin(mean) * dx + np.cos(mean) * dy)
+    k = _worst_index(slip, largest=True)
+    worst = float(slip[k])
+    ok = worst <= SIDE_SLIP_TOL
+    detail = (f"chord of interval {k} (t = [{plan.t[k]:.2f}, {plan.t[k + 1]:.2f}] s) runs "
+              f"{worst:.4g} m sideways of its mean heading (allowed {SIDE_SLIP_TOL:g} m)")
+    check = Check("side_slip", bool(ok), worst, SIDE_SLIP_TOL, "m", _time(plan.t[k]), detail)
+    return check, {"max_side_slip_m": worst}
+
+
+def check_bounds(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> Result:
+    """The base centre stays inside scene.bounds on the fine grid (if bounds are set) [m]."""
+    if scene.bounds is None:
+        check = Check("bounds", True, 0.0, BOUNDS_TOL, "m", None, "the scene sets no bounds")
+        return check, {"max_bounds_violation_m": 0.0}
+    (x0, x1), (y0, y1) = scene.bounds
+    t, x, y, _ = _sample_points(plan, substeps)
+    excursion = np.maximum.reduce([x0 - x, x - x1, y0 - y, y - y1, np.zeros_like(x)])
+    i = _worst_index(excursion, largest=True)
+    worst = float(excursion[i])
+    ok = worst <= BOUNDS_TOL
+    box = f"x in [{x0:g}, {x1:g}], y in [{y0:g}, {y1:g}] m"
+    if ok:
+        detail = f"base centre stays within the bounds {box}"
+    else:
+        detail = (f"base centre ({x[i]:.3f}, {y[i]:.3f}) m leaves the bounds {box} by "
+                  f"{worst:.3f} m at t = {t[i]:.2f} s (allowed {BOUNDS_TOL:g} m)")
+    check = Check("bounds", bool(ok), worst, BOUNDS_TOL, "m", _time(t[i]), detail)
+    return check, {"max_bounds_violation_m": worst}
+
+
+# ---- helpers ---------------------------------------------------------------------------------
+
+
+def _sample_points(plan: Plan, substeps: int) -> tuple[Array, Array, Array, Array]:
+    """(t, x, y, theta_door) of the fine grid plus every interval's integrated end point."""
+    t, x, y, _, door = interpolate(plan, substeps)
+    ex, ey, _, _ = predicted_knots(plan)
+    return (np.concatenate([t, plan.t[1:]]), np.concatenate([x, ex]), np.concatenate([y, ey]),
+            np.concatenate([door, plan.theta_door[1:]]))
+
+
+def _require_consistent(plan: Plan) -> None:
+    """Refuse a plan whose arrays cannot be lined up (a programming error, not a bad plan)."""
+    n1 = len(plan.t)
+    if plan.t.ndim != 1 or n1 < 2:
+        raise ValueError(f"plan.t must be 1-D with at least 2 knots, got shape {plan.t.shape}")
+    for name in STATE_NAMES:
+        if getattr(plan, name).shape != (n1,):
+            raise ValueError(f"plan.{name} has shape {getattr(plan, name).shape}, "
+                             f"expected ({n1},) like plan.t")
+    if plan.drive not in CONTROL_NAMES:
+        raise ValueError(f"plan.drive = {plan.drive!r} must be one of {', '.join(CONTROL_NAMES)}")
+    for name in CONTROL_NAMES[plan.drive]:
+        if name not in plan.controls:
+            raise ValueError(f"plan.controls lacks {name!r} for drive {plan.drive!r}")
+        if plan.controls[name].shape != (n1 - 1,):
+            raise ValueError(f"plan.controls[{name!r}] has shape {plan.controls[name].shape}, "
+                             f"expected ({n1 - 1},): one value per interval")
+
+
+def _worst_index(values: Array, *, largest: bool) -> int:
+    """Index of the worst entry; any non-finite entry counts as worst of all."""
+    bad = np.flatnonzero(~np.isfinite(values))
+    if bad.size:
+        return int(bad[0])
+    return int(np.argmax(values)) if largest else int(np.argmin(values))
+
+
+def _time(t: float) -> float | None:
+    return float(t) if math.isfinite(t) else None
+
+
+def _json_float(v: Metric) -> Metric:
+    """JSON-safe number: ints kept, non-finite floats -> None."""
+    if v is None or isinstance(v, int):
+        return v
+    return float(v) if math.isfinite(v) else None

@@ -1,0 +1,168 @@
+"""plot_plan writes a valid, warning-free PNG for unicycle and omni plans."""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from doorway.plan import Plan
+from doorway.plot import plot_plan
+from doorway.scene import Scene, load_scene
+
+EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "push-left.toml"
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+
+
+def _hermite(times: np.ndarray, points: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Catmull-Rom curve through ``points`` at ``times``, at rest at both ends."""
+    tangents = np.zeros_like(points)
+    tangents[1:-1] = (points[2:] - points[:-2]) / (times[2:] - times[:-2])[:, None]
+    seg = np.clip(np.searchsorted(times, t, side="right") - 1, 0, len(times) - 2)
+    h = times[seg + 1] - times[seg]
+    s = ((t - times[seg]) / h)[:, None]
+    h = h[:, None]
+    return (
+        (2 * s**3 - 3 * s**2 + 1) * points[seg]
+        + (s**3 - 2 * s**2 + s) * h * tangents[seg]
+        + (-2 * s**3 + 3 * s**2) * points[seg + 1]
+        + (s**3 - s**2) * h * tangents[seg + 1]
+    )
+
+
+def synthetic_plan(scene: Scene, *, door_moves: bool = True) -> Plan:
+    """A hand-made push-left traversal: approach, push the door open while holding it, pass."""
+    n = scene.planner.steps
+    t = np.linspace(0.0, scene.planner.duration, n + 1)
+    door = scene.door
+    # door: still until 5 s, a smooth swing to fully open by 13 s
+    s = np.clip((t - 5.0) / 8.0, 0.0, 1.0)
+    fraction = s * s * (3.0 - 2.0 * s) if door_moves else np.zeros_like(t)
+    theta_door = door.closed_angle + door.swing * fraction
+    # base: keyframes chosen to keep the handle within reach while the door moves
+    key_t = np.array([0.0, 1.5, 5.0, 9.0, 13.0, 20.0])
+    key_p = np.array(
+        [
+            [scene.start.x, scene.start.y],
+            [scene.start.x + 0.3, scene.start.y],
+            [-0.6, 0.15],
+            [-0.15, 0.05],
+            [0.45, 0.05],
+            [scene.goal.x, scene.goal.y],
+        ]
+    )
+    p = _hermite(key_t, key_p, t)
+    x, y = p[:, 0], p[:, 1]
+    dt = np.diff(t)
+    dx, dy = np.diff(x), np.diff(y)
+    omega_door = np.diff(theta_door) / dt
+
+    if scene.robot.drive == "unicycle":
+        theta_base = np.arctan2(np.gradient(y), np.gradient(x))  # direction of travel
+        theta_base[0], theta_base[-1] = scene.start.heading, scene.goal.heading
+        theta_base = np.unwrap(theta_base)
+        mid = 0.5 * (theta_base[:-1] + theta_base[1:])
+        controls = {
+            "v": (np.cos(mid) * dx + np.sin(mid) * dy) / dt,
+            "omega_base": np.diff(theta_base) / dt,
+            "omega_door": omega_door,
+        }
+    else:
+        theta_base = 0.35 * np.sin(math.pi * t / t[-1])
+        mid = 0.5 * (theta_base[:-1] + theta_base[1:])
+        wx, wy = dx / dt, dy / dt
+        controls = {
+            "vx": np.cos(mid) * wx + np.sin(mid) * wy,
+            "vy": -np.sin(mid) * wx + np.cos(mid) * wy,
+            "omega_base": np.diff(theta_base) / dt,
+            "omega_door": omega_door,
+        }
+    return Plan(
+        scene=scene.name,
+        status="solved",
+        drive=scene.robot.drive,
+        door_type=scene.door_type,
+        t=t,
+        x=x,
+        y=y,
+        theta_base=theta_base,
+        theta_door=theta_door,
+        controls=controls,
+    )
+
+
+@pytest.fixture(scope="module")
+def scene() -> Scene:
+    return load_scene(EXAMPLE)
+
+
+def _check_png(path: Path) -> None:
+    assert path.is_file()
+    data = path.read_bytes()
+    assert data[:8] == PNG_SIGNATURE
+    assert len(data) > 20_000
+
+
+@pytest.mark.parametrize("drive", ["unicycle", "omni"])
+def test_plot_plan_writes_png_without_warnings(scene: Scene, drive: str, tmp_path: Path) -> None:
+    scene = replace(scene, robot=replace(scene.robot, drive=drive))
+    plan = synthetic_plan(scene)
+    assert set(plan.controls) >= {"omega_base", "omega_door"}
+    target = tmp_path / "sub" / f"plan-{drive}.png"
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        written = plot_plan(scene, plan, target)
+    assert written == target
+    _check_png(target)
+
+
+def test_plot_plan_static_door_straight_segments_and_title(scene: Scene, tmp_path: Path) -> None:
+    plan = synthetic_plan(scene, door_moves=False)
+    plan.status = "failed"
+    target = tmp_path / "static.png"
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        written = plot_plan(scene, plan, str(target), title="door never moves", substeps=1)
+    assert written == target
+    _check_png(target)
+
+
+@pytest.mark.parametrize("drive", ["unicycle", "omni"])
+def test_base_path_between_knots_follows_the_constant_control_arc(drive: str) -> None:
+    from doorway.plot import _resample
+
+    # constant controls: the base centre moves on one circle (centre and radius known)
+    n, dt, v, lateral, omega = 8, 0.5, 0.4, 0.15 if drive == "omni" else 0.0, 0.6
+    t = np.arange(n + 1) * dt
+    theta = omega * t
+    # centre of the circle for body velocity (v, lateral) and turn rate omega, start at origin
+    centre = np.array([-lateral, v]) / omega
+    offset = -centre
+    x = centre[0] + np.cos(theta) * offset[0] - np.sin(theta) * offset[1]
+    y = centre[1] + np.sin(theta) * offset[0] + np.cos(theta) * offset[1]
+    names = ("v",) if drive == "unicycle" else ("vx", "vy")
+    speeds = (v,) if drive == "unicycle" else (v, lateral)
+    controls = {k: np.full(n, s) for k, s in zip(names, speeds, strict=True)}
+    controls |= {"omega_base": np.full(n, omega), "omega_door": np.zeros(n)}
+    plan = Plan(
+        scene="arc",
+        status="solved",
+        drive=drive,
+        door_type="push",
+        t=t,
+        x=x,
+        y=y,
+        theta_base=theta,
+        theta_door=np.zeros(n + 1),
+        controls=controls,
+    )
+    fine = _resample(plan, 7)
+    assert len(fine.t) == 7 * n + 1
+    radius = np.hypot(fine.x - centre[0], fine.y - centre[1])
+    np.testing.assert_allclose(radius, np.hypot(*centre), atol=1e-12)
+    np.testing.assert_allclose(fine.theta_base, omega * fine.t, atol=1e-12)
+    np.testing.assert_allclose(fine.x[::7], x, atol=1e-12)
