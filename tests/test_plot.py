@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from doorway.plan import Plan
-from doorway.plot import plot_plan
+from doorway.plot import _resample, plot_plan
 from doorway.scene import Scene, load_scene
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "push-left.toml"
@@ -133,8 +133,6 @@ def test_plot_plan_static_door_straight_segments_and_title(scene: Scene, tmp_pat
 
 @pytest.mark.parametrize("drive", ["unicycle", "omni"])
 def test_base_path_between_knots_follows_the_constant_control_arc(drive: str) -> None:
-    from doorway.plot import _resample
-
     # constant controls: the base centre moves on one circle (centre and radius known)
     n, dt, v, lateral, omega = 8, 0.5, 0.4, 0.15 if drive == "omni" else 0.0, 0.6
     t = np.arange(n + 1) * dt

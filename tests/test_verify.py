@@ -13,6 +13,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from doorway.exceptions import PlanFileError
 from doorway.plan import Plan
 from doorway.scene import Obstacle, Scene, load_scene
 from doorway.verify import (
@@ -53,8 +54,9 @@ class Segment:
     vy: float = 0.0  # [m/s] lateral, omni only
 
 
-def exact_step(x: float, y: float, th: float, vf: float, vl: float, om: float, dt: float
-               ) -> tuple[float, float, float]:
+def exact_step(
+    x: float, y: float, th: float, vf: float, vl: float, om: float, dt: float
+) -> tuple[float, float, float]:
     """Closed-form motion under constant body velocity (written independently of the verifier)."""
     if om == 0.0:
         c, s = math.cos(th), math.sin(th)
@@ -64,23 +66,30 @@ def exact_step(x: float, y: float, th: float, vf: float, vl: float, om: float, d
     return x + (dsin * vf + dcos * vl) / om, y + (-dcos * vf + dsin * vl) / om, th1
 
 
-def euler_step(x: float, y: float, th: float, vf: float, vl: float, om: float, dt: float
-               ) -> tuple[float, float, float]:
+def euler_step(
+    x: float, y: float, th: float, vf: float, vl: float, om: float, dt: float
+) -> tuple[float, float, float]:
     c, s = math.cos(th), math.sin(th)
     return x + dt * (c * vf - s * vl), y + dt * (s * vf + c * vl), th + om * dt
 
 
-def build_plan(scene: Scene, segments: list[Segment], *, drive: str = "unicycle",
-               start: tuple[float, float, float, float] | None = None,
-               step=exact_step) -> Plan:
+def build_plan(
+    scene: Scene,
+    segments: list[Segment],
+    *,
+    drive: str = "unicycle",
+    start: tuple[float, float, float, float] | None = None,
+    step=exact_step,
+) -> Plan:
     """Integrate ``segments`` from ``start`` (default: scene start, door closed) into a Plan."""
     if start is None:
         start = (scene.start.x, scene.start.y, scene.start.heading, scene.door.closed_angle)
     x, y, th, door = start
     t = 0.0
     rows = [(t, x, y, th, door)]
-    controls: dict[str, list[float]] = {k: [] for k in
-                                        (("v",) if drive == "unicycle" else ("vx", "vy"))}
+    controls: dict[str, list[float]] = {
+        k: [] for k in (("v",) if drive == "unicycle" else ("vx", "vy"))
+    }
     controls.update(omega_base=[], omega_door=[])
     for seg in segments:
         dt = seg.duration / seg.steps
@@ -97,9 +106,18 @@ def build_plan(scene: Scene, segments: list[Segment], *, drive: str = "unicycle"
             controls["omega_base"].append(seg.omega)
             controls["omega_door"].append(seg.door_rate)
     tt, xx, yy, hh, dd = (np.array(c) for c in zip(*rows, strict=True))
-    return Plan(scene=scene.name, status="solved", drive=drive, door_type=scene.door_type,
-                t=tt, x=xx, y=yy, theta_base=hh, theta_door=dd,
-                controls={k: np.array(v) for k, v in controls.items()})
+    return Plan(
+        scene=scene.name,
+        status="solved",
+        drive=drive,
+        door_type=scene.door_type,
+        t=tt,
+        x=xx,
+        y=yy,
+        theta_base=hh,
+        theta_door=dd,
+        controls={k: np.array(v) for k, v in controls.items()},
+    )
 
 
 def with_states(plan: Plan, **arrays: np.ndarray) -> Plan:
@@ -147,9 +165,21 @@ def straight_plan(scene: Scene, v: float = 0.18, duration: float = 20.0, steps: 
 # ---- the report ------------------------------------------------------------------------------
 
 
-EXPECTED_CHECKS = ("time", "start_pose", "goal", "door_opened", "door_range", "clearance",
-                   "reach", "speed", "turn_rate", "door_rate", "kinematics", "side_slip",
-                   "bounds")
+EXPECTED_CHECKS = (
+    "time",
+    "start_pose",
+    "goal",
+    "door_opened",
+    "door_range",
+    "clearance",
+    "reach",
+    "speed",
+    "turn_rate",
+    "door_rate",
+    "kinematics",
+    "side_slip",
+    "bounds",
+)
 
 
 def test_good_plan_passes_every_check() -> None:
@@ -337,13 +367,27 @@ def test_to_dict_is_json(tmp_path: Path) -> None:  # (h)
         text = json.dumps(d, allow_nan=False)
         back = json.loads(text)
         assert back["ok"] is report.ok
-        for key in ("min_clearance_m", "min_clearance_door_m", "min_clearance_wall_m",
-                    "min_clearance_obstacle_m", "max_reach_violation_m", "goal_distance_m",
-                    "max_side_slip_m", "max_kinematic_defect_m", "final_door_fraction"):
+        for key in (
+            "min_clearance_m",
+            "min_clearance_door_m",
+            "min_clearance_wall_m",
+            "min_clearance_obstacle_m",
+            "max_reach_violation_m",
+            "goal_distance_m",
+            "max_side_slip_m",
+            "max_kinematic_defect_m",
+            "final_door_fraction",
+        ):
             assert key in back
         assert set(back["checks"]) == set(EXPECTED_CHECKS)
-        assert set(back["checks"]["clearance"]) == {"ok", "worst", "limit", "unit", "time_s",
-                                                   "detail"}
+        assert set(back["checks"]["clearance"]) == {
+            "ok",
+            "worst",
+            "limit",
+            "unit",
+            "time_s",
+            "detail",
+        }
     plan = good_plan(scene)
     plan.verification = verify(scene, plan).to_dict()
     json.dumps(plan.to_json_dict(), allow_nan=False)
@@ -359,8 +403,9 @@ def test_report_types() -> None:
 
 def test_malformed_plan_is_refused() -> None:
     plan = straight_plan(push_left())
-    with pytest.raises(ValueError, match="theta_door"):
-        verify(push_left(), with_states(plan, theta_door=plan.theta_door[:-1]))
+    # the Plan record itself refuses arrays of inconsistent length
+    with pytest.raises(PlanFileError, match="theta_door"):
+        with_states(plan, theta_door=plan.theta_door[:-1])
     with pytest.raises(ValueError, match="substeps"):
         interpolate(plan, 0)
 
@@ -372,47 +417,79 @@ speeds = st.floats(-0.8, 0.8)
 
 
 @settings(max_examples=60, deadline=None)
-@given(drive=st.sampled_from(["unicycle", "omni"]), heading=st.floats(-10.0, 10.0),
-       v=speeds, vy=speeds, omega=turn_rates, door_rate=st.floats(-0.6, 0.6),
-       dt=st.floats(0.01, 1.0), coarse_steps=st.integers(1, 4), substeps=st.integers(1, 12))
-def test_interpolate_reproduces_exactly_integrated_knots(drive: str, heading: float, v: float,
-                                                         vy: float, omega: float,
-                                                         door_rate: float, dt: float,
-                                                         coarse_steps: int,
-                                                         substeps: int) -> None:  # (g)
+@given(
+    drive=st.sampled_from(["unicycle", "omni"]),
+    heading=st.floats(-10.0, 10.0),
+    v=speeds,
+    vy=speeds,
+    omega=turn_rates,
+    door_rate=st.floats(-0.6, 0.6),
+    dt=st.floats(0.01, 1.0),
+    coarse_steps=st.integers(1, 4),
+    substeps=st.integers(1, 12),
+)
+def test_interpolate_reproduces_exactly_integrated_knots(
+    drive: str,
+    heading: float,
+    v: float,
+    vy: float,
+    omega: float,
+    door_rate: float,
+    dt: float,
+    coarse_steps: int,
+    substeps: int,
+) -> None:  # (g)
     scene = push_left()
     vy = vy if drive == "omni" else 0.0
     start = (0.3, -0.7, heading, 1.0)
     n_fine = coarse_steps * substeps
-    fine = build_plan(scene, [Segment(dt * n_fine, n_fine, v, omega, door_rate, vy)],
-                      drive=drive, start=start)
-    coarse = build_plan(scene, [Segment(dt * n_fine, coarse_steps, v, omega, door_rate, vy)],
-                        drive=drive, start=start)
+    fine = build_plan(
+        scene, [Segment(dt * n_fine, n_fine, v, omega, door_rate, vy)], drive=drive, start=start
+    )
+    coarse = build_plan(
+        scene,
+        [Segment(dt * n_fine, coarse_steps, v, omega, door_rate, vy)],
+        drive=drive,
+        start=start,
+    )
     got = interpolate(coarse, substeps)
     want = (fine.t, fine.x, fine.y, fine.theta_base, fine.theta_door)
     for g, w in zip(got, want, strict=True):
         assert g.shape == w.shape
         np.testing.assert_allclose(g, w, rtol=0.0, atol=1e-9)
-    for g, w in zip(predicted_knots(coarse), (coarse.x, coarse.y, coarse.theta_base,
-                                               coarse.theta_door), strict=True):
+    for g, w in zip(
+        predicted_knots(coarse),
+        (coarse.x, coarse.y, coarse.theta_base, coarse.theta_door),
+        strict=True,
+    ):
         np.testing.assert_allclose(g, w[1:], rtol=0.0, atol=1e-9)
 
 
 def rotated(plan: Plan, angle: float, shift: tuple[float, float]) -> Plan:
     c, s = math.cos(angle), math.sin(angle)
-    return replace(plan, x=c * plan.x - s * plan.y + shift[0],
-                   y=s * plan.x + c * plan.y + shift[1],
-                   theta_base=plan.theta_base + angle, theta_door=plan.theta_door + angle)
+    return replace(
+        plan,
+        x=c * plan.x - s * plan.y + shift[0],
+        y=s * plan.x + c * plan.y + shift[1],
+        theta_base=plan.theta_base + angle,
+        theta_door=plan.theta_door + angle,
+    )
 
 
 def random_plan(scene: Scene, seed: int) -> Plan:
     """Random exactly-integrated controls, some of them over the limits, some plans slipping."""
     rng = np.random.default_rng(seed)
-    segments = [Segment(float(rng.uniform(0.2, 2.0)), int(rng.integers(1, 6)),
-                        v=float(rng.uniform(-0.7, 0.7)), omega=float(rng.uniform(-1.2, 1.2)),
-                        door_rate=float(rng.choice([0.0, rng.uniform(-0.7, 0.7)])),
-                        vy=float(rng.uniform(-0.5, 0.5)))
-                for _ in range(int(rng.integers(1, 8)))]
+    segments = [
+        Segment(
+            float(rng.uniform(0.2, 2.0)),
+            int(rng.integers(1, 6)),
+            v=float(rng.uniform(-0.7, 0.7)),
+            omega=float(rng.uniform(-1.2, 1.2)),
+            door_rate=float(rng.choice([0.0, rng.uniform(-0.7, 0.7)])),
+            vy=float(rng.uniform(-0.5, 0.5)),
+        )
+        for _ in range(int(rng.integers(1, 8)))
+    ]
     drive = scene.robot.drive
     step = euler_step if rng.random() < 0.3 else exact_step
     plan = build_plan(scene, segments, drive=drive, step=step)
@@ -422,10 +499,17 @@ def random_plan(scene: Scene, seed: int) -> Plan:
 
 
 @settings(max_examples=40, deadline=None)
-@given(angle=st.floats(-math.pi, math.pi), sx=st.floats(-5.0, 5.0), sy=st.floats(-5.0, 5.0),
-       seed=st.integers(0, 2**32 - 1), use_omni=st.booleans(), hand_made=st.booleans())
-def test_checks_are_invariant_under_rigid_motion(angle: float, sx: float, sy: float, seed: int,
-                                                 use_omni: bool, hand_made: bool) -> None:  # (g)
+@given(
+    angle=st.floats(-math.pi, math.pi),
+    sx=st.floats(-5.0, 5.0),
+    sy=st.floats(-5.0, 5.0),
+    seed=st.integers(0, 2**32 - 1),
+    use_omni=st.booleans(),
+    hand_made=st.booleans(),
+)
+def test_checks_are_invariant_under_rigid_motion(
+    angle: float, sx: float, sy: float, seed: int, use_omni: bool, hand_made: bool
+) -> None:  # (g)
     scene = replace(push_left(), bounds=None)
     if hand_made:
         plan = good_plan(scene)

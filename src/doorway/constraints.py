@@ -31,10 +31,24 @@ def handle_distance_sq(p_base: Vec, theta_door: Vec, door: Door) -> Vec:
     return ca.dot(diff, diff)
 
 
-def manipulation_penalty(d_sq: Vec, omega_door: Vec, r_min: float, r_max: float) -> Vec:
-    """C_manip of paper eq. 6, exactly as written (non-smooth max and abs)."""
-    outside = ca.fmax(0.0, d_sq - r_max**2) + ca.fmax(0.0, r_min**2 - d_sq)
-    return outside * ca.fabs(omega_door)
+def manipulation_penalty(d_sq: Vec, omega_door: Vec, r_min: float, r_max: float,
+                         smoothing: float = 0.0) -> Vec:
+    """C_manip of paper eq. 6.
+
+    With ``smoothing == 0`` exactly as written (non-smooth max and abs). With ``smoothing = eps``
+    > 0, max(0, z) -> (z + sqrt(z^2 + eps^2)) / 2 and |w| -> sqrt(w^2 + eps^2) - eps, which are
+    twice differentiable and within eps of the originals.
+    """
+    if smoothing <= 0.0:
+        outside = ca.fmax(0.0, d_sq - r_max**2) + ca.fmax(0.0, r_min**2 - d_sq)
+        return outside * ca.fabs(omega_door)
+    eps = smoothing
+
+    def smooth_max0(z: Vec) -> Vec:
+        return 0.5 * (z + ca.sqrt(z**2 + eps**2))
+
+    outside = smooth_max0(d_sq - r_max**2) + smooth_max0(r_min**2 - d_sq)
+    return outside * (ca.sqrt(omega_door**2 + eps**2) - eps)
 
 
 def paper_closest_point(p: Vec, a: Vec, b: Vec) -> Vec:

@@ -6,7 +6,7 @@ Each field is one departure from the paper, so each can be switched alone and me
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 
 @dataclass(frozen=True)
@@ -32,6 +32,7 @@ class Formulation:
     guess: str  # "straight" (paper-style line) or "three-phase" (collision-free)
     midpoint_clearance: bool  # also keep clearance at each interval's midpoint
     terminal: str  # "quadratic" (paper Q_f) or "constrained" (hard goal + door, heading in cost)
+    penalty_smoothing: float = 0.0  # eps of the smoothed max/abs in C_manip (0: paper's exact)
     weights: Weights = Weights()
 
 
@@ -45,6 +46,21 @@ ROBUST = Formulation(
     guess="three-phase", midpoint_clearance=True, terminal="constrained")
 
 FORMULATIONS = {f.name: f for f in (PAPER, ROBUST)}
+
+# Intermediate variants, one departure at a time, measured in benchmarks/formulations.py.
+ABLATIONS = {
+    "paper": PAPER,
+    "paper+smooth": replace(PAPER, name="paper+smooth", clearance="clamped",
+                            penalty_smoothing=1e-3),
+    "paper+guess": replace(PAPER, name="paper+guess", guess="three-phase"),
+    "paper+smooth+guess": replace(PAPER, name="paper+smooth+guess", clearance="clamped",
+                                  penalty_smoothing=1e-3, guess="three-phase"),
+    "paper+smooth+guess+exact": replace(PAPER, name="paper+smooth+guess+exact",
+                                        clearance="clamped", penalty_smoothing=1e-3,
+                                        guess="three-phase", dynamics="exact",
+                                        door_segment="panel"),
+    "robust": ROBUST,
+}
 
 GOAL_BOX = 0.02  # [m] half-width of the terminal position box (robust)
 PHASE_DT_RANGE = (0.25, 1.6)  # [-] each phase's step may shrink/stretch to this times T/N

@@ -48,6 +48,15 @@ class Plan:
         for name in ("t", *STATE_NAMES):
             setattr(self, name, np.asarray(getattr(self, name), dtype=float))
         self.controls = {k: np.asarray(v, dtype=float) for k, v in self.controls.items()}
+        n1 = len(self.t)
+        for name in STATE_NAMES:
+            if len(getattr(self, name)) != n1:
+                raise PlanFileError(f"plan '{self.scene}': {name} has {len(getattr(self, name))} "
+                                    f"values but t has {n1}; states need N+1 values")
+        for name, values in self.controls.items():
+            if len(values) != n1 - 1:
+                raise PlanFileError(f"plan '{self.scene}': controls.{name} has {len(values)} "
+                                    f"values; expected N = {n1 - 1}")
 
     @property
     def n_steps(self) -> int:
@@ -107,7 +116,7 @@ class Plan:
             return data[key]
 
         drive = need("drive")
-        if drive not in CONTROL_NAMES:
+        if not isinstance(drive, str) or drive not in CONTROL_NAMES:
             raise PlanFileError(f"{source}: drive = {drive!r} must be 'unicycle' or 'omni'")
         arrays = {}
         for key in ("t", *STATE_NAMES):
@@ -130,11 +139,17 @@ class Plan:
             if len(controls[key]) != n1 - 1:
                 raise PlanFileError(f"{source}: controls.{key} has {len(controls[key])} values; "
                                     f"expected N = {n1 - 1}")
+        solve_time = data.get("solve_time_s", 0.0)
+        if isinstance(solve_time, bool) or not isinstance(solve_time, int | float):
+            raise PlanFileError(f"{source}: solve_time_s = {solve_time!r} must be a number")
+        solver = data.get("solver") or {}
+        if not isinstance(solver, dict):
+            raise PlanFileError(f"{source}: solver = {solver!r} must be an object")
         return cls(scene=str(data.get("scene", "")), status=str(need("status")), drive=drive,
                    door_type=str(data.get("door_type", "")), controls=controls,
-                   solve_time_s=float(data.get("solve_time_s", 0.0)),
+                   solve_time_s=float(solve_time),
                    formulation=str(data.get("formulation", "")),
-                   solver=dict(data.get("solver") or {}),
+                   solver=dict(solver),
                    verification=data.get("verification"),
                    message=str(data.get("message", "")), **arrays)
 
@@ -173,6 +188,9 @@ def load_plan(path: str | Path) -> Plan:
         text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise PlanFileError(f"{path}: cannot read plan file ({exc.strerror})") from exc
+    except UnicodeDecodeError as exc:
+        raise PlanFileError(f"{path}: cannot read plan file: not UTF-8 text ({exc.reason} "
+                            f"at byte {exc.start})") from exc
     try:
         data = json.loads(text)
     except json.JSONDecodeError as exc:

@@ -41,7 +41,7 @@ def plan(scene: Scene, *, formulation: str | Formulation | None = None, solver: 
                     door_type=scene.door_type, t=[0.0, 0.0], x=[scene.start.x] * 2,
                     y=[scene.start.y] * 2, theta_base=[scene.start.heading] * 2,
                     theta_door=[scene.door.closed_angle] * 2,
-                    controls={k: [0.0] for k in controls_names},
+                    controls={k: [0.0] for k in controls_names},  # one empty interval
                     solve_time_s=time.perf_counter() - t0, formulation=form.name,
                     solver={"name": backend, "return_status": "not_run", "iterations": 0},
                     message=str(exc))

@@ -297,6 +297,9 @@ def load_scene(path: str | Path) -> Scene:
     except OSError as exc:
         raise SceneError(f"{path}: cannot read scene file ({exc.strerror}); "
                          "check the path") from exc
+    except UnicodeDecodeError as exc:
+        raise SceneError(f"{path}: cannot read scene file: not UTF-8 text ({exc.reason} "
+                         f"at byte {exc.start})") from exc
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -439,7 +442,9 @@ def dumps_toml(data: Mapping[str, Any]) -> str:
         if isinstance(v, float):
             return repr(v)
         if isinstance(v, str):
-            return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+            v = v.replace("\\", "\\\\").replace('"', '\\"')  # control chars are illegal raw
+            v = "".join(f"\\u{ord(c):04x}" if ord(c) < 0x20 or ord(c) == 0x7F else c for c in v)
+            return '"' + v + '"'
         if isinstance(v, list | tuple):
             return "[" + ", ".join(value(x) for x in v) + "]"
         raise TypeError(f"cannot write {type(v).__name__} to TOML")

@@ -165,7 +165,7 @@ def build_nlp(scene: Scene, guess: Guess, form: Formulation) -> NLP:
         if form.reach == "penalty":
             d_sq = handle_distance_sq(xk[:2], xk[3], door)
             cost += wts.manipulation * manipulation_penalty(
-                d_sq, model.door_rate(uk), robot.r_min, robot.r_max)
+                d_sq, model.door_rate(uk), robot.r_min, robot.r_max, form.penalty_smoothing)
         if u_prev is not None and wts.smoothness:
             du = uk - u_prev
             cost += wts.smoothness * ca.dot(du, du)

@@ -57,8 +57,14 @@ class Check:
     detail: str  # one human sentence
 
     def to_dict(self) -> dict[str, Any]:
-        return {"ok": self.ok, "worst": _json_float(self.worst), "limit": _json_float(self.limit),
-                "unit": self.unit, "time_s": _json_float(self.time_s), "detail": self.detail}
+        return {
+            "ok": self.ok,
+            "worst": _json_float(self.worst),
+            "limit": _json_float(self.limit),
+            "unit": self.unit,
+            "time_s": _json_float(self.time_s),
+            "detail": self.detail,
+        }
 
 
 @dataclass(frozen=True)
@@ -84,7 +90,7 @@ class VerificationReport:
         raise KeyError(f"no check named {name!r}; have {', '.join(c.name for c in self.checks)}")
 
     def failure_reason(self) -> str:
-        """"" if ok, else "<check name>: <detail>" of the first failing check."""
+        """The empty string if ok, else "<check name>: <detail>" of the first failing check."""
         bad = self.failed
         return f"{bad[0].name}: {bad[0].detail}" if bad else ""
 
@@ -99,8 +105,9 @@ class VerificationReport:
 # ---- motion between knots --------------------------------------------------------------------
 
 
-def arc_displacement(theta0: Array, omega: Array, v_forward: Array, v_lateral: Array,
-                     tau: Array) -> tuple[Array, Array]:
+def arc_displacement(
+    theta0: Array, omega: Array, v_forward: Array, v_lateral: Array, tau: Array
+) -> tuple[Array, Array]:
     """World displacement after ``tau`` [s] at constant body velocity and turn rate (broadcasts).
 
     p(tau) - p(0) = tau * sinc(omega*tau/2) * R(theta0 + omega*tau/2) @ [v_forward, v_lateral].
@@ -120,12 +127,17 @@ def predicted_knots(plan: Plan) -> tuple[Array, Array, Array, Array]:
     om = plan.controls["omega_base"]
     th0 = plan.theta_base[:-1]
     dx, dy = arc_displacement(th0, om, vf, vl, dt)
-    return (plan.x[:-1] + dx, plan.y[:-1] + dy, th0 + om * dt,
-            plan.theta_door[:-1] + plan.controls["omega_door"] * dt)
+    return (
+        plan.x[:-1] + dx,
+        plan.y[:-1] + dy,
+        th0 + om * dt,
+        plan.theta_door[:-1] + plan.controls["omega_door"] * dt,
+    )
 
 
-def interpolate(plan: Plan, substeps: int = MIN_SUBSTEPS
-                ) -> tuple[Array, Array, Array, Array, Array]:
+def interpolate(
+    plan: Plan, substeps: int = MIN_SUBSTEPS
+) -> tuple[Array, Array, Array, Array, Array]:
     """Fine grid ``(t, x, y, theta_base, theta_door)``, N*substeps + 1 points.
 
     Interval k contributes tau = j*dt_k/substeps for j = 0..substeps-1, moving exactly under the
@@ -148,9 +160,13 @@ def interpolate(plan: Plan, substeps: int = MIN_SUBSTEPS
     def join(inner: Array, last: float) -> Array:
         return np.append(inner.ravel(), last)
 
-    return (join(plan.t[:-1, None] + tau, plan.t[-1]), join(plan.x[:-1, None] + dx, plan.x[-1]),
-            join(plan.y[:-1, None] + dy, plan.y[-1]), join(th0 + om * tau, plan.theta_base[-1]),
-            join(door, plan.theta_door[-1]))
+    return (
+        join(plan.t[:-1, None] + tau, plan.t[-1]),
+        join(plan.x[:-1, None] + dx, plan.x[-1]),
+        join(plan.y[:-1, None] + dy, plan.y[-1]),
+        join(th0 + om * tau, plan.theta_base[-1]),
+        join(door, plan.theta_door[-1]),
+    )
 
 
 # ---- the verifier ----------------------------------------------------------------------------
@@ -199,8 +215,10 @@ def check_time(plan: Plan) -> Result:
     elif abs(t[0]) > TIME_ORIGIN_TOL:
         detail = f"t[0] = {t[0]:.6g} s, must be 0"
     else:
-        detail = (f"{plan.n_steps} intervals over {t[-1]:.2f} s, shortest {min_dt:.4g} s "
-                  f"(t[{k}] to t[{k + 1}])")
+        detail = (
+            f"{plan.n_steps} intervals over {t[-1]:.2f} s, shortest {min_dt:.4g} s "
+            f"(t[{k}] to t[{k + 1}])"
+        )
     ok = not bad_t.size and min_dt > 0.0 and abs(t[0]) <= TIME_ORIGIN_TOL
     check = Check("time", bool(ok), min_dt, 0.0, "s", _time(t[k]), detail)
     return check, {"duration_s": float(t[-1] - t[0]), "min_dt_s": min_dt}
@@ -214,31 +232,43 @@ def check_start_pose(scene: Scene, plan: Plan) -> Result:
     door_err = abs(float(plan.theta_door[0] - door.closed_angle))
     problems = []
     if not pos <= START_POSITION_TOL:
-        problems.append(f"position is {pos:.4g} m from the start "
-                        f"(allowed {START_POSITION_TOL:g} m)")
+        problems.append(
+            f"position is {pos:.4g} m from the start (allowed {START_POSITION_TOL:g} m)"
+        )
     if not heading <= START_HEADING_TOL:
-        problems.append(f"heading is {heading:.4g} rad from the start heading "
-                        f"(allowed {START_HEADING_TOL:g} rad)")
+        problems.append(
+            f"heading is {heading:.4g} rad from the start heading "
+            f"(allowed {START_HEADING_TOL:g} rad)"
+        )
     if not door_err <= START_DOOR_TOL:
-        problems.append(f"door angle is {door_err:.4g} rad from closed "
-                        f"(allowed {START_DOOR_TOL:g} rad)")
+        problems.append(
+            f"door angle is {door_err:.4g} rad from closed (allowed {START_DOOR_TOL:g} rad)"
+        )
     if problems:
         detail = "knot 0 " + "; ".join(problems)
     else:
-        detail = (f"knot 0 is the start pose (off by {pos:.2g} m, heading {heading:.2g} rad, "
-                  f"door {door_err:.2g} rad)")
-    check = Check("start_pose", not problems, pos, START_POSITION_TOL, "m", _time(plan.t[0]),
-                  detail)
-    return check, {"start_position_error_m": pos, "start_heading_error_rad": heading,
-                   "start_door_error_rad": door_err}
+        detail = (
+            f"knot 0 is the start pose (off by {pos:.2g} m, heading {heading:.2g} rad, "
+            f"door {door_err:.2g} rad)"
+        )
+    check = Check(
+        "start_pose", not problems, pos, START_POSITION_TOL, "m", _time(plan.t[0]), detail
+    )
+    return check, {
+        "start_position_error_m": pos,
+        "start_heading_error_rad": heading,
+        "start_door_error_rad": door_err,
+    }
 
 
 def check_goal(scene: Scene, plan: Plan) -> Result:
     """The final base position is within GOAL_TOL of the goal position (heading not checked)."""
     dist = math.hypot(plan.x[-1] - scene.goal.x, plan.y[-1] - scene.goal.y)
     ok = dist <= GOAL_TOL
-    detail = (f"final base position is {dist:.3f} m from the goal at t = {plan.t[-1]:.2f} s "
-              f"(allowed {GOAL_TOL:g} m)")
+    detail = (
+        f"final base position is {dist:.3f} m from the goal at t = {plan.t[-1]:.2f} s "
+        f"(allowed {GOAL_TOL:g} m)"
+    )
     check = Check("goal", bool(ok), dist, GOAL_TOL, "m", _time(plan.t[-1]), detail)
     return check, {"goal_distance_m": dist}
 
@@ -248,10 +278,13 @@ def check_door_opened(scene: Scene, plan: Plan) -> Result:
     door = scene.door
     frac = float((plan.theta_door[-1] - door.closed_angle) / door.swing) + 0.0  # no "-0.0"
     ok = frac >= DOOR_OPEN_FRACTION
-    detail = (f"door ends {100.0 * frac:.1f}% open "
-              f"(at least {100.0 * DOOR_OPEN_FRACTION:g}% of the swing required)")
-    check = Check("door_opened", bool(ok), frac, DOOR_OPEN_FRACTION, "fraction",
-                  _time(plan.t[-1]), detail)
+    detail = (
+        f"door ends {100.0 * frac:.1f}% open "
+        f"(at least {100.0 * DOOR_OPEN_FRACTION:g}% of the swing required)"
+    )
+    check = Check(
+        "door_opened", bool(ok), frac, DOOR_OPEN_FRACTION, "fraction", _time(plan.t[-1]), detail
+    )
     return check, {"final_door_fraction": frac}
 
 
@@ -266,8 +299,10 @@ def check_door_range(scene: Scene, plan: Plan) -> Result:
     if ok:
         detail = f"door angle stays within its swing [{lo:.4f}, {hi:.4f}] rad"
     else:
-        detail = (f"door angle {th[k]:.4f} rad leaves its swing [{lo:.4f}, {hi:.4f}] rad by "
-                  f"{worst:.4g} rad at t = {plan.t[k]:.2f} s (allowed {DOOR_RANGE_TOL:g} rad)")
+        detail = (
+            f"door angle {th[k]:.4f} rad leaves its swing [{lo:.4f}, {hi:.4f}] rad by "
+            f"{worst:.4g} rad at t = {plan.t[k]:.2f} s (allowed {DOOR_RANGE_TOL:g} rad)"
+        )
     check = Check("door_range", bool(ok), worst, DOOR_RANGE_TOL, "rad", _time(plan.t[k]), detail)
     return check, {"max_door_range_violation_rad": worst}
 
@@ -285,9 +320,10 @@ def check_clearance(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> R
     hinge = np.asarray(door.hinge, dtype=float)
     edge = hinge + door.width * np.column_stack([np.cos(door_angle), np.sin(door_angle)])
     names = ["door panel", "wall"]
-    clear = [points_segments_distance(p, hinge, edge) - r,
-             np.minimum.reduce([points_segments_distance(p, a, b) - r
-                                for a, b in scene.wall_segments])]
+    clear = [
+        points_segments_distance(p, hinge, edge) - r,
+        np.minimum.reduce([points_segments_distance(p, a, b) - r for a, b in scene.wall_segments]),
+    ]
     for i, o in enumerate(scene.obstacles):
         names.append(f"obstacles[{i}]")
         clear.append(np.hypot(x - o.center[0], y - o.center[1]) - r - o.radius)
@@ -302,16 +338,21 @@ def check_clearance(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> R
     elif ok:
         detail = f"closest approach {worst:.3f} m, to {what} at t = {t[i]:.2f} s"
     else:
-        detail = (f"base overlaps {what} by {-worst:.3f} m at t = {t[i]:.2f} s "
-                  f"(allowed {CLEARANCE_TOL:g} m)")
+        detail = (
+            f"base overlaps {what} by {-worst:.3f} m at t = {t[i]:.2f} s "
+            f"(allowed {CLEARANCE_TOL:g} m)"
+        )
 
     def kind_min(rows: list[Array]) -> float | None:
         return float(np.min(np.vstack(rows))) if rows else None
 
     check = Check("clearance", bool(ok), worst, -CLEARANCE_TOL, "m", _time(t[i]), detail)
-    return check, {"min_clearance_m": worst, "min_clearance_door_m": kind_min(clear[:1]),
-                   "min_clearance_wall_m": kind_min(clear[1:2]),
-                   "min_clearance_obstacle_m": kind_min(clear[2:])}
+    return check, {
+        "min_clearance_m": worst,
+        "min_clearance_door_m": kind_min(clear[:1]),
+        "min_clearance_wall_m": kind_min(clear[1:2]),
+        "min_clearance_obstacle_m": kind_min(clear[2:]),
+    }
 
 
 def check_reach(scene: Scene, plan: Plan) -> Result:
@@ -324,8 +365,9 @@ def check_reach(scene: Scene, plan: Plan) -> Result:
     moving = ~(step <= DOOR_MOVING_TOL)  # NaN counts as moving
     knots = np.flatnonzero(np.append(moving, False) | np.insert(moving, 0, False))
     if knots.size == 0:
-        check = Check("reach", True, 0.0, REACH_TOL, "m", None,
-                      "the door never moves, so no grasp is needed")
+        check = Check(
+            "reach", True, 0.0, REACH_TOL, "m", None, "the door never moves, so no grasp is needed"
+        )
         return check, {"max_reach_violation_m": 0.0, "moving_intervals": 0}
     handles = np.array([door.handle(a) for a in plan.theta_door[knots]])
     dist = np.hypot(plan.x[knots] - handles[:, 0], plan.y[knots] - handles[:, 1])
@@ -335,13 +377,17 @@ def check_reach(scene: Scene, plan: Plan) -> Result:
     if math.isnan(margin[j]):
         worst = math.nan
     ok = worst <= REACH_TOL
-    where = (f"the base centre is {dist[j]:.3f} m from the handle at t = {plan.t[k]:.2f} s "
-             f"(knot {k}) while the door moves")
+    where = (
+        f"the base centre is {dist[j]:.3f} m from the handle at t = {plan.t[k]:.2f} s "
+        f"(knot {k}) while the door moves"
+    )
     if ok:
         detail = f"closest to the edge of reach [{robot.r_min:g}, {robot.r_max:g}] m: {where}"
     else:
-        detail = (f"{where}, outside reach [{robot.r_min:g}, {robot.r_max:g}] m by {worst:.3f} m "
-                  f"(allowed {REACH_TOL:g} m)")
+        detail = (
+            f"{where}, outside reach [{robot.r_min:g}, {robot.r_max:g}] m by {worst:.3f} m "
+            f"(allowed {REACH_TOL:g} m)"
+        )
     check = Check("reach", bool(ok), worst, REACH_TOL, "m", _time(plan.t[k]), detail)
     return check, {"max_reach_violation_m": worst, "moving_intervals": int(np.sum(moving))}
 
@@ -351,12 +397,25 @@ def check_rate_limits(scene: Scene, plan: Plan) -> list[Result]:
     robot = scene.robot
     vf, vl = plan.body_velocity
     specs = [
-        ("speed", "speed", np.hypot(vf, vl), robot.max_speed, "m/s", "max_speed",
-         "max_speed_m_s"),
-        ("turn_rate", "|omega_base|", np.abs(plan.controls["omega_base"]), robot.max_turn_rate,
-         "rad/s", "max_turn_rate", "max_turn_rate_rad_s"),
-        ("door_rate", "|omega_door|", np.abs(plan.controls["omega_door"]), robot.max_door_rate,
-         "rad/s", "max_door_rate", "max_door_rate_rad_s"),
+        ("speed", "speed", np.hypot(vf, vl), robot.max_speed, "m/s", "max_speed", "max_speed_m_s"),
+        (
+            "turn_rate",
+            "|omega_base|",
+            np.abs(plan.controls["omega_base"]),
+            robot.max_turn_rate,
+            "rad/s",
+            "max_turn_rate",
+            "max_turn_rate_rad_s",
+        ),
+        (
+            "door_rate",
+            "|omega_door|",
+            np.abs(plan.controls["omega_door"]),
+            robot.max_door_rate,
+            "rad/s",
+            "max_door_rate",
+            "max_door_rate_rad_s",
+        ),
     ]
     out = []
     for name, label, values, bound, unit, bound_name, key in specs:
@@ -365,10 +424,13 @@ def check_rate_limits(scene: Scene, plan: Plan) -> list[Result]:
         worst = float(values[k])
         ok = worst <= limit
         verb = "within" if ok else "exceeds"
-        detail = (f"{label} {worst:.4g} {unit} over t = [{plan.t[k]:.2f}, {plan.t[k + 1]:.2f}] s "
-                  f"{verb} {bound_name} {bound:g} {unit}")
-        out.append((Check(name, bool(ok), worst, limit, unit, _time(plan.t[k]), detail),
-                    {key: worst}))
+        detail = (
+            f"{label} {worst:.4g} {unit} over t = [{plan.t[k]:.2f}, {plan.t[k + 1]:.2f}] s "
+            f"{verb} {bound_name} {bound:g} {unit}"
+        )
+        out.append(
+            (Check(name, bool(ok), worst, limit, unit, _time(plan.t[k]), detail), {key: worst})
+        )
     return out
 
 
@@ -384,33 +446,51 @@ def check_kinematics(scene: Scene, plan: Plan) -> Result:
     worst, worst_h, worst_d = float(pos[k]), float(head[kh]), float(door[kd])
     problems = []
     if plan.drive != scene.robot.drive:
-        problems.append(f"the plan is for drive {plan.drive!r} but the robot's drive is "
-                        f"{scene.robot.drive!r}")
+        problems.append(
+            f"the plan is for drive {plan.drive!r} but the robot's drive is {scene.robot.drive!r}"
+        )
     if not worst <= KINEMATIC_TOL:
-        problems.append(f"knot {k + 1} is {worst:.4g} m from where the controls of interval {k} "
-                        f"(t = {plan.t[k]:.2f} s) lead (allowed {KINEMATIC_TOL:g} m)")
+        problems.append(
+            f"knot {k + 1} is {worst:.4g} m from where the controls of interval {k} "
+            f"(t = {plan.t[k]:.2f} s) lead (allowed {KINEMATIC_TOL:g} m)"
+        )
     if not worst_h <= HEADING_DEFECT_TOL:
-        problems.append(f"heading at knot {kh + 1} is {worst_h:.4g} rad off theta_base + "
-                        f"omega_base*dt (allowed {HEADING_DEFECT_TOL:g} rad)")
+        problems.append(
+            f"heading at knot {kh + 1} is {worst_h:.4g} rad off theta_base + "
+            f"omega_base*dt (allowed {HEADING_DEFECT_TOL:g} rad)"
+        )
     if not worst_d <= DOOR_DEFECT_TOL:
-        problems.append(f"door angle at knot {kd + 1} is {worst_d:.4g} rad off theta_door + "
-                        f"omega_door*dt (allowed {DOOR_DEFECT_TOL:g} rad)")
+        problems.append(
+            f"door angle at knot {kd + 1} is {worst_d:.4g} rad off theta_door + "
+            f"omega_door*dt (allowed {DOOR_DEFECT_TOL:g} rad)"
+        )
     if problems:
         detail = "; ".join(problems)
     else:
-        detail = (f"knots follow the controls: defects at most {worst:.2g} m, "
-                  f"{worst_h:.2g} rad heading, {worst_d:.2g} rad door")
-    check = Check("kinematics", not problems, worst, KINEMATIC_TOL, "m", _time(plan.t[k]),
-                  detail)
-    return check, {"max_kinematic_defect_m": worst, "max_heading_defect_rad": worst_h,
-                   "max_door_defect_rad": worst_d}
+        detail = (
+            f"knots follow the controls: defects at most {worst:.2g} m, "
+            f"{worst_h:.2g} rad heading, {worst_d:.2g} rad door"
+        )
+    check = Check("kinematics", not problems, worst, KINEMATIC_TOL, "m", _time(plan.t[k]), detail)
+    return check, {
+        "max_kinematic_defect_m": worst,
+        "max_heading_defect_rad": worst_h,
+        "max_door_defect_rad": worst_d,
+    }
 
 
 def check_side_slip(scene: Scene, plan: Plan) -> Result:
     """Unicycle only: each knot chord runs along the interval's mean heading [m]."""
     if scene.robot.drive != "unicycle":
-        check = Check("side_slip", True, 0.0, SIDE_SLIP_TOL, "m", None,
-                      f"not applicable to drive {scene.robot.drive!r}")
+        check = Check(
+            "side_slip",
+            True,
+            0.0,
+            SIDE_SLIP_TOL,
+            "m",
+            None,
+            f"not applicable to drive {scene.robot.drive!r}",
+        )
         return check, {"max_side_slip_m": 0.0}
     dx, dy = np.diff(plan.x), np.diff(plan.y)
     mean = 0.5 * (plan.theta_base[:-1] + plan.theta_base[1:])
@@ -418,8 +498,10 @@ def check_side_slip(scene: Scene, plan: Plan) -> Result:
     k = _worst_index(slip, largest=True)
     worst = float(slip[k])
     ok = worst <= SIDE_SLIP_TOL
-    detail = (f"chord of interval {k} (t = [{plan.t[k]:.2f}, {plan.t[k + 1]:.2f}] s) runs "
-              f"{worst:.4g} m sideways of its mean heading (allowed {SIDE_SLIP_TOL:g} m)")
+    detail = (
+        f"chord of interval {k} (t = [{plan.t[k]:.2f}, {plan.t[k + 1]:.2f}] s) runs "
+        f"{worst:.4g} m sideways of its mean heading (allowed {SIDE_SLIP_TOL:g} m)"
+    )
     check = Check("side_slip", bool(ok), worst, SIDE_SLIP_TOL, "m", _time(plan.t[k]), detail)
     return check, {"max_side_slip_m": worst}
 
@@ -439,8 +521,10 @@ def check_bounds(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> Resu
     if ok:
         detail = f"base centre stays within the bounds {box}"
     else:
-        detail = (f"base centre ({x[i]:.3f}, {y[i]:.3f}) m leaves the bounds {box} by "
-                  f"{worst:.3f} m at t = {t[i]:.2f} s (allowed {BOUNDS_TOL:g} m)")
+        detail = (
+            f"base centre ({x[i]:.3f}, {y[i]:.3f}) m leaves the bounds {box} by "
+            f"{worst:.3f} m at t = {t[i]:.2f} s (allowed {BOUNDS_TOL:g} m)"
+        )
     check = Check("bounds", bool(ok), worst, BOUNDS_TOL, "m", _time(t[i]), detail)
     return check, {"max_bounds_violation_m": worst}
 
@@ -452,8 +536,12 @@ def _sample_points(plan: Plan, substeps: int) -> tuple[Array, Array, Array, Arra
     """(t, x, y, theta_door) of the fine grid plus every interval's integrated end point."""
     t, x, y, _, door = interpolate(plan, substeps)
     ex, ey, _, _ = predicted_knots(plan)
-    return (np.concatenate([t, plan.t[1:]]), np.concatenate([x, ex]), np.concatenate([y, ey]),
-            np.concatenate([door, plan.theta_door[1:]]))
+    return (
+        np.concatenate([t, plan.t[1:]]),
+        np.concatenate([x, ex]),
+        np.concatenate([y, ey]),
+        np.concatenate([door, plan.theta_door[1:]]),
+    )
 
 
 def _require_consistent(plan: Plan) -> None:
@@ -463,16 +551,19 @@ def _require_consistent(plan: Plan) -> None:
         raise ValueError(f"plan.t must be 1-D with at least 2 knots, got shape {plan.t.shape}")
     for name in STATE_NAMES:
         if getattr(plan, name).shape != (n1,):
-            raise ValueError(f"plan.{name} has shape {getattr(plan, name).shape}, "
-                             f"expected ({n1},) like plan.t")
+            raise ValueError(
+                f"plan.{name} has shape {getattr(plan, name).shape}, expected ({n1},) like plan.t"
+            )
     if plan.drive not in CONTROL_NAMES:
         raise ValueError(f"plan.drive = {plan.drive!r} must be one of {', '.join(CONTROL_NAMES)}")
     for name in CONTROL_NAMES[plan.drive]:
         if name not in plan.controls:
             raise ValueError(f"plan.controls lacks {name!r} for drive {plan.drive!r}")
         if plan.controls[name].shape != (n1 - 1,):
-            raise ValueError(f"plan.controls[{name!r}] has shape {plan.controls[name].shape}, "
-                             f"expected ({n1 - 1},): one value per interval")
+            raise ValueError(
+                f"plan.controls[{name!r}] has shape {plan.controls[name].shape}, "
+                f"expected ({n1 - 1},): one value per interval"
+            )
 
 
 def _worst_index(values: Array, *, largest: bool) -> int:

@@ -1,0 +1,30 @@
+"""Shared fixtures: example scenes and their plans, solved once per test session."""
+
+from pathlib import Path
+
+import pytest
+
+from doorway import load_scene, plan
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+
+
+@pytest.fixture(scope="session")
+def examples_dir() -> Path:
+    return EXAMPLES
+
+
+_PLANS: dict = {}
+
+
+@pytest.fixture(scope="session")
+def solved():
+    """``solved(name)`` -> (scene, plan) for an example, planned once and cached."""
+
+    def get(name: str):
+        if name not in _PLANS:
+            scene = load_scene(EXAMPLES / f"{name}.toml")
+            _PLANS[name] = (scene, plan(scene))
+        return _PLANS[name]
+
+    return get

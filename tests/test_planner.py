@@ -1,0 +1,137 @@
+"""Closed-loop properties of the planner: examples solve and verify, plans are invariant under
+rigid motions of the scene, and the verifier catches corrupted plans."""
+
+import json
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from doorway import load_scene, plan, verify
+from doorway.cli import main
+from doorway.geometry import rotate
+from doorway.plan import Plan, load_plan
+from doorway.planner import with_planner
+
+
+@pytest.mark.parametrize("name", ["push-left", "push-right", "pull-left", "pull-right",
+                                  "pull-omni"])
+def test_examples_solve_and_verify(solved, name):
+    scene, result = solved(name)
+    assert result.status == "solved", result.message
+    assert result.verification["ok"]
+    assert result.door_type == scene.door_type
+    # the plan ends at the goal with the door open, and starts where the scene says
+    assert math.hypot(result.x[-1] - scene.goal.x, result.y[-1] - scene.goal.y) <= 0.10
+    assert abs(result.theta_door[-1] - scene.door.open_angle) < 1e-3
+    assert result.x[0] == pytest.approx(scene.start.x)
+    # a fresh verification of the returned plan agrees with the one stored in it
+    assert verify(scene, result).ok
+
+
+def test_mirrored_hinge_gives_mirrored_plan(solved):
+    _, left = solved("push-left")
+    _, right = solved("push-right")
+    # push-right is push-left mirrored in y = 0
+    np.testing.assert_allclose(right.x, left.x, atol=2e-3)
+    np.testing.assert_allclose(right.y, -left.y, atol=2e-3)
+    np.testing.assert_allclose(right.theta_base, -left.theta_base, atol=2e-3)
+
+
+@pytest.mark.parametrize("name", ["push-left", "pull-left"])
+def test_rigid_motion_of_scene_gives_the_moved_plan(examples_dir, name):
+    scene = replace(load_scene(examples_dir / f"{name}.toml"), bounds=None)
+    angle, shift = 2.1, (3.0, -7.5)
+    moved = scene.transformed(angle, shift)
+    a, b = plan(scene), plan(moved)
+    assert a.status == b.status == "solved", (a.message, b.message)
+    expected_xy = rotate(np.column_stack([a.x, a.y]), angle) + np.asarray(shift)
+    np.testing.assert_allclose(np.column_stack([b.x, b.y]), expected_xy, atol=5e-3)
+    np.testing.assert_allclose(b.theta_base, a.theta_base + angle, atol=5e-3)
+    np.testing.assert_allclose(b.theta_door, a.theta_door + angle, atol=5e-3)
+    np.testing.assert_allclose(b.t, a.t, atol=5e-3)
+
+
+def _copy(p: Plan, **arrays) -> Plan:
+    data = p.to_json_dict()
+    data.update({k: list(map(float, v)) for k, v in arrays.items() if k != "controls"})
+    if "controls" in arrays:
+        data["controls"] = {k: list(map(float, v)) for k, v in arrays["controls"].items()}
+    return Plan.from_json_dict(data)
+
+
+def test_verifier_catches_plan_through_a_wall(solved):
+    scene, good = solved("push-left")
+    x, y = good.x.copy(), good.y.copy()
+    hx, hy = scene.door.hinge
+    k = len(x) // 2
+    x[k], y[k] = hx - 0.1, hy - 0.4  # a knot inside the wall below the hinge
+    report = verify(scene, _copy(good, x=x, y=y))
+    assert not report.ok
+    clearance = next(c for c in report.checks if c.name == "clearance")
+    assert not clearance.ok and clearance.worst < -0.1
+    assert "wall" in clearance.detail
+
+
+def test_verifier_catches_door_moving_out_of_reach(solved):
+    scene, good = solved("push-left")
+    # move the door 20 knots earlier: it now swings while the base is still approaching
+    shift = 20
+    th = np.concatenate([good.theta_door[shift:], np.full(shift, good.theta_door[-1])])
+    wd = np.concatenate([good.controls["omega_door"][shift:], np.zeros(shift)])
+    dt = good.dt
+    wd = np.diff(th) / dt
+    controls = dict(good.controls, omega_door=wd)
+    report = verify(scene, _copy(good, theta_door=th, controls=controls))
+    reach = next(c for c in report.checks if c.name == "reach")
+    assert not reach.ok and reach.worst > 0.05
+    assert not report.ok
+
+
+def test_cli_plan_writes_verified_plan_and_figure(examples_dir, tmp_path, capsys):
+    out, fig = tmp_path / "plan.json", tmp_path / "plan.png"
+    scene_file = examples_dir / "push-right.toml"
+    assert main(["plan", str(scene_file), "-o", str(out), "--plot", str(fig)]) == 0
+    assert "push door" in capsys.readouterr().out
+    saved = load_plan(out)
+    assert saved.status == "solved" and saved.verification["ok"]
+    assert fig.stat().st_size > 20_000
+    assert main(["verify", str(scene_file), str(out)]) == 0
+    # tamper: drive faster than allowed -> verify exits 1 and names the check
+    data = json.loads(out.read_text())
+    data["controls"]["v"][10] = 5.0
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps(data))
+    capsys.readouterr()
+    assert main(["verify", str(scene_file), str(bad)]) == 1
+    err = capsys.readouterr().err
+    assert "FAILED" in err and ("speed" in err or "kinematics" in err)
+
+
+def test_cli_plan_reports_solver_failure_and_exits_1(examples_dir, tmp_path, capsys):
+    scene = with_planner(load_scene(examples_dir / "push-left.toml"), max_iterations=3)
+    result = plan(scene)
+    assert result.status == "failed"
+    assert "Maximum_Iterations_Exceeded" in result.message
+    # through the CLI: a scene whose solver stops early fails with exit 1 and one clear line
+    text = (examples_dir / "push-left.toml").read_text().replace(
+        "steps = 100", "steps = 100\nmax_iterations = 3")
+    f = tmp_path / "short.toml"
+    f.write_text(text)
+    out = tmp_path / "failed.json"
+    assert main(["plan", str(f), "-o", str(out)]) == 1
+    err = capsys.readouterr().err
+    assert "FAILED" in err and "did not converge" in err
+    assert json.loads(out.read_text())["status"] == "failed"
+
+
+def test_paper_formulation_is_available_and_verified_honestly(examples_dir):
+    scene = with_planner(load_scene(examples_dir / "push-left.toml"), max_iterations=200)
+    result = plan(scene, formulation="paper")
+    assert result.formulation == "paper"
+    # whatever the paper's NLP returns, "solved" is only claimed with a passing verification
+    assert (result.status == "solved") == bool(result.verification and result.verification["ok"]
+                                                and result.solver["return_status"]
+                                                in ("Solve_Succeeded",
+                                                    "Solved_To_Acceptable_Level"))
