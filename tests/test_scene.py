@@ -208,6 +208,12 @@ BAD_SCENES: list[tuple[str, Mutation, list[str]]] = [
     ),
     ("goal-in-wall", _pose("goal", [0.1, 1.2, 0.0]), ["goal.pose", "0.1", "1.2", "wall"]),
     (
+        # 0.32 m from the open panel: clear of the 0.30 m radius but inside the 0.05 m margin
+        "goal-inside-safety-margin",
+        _pose("goal", [0.5, -0.18, 0.0]),
+        ["goal.pose", "0.5", "-0.18", "door panel (open)", "safety_margin"],
+    ),
+    (
         "goal-in-obstacle",
         _obstacles({"center": [1.0, 0.0], "radius": 0.2}, {"center": [1.8, 0.1], "radius": 0.1}),
         ["goal.pose", "1.8", "collision", "obstacles[1]"],

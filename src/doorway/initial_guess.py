@@ -24,7 +24,7 @@ from .exceptions import PlanningError
 from .geometry import points_segments_distance, segments_distance, wrap_angle
 from .scene import Scene
 
-GUESS_BUFFER = 0.04  # [m] extra clearance the guess keeps beyond R_base + d_s
+GUESS_BUFFER = 0.04  # [m] extra clearance the guess keeps beyond R_base + d_s (at most)
 NOMINAL_SPEED_FRACTION = 0.6  # [-] fraction of the speed limits used to allocate time to phases
 
 
@@ -52,8 +52,15 @@ def straight_line_guess(scene: Scene, goal_heading: float) -> Guess:
 def three_phase_guess(scene: Scene) -> Guess:
     """Collision-free approach / manipulate / exit guess (see module docstring)."""
     robot, door = scene.robot, scene.door
-    infl = robot.radius + robot.safety_margin + GUESS_BUFFER
-    arc = _manipulation_arc(scene, infl)
+    # the guess keeps a buffer beyond R_base + d_s, smaller on doors with little slack
+    slack = 0.5 * door.width - (robot.radius + robot.safety_margin)
+    infl = robot.radius + robot.safety_margin + min(GUESS_BUFFER, 0.3 * slack)
+    reach_pad = min(0.03, 0.25 * (robot.r_max - robot.r_min))
+    try:
+        arc = _manipulation_arc(scene, infl, reach_pad)
+    except PlanningError:  # a tight door: retry with the bare planner margins
+        infl = robot.radius + robot.safety_margin + 0.002
+        arc = _manipulation_arc(scene, infl, 0.002)
     start = np.array([scene.start.x, scene.start.y])
     goal = np.array([scene.goal.x, scene.goal.y])
     approach = _free_path(scene, start, arc[0, :2], door.closed_angle, infl)
@@ -113,29 +120,31 @@ def _in_bounds(scene: Scene, p: np.ndarray, inset: float) -> np.ndarray:
             & (p[..., 1] >= y0 + inset) & (p[..., 1] <= y1 - inset))
 
 
-def _manipulation_arc(scene: Scene, infl: float, samples: int = 16) -> np.ndarray:
-    """Base positions (samples, 2) while the door swings, from the best (rho, beta) candidate."""
-    door, robot = scene.door, scene.robot
-    side = scene.start_side
-    theta = door.closed_angle + np.linspace(0.0, 1.0, samples) * door.swing  # (S,)
-    rho_lo, rho_hi = infl, door.handle_distance + robot.r_max
-    rhos = np.linspace(rho_lo, rho_hi, 8)
-    betas = np.radians(np.linspace(8.0, 88.0, 9))
-    r0, r1, b0, b1 = np.meshgrid(rhos, rhos, betas, betas, indexing="ij")
-    r0, r1, b0, b1 = (a.reshape(-1, 1) for a in (r0, r1, b0, b1))  # (C, 1)
-    s = np.linspace(0.0, 1.0, samples)[None, :]
-    rho = r0 + (r1 - r0) * s
-    beta = b0 + (b1 - b0) * s
-    ang = theta[None, :] + side * beta
-    hinge = np.array(door.hinge)
-    p = hinge + rho[..., None] * np.stack([np.cos(ang), np.sin(ang)], axis=-1)  # (C, S, 2)
+def _arc_points(params: np.ndarray, theta: np.ndarray, side: int,
+                hinge: np.ndarray) -> np.ndarray:
+    """Base positions (C, S, 2) for candidates ``params`` (C, 6) = (rho0, rhom, rho1, beta0, ...).
 
-    handle = hinge + door.handle_distance * np.stack([np.cos(theta), np.sin(theta)], -1)  # (S, 2)
-    d = np.linalg.norm(p - handle[None], axis=-1)
-    span = robot.r_max - robot.r_min
-    reach_pad = min(0.03, 0.25 * span)
+    rho and beta are piecewise linear in the swing fraction through start, middle and end values.
+    """
+    s = np.linspace(0.0, 1.0, len(theta))
+    w1 = np.clip(1.0 - 2.0 * s, 0.0, None)  # weight of the start value
+    w3 = np.clip(2.0 * s - 1.0, 0.0, None)  # weight of the end value
+    w2 = 1.0 - w1 - w3
+    rho = params[:, 0:1] * w1 + params[:, 1:2] * w2 + params[:, 2:3] * w3
+    beta = params[:, 3:4] * w1 + params[:, 4:5] * w2 + params[:, 5:6] * w3
+    ang = theta[None, :] + side * beta
+    return hinge + rho[..., None] * np.stack([np.cos(ang), np.sin(ang)], axis=-1)
+
+
+def _arc_margin(scene: Scene, p: np.ndarray, theta: np.ndarray, infl: float,
+                reach_pad: float) -> np.ndarray:
+    """Worst margin (C,) of each candidate path p (C, S, 2) to reach, panel, walls, discs, box."""
+    door, robot = scene.door, scene.robot
+    hinge = np.array(door.hinge)
+    dirs = np.stack([np.cos(theta), np.sin(theta)], -1)  # (S, 2)
+    d = np.linalg.norm(p - (hinge + door.handle_distance * dirs)[None], axis=-1)
     margin = np.minimum(d - (robot.r_min + reach_pad), (robot.r_max - reach_pad) - d)
-    edge = hinge + door.width * np.stack([np.cos(theta), np.sin(theta)], -1)
+    edge = hinge + door.width * dirs
     margin = np.minimum(margin, points_segments_distance(p, hinge, edge[None]) - infl)
     for a, b in scene.wall_segments:
         margin = np.minimum(margin, points_segments_distance(p, np.array(a), np.array(b)) - infl)
@@ -143,15 +152,50 @@ def _manipulation_arc(scene: Scene, infl: float, samples: int = 16) -> np.ndarra
     for c, r in zip(centers, radii, strict=True):
         margin = np.minimum(margin, np.linalg.norm(p - c, axis=-1) - (r + infl))
     margin = np.where(_in_bounds(scene, p, 0.02), margin, -1.0)
-    worst = margin.min(axis=1)  # (C,)
-    if worst.max() < 0.0:
+    return margin.min(axis=1)
+
+
+def _manipulation_arc(scene: Scene, infl: float, reach_pad: float,
+                      samples: int = 24) -> np.ndarray:
+    """Base positions (samples, 2) while the door swings, from the best (rho, beta) candidate.
+
+    A seeded random search over the six arc parameters, then three rounds of local refinement,
+    maximising the worst margin; feasible candidates are ranked by margin (capped) and length.
+    Everything is in hinge-relative polar coordinates, so the result moves with the scene.
+    """
+    door, robot = scene.door, scene.robot
+    hinge = np.array(door.hinge)
+    theta = door.closed_angle + np.linspace(0.0, 1.0, samples) * door.swing
+    rho_lo, rho_hi = infl, door.handle_distance + robot.r_max
+    beta_lo, beta_hi = math.radians(3.0), math.radians(89.0)
+    lo = np.array([rho_lo] * 3 + [beta_lo] * 3)
+    hi = np.array([rho_hi] * 3 + [beta_hi] * 3)
+    rng = np.random.default_rng(0)
+
+    def score(params: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        p = _arc_points(params, theta, scene.start_side, hinge)
+        worst = _arc_margin(scene, p, theta, infl, reach_pad)
+        length = np.linalg.norm(np.diff(p, axis=1), axis=-1).sum(axis=1)
+        return np.where(worst >= 0.0, 1.0 + 10.0 * np.minimum(worst, 0.08) - 0.1 * length,
+                        worst), worst
+
+    u = rng.random((4096, 6))
+    u[:, :3] **= 2  # more candidates close to the hinge, where narrow doors need them
+    cands = lo + (hi - lo) * u
+    s, worst = score(cands)
+    best, best_s, best_w = cands[int(np.argmax(s))], float(s.max()), float(worst[np.argmax(s)])
+    for scale in (0.3, 0.1, 0.03, 0.01):
+        trial = np.clip(best + scale * (hi - lo) * rng.standard_normal((1024, 6)), lo, hi)
+        s, worst = score(trial)
+        if s.max() > best_s:
+            i = int(np.argmax(s))
+            best, best_s, best_w = trial[i], float(s[i]), float(worst[i])
+    if best_w < 0.0:
         raise PlanningError(
             "no collision-free way to hold the handle while the door swings was found for the "
-            "initial guess (reach annulus vs panel, walls and obstacles); check [robot] reach, "
-            "radius and [door] handle_distance")
-    length = np.linalg.norm(np.diff(p, axis=1), axis=-1).sum(axis=1)
-    score = np.where(worst >= 0.0, 10.0 * np.minimum(worst, 0.08) - 0.1 * length, -np.inf)
-    return p[int(np.argmax(score))]
+            f"initial guess (best margin {best_w:+.3f} m to reach, panel, walls, obstacles or "
+            "bounds); check [robot] reach and radius, [door] handle_distance and width")
+    return _arc_points(best[None], theta, scene.start_side, hinge)[0]
 
 
 def _free_path(scene: Scene, a: np.ndarray, b: np.ndarray, door_angle: float,
@@ -179,6 +223,12 @@ def _free_path(scene: Scene, a: np.ndarray, b: np.ndarray, door_angle: float,
             nodes.extend(end + (1.15 * infl + 0.02) * circle)
     for c, r in zip(centers, radii, strict=True):
         nodes.extend(c + (1.15 * (r + infl) + 0.02) * circle)
+    # the doorway's centre line, both sides: narrow doors are only passable near it
+    door = scene.door
+    e, n = np.array(door.direction(door.closed_angle)), np.array(door.normal)
+    middle = np.array(door.hinge) + 0.5 * door.width * e
+    for dist in (infl + 0.05, 0.8, 1.4):
+        nodes.extend([middle + dist * n, middle - dist * n])
     pts = np.array(nodes)
     free = clear(pts, pts, 0.0) & _in_bounds(scene, pts, 0.02)
     free[:2] = True

@@ -393,10 +393,16 @@ def parse_scene(data: Mapping[str, Any], source: str = "scene",
 
 
 def _check_poses(scene: Scene, top: _Table) -> None:
-    """Refuse start/goal poses that collide, lie outside the bounds, or do not cross the wall."""
+    """Refuse start/goal poses that collide, lie outside the bounds, or do not cross the wall.
+
+    "In collision" means closer than radius + safety_margin: the planner keeps that clearance at
+    every knot, so a pose inside the margin cannot start or end a plan. The start is checked
+    against the closed panel, the goal against the open one.
+    """
     from .geometry import point_segment_distance  # local: geometry is numpy-only and light
 
-    door, r = scene.door, scene.robot.radius
+    door, r = scene.door, scene.robot.radius + scene.robot.safety_margin
+    limit = "radius + safety_margin"
     for section, q, panel_angle in (("start", scene.start, door.closed_angle),
                                     ("goal", scene.goal, door.open_angle)):
         p = (q.x, q.y)
@@ -410,13 +416,15 @@ def _check_poses(scene: Scene, top: _Table) -> None:
         for (a, b), what in zip(segments, names, strict=True):
             d = point_segment_distance(p, a, b)
             if d < r:
-                top.fail(key, shown, f"is in collision with the {what}: base centre {d:.3f} m "
-                         f"from it < radius {r:g} m")
+                top.fail(key, shown, f"is in collision with the {what}"
+                         f"{' (open)' if what == 'door panel' and section == 'goal' else ''}: "
+                         f"base centre {d:.3f} m from it < {limit} = {r:g} m; move the pose "
+                         "or lower [robot] safety_margin")
         for i, o in enumerate(scene.obstacles):
             d = math.dist(p, o.center)
             if d < r + o.radius:
                 top.fail(key, shown, f"is in collision with obstacles[{i}]: centres {d:.3f} m "
-                         f"apart < {r + o.radius:g} m")
+                         f"apart < {limit} + obstacle radius = {r + o.radius:g} m")
         if scene.bounds is not None:
             (x0, x1), (y0, y1) = scene.bounds
             if not (x0 <= q.x <= x1 and y0 <= q.y <= y1):
