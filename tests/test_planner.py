@@ -47,10 +47,10 @@ def test_rigid_motion_of_scene_gives_the_moved_plan(examples_dir, name):
     a, b = plan(scene), plan(moved)
     assert a.status == b.status == "solved", (a.message, b.message)
     expected_xy = rotate(np.column_stack([a.x, a.y]), angle) + np.asarray(shift)
-    np.testing.assert_allclose(np.column_stack([b.x, b.y]), expected_xy, atol=5e-3)
-    np.testing.assert_allclose(b.theta_base, a.theta_base + angle, atol=5e-3)
-    np.testing.assert_allclose(b.theta_door, a.theta_door + angle, atol=5e-3)
-    np.testing.assert_allclose(b.t, a.t, atol=5e-3)
+    np.testing.assert_allclose(np.column_stack([b.x, b.y]), expected_xy, atol=1e-4)
+    np.testing.assert_allclose(b.theta_base, a.theta_base + angle, atol=1e-4)
+    np.testing.assert_allclose(b.theta_door, a.theta_door + angle, atol=1e-4)
+    np.testing.assert_allclose(b.t, a.t, atol=1e-4)
 
 
 def _copy(p: Plan, **arrays) -> Plan:

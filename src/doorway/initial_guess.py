@@ -16,15 +16,17 @@ from __future__ import annotations
 
 import heapq
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
 from .exceptions import PlanningError
-from .geometry import points_segments_distance, segments_distance, wrap_angle
+from .geometry import points_segments_distance, rotate, segments_distance, wrap_angle
 from .scene import Scene
 
 GUESS_BUFFER = 0.04  # [m] extra clearance the guess keeps beyond R_base + d_s (at most)
+InBounds = Callable[[np.ndarray, float], np.ndarray]  # (points (..., 2), inset [m]) -> mask
 NOMINAL_SPEED_FRACTION = 0.6  # [-] fraction of the speed limits used to allocate time to phases
 
 
@@ -50,21 +52,34 @@ def straight_line_guess(scene: Scene, goal_heading: float) -> Guess:
 
 
 def three_phase_guess(scene: Scene) -> Guess:
-    """Collision-free approach / manipulate / exit guess (see module docstring)."""
-    robot, door = scene.robot, scene.door
+    """Collision-free approach / manipulate / exit guess (see module docstring).
+
+    The geometry is worked out in the door's own frame (hinge at the origin, closed panel along
+    +x) and mapped back, so a rotated and translated scene gets exactly the moved guess.
+    """
+    world, robot = scene, scene.robot
+    hinge, phi = np.array(scene.door.hinge), scene.door.closed_angle
+    scene = world.transformed(-phi, tuple(-rotate(hinge, -phi)))  # canonical; bounds dropped
+
+    def inside(p: np.ndarray, inset: float) -> np.ndarray:
+        return _in_bounds(world, rotate(p, phi) + hinge, inset)
+
+    door = scene.door
     # the guess keeps a buffer beyond R_base + d_s, smaller on doors with little slack
     slack = 0.5 * door.width - (robot.radius + robot.safety_margin)
     infl = robot.radius + robot.safety_margin + min(GUESS_BUFFER, 0.3 * slack)
     reach_pad = min(0.03, 0.25 * (robot.r_max - robot.r_min))
     try:
-        arc = _manipulation_arc(scene, infl, reach_pad)
+        arc = _manipulation_arc(scene, infl, reach_pad, inside)
     except PlanningError:  # a tight door: retry with the bare planner margins
         infl = robot.radius + robot.safety_margin + 0.002
-        arc = _manipulation_arc(scene, infl, 0.002)
+        arc = _manipulation_arc(scene, infl, 0.002, inside)
     start = np.array([scene.start.x, scene.start.y])
     goal = np.array([scene.goal.x, scene.goal.y])
-    approach = _free_path(scene, start, arc[0, :2], door.closed_angle, infl)
-    exit_path = _free_path(scene, arc[-1, :2], goal, door.open_angle, infl)
+    approach = _free_path(scene, start, arc[0, :2], door.closed_angle, infl, inside,
+                          "from the start to the handle of the closed door")
+    exit_path = _free_path(scene, arc[-1, :2], goal, door.open_angle, infl, inside,
+                           "from the open door to the goal")
 
     n, T = scene.planner.steps, scene.planner.duration
     frac = NOMINAL_SPEED_FRACTION
@@ -89,9 +104,12 @@ def three_phase_guess(scene: Scene) -> Guess:
     pts_man = np.column_stack([np.interp(s, arc_s, arc[:, 0]), np.interp(s, arc_s, arc[:, 1])])
     door_man = door.closed_angle + s * door.swing
 
-    xy = np.vstack([pts_app, pts_man[1:], pts_exit[1:]])
-    theta_door = np.concatenate([np.full(n_app + 1, door.closed_angle), door_man[1:],
+    xy = rotate(np.vstack([pts_app, pts_man[1:], pts_exit[1:]]), phi) + hinge
+    xy[0] = (world.start.x, world.start.y)
+    door = world.door
+    theta_door = np.concatenate([np.full(n_app + 1, door.closed_angle), door_man[1:] + phi,
                                  np.full(n_exit, door.open_angle)])
+    scene = world
     heading = _headings(scene, xy)
     states = np.column_stack([xy, heading, theta_door])
     t = np.linspace(0.0, T, n + 1)
@@ -137,7 +155,7 @@ def _arc_points(params: np.ndarray, theta: np.ndarray, side: int,
 
 
 def _arc_margin(scene: Scene, p: np.ndarray, theta: np.ndarray, infl: float,
-                reach_pad: float) -> np.ndarray:
+                reach_pad: float, inside: InBounds) -> np.ndarray:
     """Worst margin (C,) of each candidate path p (C, S, 2) to reach, panel, walls, discs, box."""
     door, robot = scene.door, scene.robot
     hinge = np.array(door.hinge)
@@ -151,11 +169,11 @@ def _arc_margin(scene: Scene, p: np.ndarray, theta: np.ndarray, infl: float,
     centers, radii = _discs(scene)
     for c, r in zip(centers, radii, strict=True):
         margin = np.minimum(margin, np.linalg.norm(p - c, axis=-1) - (r + infl))
-    margin = np.where(_in_bounds(scene, p, 0.02), margin, -1.0)
+    margin = np.where(inside(p, 0.02), margin, -1.0)
     return margin.min(axis=1)
 
 
-def _manipulation_arc(scene: Scene, infl: float, reach_pad: float,
+def _manipulation_arc(scene: Scene, infl: float, reach_pad: float, inside: InBounds,
                       samples: int = 24) -> np.ndarray:
     """Base positions (samples, 2) while the door swings, from the best (rho, beta) candidate.
 
@@ -174,7 +192,7 @@ def _manipulation_arc(scene: Scene, infl: float, reach_pad: float,
 
     def score(params: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         p = _arc_points(params, theta, scene.start_side, hinge)
-        worst = _arc_margin(scene, p, theta, infl, reach_pad)
+        worst = _arc_margin(scene, p, theta, infl, reach_pad, inside)
         length = np.linalg.norm(np.diff(p, axis=1), axis=-1).sum(axis=1)
         return np.where(worst >= 0.0, 1.0 + 10.0 * np.minimum(worst, 0.08) - 0.1 * length,
                         worst), worst
@@ -199,7 +217,7 @@ def _manipulation_arc(scene: Scene, infl: float, reach_pad: float,
 
 
 def _free_path(scene: Scene, a: np.ndarray, b: np.ndarray, door_angle: float,
-               infl: float) -> np.ndarray:
+               infl: float, inside: InBounds, what: str) -> np.ndarray:
     """Shortest polyline from a to b avoiding inflated segments and discs (visibility graph)."""
     segs = _obstacle_segments(scene, door_angle)
     centers, radii = _discs(scene)
@@ -230,7 +248,7 @@ def _free_path(scene: Scene, a: np.ndarray, b: np.ndarray, door_angle: float,
     for dist in (infl + 0.05, 0.8, 1.4):
         nodes.extend([middle + dist * n, middle - dist * n])
     pts = np.array(nodes)
-    free = clear(pts, pts, 0.0) & _in_bounds(scene, pts, 0.02)
+    free = clear(pts, pts, 0.0) & inside(pts, 0.02)
     free[:2] = True
     pts = pts[free]
     m = len(pts)
@@ -259,8 +277,9 @@ def _free_path(scene: Scene, a: np.ndarray, b: np.ndarray, door_angle: float,
                 heapq.heappush(heap, (dcur + w, j))
     if not np.isfinite(dist[1]):
         raise PlanningError(
-            f"no collision-free path found from ({a[0]:.2f}, {a[1]:.2f}) to ({b[0]:.2f}, "
-            f"{b[1]:.2f}) for the initial guess; check [bounds] and [[obstacles]] leave a way")
+            f"no collision-free path found {what} for the initial guess (keeping "
+            f"{infl:.3f} m from walls, panel and obstacles); check that [bounds] and "
+            "[[obstacles]] leave a way")
     path = [1]
     while path[-1] != 0:
         path.append(int(prev[path[-1]]))
