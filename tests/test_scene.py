@@ -178,6 +178,9 @@ BAD_SCENES: list[tuple[str, Mutation, list[str]]] = [
     ("handle-beyond-width", _set("door", "handle_distance", 1.2), ["handle_distance", "1.2"]),
     ("handle-zero", _set("door", "handle_distance", 0), ["handle_distance", "= 0"]),
     ("open-angle-zero", _set("door", "open_angle_deg", 0), ["open_angle_deg = 0"]),
+    # 1.0 m panel opened 40 deg: a 0.643 m gap to the far jamb, less than 2 * (0.30 + 0.05)
+    ("open-angle-gap-too-narrow", _set("door", "open_angle_deg", -40.0),
+     ["open_angle_deg = -40.0", "gap", "0.643"]),
     ("open-angle-200", _set("door", "open_angle_deg", 200), ["open_angle_deg = 200"]),
     ("open-angle-minus-200", _set("door", "open_angle_deg", -200.5), ["open_angle_deg = -200.5"]),
     ("hinge-short", _set("door", "hinge", [0.0]), ["[door] hinge", "[0.0]"]),

@@ -185,7 +185,8 @@ def _manipulation_arc(scene: Scene, infl: float, reach_pad: float, inside: InBou
     hinge = np.array(door.hinge)
     theta = door.closed_angle + np.linspace(0.0, 1.0, samples) * door.swing
     rho_lo, rho_hi = infl, door.handle_distance + robot.r_max
-    beta_lo, beta_hi = math.radians(3.0), math.radians(89.0)
+    # beta > 90 deg keeps the base on its own side of a door that opens less than a right angle
+    beta_lo, beta_hi = math.radians(3.0), math.radians(177.0)
     lo = np.array([rho_lo] * 3 + [beta_lo] * 3)
     hi = np.array([rho_hi] * 3 + [beta_hi] * 3)
     rng = np.random.default_rng(0)
@@ -241,7 +242,17 @@ def _free_path(scene: Scene, a: np.ndarray, b: np.ndarray, door_angle: float,
             nodes.extend(end + (1.15 * infl + 0.02) * circle)
     for c, r in zip(centers, radii, strict=True):
         nodes.extend(c + (1.15 * (r + infl) + 0.02) * circle)
-    # the doorway's centre line, both sides: narrow doors are only passable near it
+    # the middle of every gap between two obstacle ends (jamb to free edge, disc to wall end, ...)
+    # and points across it: a narrow gap is only passable near its middle
+    anchors = [*segs.reshape(-1, 2), *centers]
+    for i, p in enumerate(anchors):
+        for q in anchors[i + 1:]:
+            gap = q - p
+            length = float(np.linalg.norm(gap))
+            if 1e-9 < length < 2.0 * infl + 2.0:
+                middle = 0.5 * (p + q)
+                across = np.array([-gap[1], gap[0]]) / length
+                nodes.extend(middle + k * across for k in (-1.0, -0.5, 0.0, 0.5, 1.0))
     door = scene.door
     e, n = np.array(door.direction(door.closed_angle)), np.array(door.normal)
     middle = np.array(door.hinge) + 0.5 * door.width * e

@@ -343,6 +343,12 @@ def parse_scene(data: Mapping[str, Any], source: str = "scene",
         dt_.fail("width", width, f"is narrower than 2*(radius + safety_margin) = {min_width:g} m: "
                  "the base cannot pass")
     handle = dt_.number("handle_distance", low=0.0, low_open=True, high=width, unit="m")
+    # a door opened by less than 90 deg leaves the gap between its panel and the far jamb
+    gap = width * math.sin(math.radians(min(abs(swing), 90.0)))
+    if gap < min_width:
+        dt_.fail("open_angle_deg", swing, f"opens a gap of only {gap:.3f} m between the panel and "
+                 f"the far jamb, narrower than 2*(radius + safety_margin) = {min_width:g} m: "
+                 "the base cannot pass; open the door further")
     door = Door(hinge=(hinge[0], hinge[1]), closed_angle=math.radians(closed),
                 swing=math.radians(swing), width=width, handle_distance=handle)
     if robot.r_max <= 0.0:
