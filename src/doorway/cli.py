@@ -11,14 +11,18 @@ import sys
 from importlib import resources
 from pathlib import Path
 
+from . import __version__
 from .exceptions import DoorwayError
 from .formulation import FORMULATIONS
-from .plan import Plan, load_plan, save_plan
+from .plan import Plan, PlanFileError, load_plan, save_plan
 from .scene import Scene, load_scene
 
 
 def _print_plan_summary(scene: Scene, plan: Plan) -> None:
-    v = plan.verification or {}
+    if plan.verification is None:  # stopped before solving
+        print(f"  status {plan.status}  after {plan.solve_time_s * 1000:.0f} ms")
+        return
+    v = plan.verification
     opening = math.degrees(plan.theta_door[-1] - scene.door.closed_angle)
     print(f"  status {plan.status}  solve {plan.solve_time_s * 1000:.0f} ms  "
           f"iterations {plan.solver.get('iterations', '?')}  duration {plan.duration:.1f} s  "
@@ -44,6 +48,8 @@ def _plan_one(scene: Scene, out: Path | None, plot: Path | None, formulation: st
 
         plot.parent.mkdir(parents=True, exist_ok=True)
         plot_plan(scene, result, plot)
+        if result.status != "solved":
+            print(f"  wrote {plot} (figure of the failed plan)")
     return result
 
 
@@ -68,6 +74,15 @@ def cmd_verify(args: argparse.Namespace) -> int:
 
     scene = load_scene(args.scene)
     plan = load_plan(args.plan)
+    if plan.drive != scene.robot.drive:
+        raise PlanFileError(f"{args.plan}: drive = {plan.drive!r} but the scene's [robot] drive = "
+                            f"{scene.robot.drive!r}; is this the plan of another scene?")
+    if plan.scene and plan.scene != scene.name:
+        print(f"note: the plan was made for scene {plan.scene!r}, checking it against "
+              f"{scene.name!r}", file=sys.stderr)
+    if plan.status != "solved":
+        print(f"note: the plan file says status {plan.status!r}"
+              f"{': ' + plan.message if plan.message else ''}", file=sys.stderr)
     report = verify(scene, plan, substeps=args.substeps)
     width = max(len(c.name) for c in report.checks)
     for c in report.checks:
@@ -109,12 +124,14 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="doorway",
         description="Plan and verify door traversal for mobile manipulators (NMPC, CasADi/IPOPT).")
+    p.add_argument("--version", action="version", version=f"doorway {__version__}")
     sub = p.add_subparsers(dest="command", required=True)
 
     pp = sub.add_parser("plan", help="plan a scene; exit 0 only if solved and verified")
     pp.add_argument("scene", type=Path, help="scene TOML file")
     pp.add_argument("-o", "--output", type=Path, help="write the plan JSON here")
-    pp.add_argument("--plot", type=Path, help="write a PNG figure of the plan here")
+    pp.add_argument("--plot", type=Path, help="write a figure of the plan here (PNG; .pdf or "
+                    ".svg by extension)")
     pp.add_argument("--formulation", choices=sorted(FORMULATIONS),
                     help="robust (default) or the paper-faithful baseline")
     pp.add_argument("--solver", choices=["ipopt"], help="NLP backend (default ipopt)")
@@ -122,13 +139,15 @@ def build_parser() -> argparse.ArgumentParser:
     pp.set_defaults(func=cmd_plan)
 
     pv = sub.add_parser("verify", help="check a plan against its scene; exit 0 only if it holds")
-    pv.add_argument("scene", type=Path)
-    pv.add_argument("plan", type=Path)
-    pv.add_argument("--substeps", type=int, default=10, help="fine-grid sub-steps per interval")
+    pv.add_argument("scene", type=Path, help="scene TOML file the plan was made for")
+    pv.add_argument("plan", type=Path, help="plan JSON file written by doorway plan -o")
+    pv.add_argument("--substeps", type=int, default=10,
+                    help="fine-grid sub-steps per interval (default and minimum 10)")
     pv.set_defaults(func=cmd_verify)
 
     pd = sub.add_parser("demo", help="plan the built-in example scenes, write JSONs and PNGs")
-    pd.add_argument("-o", "--output", type=Path, default=Path("doorway-demo"))
+    pd.add_argument("-o", "--output", type=Path, default=Path("doorway-demo"),
+                    help="folder for the plans and figures (default: doorway-demo)")
     pd.add_argument("--formulation", choices=sorted(FORMULATIONS))
     pd.set_defaults(func=cmd_demo)
     return p

@@ -31,6 +31,7 @@ DPI = 110
 MOVE_TOL = 1e-4  # [rad] per-interval door-angle change above which the door counts as moving
 N_DOOR_SNAPSHOTS = 6
 N_BASE_SNAPSHOTS = 12
+REVERSE_SPEED = 0.02  # [m/s] forward speed below minus this is drawn as reversing
 N_REACH_SNAPSHOTS = 3
 VIEW_MARGIN = 0.35  # [m] around everything shown in the top-down view
 
@@ -243,7 +244,7 @@ def _draw_map(
             [a[0], b[0]],
             [a[1], b[1]],
             color=C_WALL,
-            lw=6,
+            lw=3,
             solid_capstyle="butt",
             zorder=3,
             label="wall" if i == 0 else None,
@@ -378,13 +379,23 @@ def _draw_map(
 
     # base path and footprints
     ax.plot(fine.x, fine.y, color=C_BASE_PATH, lw=1.8, zorder=5, label="base path")
+    per = (len(fine.t) - 1) // max(n, 1)  # fine points per interval
+    forward = plan.body_velocity[0] if n >= 1 and per >= 1 else np.zeros(0)
+    first = True
+    for k in np.flatnonzero(forward < -REVERSE_SPEED):  # driving backwards: dashed overlay
+        seg = slice(k * per, (k + 1) * per + 1)
+        ax.plot(fine.x[seg], fine.y[seg], color="0.1", lw=1.8, ls=(0, (1.5, 1.5)), zorder=5.5,
+                label="base path, reversing" if first else None)
+        first = False
     r = robot.radius
-    for k in _snapshot_knots(0, n, N_BASE_SNAPSHOTS):
-        c = (float(plan.x[k]), float(plan.y[k]))
-        color = cmap(norm(plan.t[k]))
+    # footprints evenly spaced in time (knots need not be)
+    times = np.linspace(float(fine.t[0]), float(fine.t[-1]), N_BASE_SNAPSHOTS)
+    for j in np.unique(np.clip(np.searchsorted(fine.t, times), 0, len(fine.t) - 1)):
+        c = (float(fine.x[j]), float(fine.y[j]))
+        color = cmap(norm(fine.t[j]))
         ax.add_patch(Circle(c, r, fc=color, alpha=0.10, ec="none", zorder=2))
         ax.add_patch(Circle(c, r, fill=False, ec=color, lw=0.9, zorder=2.2))
-        th = float(plan.theta_base[k])
+        th = float(fine.theta_base[j])
         ax.plot(
             [c[0], c[0] + 0.8 * r * math.cos(th)],
             [c[1], c[1] + 0.8 * r * math.sin(th)],
@@ -398,17 +409,12 @@ def _draw_map(
 
     # start and goal
     for pose, name, face in ((scene.start, "start", "white"), (scene.goal, "goal", "0.1")):
-        ax.plot(
-            [pose.x],
-            [pose.y],
-            marker=(3, 0, math.degrees(pose.heading) - 90.0),
-            ms=13,
-            mfc=face,
-            mec="0.1",
-            mew=1.3,
-            ls="none",
-            zorder=8,
-        )
+        ax.plot([pose.x], [pose.y], marker="o", ms=8, mfc=face, mec="0.1", mew=1.3, ls="none",
+                zorder=8)
+        tip = (pose.x + 1.3 * r * math.cos(pose.heading), pose.y + 1.3 * r * math.sin(pose.heading))
+        ax.annotate("", xy=tip, xytext=(pose.x, pose.y), zorder=8,
+                    arrowprops={"arrowstyle": "-|>", "color": "0.1", "lw": 1.6,
+                                "mutation_scale": 14, "shrinkA": 0, "shrinkB": 0})
         ax.annotate(
             name,
             (pose.x, pose.y - r - 0.04),
@@ -454,8 +460,8 @@ def _draw_map(
             "base footprint + heading",
         ),
         (
-            Line2D([], [], marker=(3, 0, -90), ms=9, mfc="white", mec="0.1", ls="none"),
-            "start / goal (heading)",
+            Line2D([], [], marker=r"$\rightarrow$", ms=14, color="0.1", ls="none"),
+            "start / goal heading",
         ),
     ]
     if moving:  # the door-snapshot entry goes next to the other door entries

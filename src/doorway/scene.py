@@ -226,9 +226,15 @@ class _Table:
         for key in data:
             if key not in known:
                 hint = difflib.get_close_matches(key, known, n=1)
+                value = data[key]
+                if not section and (isinstance(value, Mapping) or (
+                        isinstance(value, list) and value and isinstance(value[0], Mapping))):
+                    extra = (f"; did you mean [{hint[0]}]?" if hint
+                             else f"; known sections: {', '.join(known)}")
+                    raise SceneError(f"{source}: [{key}] is not a known section{extra}")
                 extra = (f"; did you mean '{hint[0]}'?" if hint
                          else f"; known keys: {', '.join(known)}")
-                self.fail(key, data[key], "is not a known key" + extra)
+                self.fail(key, value, "is not a known key" + extra)
 
     def where(self, key: str | None) -> str:
         if key is None:
@@ -286,6 +292,8 @@ class _Table:
         return str(value)
 
     def table(self, key: str, default: Any = _MISSING) -> _Table:
+        if key not in self.data and default is _MISSING:
+            raise SceneError(f"{self.source}: the [{key}] section is missing (required)")
         return _Table(self.raw(key, default), key, self.source)
 
 
@@ -407,36 +415,43 @@ def _check_poses(scene: Scene, top: _Table) -> None:
     """
     from .geometry import point_segment_distance  # local: geometry is numpy-only and light
 
-    door, r = scene.door, scene.robot.radius + scene.robot.safety_margin
-    limit = "radius + safety_margin"
+    door, radius = scene.door, scene.robot.radius
+    r = radius + scene.robot.safety_margin
+
+    def too_close(d: float, extra: float = 0.0) -> str:
+        if d < radius + extra:
+            return (f"base centre {d:.3f} m from it < radius{' + obstacle radius' * bool(extra)}"
+                    f" = {radius + extra:g} m; move the pose")
+        return (f"base centre {d:.3f} m from it, inside radius + safety_margin"
+                f"{' + obstacle radius' * bool(extra)} = {r + extra:g} m that the planner keeps; "
+                "move the pose or lower [robot] safety_margin")
     for section, q, panel_angle in (("start", scene.start, door.closed_angle),
                                     ("goal", scene.goal, door.open_angle)):
         p = (q.x, q.y)
-        key = f"{section}.pose"
+        key = "pose"
+        fail = _Table({}, section, top.source).fail
         shown = [q.x, q.y, round(math.degrees(q.heading), 6)]
         side = scene.side_of_wall(p)
         if abs(side) < 1e-9:
-            top.fail(key, shown, "lies on the wall line; put it on one side of the wall")
+            fail(key, shown, "lies on the wall line; put it on one side of the wall")
         segments = [*scene.wall_segments, (door.hinge, door.free_edge(panel_angle))]
         names = ["wall", "wall", "door panel"]
         for (a, b), what in zip(segments, names, strict=True):
             d = point_segment_distance(p, a, b)
             if d < r:
-                top.fail(key, shown, f"is in collision with the {what}"
-                         f"{' (open)' if what == 'door panel' and section == 'goal' else ''}: "
-                         f"base centre {d:.3f} m from it < {limit} = {r:g} m; move the pose "
-                         "or lower [robot] safety_margin")
+                opened = " (open)" if what == "door panel" and section == "goal" else ""
+                fail(key, shown, f"is in collision with the {what}{opened}: {too_close(d)}")
         for i, o in enumerate(scene.obstacles):
             d = math.dist(p, o.center)
             if d < r + o.radius:
-                top.fail(key, shown, f"is in collision with obstacles[{i}]: centres {d:.3f} m "
-                         f"apart < {limit} + obstacle radius = {r + o.radius:g} m")
+                fail(key, shown, f"is in collision with obstacles[{i}]: "
+                     f"{too_close(d, o.radius)}")
         if scene.bounds is not None:
             (x0, x1), (y0, y1) = scene.bounds
             if not (x0 <= q.x <= x1 and y0 <= q.y <= y1):
-                top.fail(key, shown, f"lies outside [bounds] x = {[x0, x1]}, y = {[y0, y1]}")
+                fail(key, shown, f"lies outside [bounds] x = {[x0, x1]}, y = {[y0, y1]}")
     if scene.side_of_wall((scene.goal.x, scene.goal.y)) * scene.start_side > 0:
-        top.fail("goal.pose", [scene.goal.x, scene.goal.y],
+        _Table({}, "goal", top.source).fail("pose", [scene.goal.x, scene.goal.y],
                  "is on the same side of the wall as the start: nothing to traverse")
 
 
