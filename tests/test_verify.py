@@ -179,6 +179,8 @@ EXPECTED_CHECKS = (
     "kinematics",
     "side_slip",
     "bounds",
+    "doorway",
+    "panel_sweep",
 )
 
 
@@ -305,6 +307,48 @@ def test_door_moved_from_afar_fails_reach() -> None:  # (f)
     assert not reach.ok
     assert reach.worst >= 3.0 - scene.robot.r_max - 1e-9
     assert "handle" in reach.detail and reach.unit == "m"
+
+
+def test_door_creeping_in_tiny_steps_out_of_reach_fails_reach() -> None:
+    # 1 deg of door motion, 3 m from the handle, in knot steps (0.9 urad) and a door rate (0)
+    # that each stay below the moving threshold: only the total gives it away
+    scene = push_left()
+    hx, hy = scene.door.handle(scene.door.closed_angle)
+    start = (hx - 3.0, hy, 0.0, scene.door.closed_angle)
+    plan = build_plan(scene, [Segment(10.0, 20000)], start=start)
+    creep = with_states(plan, theta_door=plan.theta_door - 0.9e-6 * np.arange(20001))
+    reach = verify(scene, creep).check("reach")
+    assert not reach.ok and "out of reach" in reach.detail
+
+
+def test_knots_moving_faster_than_the_limits_fail_rates() -> None:
+    # controls all zero, knots drifting by just under the kinematic tolerance each interval
+    scene = push_left()
+    plan = build_plan(scene, [Segment(1.0, 1000)])
+    k = np.arange(len(plan.t))
+    drift = 0.004 * k  # [m] 4 mm per 1 ms interval = 4 m/s
+    report = verify(scene, with_states(plan, x=plan.x + drift,
+                                       theta_door=plan.theta_door - 0.9e-3 * k))  # 0.9 rad/s
+    assert report.check("kinematics").ok  # each defect alone is within tolerance ...
+    assert not report.check("speed").ok  # ... but the knots move faster than max_speed
+    assert report.check("speed").worst == pytest.approx(4.0, rel=1e-6)
+    assert not report.check("door_rate").ok
+
+
+def test_going_around_the_wall_fails_doorway() -> None:
+    scene = replace(push_left(), bounds=None)
+    beyond = replace(scene, start=replace(scene.start, y=7.0), goal=replace(scene.goal, y=7.0))
+    plan = straight_plan(beyond)  # crosses the wall's line 7.5 m from the hinge
+    check = verify(beyond, plan).check("doorway")
+    assert not check.ok and "around the wall" in check.detail
+    assert check.worst == pytest.approx(7.5 - scene.door.width, abs=1e-6)
+    assert verify(push_left(), good_plan(push_left())).check("doorway").ok
+
+
+def test_panel_sweeping_through_an_obstacle_fails_panel_sweep() -> None:
+    scene = replace(push_left(), obstacles=(Obstacle((0.5, -0.3), 0.1),))
+    check = verify(scene, good_plan(scene)).check("panel_sweep")
+    assert not check.ok and "obstacles[0]" in check.detail
 
 
 def test_door_moved_within_reach_passes_reach() -> None:

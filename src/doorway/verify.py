@@ -16,7 +16,6 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .geometry import points_segments_distance, wrap_angle
 from .plan import CONTROL_NAMES, STATE_NAMES, Plan
 from .scene import Scene
 
@@ -33,7 +32,8 @@ GOAL_TOL = 0.10  # [m] final base position vs the goal position
 DOOR_OPEN_FRACTION = 0.9  # [-] least final opening, as a fraction of the signed swing
 DOOR_RANGE_TOL = 1e-3  # [rad] allowed excursion of the door angle outside its swing
 CLEARANCE_TOL = 0.002  # [m] allowed overlap of the base disc (no safety margin) with anything
-DOOR_MOVING_TOL = 1e-4  # [rad] |theta_door[k+1] - theta_door[k]| above which interval k moves
+DOOR_MOVING_TOL = 1e-6  # [rad] |d theta_door| (or [rad/s] |omega_door|) above which k moves
+UNREACHED_DOOR_MOTION_TOL = 1e-4  # [rad] total door motion allowed over intervals out of reach
 REACH_TOL = 1e-3  # [m] allowed base-centre-to-handle distance outside [r_min, r_max]
 RATE_REL_TOL = 1e-6  # [-] relative slack on speed / turn-rate / door-rate limits
 RATE_ABS_TOL = 1e-6  # [m/s or rad/s] absolute slack on the same limits
@@ -100,6 +100,44 @@ class VerificationReport:
         out.update({k: _json_float(v) for k, v in self.metrics.items()})
         out["checks"] = {c.name: c.to_dict() for c in self.checks}
         return out
+
+
+# ---- geometry, written here again on purpose (the planner has its own) ------------------------
+
+
+def _segment_distance(p: Array, a: Array, b: Array) -> Array:
+    """Distance from points p (..., 2) to segments [a, b] (broadcast, (..., 2)) [m]."""
+    d = b - a
+    w = p - a
+    den = np.maximum(np.sum(d * d, axis=-1), 1e-300)
+    t = np.clip(np.sum(w * d, axis=-1) / den, 0.0, 1.0)
+    return np.linalg.norm(w - t[..., None] * d, axis=-1)
+
+
+def _wrap(a: float) -> float:
+    """Angle wrapped to [-pi, pi) [rad]."""
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def _door_geometry(scene: Scene) -> dict[str, Any]:
+    """Hinge, closed direction e, wall normal n and wall segments from the raw door fields."""
+    door = scene.door
+    hinge = np.array(door.hinge, dtype=float)
+    e = np.array([math.cos(door.closed_angle), math.sin(door.closed_angle)])
+    n = np.array([-e[1], e[0]])
+    far = hinge + door.width * e
+    walls = [(hinge - scene.wall_extent * e, hinge), (far, far + scene.wall_extent * e)]
+    lo = min(door.closed_angle, door.closed_angle + door.swing)
+    hi = max(door.closed_angle, door.closed_angle + door.swing)
+    return {"hinge": hinge, "e": e, "n": n, "walls": walls, "range": (lo, hi)}
+
+
+def _handle(scene: Scene, angle: Array) -> Array:
+    """Handle positions (..., 2) for panel angles ``angle`` [m]."""
+    door = scene.door
+    angle = np.asarray(angle, dtype=float)
+    return np.asarray(door.hinge, dtype=float) + door.handle_distance * np.stack(
+        [np.cos(angle), np.sin(angle)], axis=-1)
 
 
 # ---- motion between knots --------------------------------------------------------------------
@@ -191,6 +229,8 @@ def verify(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> Verificati
         check_kinematics(scene, plan),
         check_side_slip(scene, plan),
         check_bounds(scene, plan, max(int(substeps), MIN_SUBSTEPS)),
+        check_doorway(scene, plan, max(int(substeps), MIN_SUBSTEPS)),
+        check_panel_sweep(scene, plan, max(int(substeps), MIN_SUBSTEPS)),
     ]
     metrics: dict[str, Metric] = {}
     for _, m in results:
@@ -228,7 +268,7 @@ def check_start_pose(scene: Scene, plan: Plan) -> Result:
     """Knot 0 is the scene's start pose, with the door closed; worst = position error [m]."""
     start, door = scene.start, scene.door
     pos = math.hypot(plan.x[0] - start.x, plan.y[0] - start.y)
-    heading = abs(float(wrap_angle(plan.theta_base[0] - start.heading)))
+    heading = abs(_wrap(float(plan.theta_base[0] - start.heading)))
     door_err = abs(float(plan.theta_door[0] - door.closed_angle))
     problems = []
     if not pos <= START_POSITION_TOL:
@@ -290,7 +330,7 @@ def check_door_opened(scene: Scene, plan: Plan) -> Result:
 
 def check_door_range(scene: Scene, plan: Plan) -> Result:
     """The door angle stays within its swing at every knot; worst = largest excursion [rad]."""
-    lo, hi = scene.door.angle_range
+    lo, hi = _door_geometry(scene)["range"]
     th = plan.theta_door
     excursion = np.maximum(np.maximum(lo - th, th - hi), 0.0)
     k = _worst_index(excursion, largest=True)
@@ -321,8 +361,9 @@ def check_clearance(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> R
     edge = hinge + door.width * np.column_stack([np.cos(door_angle), np.sin(door_angle)])
     names = ["door panel", "wall"]
     clear = [
-        points_segments_distance(p, hinge, edge) - r,
-        np.minimum.reduce([points_segments_distance(p, a, b) - r for a, b in scene.wall_segments]),
+        _segment_distance(p, hinge, edge) - r,
+        np.minimum.reduce([_segment_distance(p, a, b) - r
+                           for a, b in _door_geometry(scene)["walls"]]),
     ]
     for i, o in enumerate(scene.obstacles):
         names.append(f"obstacles[{i}]")
@@ -360,48 +401,68 @@ def check_reach(scene: Scene, plan: Plan) -> Result:
 
     worst = largest distance outside the annulus [m] over the knots of moving intervals.
     """
-    robot, door = scene.robot, scene.door
+    robot = scene.robot
     step = np.abs(np.diff(plan.theta_door))
-    moving = ~(step <= DOOR_MOVING_TOL)  # NaN counts as moving
+    rate = np.abs(plan.controls["omega_door"])
+    moving = ~((step <= DOOR_MOVING_TOL) & (rate <= DOOR_MOVING_TOL))  # NaN counts as moving
+    # door motion, however slow, made while the handle is out of reach at an end of the interval
+    all_handles = _handle(scene, plan.theta_door)
+    all_dist = np.hypot(plan.x - all_handles[:, 0], plan.y - all_handles[:, 1])
+    out = (all_dist < robot.r_min - REACH_TOL) | (all_dist > robot.r_max + REACH_TOL)
+    unreached = float(np.sum(step[out[:-1] | out[1:]]))
     knots = np.flatnonzero(np.append(moving, False) | np.insert(moving, 0, False))
     if knots.size == 0:
-        check = Check(
-            "reach", True, 0.0, REACH_TOL, "m", None, "the door never moves, so no grasp is needed"
-        )
-        return check, {"max_reach_violation_m": 0.0, "moving_intervals": 0}
-    handles = np.array([door.handle(a) for a in plan.theta_door[knots]])
-    dist = np.hypot(plan.x[knots] - handles[:, 0], plan.y[knots] - handles[:, 1])
+        ok = unreached <= UNREACHED_DOOR_MOTION_TOL
+        detail = ("the door never moves, so no grasp is needed" if ok else
+                  f"the door creeps {unreached:.3g} rad in steps below {DOOR_MOVING_TOL:g} rad "
+                  f"while out of reach (allowed {UNREACHED_DOOR_MOTION_TOL:g} rad)")
+        check = Check("reach", bool(ok), 0.0, REACH_TOL, "m", None, detail)
+        return check, {"max_reach_violation_m": 0.0, "moving_intervals": 0,
+                       "door_motion_out_of_reach_rad": unreached}
+    dist = all_dist[knots]
     margin = np.minimum(dist - robot.r_min, robot.r_max - dist)  # [m] < 0 outside the annulus
     j = _worst_index(margin, largest=False)
     worst, k = max(-float(margin[j]), 0.0), int(knots[j])
     if math.isnan(margin[j]):
         worst = math.nan
-    ok = worst <= REACH_TOL
+    ok = worst <= REACH_TOL and unreached <= UNREACHED_DOOR_MOTION_TOL
     where = (
         f"the base centre is {dist[j]:.3f} m from the handle at t = {plan.t[k]:.2f} s "
         f"(knot {k}) while the door moves"
     )
     if ok:
         detail = f"closest to the edge of reach [{robot.r_min:g}, {robot.r_max:g}] m: {where}"
+    elif worst <= REACH_TOL:
+        detail = (f"the door moves {unreached:.3g} rad in all while the handle is out of reach "
+                  f"(allowed {UNREACHED_DOOR_MOTION_TOL:g} rad)")
     else:
         detail = (
             f"{where}, outside reach [{robot.r_min:g}, {robot.r_max:g}] m by {worst:.3f} m "
             f"(allowed {REACH_TOL:g} m)"
         )
     check = Check("reach", bool(ok), worst, REACH_TOL, "m", _time(plan.t[k]), detail)
-    return check, {"max_reach_violation_m": worst, "moving_intervals": int(np.sum(moving))}
+    return check, {"max_reach_violation_m": worst, "moving_intervals": int(np.sum(moving)),
+                   "door_motion_out_of_reach_rad": unreached}
 
 
 def check_rate_limits(scene: Scene, plan: Plan) -> list[Result]:
     """Speed, turn rate and door rate within the robot's limits on every interval."""
     robot = scene.robot
     vf, vl = plan.body_velocity
+    dt = np.diff(plan.t)
+    dt = np.where(dt > 0.0, dt, np.nan)
+    # the larger of what the controls say and what the knots imply (a chord is never longer
+    # than the arc, so chord / dt <= speed for a consistent plan)
+    chord = np.hypot(np.diff(plan.x), np.diff(plan.y)) / dt
+    turn = np.abs(np.diff(plan.theta_base)) / dt
+    swing = np.abs(np.diff(plan.theta_door)) / dt
     specs = [
-        ("speed", "speed", np.hypot(vf, vl), robot.max_speed, "m/s", "max_speed", "max_speed_m_s"),
+        ("speed", "speed", np.fmax(np.hypot(vf, vl), chord), robot.max_speed, "m/s", "max_speed",
+         "max_speed_m_s"),
         (
             "turn_rate",
             "|omega_base|",
-            np.abs(plan.controls["omega_base"]),
+            np.fmax(np.abs(plan.controls["omega_base"]), turn),
             robot.max_turn_rate,
             "rad/s",
             "max_turn_rate",
@@ -410,7 +471,7 @@ def check_rate_limits(scene: Scene, plan: Plan) -> list[Result]:
         (
             "door_rate",
             "|omega_door|",
-            np.abs(plan.controls["omega_door"]),
+            np.fmax(np.abs(plan.controls["omega_door"]), swing),
             robot.max_door_rate,
             "rad/s",
             "max_door_rate",
@@ -530,6 +591,57 @@ def check_bounds(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> Resu
 
 
 # ---- helpers ---------------------------------------------------------------------------------
+
+
+def check_doorway(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> Result:
+    """The base centre crosses the wall's line only through the doorway, between the jambs.
+
+    worst = largest distance of a crossing point outside [hinge, far jamb] along the wall [m].
+    """
+    geo = _door_geometry(scene)
+    t, x, y, _, _ = interpolate(plan, substeps)  # in time order
+    rel = np.column_stack([x, y]) - geo["hinge"]
+    side = rel @ geo["n"]
+    along = rel @ geo["e"]
+    width = scene.door.width
+    idx = np.flatnonzero(np.sign(side[:-1]) * np.sign(side[1:]) < 0)
+    if idx.size == 0:  # (then the goal, on the other side, is not reached: see "goal")
+        check = Check("doorway", True, 0.0, CLEARANCE_TOL, "m", None,
+                      "the base never crosses the wall's line")
+        return check, {"doorway_crossings": 0}
+    f = side[idx] / (side[idx] - side[idx + 1])
+    u = along[idx] + f * (along[idx + 1] - along[idx])
+    outside = np.maximum(np.maximum(-u, u - width), 0.0)
+    j = _worst_index(outside, largest=True)
+    worst = float(outside[j])
+    tc = float(t[idx[j]] + f[j] * (t[idx[j] + 1] - t[idx[j]]))
+    ok = worst <= CLEARANCE_TOL
+    detail = (f"the base crosses the wall line {idx.size} time(s), all through the doorway" if ok
+              else f"the base crosses the wall line {worst:.3f} m outside the doorway at "
+              f"t = {tc:.2f} s: it goes around the wall, not through the door")
+    check = Check("doorway", bool(ok), worst, CLEARANCE_TOL, "m", _time(tc), detail)
+    return check, {"doorway_crossings": int(idx.size)}
+
+
+def check_panel_sweep(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> Result:
+    """The moving door panel keeps clear of every disc obstacle on the fine grid [m]."""
+    if not scene.obstacles:
+        check = Check("panel_sweep", True, math.inf, -CLEARANCE_TOL, "m", None,
+                      "no obstacles for the panel to hit")
+        return check, {"min_panel_obstacle_clearance_m": None}
+    t, _, _, angle = _sample_points(plan, substeps)
+    hinge = np.asarray(scene.door.hinge, dtype=float)
+    edge = hinge + scene.door.width * np.column_stack([np.cos(angle), np.sin(angle)])
+    table = np.vstack([_segment_distance(np.asarray(o.center, dtype=float), hinge, edge) - o.radius
+                       for o in scene.obstacles])
+    flat = _worst_index(table.ravel(), largest=False)
+    i, k = divmod(flat, table.shape[1])
+    worst = float(table[i, k])
+    ok = worst >= -CLEARANCE_TOL
+    detail = (f"the panel passes obstacles[{i}] {worst:.3f} m away at t = {t[k]:.2f} s" if ok
+              else f"the door panel hits obstacles[{i}] ({-worst:.3f} m deep) at t = {t[k]:.2f} s")
+    check = Check("panel_sweep", bool(ok), worst, -CLEARANCE_TOL, "m", _time(t[k]), detail)
+    return check, {"min_panel_obstacle_clearance_m": worst}
 
 
 def _sample_points(plan: Plan, substeps: int) -> tuple[Array, Array, Array, Array]:
