@@ -213,6 +213,15 @@ BAD_SCENES: list[tuple[str, Mutation, list[str]]] = [
     ),
     ("goal-in-wall", _pose("goal", [0.1, 1.2, 0.0]), ["[goal] pose", "0.1", "1.2", "wall"]),
     (
+        # the panel (1 m from the hinge at (0, -0.5)) sweeps over x > 0: a disc at (0.5, 0) is hit
+        "obstacle-in-door-swing",
+        _obstacles({"center": [0.5, 0.0], "radius": 0.1}),
+        ["[obstacles[0]] center", "0.5", "swing"],
+    ),
+    ("reach-shorter-than-base", _set("robot", "reach", [0.1, 0.3]),
+     ["[robot] reach", "[0.1, 0.3]", "radius + safety_margin"]),
+    ("steps-huge", _set("planner", "steps", 10**12), ["[planner] steps", "<= 5000"]),
+    (
         # 0.32 m from the open panel: clear of the 0.30 m radius but inside the 0.05 m margin
         "goal-inside-safety-margin",
         _pose("goal", [0.5, -0.18, 0.0]),
@@ -220,7 +229,7 @@ BAD_SCENES: list[tuple[str, Mutation, list[str]]] = [
     ),
     (
         "goal-in-obstacle",
-        _obstacles({"center": [1.0, 0.0], "radius": 0.2}, {"center": [1.8, 0.1], "radius": 0.1}),
+        _obstacles({"center": [1.0, 1.2], "radius": 0.2}, {"center": [1.8, 0.1], "radius": 0.1}),
         ["[goal] pose", "1.8", "collision", "obstacles[1]"],
     ),
     ("start-outside-bounds", _pose("start", [-2.8, 0.0, 0.0]), ["[start] pose", "-2.8", "bounds"]),

@@ -83,6 +83,9 @@ def cmd_verify(args: argparse.Namespace) -> int:
     if plan.status != "solved":
         print(f"note: the plan file says status {plan.status!r}"
               f"{': ' + plan.message if plan.message else ''}", file=sys.stderr)
+    if not 1 <= args.substeps <= 1000:
+        raise DoorwayError(f"--substeps {args.substeps} must be between 1 and 1000 "
+                           "(values below 10 are raised to 10)")
     report = verify(scene, plan, substeps=args.substeps)
     width = max(len(c.name) for c in report.checks)
     for c in report.checks:
@@ -160,6 +163,10 @@ def main(argv: list[str] | None = None) -> int:
     except DoorwayError as exc:
         print(f"doorway {args.command}: error: {exc}", file=sys.stderr)
         return exc.exit_code
+    except OSError as exc:  # writing an output file
+        print(f"doorway {args.command}: error: cannot write {exc.filename}: {exc.strerror}",
+              file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

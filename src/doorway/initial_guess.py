@@ -65,15 +65,17 @@ def three_phase_guess(scene: Scene) -> Guess:
         return _in_bounds(world, rotate(p, phi) + hinge, inset)
 
     door = scene.door
-    # the guess keeps a buffer beyond R_base + d_s, smaller on doors with little slack
-    slack = 0.5 * door.width - (robot.radius + robot.safety_margin)
+    # the guess keeps a buffer beyond R_base + d_s, smaller on doors with little slack (the
+    # narrower of the doorway and the gap the open panel leaves to the far jamb)
+    gap = door.width * min(1.0, math.sin(min(abs(door.swing), 0.5 * math.pi)))
+    slack = 0.5 * gap - (robot.radius + robot.safety_margin)
     infl = robot.radius + robot.safety_margin + min(GUESS_BUFFER, 0.3 * slack)
     reach_pad = min(0.03, 0.25 * (robot.r_max - robot.r_min))
     try:
         arc = _manipulation_arc(scene, infl, reach_pad, inside)
     except PlanningError:  # a tight door: retry with the bare planner margins
-        infl = robot.radius + robot.safety_margin + 0.002
-        arc = _manipulation_arc(scene, infl, 0.002, inside)
+        infl = robot.radius + robot.safety_margin
+        arc = _manipulation_arc(scene, infl, 0.0, inside)
     start = np.array([scene.start.x, scene.start.y])
     goal = np.array([scene.goal.x, scene.goal.y])
     approach = _free_path(scene, start, arc[0, :2], door.closed_angle, infl, inside,
@@ -203,7 +205,7 @@ def _manipulation_arc(scene: Scene, infl: float, reach_pad: float, inside: InBou
     cands = lo + (hi - lo) * u
     s, worst = score(cands)
     best, best_s, best_w = cands[int(np.argmax(s))], float(s.max()), float(worst[np.argmax(s)])
-    for scale in (0.3, 0.1, 0.03, 0.01):
+    for scale in (0.3, 0.1, 0.03, 0.01, 0.003):
         trial = np.clip(best + scale * (hi - lo) * rng.standard_normal((1024, 6)), lo, hi)
         s, worst = score(trial)
         if s.max() > best_s:
@@ -237,14 +239,15 @@ def _free_path(scene: Scene, a: np.ndarray, b: np.ndarray, door_angle: float,
     ring = np.linspace(0.0, 2.0 * np.pi, 12, endpoint=False)
     circle = np.stack([np.cos(ring), np.sin(ring)], axis=-1)
     nodes = [a, b]
-    for s0, s1 in segs:
-        for end in (s0, s1):
-            nodes.extend(end + (1.15 * infl + 0.02) * circle)
+    # around the hinge, the far jamb and the panel's free edge; not around the walls' far ends,
+    # so the guess goes through the doorway, never around the wall
+    for end in (segs[0, 1], segs[1, 0], segs[2, 1]):
+        nodes.extend(end + (1.15 * infl + 0.02) * circle)
     for c, r in zip(centers, radii, strict=True):
         nodes.extend(c + (1.15 * (r + infl) + 0.02) * circle)
     # the middle of every gap between two obstacle ends (jamb to free edge, disc to wall end, ...)
     # and points across it: a narrow gap is only passable near its middle
-    anchors = [*segs.reshape(-1, 2), *centers]
+    anchors = [segs[0, 1], segs[1, 0], segs[2, 1], *centers]
     for i, p in enumerate(anchors):
         for q in anchors[i + 1:]:
             gap = q - p
@@ -288,9 +291,9 @@ def _free_path(scene: Scene, a: np.ndarray, b: np.ndarray, door_angle: float,
                 heapq.heappush(heap, (dcur + w, j))
     if not np.isfinite(dist[1]):
         raise PlanningError(
-            f"no collision-free path found {what} for the initial guess (keeping "
-            f"{infl:.3f} m from walls, panel and obstacles); check that [bounds] and "
-            "[[obstacles]] leave a way")
+            f"no collision-free path found {what} through the doorway for the initial guess "
+            f"(keeping {infl:.3f} m from walls, panel and obstacles); check that [bounds] and "
+            "[[obstacles]] leave a way and that the door opens wide enough")
     path = [1]
     while path[-1] != 0:
         path.append(int(prev[path[-1]]))

@@ -8,7 +8,7 @@ from dataclasses import replace
 from .exceptions import DoorwayError, PlanningError
 from .formulation import FORMULATIONS, Formulation
 from .initial_guess import straight_line_guess, three_phase_guess, unwrap_near
-from .plan import Plan
+from .plan import CONTROL_NAMES, Plan
 from .scene import Scene
 from .solvers import solve_nlp
 from .transcription import build_nlp
@@ -26,8 +26,7 @@ def plan(scene: Scene, *, formulation: str | Formulation | None = None, solver: 
     t0 = time.perf_counter()
     form = _formulation(formulation or scene.planner.formulation)
     backend = solver or scene.planner.solver
-    controls_names = ("v", "omega_base", "omega_door") if scene.robot.drive == "unicycle" else (
-        "vx", "vy", "omega_base", "omega_door")
+    controls_names = CONTROL_NAMES[scene.robot.drive]
     try:
         if form.guess == "three-phase":
             guess = three_phase_guess(scene)
@@ -56,7 +55,8 @@ def plan(scene: Scene, *, formulation: str | Formulation | None = None, solver: 
     out.verification = report.to_dict()
     if not result.found:
         out.message = (f"solver {result.name} did not converge: {result.return_status} after "
-                       f"{result.iterations} iterations")
+                       f"{result.iterations} iterations (largest constraint violation "
+                       f"{result.max_constraint_violation:.2g} in '{result.worst_constraint}')")
     elif not report.ok:
         out.status = "failed"
         out.message = f"plan failed verification: {report.failure_reason()}"

@@ -15,12 +15,14 @@ from pathlib import Path
 from typing import Any
 
 from .exceptions import SceneError
+from .formulation import FORMULATIONS as _FORMULATIONS
 
 Point = tuple[float, float]
 
 DRIVES = ("unicycle", "omni")
-FORMULATIONS = ("robust", "paper")
+FORMULATIONS = tuple(_FORMULATIONS)
 SOLVERS = ("ipopt",)
+MAX_STEPS = 5000  # [-] largest horizon N accepted
 
 
 @dataclass(frozen=True)
@@ -267,12 +269,15 @@ class _Table:
             self.fail(key, value, f"must be <= {high:g}{unit and ' ' + unit}")
         return value
 
-    def integer(self, key: str, default: Any = _MISSING, *, low: int) -> int:
+    def integer(self, key: str, default: Any = _MISSING, *, low: int,
+                high: int | None = None) -> int:
         value = self.raw(key, default)
         if isinstance(value, bool) or not isinstance(value, int):
             self.fail(key, value, "must be an integer")
         if value < low:
             self.fail(key, value, f"must be >= {low}")
+        if high is not None and value > high:
+            self.fail(key, value, f"must be <= {high}")
         return int(value)
 
     def vector(self, key: str, length: int, default: Any = _MISSING, unit: str = "") -> list[float]:
@@ -359,8 +364,10 @@ def parse_scene(data: Mapping[str, Any], source: str = "scene",
                  "the base cannot pass; open the door further")
     door = Door(hinge=(hinge[0], hinge[1]), closed_angle=math.radians(closed),
                 swing=math.radians(swing), width=width, handle_distance=handle)
-    if robot.r_max <= 0.0:
-        rt.fail("reach", reach, "r_max must be > 0")
+    if robot.r_max < robot.radius + robot.safety_margin:
+        rt.fail("reach", reach, f"r_max is less than radius + safety_margin = "
+                f"{robot.radius + robot.safety_margin:g} m: the base can never come close "
+                "enough to the handle")
 
     wt = top.table("wall", {})
     extent = wt.number("extent", 5.0, low=0.0, low_open=True, unit="m")
@@ -394,16 +401,38 @@ def parse_scene(data: Mapping[str, Any], source: str = "scene",
     pt = top.table("planner", {})
     settings = PlannerSettings(
         duration=pt.number("duration", 20.0, low=0.0, low_open=True, unit="s"),
-        steps=pt.integer("steps", 100, low=10),
+        steps=pt.integer("steps", 100, low=10, high=MAX_STEPS),
         formulation=pt.choice("formulation", FORMULATIONS, "robust"),
         solver=pt.choice("solver", SOLVERS, "ipopt"),
         max_iterations=pt.integer("max_iterations", 3000, low=1),
     )
 
+    for i, o in enumerate(obstacles):
+        reach_of_panel = _distance_to_swing(door, o.center)
+        if reach_of_panel < o.radius:
+            _Table({}, f"obstacles[{i}]", source).fail(
+                "center", list(o.center), f"puts the disc (radius {o.radius:g} m) in the door's "
+                f"swing, {reach_of_panel:.3f} m from the swept panel: the door could not open")
     scene = Scene(robot=robot, door=door, start=start, goal=goal, wall_extent=extent,
                   bounds=bounds, obstacles=tuple(obstacles), planner=settings, name=name)
     _check_poses(scene, top)
     return scene
+
+
+def _distance_to_swing(door: Door, p: Point) -> float:
+    """Distance from ``p`` to the region the panel sweeps between closed and open [m]."""
+    hx, hy = door.hinge
+    r = math.hypot(p[0] - hx, p[1] - hy)
+    ang = math.atan2(p[1] - hy, p[0] - hx)
+    lo, hi = door.angle_range
+    # angle of p relative to the swing, wrapped into [lo, lo + 2 pi)
+    a = lo + (ang - lo) % (2.0 * math.pi)
+    if a <= hi:  # inside the sector's angles: radial distance to the disc of radius width
+        return max(0.0, r - door.width)
+    from .geometry import point_segment_distance
+
+    return min(point_segment_distance(p, door.hinge, door.free_edge(lo)),
+               point_segment_distance(p, door.hinge, door.free_edge(hi)))
 
 
 def _check_poses(scene: Scene, top: _Table) -> None:

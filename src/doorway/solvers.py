@@ -32,6 +32,7 @@ class SolverResult:
     build_time_s: float  # [s] nlpsol construction
     solve_time_s: float  # [s] the call itself
     max_constraint_violation: float  # max over g of the bound violation
+    worst_constraint: str  # name of the constraint group with that violation ("-" if none)
     name: str = "ipopt"
     extra: dict[str, Any] = field(default_factory=dict)
 
@@ -39,7 +40,8 @@ class SolverResult:
         return {"name": self.name, "return_status": self.return_status,
                 "iterations": self.iterations, "cost": self.cost,
                 "build_time_s": self.build_time_s, "solve_time_s": self.solve_time_s,
-                "max_constraint_violation": self.max_constraint_violation}
+                "max_constraint_violation": self.max_constraint_violation,
+                "worst_constraint": self.worst_constraint}
 
 
 def _ipopt(nlp: NLP, max_iterations: int, verbose: bool) -> SolverResult:
@@ -64,13 +66,17 @@ def _solve_with(plugin: str, nlp: NLP, opts: dict[str, Any]) -> SolverResult:
     t2 = time.perf_counter()
     stats = solver.stats()
     g = np.asarray(sol["g"]).ravel()
-    viol = float(np.max(np.concatenate([[0.0], nlp.lbg - g, g - nlp.ubg])))
+    per_row = np.maximum(nlp.lbg - g, g - nlp.ubg)
+    worst = int(np.argmax(per_row)) if per_row.size else 0
+    viol = max(float(per_row[worst]) if per_row.size else 0.0, 0.0)
+    worst_name = nlp.g_names[worst] if viol > 0.0 else "-"
     status = str(stats.get("return_status", "unknown"))
     return SolverResult(
         found=bool(stats.get("success", False)) or status in SUCCESS_STATUSES,
         w=np.asarray(sol["x"]).ravel(), cost=float(sol["f"]), return_status=status,
         iterations=int(stats.get("iter_count", -1)), build_time_s=t1 - t0,
-        solve_time_s=t2 - t1, max_constraint_violation=viol, name=plugin)
+        solve_time_s=t2 - t1, max_constraint_violation=viol, worst_constraint=worst_name,
+        name=plugin)
 
 
 BACKENDS: dict[str, Callable[[NLP, int, bool], SolverResult]] = {"ipopt": _ipopt}

@@ -1,9 +1,10 @@
 """Multiple-shooting transcription of the door NLP, laid out stage by stage.
 
 Decision vector: ``[dt_phase (robust only), x_0, u_0, x_1, u_1, ..., u_{N-1}, x_N]``; every
-constraint of stage k is emitted right after stage k's dynamics, so the layout is the one a
-structure-exploiting solver (Fatrop) expects, and the backend is one option apart
-(see :mod:`doorway.solvers`).
+constraint of stage k is emitted right after stage k's dynamics. The stage blocks are in the order
+a structure-exploiting solver such as Fatrop wants; the three phase steps in front are global
+variables, which such a solver would need carried as constant states (not done yet: IPOPT is the
+only backend in :mod:`doorway.solvers`).
 """
 
 from __future__ import annotations
