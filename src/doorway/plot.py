@@ -23,6 +23,7 @@ from matplotlib.patches import Circle, Rectangle, Wedge
 
 from .plan import Plan
 from .scene import Scene
+from .verify import interpolate
 
 __all__ = ["plot_plan"]
 
@@ -123,66 +124,14 @@ def plot_plan(
 
 
 def _resample(plan: Plan, substeps: int) -> _Fine:
-    """States on ``substeps`` points per interval, following the constant-control motion.
+    """States on ``substeps`` points per interval: the verifier's exact motion between knots.
 
-    Within interval k the base moves along the exact arc of the body-frame velocity and turn rate,
-    started at knot k; any mismatch with knot k+1 (a plan whose states and controls do not agree
-    exactly) is spread linearly over the interval so the curve passes through every knot.
+    (A plan whose knots do not follow its controls shows a jump at the next knot.)
     """
-    t, x, y, th, thd = plan.t, plan.x, plan.y, plan.theta_base, plan.theta_door
-    n = plan.n_steps
-    try:
-        vx, vy = plan.body_velocity
-        om = plan.controls["omega_base"]
-        have_controls = len(vx) == n and len(vy) == n and len(om) == n
-    except (KeyError, TypeError):
-        have_controls = False
-    if n < 1 or substeps == 1:
-        return _Fine(t.copy(), x.copy(), y.copy(), th.copy(), thd.copy())
-
-    s = np.arange(substeps) / substeps  # fraction of the interval, [0, 1)
-    dt = np.diff(t)
-    tau = dt[:, None] * s[None, :]  # (N, S) time into each interval
-    if have_controls:
-        w = om[:, None]
-        a0 = th[:-1, None]
-        a = a0 + w * tau
-        small = np.abs(w) < 1e-9
-        ws = np.where(small, 1.0, w)
-        sin_d, cos_d = np.sin(a) - np.sin(a0), np.cos(a) - np.cos(a0)
-        # integral of R(theta) [vx, vy] dtau; the series limit where omega ~ 0
-        ix = np.where(small, tau * np.cos(a0), sin_d / ws)  # int cos(theta)
-        iy = np.where(small, tau * np.sin(a0), -cos_d / ws)  # int sin(theta)
-        px = x[:-1, None] + vx[:, None] * ix - vy[:, None] * iy
-        py = y[:-1, None] + vx[:, None] * iy + vy[:, None] * ix
-        # end-of-interval defect, spread linearly
-        a1 = th[:-1] + om * dt
-        small1 = np.abs(om) < 1e-9
-        ws1 = np.where(small1, 1.0, om)
-        ix1 = np.where(small1, dt * np.cos(th[:-1]), (np.sin(a1) - np.sin(th[:-1])) / ws1)
-        iy1 = np.where(small1, dt * np.sin(th[:-1]), -(np.cos(a1) - np.cos(th[:-1])) / ws1)
-        ex = x[1:] - (x[:-1] + vx * ix1 - vy * iy1)
-        ey = y[1:] - (y[:-1] + vx * iy1 + vy * ix1)
-        eth = th[1:] - a1
-        px = px + ex[:, None] * s
-        py = py + ey[:, None] * s
-        pth = a + eth[:, None] * s
-    else:
-        px = x[:-1, None] + np.diff(x)[:, None] * s
-        py = y[:-1, None] + np.diff(y)[:, None] * s
-        pth = th[:-1, None] + np.diff(th)[:, None] * s
-    pthd = thd[:-1, None] + np.diff(thd)[:, None] * s  # omega_door constant: linear
-
-    def join(a: np.ndarray, last: float) -> np.ndarray:
-        return np.append(a.ravel(), last)
-
-    return _Fine(
-        join(t[:-1, None] + tau, t[-1]),
-        join(px, x[-1]),
-        join(py, y[-1]),
-        join(pth, th[-1]),
-        join(pthd, thd[-1]),
-    )
+    if plan.n_steps < 1:
+        return _Fine(plan.t.copy(), plan.x.copy(), plan.y.copy(), plan.theta_base.copy(),
+                     plan.theta_door.copy())
+    return _Fine(*interpolate(plan, substeps))
 
 
 def _moving_intervals(plan: Plan) -> list[tuple[int, int]]:
