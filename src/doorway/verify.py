@@ -1,8 +1,10 @@
 """Independent check of a plan against its scene: the verdict on whether a plan is "solved".
 
-The verifier shares no code with the planner (no CasADi, no planner modules): it re-derives the
-base motion between knots from the controls (exact arcs under constant body velocities), samples
-it on a fine grid and measures clearance, reach, limits and consistency with plain numpy.
+The verifier does not use the planner's code path (no CasADi, no planner modules, not even the
+shared numpy geometry): it recomputes walls, handle and swing from the raw scene fields,
+re-derives the base motion between knots from the controls (exact arcs under constant body
+velocities), samples it on a fine grid and measures clearance, reach, limits and consistency with
+its own numpy code. Only the parsed Scene and Plan records are shared.
 
 Every check reports its worst value even when it passes, so a report doubles as a plan summary.
 """
