@@ -155,9 +155,12 @@ class Plan:
 
 
 def _float_array(value: Any, key: str, source: str) -> np.ndarray:
-    if not isinstance(value, list) or not all(
-            isinstance(v, int | float) and not isinstance(v, bool) for v in value):
+    if not isinstance(value, list):
         raise PlanFileError(f"{source}: '{key}' must be a list of numbers")
+    for i, v in enumerate(value):
+        if not isinstance(v, int | float) or isinstance(v, bool):
+            raise PlanFileError(f"{source}: '{key}' must be a list of numbers; "
+                                f"{key}[{i}] = {v!r}")
     a = np.asarray(value, dtype=float)
     if not np.all(np.isfinite(a)):
         raise PlanFileError(f"{source}: '{key}' holds non-finite values")

@@ -116,7 +116,8 @@ def plot_plan(
         title = f"{plan.scene}: {plan.door_type} door, {plan.drive}, status {plan.status}"
     fig.suptitle(title, fontsize=14)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=DPI, format="png")
+    fmt = path.suffix.lower().lstrip(".")
+    fig.savefig(path, dpi=DPI, format=fmt if fmt in ("png", "pdf", "svg") else "png")
     return path
 
 
