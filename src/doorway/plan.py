@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from .exceptions import PlanFileError
+from .files import read_text
 
 CONTROL_NAMES: dict[str, tuple[str, ...]] = {
     "unicycle": ("v", "omega_base", "omega_door"),
@@ -187,13 +188,7 @@ def save_plan(plan: Plan, path: str | Path) -> None:
 
 def load_plan(path: str | Path) -> Plan:
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise PlanFileError(f"{path}: cannot read plan file ({exc.strerror})") from exc
-    except UnicodeDecodeError as exc:
-        raise PlanFileError(f"{path}: cannot read plan file: not UTF-8 text ({exc.reason} "
-                            f"at byte {exc.start})") from exc
+    text = read_text(path, "plan file", PlanFileError)
     try:
         data = json.loads(text)
     except json.JSONDecodeError as exc:

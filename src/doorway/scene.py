@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from .exceptions import SceneError
+from .files import read_text
 from .formulation import FORMULATIONS as _FORMULATIONS
 
 Point = tuple[float, float]
@@ -305,14 +306,7 @@ class _Table:
 def load_scene(path: str | Path) -> Scene:
     """Read and validate a scene TOML file."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise SceneError(f"{path}: cannot read scene file ({exc.strerror}); "
-                         "check the path") from exc
-    except UnicodeDecodeError as exc:
-        raise SceneError(f"{path}: cannot read scene file: not UTF-8 text ({exc.reason} "
-                         f"at byte {exc.start})") from exc
+    text = read_text(path, "scene file", SceneError)
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
