@@ -14,12 +14,13 @@ demo: $(BIN)/doorway
 	MPLBACKEND=Agg $(BIN)/doorway demo -o doorway-demo
 
 test: $(BIN)/doorway
-	$(BIN)/ruff check src tests
+	$(BIN)/ruff check src tests benchmarks
+	$(BIN)/ruff format --check src tests benchmarks
 	MPLBACKEND=Agg $(BIN)/python -m pytest -q
 
 lint: $(BIN)/doorway
-	$(BIN)/ruff check src tests
-	$(BIN)/ruff format --check src tests
+	$(BIN)/ruff check src tests benchmarks
+	$(BIN)/ruff format --check src tests benchmarks
 
 clean:
 	rm -rf $(VENV) doorway-demo build src/*.egg-info .pytest_cache

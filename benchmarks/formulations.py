@@ -1,6 +1,6 @@
 """Measure each formulation variant on the example scenes: converged? verified? time, iterations.
 
-    .venv/bin/python benchmarks/formulations.py [--max-iterations 3000] [-o benchmarks/formulations.md]
+    .venv/bin/python benchmarks/formulations.py [--max-iterations 3000] [-o FILE.md]
 
 Each row changes one thing relative to the paper-faithful NLP, so the table shows which departure
 matters (docs/formulation.md quotes it).
@@ -46,20 +46,40 @@ def main() -> None:
             wall = time.perf_counter() - t0
             v = result.verification or {}
             failed = [k for k, c in (v.get("checks") or {}).items() if not c["ok"]]
-            row = (scene.name, name, result.solver.get("return_status", "?"),
-                   result.solver.get("iterations", 0), f"{wall:.2f}",
-                   "yes" if v.get("ok") else "no", ", ".join(failed) or "-",
-                   f"{v.get('max_reach_violation_m', float('nan')):.3f}",
-                   f"{v.get('min_clearance_m', float('nan')):+.3f}")
+            row = (
+                scene.name,
+                name,
+                result.solver.get("return_status", "?"),
+                result.solver.get("iterations", 0),
+                f"{wall:.2f}",
+                "yes" if v.get("ok") else "no",
+                ", ".join(failed) or "-",
+                f"{v.get('max_reach_violation_m', float('nan')):.3f}",
+                f"{v.get('min_clearance_m', float('nan')):+.3f}",
+            )
             rows.append(row)
             print(" | ".join(map(str, row)), flush=True)
-    head = ("scene", "formulation", "IPOPT status", "iterations", "time [s]", "verified",
-            "failed checks", "max reach violation [m]", "min clearance [m]")
-    lines = [f"# Formulation ablation ({date.today().isoformat()})", "",
-             f"Machine: {os.cpu_count()} cores, {cpu_name()}, Python {platform.python_version()}."
-             f" Command: `python benchmarks/formulations.py --max-iterations "
-             f"{args.max_iterations}`.", "",
-             "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    head = (
+        "scene",
+        "formulation",
+        "IPOPT status",
+        "iterations",
+        "time [s]",
+        "verified",
+        "failed checks",
+        "max reach violation [m]",
+        "min clearance [m]",
+    )
+    lines = [
+        f"# Formulation ablation ({date.today().isoformat()})",
+        "",
+        f"Machine: {os.cpu_count()} cores, {cpu_name()}, Python {platform.python_version()}."
+        f" Command: `python benchmarks/formulations.py --max-iterations "
+        f"{args.max_iterations}`.",
+        "",
+        "| " + " | ".join(head) + " |",
+        "|" + "---|" * len(head),
+    ]
     lines += ["| " + " | ".join(map(str, r)) + " |" for r in rows]
     args.output.write_text("\n".join(lines) + "\n")
     print(f"wrote {args.output}")

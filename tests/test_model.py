@@ -35,7 +35,7 @@ def test_step_jacobian_matches_finite_differences(drive, method):
         z0[4 + model.nu - 2] = omega
 
         def fun(zz):
-            return np.asarray(F(zz[:4], zz[4:4 + model.nu], zz[-1])).ravel()
+            return np.asarray(F(zz[:4], zz[4 : 4 + model.nu], zz[-1])).ravel()
 
         np.testing.assert_allclose(np.asarray(J(z0)), central_jacobian(fun, z0), atol=1e-6)
 
@@ -70,14 +70,15 @@ def test_reach_and_clearance_gradients_match_finite_differences():
     door = load_scene(EXAMPLES / "push-left.toml").door
     z = ca.SX.sym("z", 4)  # x, y, theta_door, omega_door
     d_sq = handle_distance_sq(z[:2], z[2], door)
-    terms = ca.vertcat(d_sq, segment_distance_sq(z[:2], ca.DM(door.hinge),
-                                                 ca.DM(door.free_edge(0.0))))
+    terms = ca.vertcat(
+        d_sq, segment_distance_sq(z[:2], ca.DM(door.hinge), ca.DM(door.free_edge(0.0)))
+    )
     J = ca.Function("J", [z], [ca.jacobian(terms, z)])
     f = ca.Function("f", [z], [terms])
     for z0 in ([-0.6, 0.1, 1.2, 0.3], [0.4, -0.9, 0.5, -0.2], [1.5, -0.2, 0.1, 0.0]):
-        np.testing.assert_allclose(np.asarray(J(z0)),
-                                   central_jacobian(lambda zz: np.asarray(f(zz)).ravel(), z0),
-                                   atol=1e-6)
+        np.testing.assert_allclose(
+            np.asarray(J(z0)), central_jacobian(lambda zz: np.asarray(f(zz)).ravel(), z0), atol=1e-6
+        )
 
 
 def test_manipulation_penalty_is_zero_inside_reach_and_scales_with_door_rate():

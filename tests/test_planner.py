@@ -15,8 +15,9 @@ from doorway.plan import Plan, load_plan
 from doorway.planner import with_planner
 
 
-@pytest.mark.parametrize("name", ["push-left", "push-right", "pull-left", "pull-right",
-                                  "pull-omni"])
+@pytest.mark.parametrize(
+    "name", ["push-left", "push-right", "pull-left", "pull-right", "pull-omni"]
+)
 def test_examples_solve_and_verify(solved, name):
     scene, result = solved(name)
     assert result.status == "solved", result.message
@@ -115,8 +116,11 @@ def test_cli_plan_reports_solver_failure_and_exits_1(examples_dir, tmp_path, cap
     assert result.status == "failed"
     assert "Maximum_Iterations_Exceeded" in result.message
     # through the CLI: a scene whose solver stops early fails with exit 1 and one clear line
-    text = (examples_dir / "push-left.toml").read_text().replace(
-        "steps = 100", "steps = 100\nmax_iterations = 3")
+    text = (
+        (examples_dir / "push-left.toml")
+        .read_text()
+        .replace("steps = 100", "steps = 100\nmax_iterations = 3")
+    )
     f = tmp_path / "short.toml"
     f.write_text(text)
     out = tmp_path / "failed.json"
@@ -131,7 +135,8 @@ def test_paper_formulation_is_available_and_verified_honestly(examples_dir):
     result = plan(scene, formulation="paper")
     assert result.formulation == "paper"
     # whatever the paper's NLP returns, "solved" is only claimed with a passing verification
-    assert (result.status == "solved") == bool(result.verification and result.verification["ok"]
-                                                and result.solver["return_status"]
-                                                in ("Solve_Succeeded",
-                                                    "Solved_To_Acceptable_Level"))
+    assert (result.status == "solved") == bool(
+        result.verification
+        and result.verification["ok"]
+        and result.solver["return_status"] in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+    )

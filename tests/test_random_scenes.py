@@ -26,12 +26,22 @@ def random_scene(seed: int) -> dict:
     goal = middle - side * rng.uniform(1.2, 3.0) * n + rng.uniform(-1, 1) * e
     return {
         "name": f"random-{seed}",
-        "robot": {"drive": str(rng.choice(["unicycle", "omni"])), "radius": radius,
-                  "safety_margin": margin, "reach": [r_min, r_max], "max_speed": 0.6,
-                  "max_turn_rate": 1.0, "max_door_rate": 0.6},
-        "door": {"hinge": hinge.tolist(), "closed_angle_deg": math.degrees(phi),
-                 "open_angle_deg": float(rng.choice([-90.0, 90.0])), "width": width,
-                 "handle_distance": rng.uniform(0.7, 0.95) * width},
+        "robot": {
+            "drive": str(rng.choice(["unicycle", "omni"])),
+            "radius": radius,
+            "safety_margin": margin,
+            "reach": [r_min, r_max],
+            "max_speed": 0.6,
+            "max_turn_rate": 1.0,
+            "max_door_rate": 0.6,
+        },
+        "door": {
+            "hinge": hinge.tolist(),
+            "closed_angle_deg": math.degrees(phi),
+            "open_angle_deg": float(rng.choice([-90.0, 90.0])),
+            "width": width,
+            "handle_distance": rng.uniform(0.7, 0.95) * width,
+        },
         "start": {"pose": [*start.tolist(), rng.uniform(-180, 180)]},
         "goal": {"pose": [*goal.tolist(), rng.uniform(-180, 180)]},
     }

@@ -143,8 +143,11 @@ def _obstacles(*items: dict[str, Any]) -> Mutation:
 # (id, mutation, fragments that must all appear in the message, case-insensitive)
 BAD_SCENES: list[tuple[str, Mutation, list[str]]] = [
     ("missing-robot", _delete("robot"), ["[robot] section", "missing"]),
-    ("section-typo", _top("robt", {"radius": 0.3}), ["[robt] is not a known section",
-                                                      "did you mean [robot]"]),
+    (
+        "section-typo",
+        _top("robt", {"radius": 0.3}),
+        ["[robt] is not a known section", "did you mean [robot]"],
+    ),
     ("missing-door", _delete("door"), ["door", "missing"]),
     ("missing-start", _delete("start"), ["start", "missing"]),
     ("missing-door-width", _delete("door", "width"), ["[door] width", "missing"]),
@@ -181,8 +184,11 @@ BAD_SCENES: list[tuple[str, Mutation, list[str]]] = [
     ("handle-zero", _set("door", "handle_distance", 0), ["handle_distance", "= 0"]),
     ("open-angle-zero", _set("door", "open_angle_deg", 0), ["open_angle_deg = 0"]),
     # 1.0 m panel opened 40 deg: a 0.643 m gap to the far jamb, less than 2 * (0.30 + 0.05)
-    ("open-angle-gap-too-narrow", _set("door", "open_angle_deg", -40.0),
-     ["open_angle_deg = -40.0", "gap", "0.643"]),
+    (
+        "open-angle-gap-too-narrow",
+        _set("door", "open_angle_deg", -40.0),
+        ["open_angle_deg = -40.0", "gap", "0.643"],
+    ),
     ("open-angle-200", _set("door", "open_angle_deg", 200), ["open_angle_deg = 200"]),
     ("open-angle-minus-200", _set("door", "open_angle_deg", -200.5), ["open_angle_deg = -200.5"]),
     ("hinge-short", _set("door", "hinge", [0.0]), ["[door] hinge", "[0.0]"]),
@@ -218,8 +224,11 @@ BAD_SCENES: list[tuple[str, Mutation, list[str]]] = [
         _obstacles({"center": [0.5, 0.0], "radius": 0.1}),
         ["[obstacles[0]] center", "0.5", "swing"],
     ),
-    ("reach-shorter-than-base", _set("robot", "reach", [0.1, 0.3]),
-     ["[robot] reach", "[0.1, 0.3]", "radius + safety_margin"]),
+    (
+        "reach-shorter-than-base",
+        _set("robot", "reach", [0.1, 0.3]),
+        ["[robot] reach", "[0.1, 0.3]", "radius + safety_margin"],
+    ),
     ("steps-huge", _set("planner", "steps", 10**12), ["[planner] steps", "<= 5000"]),
     (
         # 0.32 m from the open panel: clear of the 0.30 m radius but inside the 0.05 m margin

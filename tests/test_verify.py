@@ -327,8 +327,9 @@ def test_knots_moving_faster_than_the_limits_fail_rates() -> None:
     plan = build_plan(scene, [Segment(1.0, 1000)])
     k = np.arange(len(plan.t))
     drift = 0.004 * k  # [m] 4 mm per 1 ms interval = 4 m/s
-    report = verify(scene, with_states(plan, x=plan.x + drift,
-                                       theta_door=plan.theta_door - 0.9e-3 * k))  # 0.9 rad/s
+    report = verify(
+        scene, with_states(plan, x=plan.x + drift, theta_door=plan.theta_door - 0.9e-3 * k)
+    )  # 0.9 rad/s
     assert report.check("kinematics").ok  # each defect alone is within tolerance ...
     assert not report.check("speed").ok  # ... but the knots move faster than max_speed
     assert report.check("speed").worst == pytest.approx(4.0, rel=1e-6)

@@ -24,20 +24,31 @@ def _print_plan_summary(scene: Scene, plan: Plan) -> None:
         return
     v = plan.verification
     opening = math.degrees(plan.theta_door[-1] - scene.door.closed_angle)
-    print(f"  status {plan.status}  solve {plan.solve_time_s * 1000:.0f} ms  "
-          f"iterations {plan.solver.get('iterations', '?')}  duration {plan.duration:.1f} s  "
-          f"door opened {opening:+.0f} deg  "
-          f"goal error {v.get('goal_distance_m', float('nan')):.3f} m"
-          f"  min clearance {v.get('min_clearance_m', float('nan')):+.3f} m")
+    print(
+        f"  status {plan.status}  solve {plan.solve_time_s * 1000:.0f} ms  "
+        f"iterations {plan.solver.get('iterations', '?')}  duration {plan.duration:.1f} s  "
+        f"door opened {opening:+.0f} deg  "
+        f"goal error {v.get('goal_distance_m', float('nan')):.3f} m"
+        f"  min clearance {v.get('min_clearance_m', float('nan')):+.3f} m"
+    )
 
 
-def _plan_one(scene: Scene, out: Path | None, plot: Path | None, formulation: str | None,
-              solver: str | None, verbose: bool) -> Plan:
+def _plan_one(
+    scene: Scene,
+    out: Path | None,
+    plot: Path | None,
+    formulation: str | None,
+    solver: str | None,
+    verbose: bool,
+) -> Plan:
     from .planner import plan as run_plan
 
-    print(f"{scene.name}: {scene.door_type} door, {scene.robot.drive} base, "
-          f"formulation {formulation or scene.planner.formulation}, N = {scene.planner.steps}, "
-          f"T = {scene.planner.duration:g} s", flush=True)
+    print(
+        f"{scene.name}: {scene.door_type} door, {scene.robot.drive} base, "
+        f"formulation {formulation or scene.planner.formulation}, N = {scene.planner.steps}, "
+        f"T = {scene.planner.duration:g} s",
+        flush=True,
+    )
     result = run_plan(scene, formulation=formulation, solver=solver, verbose=verbose)
     _print_plan_summary(scene, result)
     if out is not None:
@@ -59,8 +70,11 @@ def cmd_plan(args: argparse.Namespace) -> int:
     if result.status != "solved":
         print(f"doorway plan: FAILED: {result.message}", file=sys.stderr)
         if args.output:
-            print(f"doorway plan: the failed plan was written to {args.output} with "
-                  f'"status": "failed" for debugging', file=sys.stderr)
+            print(
+                f"doorway plan: the failed plan was written to {args.output} with "
+                f'"status": "failed" for debugging',
+                file=sys.stderr,
+            )
         return 1
     if args.output:
         print(f"  wrote {args.output}")
@@ -75,17 +89,26 @@ def cmd_verify(args: argparse.Namespace) -> int:
     scene = load_scene(args.scene)
     plan = load_plan(args.plan)
     if plan.drive != scene.robot.drive:
-        raise PlanFileError(f"{args.plan}: drive = {plan.drive!r} but the scene's [robot] drive = "
-                            f"{scene.robot.drive!r}; is this the plan of another scene?")
+        raise PlanFileError(
+            f"{args.plan}: drive = {plan.drive!r} but the scene's [robot] drive = "
+            f"{scene.robot.drive!r}; is this the plan of another scene?"
+        )
     if plan.scene and plan.scene != scene.name:
-        print(f"note: the plan was made for scene {plan.scene!r}, checking it against "
-              f"{scene.name!r}", file=sys.stderr)
+        print(
+            f"note: the plan was made for scene {plan.scene!r}, checking it against {scene.name!r}",
+            file=sys.stderr,
+        )
     if plan.status != "solved":
-        print(f"note: the plan file says status {plan.status!r}"
-              f"{': ' + plan.message if plan.message else ''}", file=sys.stderr)
+        print(
+            f"note: the plan file says status {plan.status!r}"
+            f"{': ' + plan.message if plan.message else ''}",
+            file=sys.stderr,
+        )
     if not 1 <= args.substeps <= 1000:
-        raise DoorwayError(f"--substeps {args.substeps} must be between 1 and 1000 "
-                           "(values below 10 are raised to 10)")
+        raise DoorwayError(
+            f"--substeps {args.substeps} must be between 1 and 1000 "
+            "(values below 10 are raised to 10)"
+        )
     report = verify(scene, plan, substeps=args.substeps)
     width = max(len(c.name) for c in report.checks)
     for c in report.checks:
@@ -112,12 +135,20 @@ def cmd_demo(args: argparse.Namespace) -> int:
     for i, path in enumerate(scenes, 1):
         scene = load_scene(path)
         print(f"[{i}/{len(scenes)}] ", end="")
-        result = _plan_one(scene, out_dir / f"{scene.name}.json", out_dir / f"{scene.name}.png",
-                           args.formulation, None, False)
+        result = _plan_one(
+            scene,
+            out_dir / f"{scene.name}.json",
+            out_dir / f"{scene.name}.png",
+            args.formulation,
+            None,
+            False,
+        )
         if result.status != "solved":
             failures.append(f"{scene.name}: {result.message}")
-    print(f"demo: {len(scenes) - len(failures)}/{len(scenes)} scenes solved and verified; "
-          f"plans and figures in {out_dir}/")
+    print(
+        f"demo: {len(scenes) - len(failures)}/{len(scenes)} scenes solved and verified; "
+        f"plans and figures in {out_dir}/"
+    )
     for f in failures:
         print(f"doorway demo: FAILED: {f}", file=sys.stderr)
     return 1 if failures else 0
@@ -126,17 +157,22 @@ def cmd_demo(args: argparse.Namespace) -> int:
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="doorway",
-        description="Plan and verify door traversal for mobile manipulators (NMPC, CasADi/IPOPT).")
+        description="Plan and verify door traversal for mobile manipulators (NMPC, CasADi/IPOPT).",
+    )
     p.add_argument("--version", action="version", version=f"doorway {__version__}")
     sub = p.add_subparsers(dest="command", required=True)
 
     pp = sub.add_parser("plan", help="plan a scene; exit 0 only if solved and verified")
     pp.add_argument("scene", type=Path, help="scene TOML file")
     pp.add_argument("-o", "--output", type=Path, help="write the plan JSON here")
-    pp.add_argument("--plot", type=Path, help="write a figure of the plan here (PNG; .pdf or "
-                    ".svg by extension)")
-    pp.add_argument("--formulation", choices=sorted(FORMULATIONS),
-                    help="robust (default) or the paper-faithful baseline")
+    pp.add_argument(
+        "--plot", type=Path, help="write a figure of the plan here (PNG; .pdf or .svg by extension)"
+    )
+    pp.add_argument(
+        "--formulation",
+        choices=sorted(FORMULATIONS),
+        help="robust (default) or the paper-faithful baseline",
+    )
     pp.add_argument("--solver", choices=["ipopt"], help="NLP backend (default ipopt)")
     pp.add_argument("-v", "--verbose", action="store_true", help="show the solver's log")
     pp.set_defaults(func=cmd_plan)
@@ -144,13 +180,22 @@ def build_parser() -> argparse.ArgumentParser:
     pv = sub.add_parser("verify", help="check a plan against its scene; exit 0 only if it holds")
     pv.add_argument("scene", type=Path, help="scene TOML file the plan was made for")
     pv.add_argument("plan", type=Path, help="plan JSON file written by doorway plan -o")
-    pv.add_argument("--substeps", type=int, default=10,
-                    help="fine-grid sub-steps per interval (default and minimum 10)")
+    pv.add_argument(
+        "--substeps",
+        type=int,
+        default=10,
+        help="fine-grid sub-steps per interval (default and minimum 10)",
+    )
     pv.set_defaults(func=cmd_verify)
 
     pd = sub.add_parser("demo", help="plan the built-in example scenes, write JSONs and PNGs")
-    pd.add_argument("-o", "--output", type=Path, default=Path("doorway-demo"),
-                    help="folder for the plans and figures (default: doorway-demo)")
+    pd.add_argument(
+        "-o",
+        "--output",
+        type=Path,
+        default=Path("doorway-demo"),
+        help="folder for the plans and figures (default: doorway-demo)",
+    )
     pd.add_argument("--formulation", choices=sorted(FORMULATIONS))
     pd.set_defaults(func=cmd_demo)
     return p
@@ -164,8 +209,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"doorway {args.command}: error: {exc}", file=sys.stderr)
         return exc.exit_code
     except OSError as exc:  # writing an output file
-        print(f"doorway {args.command}: error: cannot write {exc.filename}: {exc.strerror}",
-              file=sys.stderr)
+        print(
+            f"doorway {args.command}: error: cannot write {exc.filename}: {exc.strerror}",
+            file=sys.stderr,
+        )
         return 2
 
 

@@ -21,8 +21,9 @@ Vec = ca.SX
 def handle_position(theta_door: Vec, door: Door, distance: float | None = None) -> Vec:
     """p_handle = p_hinge + d_handle [cos theta_door, sin theta_door] (paper eq. 3)."""
     d = door.handle_distance if distance is None else distance
-    return ca.vertcat(door.hinge[0] + d * ca.cos(theta_door),
-                      door.hinge[1] + d * ca.sin(theta_door))
+    return ca.vertcat(
+        door.hinge[0] + d * ca.cos(theta_door), door.hinge[1] + d * ca.sin(theta_door)
+    )
 
 
 def handle_distance_sq(p_base: Vec, theta_door: Vec, door: Door) -> Vec:
@@ -31,8 +32,9 @@ def handle_distance_sq(p_base: Vec, theta_door: Vec, door: Door) -> Vec:
     return ca.dot(diff, diff)
 
 
-def manipulation_penalty(d_sq: Vec, omega_door: Vec, r_min: float, r_max: float,
-                         smoothing: float = 0.0) -> Vec:
+def manipulation_penalty(
+    d_sq: Vec, omega_door: Vec, r_min: float, r_max: float, smoothing: float = 0.0
+) -> Vec:
     """C_manip of paper eq. 6.
 
     With ``smoothing == 0`` exactly as written (non-smooth max and abs). With ``smoothing = eps``

@@ -14,5 +14,6 @@ def read_text(path: Path, what: str, error: type[SceneError]) -> str:
     except OSError as exc:
         raise error(f"{path}: cannot read {what} ({exc.strerror}); check the path") from exc
     except UnicodeDecodeError as exc:
-        raise error(f"{path}: cannot read {what}: not UTF-8 text ({exc.reason} "
-                    f"at byte {exc.start})") from exc
+        raise error(
+            f"{path}: cannot read {what}: not UTF-8 text ({exc.reason} at byte {exc.start})"
+        ) from exc

@@ -37,28 +37,53 @@ class Formulation:
 
 
 PAPER = Formulation(
-    name="paper", dynamics="euler", clearance="paper", door_segment="handle", reach="penalty",
-    guess="straight", midpoint_clearance=False, terminal="quadratic",
-    weights=Weights(smoothness=0.0))
+    name="paper",
+    dynamics="euler",
+    clearance="paper",
+    door_segment="handle",
+    reach="penalty",
+    guess="straight",
+    midpoint_clearance=False,
+    terminal="quadratic",
+    weights=Weights(smoothness=0.0),
+)
 
 ROBUST = Formulation(
-    name="robust", dynamics="exact", clearance="clamped", door_segment="panel", reach="phases",
-    guess="three-phase", midpoint_clearance=True, terminal="constrained")
+    name="robust",
+    dynamics="exact",
+    clearance="clamped",
+    door_segment="panel",
+    reach="phases",
+    guess="three-phase",
+    midpoint_clearance=True,
+    terminal="constrained",
+)
 
 FORMULATIONS = {f.name: f for f in (PAPER, ROBUST)}
 
 # Intermediate variants, one departure at a time, measured in benchmarks/formulations.py.
 ABLATIONS = {
     "paper": PAPER,
-    "paper+smooth": replace(PAPER, name="paper+smooth", clearance="clamped",
-                            penalty_smoothing=1e-3),
+    "paper+smooth": replace(
+        PAPER, name="paper+smooth", clearance="clamped", penalty_smoothing=1e-3
+    ),
     "paper+guess": replace(PAPER, name="paper+guess", guess="three-phase"),
-    "paper+smooth+guess": replace(PAPER, name="paper+smooth+guess", clearance="clamped",
-                                  penalty_smoothing=1e-3, guess="three-phase"),
-    "paper+smooth+guess+exact": replace(PAPER, name="paper+smooth+guess+exact",
-                                        clearance="clamped", penalty_smoothing=1e-3,
-                                        guess="three-phase", dynamics="exact",
-                                        door_segment="panel"),
+    "paper+smooth+guess": replace(
+        PAPER,
+        name="paper+smooth+guess",
+        clearance="clamped",
+        penalty_smoothing=1e-3,
+        guess="three-phase",
+    ),
+    "paper+smooth+guess+exact": replace(
+        PAPER,
+        name="paper+smooth+guess+exact",
+        clearance="clamped",
+        penalty_smoothing=1e-3,
+        guess="three-phase",
+        dynamics="exact",
+        door_segment="panel",
+    ),
     "robust": ROBUST,
 }
 

@@ -40,16 +40,23 @@ def points_segments_distance(p: ArrayLike, a: ArrayLike, b: ArrayLike) -> NDArra
 
 def _orientation(p: NDArray, q: NDArray, r: NDArray) -> NDArray:
     return (q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1]) - (q[..., 1] - p[..., 1]) * (
-        r[..., 0] - p[..., 0])
+        r[..., 0] - p[..., 0]
+    )
 
 
-def segments_distance(a0: ArrayLike, a1: ArrayLike, b0: ArrayLike, b1: ArrayLike
-                      ) -> NDArray[np.float64]:
+def segments_distance(
+    a0: ArrayLike, a1: ArrayLike, b0: ArrayLike, b1: ArrayLike
+) -> NDArray[np.float64]:
     """Vectorised distance between segments ``[a0, a1]`` and ``[b0, b1]`` (0 where they cross)."""
     a0, a1, b0, b1 = (np.asarray(v, dtype=float) for v in (a0, a1, b0, b1))
-    d = np.minimum.reduce([
-        points_segments_distance(a0, b0, b1), points_segments_distance(a1, b0, b1),
-        points_segments_distance(b0, a0, a1), points_segments_distance(b1, a0, a1)])
+    d = np.minimum.reduce(
+        [
+            points_segments_distance(a0, b0, b1),
+            points_segments_distance(a1, b0, b1),
+            points_segments_distance(b0, a0, a1),
+            points_segments_distance(b1, a0, a1),
+        ]
+    )
     o1, o2 = _orientation(a0, a1, b0), _orientation(a0, a1, b1)
     o3, o4 = _orientation(b0, b1, a0), _orientation(b0, b1, a1)
     crossing = (o1 * o2 < 0.0) & (o3 * o4 < 0.0)

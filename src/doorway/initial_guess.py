@@ -43,10 +43,14 @@ def straight_line_guess(scene: Scene, goal_heading: float) -> Guess:
     n, T = scene.planner.steps, scene.planner.duration
     s = np.linspace(0.0, 1.0, n + 1)
     st, g, door = scene.start, scene.goal, scene.door
-    states = np.column_stack([
-        st.x + s * (g.x - st.x), st.y + s * (g.y - st.y),
-        st.heading + s * (goal_heading - st.heading),
-        door.closed_angle + s * door.swing])
+    states = np.column_stack(
+        [
+            st.x + s * (g.x - st.x),
+            st.y + s * (g.y - st.y),
+            st.heading + s * (goal_heading - st.heading),
+            door.closed_angle + s * door.swing,
+        ]
+    )
     t = s * T
     return Guess(states, _controls_from_states(scene, states, t), t, (0, n, 0))
 
@@ -78,22 +82,33 @@ def three_phase_guess(scene: Scene) -> Guess:
         arc = _manipulation_arc(scene, infl, 0.0, inside)
     start = np.array([scene.start.x, scene.start.y])
     goal = np.array([scene.goal.x, scene.goal.y])
-    approach = _free_path(scene, start, arc[0, :2], door.closed_angle, infl, inside,
-                          "from the start to the handle of the closed door")
-    exit_path = _free_path(scene, arc[-1, :2], goal, door.open_angle, infl, inside,
-                           "from the open door to the goal")
+    approach = _free_path(
+        scene,
+        start,
+        arc[0, :2],
+        door.closed_angle,
+        infl,
+        inside,
+        "from the start to the handle of the closed door",
+    )
+    exit_path = _free_path(
+        scene, arc[-1, :2], goal, door.open_angle, infl, inside, "from the open door to the goal"
+    )
 
     n, T = scene.planner.steps, scene.planner.duration
     frac = NOMINAL_SPEED_FRACTION
     t_app = _length(approach) / (frac * robot.max_speed)
-    t_man = max(abs(door.swing) / (frac * robot.max_door_rate),
-                _length(arc[:, :2]) / (frac * robot.max_speed))
+    t_man = max(
+        abs(door.swing) / (frac * robot.max_door_rate),
+        _length(arc[:, :2]) / (frac * robot.max_speed),
+    )
     t_exit = _length(exit_path) / (frac * robot.max_speed)
     need = (t_app + t_man + t_exit) * frac
     if need > T:
         raise PlanningError(
             f"the door needs at least about {need:.1f} s at full speed but [planner] duration = "
-            f"{T:g} s; raise [planner] duration (and steps)")
+            f"{T:g} s; raise [planner] duration (and steps)"
+        )
     times = np.array([t_app, t_man, t_exit]) + 1e-3
     counts = np.maximum(4, np.round(n * times / times.sum())).astype(int)
     counts[int(np.argmax(counts))] += n - counts.sum()
@@ -109,8 +124,13 @@ def three_phase_guess(scene: Scene) -> Guess:
     xy = rotate(np.vstack([pts_app, pts_man[1:], pts_exit[1:]]), phi) + hinge
     xy[0] = (world.start.x, world.start.y)
     door = world.door
-    theta_door = np.concatenate([np.full(n_app + 1, door.closed_angle), door_man[1:] + phi,
-                                 np.full(n_exit, door.open_angle)])
+    theta_door = np.concatenate(
+        [
+            np.full(n_app + 1, door.closed_angle),
+            door_man[1:] + phi,
+            np.full(n_exit, door.open_angle),
+        ]
+    )
     scene = world
     heading = _headings(scene, xy)
     states = np.column_stack([xy, heading, theta_door])
@@ -120,6 +140,7 @@ def three_phase_guess(scene: Scene) -> Guess:
 
 # ---- pieces --------------------------------------------------------------------------------
 
+
 def _obstacle_segments(scene: Scene, door_angle: float) -> np.ndarray:
     segs = [*scene.wall_segments, (scene.door.hinge, scene.door.free_edge(door_angle))]
     return np.array(segs, dtype=float)  # (S, 2, 2)
@@ -128,20 +149,25 @@ def _obstacle_segments(scene: Scene, door_angle: float) -> np.ndarray:
 def _discs(scene: Scene) -> tuple[np.ndarray, np.ndarray]:
     if not scene.obstacles:
         return np.zeros((0, 2)), np.zeros(0)
-    return (np.array([o.center for o in scene.obstacles], dtype=float),
-            np.array([o.radius for o in scene.obstacles], dtype=float))
+    return (
+        np.array([o.center for o in scene.obstacles], dtype=float),
+        np.array([o.radius for o in scene.obstacles], dtype=float),
+    )
 
 
 def _in_bounds(scene: Scene, p: np.ndarray, inset: float) -> np.ndarray:
     if scene.bounds is None:
         return np.ones(p.shape[:-1], dtype=bool)
     (x0, x1), (y0, y1) = scene.bounds
-    return ((p[..., 0] >= x0 + inset) & (p[..., 0] <= x1 - inset)
-            & (p[..., 1] >= y0 + inset) & (p[..., 1] <= y1 - inset))
+    return (
+        (p[..., 0] >= x0 + inset)
+        & (p[..., 0] <= x1 - inset)
+        & (p[..., 1] >= y0 + inset)
+        & (p[..., 1] <= y1 - inset)
+    )
 
 
-def _arc_points(params: np.ndarray, theta: np.ndarray, side: int,
-                hinge: np.ndarray) -> np.ndarray:
+def _arc_points(params: np.ndarray, theta: np.ndarray, side: int, hinge: np.ndarray) -> np.ndarray:
     """Base positions (C, S, 2) for candidates ``params`` (C, 6) = (rho0, rhom, rho1, beta0, ...).
 
     rho and beta are piecewise linear in the swing fraction through start, middle and end values.
@@ -156,8 +182,9 @@ def _arc_points(params: np.ndarray, theta: np.ndarray, side: int,
     return hinge + rho[..., None] * np.stack([np.cos(ang), np.sin(ang)], axis=-1)
 
 
-def _arc_margin(scene: Scene, p: np.ndarray, theta: np.ndarray, infl: float,
-                reach_pad: float, inside: InBounds) -> np.ndarray:
+def _arc_margin(
+    scene: Scene, p: np.ndarray, theta: np.ndarray, infl: float, reach_pad: float, inside: InBounds
+) -> np.ndarray:
     """Worst margin (C,) of each candidate path p (C, S, 2) to reach, panel, walls, discs, box."""
     door, robot = scene.door, scene.robot
     hinge = np.array(door.hinge)
@@ -175,8 +202,9 @@ def _arc_margin(scene: Scene, p: np.ndarray, theta: np.ndarray, infl: float,
     return margin.min(axis=1)
 
 
-def _manipulation_arc(scene: Scene, infl: float, reach_pad: float, inside: InBounds,
-                      samples: int = 24) -> np.ndarray:
+def _manipulation_arc(
+    scene: Scene, infl: float, reach_pad: float, inside: InBounds, samples: int = 24
+) -> np.ndarray:
     """Base positions (samples, 2) while the door swings, from the best (rho, beta) candidate.
 
     A seeded random search over the six arc parameters, then three rounds of local refinement,
@@ -197,8 +225,9 @@ def _manipulation_arc(scene: Scene, infl: float, reach_pad: float, inside: InBou
         p = _arc_points(params, theta, scene.start_side, hinge)
         worst = _arc_margin(scene, p, theta, infl, reach_pad, inside)
         length = np.linalg.norm(np.diff(p, axis=1), axis=-1).sum(axis=1)
-        return np.where(worst >= 0.0, 1.0 + 10.0 * np.minimum(worst, 0.08) - 0.1 * length,
-                        worst), worst
+        return np.where(
+            worst >= 0.0, 1.0 + 10.0 * np.minimum(worst, 0.08) - 0.1 * length, worst
+        ), worst
 
     u = rng.random((4096, 6))
     u[:, :3] **= 2  # more candidates close to the hinge, where narrow doors need them
@@ -215,12 +244,20 @@ def _manipulation_arc(scene: Scene, infl: float, reach_pad: float, inside: InBou
         raise PlanningError(
             "no collision-free way to hold the handle while the door swings was found for the "
             f"initial guess (best margin {best_w:+.3f} m to reach, panel, walls, obstacles or "
-            "bounds); check [robot] reach and radius, [door] handle_distance and width")
+            "bounds); check [robot] reach and radius, [door] handle_distance and width"
+        )
     return _arc_points(best[None], theta, scene.start_side, hinge)[0]
 
 
-def _free_path(scene: Scene, a: np.ndarray, b: np.ndarray, door_angle: float,
-               infl: float, inside: InBounds, what: str) -> np.ndarray:
+def _free_path(
+    scene: Scene,
+    a: np.ndarray,
+    b: np.ndarray,
+    door_angle: float,
+    infl: float,
+    inside: InBounds,
+    what: str,
+) -> np.ndarray:
     """Shortest polyline from a to b avoiding inflated segments and discs (visibility graph)."""
     segs = _obstacle_segments(scene, door_angle)
     centers, radii = _discs(scene)
@@ -249,7 +286,7 @@ def _free_path(scene: Scene, a: np.ndarray, b: np.ndarray, door_angle: float,
     # and points across it: a narrow gap is only passable near its middle
     anchors = [segs[0, 1], segs[1, 0], segs[2, 1], *centers]
     for i, p in enumerate(anchors):
-        for q in anchors[i + 1:]:
+        for q in anchors[i + 1 :]:
             gap = q - p
             length = float(np.linalg.norm(gap))
             if 1e-9 < length < 2.0 * infl + 2.0:
@@ -293,7 +330,8 @@ def _free_path(scene: Scene, a: np.ndarray, b: np.ndarray, door_angle: float,
         raise PlanningError(
             f"no collision-free path found {what} through the doorway for the initial guess "
             f"(keeping {infl:.3f} m from walls, panel and obstacles); check that [bounds] and "
-            "[[obstacles]] leave a way and that the door opens wide enough")
+            "[[obstacles]] leave a way and that the door opens wide enough"
+        )
     path = [1]
     while path[-1] != 0:
         path.append(int(prev[path[-1]]))

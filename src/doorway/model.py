@@ -74,12 +74,17 @@ class CoupledModel:
         scale = dt * sinc(half)
         mid = x[2] + half
         c, s = ca.cos(mid), ca.sin(mid)
-        return ca.vertcat(x[0] + scale * (c * vf - s * vl), x[1] + scale * (s * vf + c * vl),
-                          x[2] + w * dt, x[3] + self.door_rate(u) * dt)
+        return ca.vertcat(
+            x[0] + scale * (c * vf - s * vl),
+            x[1] + scale * (s * vf + c * vl),
+            x[2] + w * dt,
+            x[3] + self.door_rate(u) * dt,
+        )
 
     def step_function(self, method: str) -> ca.Function:
         """CasADi function ``F(x, u, dt) -> x_next`` for ``method`` "euler" or "exact"."""
         x, u, dt = ca.SX.sym("x", self.nx), ca.SX.sym("u", self.nu), ca.SX.sym("dt")
         step = self.exact_step if method == "exact" else self.euler_step
-        return ca.Function(f"{method}_step", [x, u, dt], [step(x, u, dt)],
-                           ["x", "u", "dt"], ["x_next"])
+        return ca.Function(
+            f"{method}_step", [x, u, dt], [step(x, u, dt)], ["x", "u", "dt"], ["x_next"]
+        )

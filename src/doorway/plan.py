@@ -52,12 +52,16 @@ class Plan:
         n1 = len(self.t)
         for name in STATE_NAMES:
             if len(getattr(self, name)) != n1:
-                raise PlanFileError(f"plan '{self.scene}': {name} has {len(getattr(self, name))} "
-                                    f"values but t has {n1}; states need N+1 values")
+                raise PlanFileError(
+                    f"plan '{self.scene}': {name} has {len(getattr(self, name))} "
+                    f"values but t has {n1}; states need N+1 values"
+                )
         for name, values in self.controls.items():
             if len(values) != n1 - 1:
-                raise PlanFileError(f"plan '{self.scene}': controls.{name} has {len(values)} "
-                                    f"values; expected N = {n1 - 1}")
+                raise PlanFileError(
+                    f"plan '{self.scene}': controls.{name} has {len(values)} "
+                    f"values; expected N = {n1 - 1}"
+                )
 
     @property
     def n_steps(self) -> int:
@@ -127,8 +131,10 @@ class Plan:
             raise PlanFileError(f"{source}: 't' needs at least 2 knots, got {n1}")
         for key in STATE_NAMES:
             if len(arrays[key]) != n1:
-                raise PlanFileError(f"{source}: '{key}' has {len(arrays[key])} values, "
-                                    f"'t' has {n1}: both must be N+1 long")
+                raise PlanFileError(
+                    f"{source}: '{key}' has {len(arrays[key])} values, "
+                    f"'t' has {n1}: both must be N+1 long"
+                )
         raw_controls = need("controls")
         if not isinstance(raw_controls, dict):
             raise PlanFileError(f"{source}: 'controls' must be an object")
@@ -138,21 +144,29 @@ class Plan:
                 raise PlanFileError(f"{source}: controls.{key} is missing for drive {drive!r}")
             controls[key] = _float_array(raw_controls[key], f"controls.{key}", source)
             if len(controls[key]) != n1 - 1:
-                raise PlanFileError(f"{source}: controls.{key} has {len(controls[key])} values; "
-                                    f"expected N = {n1 - 1}")
+                raise PlanFileError(
+                    f"{source}: controls.{key} has {len(controls[key])} values; "
+                    f"expected N = {n1 - 1}"
+                )
         solve_time = data.get("solve_time_s", 0.0)
         if isinstance(solve_time, bool) or not isinstance(solve_time, int | float):
             raise PlanFileError(f"{source}: solve_time_s = {solve_time!r} must be a number")
         solver = data.get("solver") or {}
         if not isinstance(solver, dict):
             raise PlanFileError(f"{source}: solver = {solver!r} must be an object")
-        return cls(scene=str(data.get("scene", "")), status=str(need("status")), drive=drive,
-                   door_type=str(data.get("door_type", "")), controls=controls,
-                   solve_time_s=float(solve_time),
-                   formulation=str(data.get("formulation", "")),
-                   solver=dict(solver),
-                   verification=data.get("verification"),
-                   message=str(data.get("message", "")), **arrays)
+        return cls(
+            scene=str(data.get("scene", "")),
+            status=str(need("status")),
+            drive=drive,
+            door_type=str(data.get("door_type", "")),
+            controls=controls,
+            solve_time_s=float(solve_time),
+            formulation=str(data.get("formulation", "")),
+            solver=dict(solver),
+            verification=data.get("verification"),
+            message=str(data.get("message", "")),
+            **arrays,
+        )
 
 
 def _float_array(value: Any, key: str, source: str) -> np.ndarray:
@@ -160,8 +174,7 @@ def _float_array(value: Any, key: str, source: str) -> np.ndarray:
         raise PlanFileError(f"{source}: '{key}' must be a list of numbers")
     for i, v in enumerate(value):
         if not isinstance(v, int | float) or isinstance(v, bool):
-            raise PlanFileError(f"{source}: '{key}' must be a list of numbers; "
-                                f"{key}[{i}] = {v!r}")
+            raise PlanFileError(f"{source}: '{key}' must be a list of numbers; {key}[{i}] = {v!r}")
     a = np.asarray(value, dtype=float)
     if not np.all(np.isfinite(a)):
         raise PlanFileError(f"{source}: '{key}' holds non-finite values")

@@ -15,8 +15,13 @@ from .transcription import build_nlp
 from .verify import verify
 
 
-def plan(scene: Scene, *, formulation: str | Formulation | None = None, solver: str | None = None,
-         verbose: bool = False) -> Plan:
+def plan(
+    scene: Scene,
+    *,
+    formulation: str | Formulation | None = None,
+    solver: str | None = None,
+    verbose: bool = False,
+) -> Plan:
     """Plan approach, opening and traversal of the door in ``scene``.
 
     Returns a :class:`Plan` whose ``status`` is ``"solved"`` only when the solver converged **and**
@@ -36,27 +41,46 @@ def plan(scene: Scene, *, formulation: str | Formulation | None = None, solver: 
         nlp = build_nlp(scene, guess, form)
         result = solve_nlp(nlp, backend, scene.planner.max_iterations, verbose)
     except PlanningError as exc:
-        return Plan(scene=scene.name, status="failed", drive=scene.robot.drive,
-                    door_type=scene.door_type, t=[0.0, 0.0], x=[scene.start.x] * 2,
-                    y=[scene.start.y] * 2, theta_base=[scene.start.heading] * 2,
-                    theta_door=[scene.door.closed_angle] * 2,
-                    controls={k: [0.0] for k in controls_names},  # one empty interval
-                    solve_time_s=time.perf_counter() - t0, formulation=form.name,
-                    solver={"name": backend, "return_status": "not_run", "iterations": 0},
-                    message=str(exc))
+        return Plan(
+            scene=scene.name,
+            status="failed",
+            drive=scene.robot.drive,
+            door_type=scene.door_type,
+            t=[0.0, 0.0],
+            x=[scene.start.x] * 2,
+            y=[scene.start.y] * 2,
+            theta_base=[scene.start.heading] * 2,
+            theta_door=[scene.door.closed_angle] * 2,
+            controls={k: [0.0] for k in controls_names},  # one empty interval
+            solve_time_s=time.perf_counter() - t0,
+            formulation=form.name,
+            solver={"name": backend, "return_status": "not_run", "iterations": 0},
+            message=str(exc),
+        )
     t, states, controls = nlp.unpack(result.w)
-    out = Plan(scene=scene.name, status="solved" if result.found else "failed",
-               drive=scene.robot.drive, door_type=scene.door_type, t=t, x=states[:, 0],
-               y=states[:, 1], theta_base=states[:, 2], theta_door=states[:, 3],
-               controls={k: controls[:, i] for i, k in enumerate(controls_names)},
-               formulation=form.name, solver=result.as_dict())
+    out = Plan(
+        scene=scene.name,
+        status="solved" if result.found else "failed",
+        drive=scene.robot.drive,
+        door_type=scene.door_type,
+        t=t,
+        x=states[:, 0],
+        y=states[:, 1],
+        theta_base=states[:, 2],
+        theta_door=states[:, 3],
+        controls={k: controls[:, i] for i, k in enumerate(controls_names)},
+        formulation=form.name,
+        solver=result.as_dict(),
+    )
     out.solve_time_s = time.perf_counter() - t0
     report = verify(scene, out)
     out.verification = report.to_dict()
     if not result.found:
-        out.message = (f"solver {result.name} did not converge: {result.return_status} after "
-                       f"{result.iterations} iterations (largest constraint violation "
-                       f"{result.max_constraint_violation:.2g} in '{result.worst_constraint}')")
+        out.message = (
+            f"solver {result.name} did not converge: {result.return_status} after "
+            f"{result.iterations} iterations (largest constraint violation "
+            f"{result.max_constraint_violation:.2g} in '{result.worst_constraint}')"
+        )
     elif not report.ok:
         out.status = "failed"
         out.message = f"plan failed verification: {report.failure_reason()}"

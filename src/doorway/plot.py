@@ -130,8 +130,13 @@ def _resample(plan: Plan, substeps: int) -> _Fine:
     (A plan whose knots do not follow its controls shows a jump at the next knot.)
     """
     if plan.n_steps < 1:
-        return _Fine(plan.t.copy(), plan.x.copy(), plan.y.copy(), plan.theta_base.copy(),
-                     plan.theta_door.copy())
+        return _Fine(
+            plan.t.copy(),
+            plan.x.copy(),
+            plan.y.copy(),
+            plan.theta_base.copy(),
+            plan.theta_door.copy(),
+        )
     return _Fine(*interpolate(plan, substeps))
 
 
@@ -334,8 +339,15 @@ def _draw_map(
     first = True
     for k in np.flatnonzero(forward < -REVERSE_SPEED):  # driving backwards: dashed overlay
         seg = slice(k * per, (k + 1) * per + 1)
-        ax.plot(fine.x[seg], fine.y[seg], color="0.1", lw=1.8, ls=(0, (1.5, 1.5)), zorder=5.5,
-                label="base path, reversing" if first else None)
+        ax.plot(
+            fine.x[seg],
+            fine.y[seg],
+            color="0.1",
+            lw=1.8,
+            ls=(0, (1.5, 1.5)),
+            zorder=5.5,
+            label="base path, reversing" if first else None,
+        )
         first = False
     r = robot.radius
     # footprints evenly spaced in time (knots need not be)
@@ -359,12 +371,24 @@ def _draw_map(
 
     # start and goal
     for pose, name, face in ((scene.start, "start", "white"), (scene.goal, "goal", "0.1")):
-        ax.plot([pose.x], [pose.y], marker="o", ms=8, mfc=face, mec="0.1", mew=1.3, ls="none",
-                zorder=8)
+        ax.plot(
+            [pose.x], [pose.y], marker="o", ms=8, mfc=face, mec="0.1", mew=1.3, ls="none", zorder=8
+        )
         tip = (pose.x + 1.3 * r * math.cos(pose.heading), pose.y + 1.3 * r * math.sin(pose.heading))
-        ax.annotate("", xy=tip, xytext=(pose.x, pose.y), zorder=8,
-                    arrowprops={"arrowstyle": "-|>", "color": "0.1", "lw": 1.6,
-                                "mutation_scale": 14, "shrinkA": 0, "shrinkB": 0})
+        ax.annotate(
+            "",
+            xy=tip,
+            xytext=(pose.x, pose.y),
+            zorder=8,
+            arrowprops={
+                "arrowstyle": "-|>",
+                "color": "0.1",
+                "lw": 1.6,
+                "mutation_scale": 14,
+                "shrinkA": 0,
+                "shrinkB": 0,
+            },
+        )
         ax.annotate(
             name,
             (pose.x, pose.y - r - 0.04),

@@ -136,7 +136,7 @@ class Scene:
 
     @property
     def door_type(self) -> str:
-        """"push" when the panel sweeps away from the start side, "pull" when toward it."""
+        """ "push" when the panel sweeps away from the start side, "pull" when toward it."""
         swept_side = 1 if self.door.swing > 0 else -1
         return "pull" if swept_side == self.start_side else "push"
 
@@ -164,35 +164,57 @@ class Scene:
             x, y = tp((q.x, q.y))
             return Pose(x, y, q.heading + rotation)
 
-        door = replace(self.door, hinge=tp(self.door.hinge),
-                       closed_angle=self.door.closed_angle + rotation)
+        door = replace(
+            self.door, hinge=tp(self.door.hinge), closed_angle=self.door.closed_angle + rotation
+        )
         obstacles = tuple(Obstacle(tp(o.center), o.radius) for o in self.obstacles)
-        return replace(self, door=door, start=tpose(self.start), goal=tpose(self.goal),
-                       obstacles=obstacles, bounds=None)
+        return replace(
+            self,
+            door=door,
+            start=tpose(self.start),
+            goal=tpose(self.goal),
+            obstacles=obstacles,
+            bounds=None,
+        )
 
     def to_toml_dict(self) -> dict[str, Any]:
         """The scene as the TOML schema's nested dict (degrees for angles)."""
         r, d = self.robot, self.door
         out: dict[str, Any] = {
             "name": self.name,
-            "robot": {"drive": r.drive, "radius": r.radius, "safety_margin": r.safety_margin,
-                      "reach": list(r.reach), "max_speed": r.max_speed,
-                      "max_turn_rate": r.max_turn_rate, "max_door_rate": r.max_door_rate},
-            "door": {"hinge": list(d.hinge), "closed_angle_deg": math.degrees(d.closed_angle),
-                     "open_angle_deg": math.degrees(d.swing), "width": d.width,
-                     "handle_distance": d.handle_distance},
+            "robot": {
+                "drive": r.drive,
+                "radius": r.radius,
+                "safety_margin": r.safety_margin,
+                "reach": list(r.reach),
+                "max_speed": r.max_speed,
+                "max_turn_rate": r.max_turn_rate,
+                "max_door_rate": r.max_door_rate,
+            },
+            "door": {
+                "hinge": list(d.hinge),
+                "closed_angle_deg": math.degrees(d.closed_angle),
+                "open_angle_deg": math.degrees(d.swing),
+                "width": d.width,
+                "handle_distance": d.handle_distance,
+            },
             "wall": {"extent": self.wall_extent},
             "start": {"pose": [self.start.x, self.start.y, math.degrees(self.start.heading)]},
             "goal": {"pose": [self.goal.x, self.goal.y, math.degrees(self.goal.heading)]},
-            "planner": {"duration": self.planner.duration, "steps": self.planner.steps,
-                        "formulation": self.planner.formulation, "solver": self.planner.solver,
-                        "max_iterations": self.planner.max_iterations},
+            "planner": {
+                "duration": self.planner.duration,
+                "steps": self.planner.steps,
+                "formulation": self.planner.formulation,
+                "solver": self.planner.solver,
+                "max_iterations": self.planner.max_iterations,
+            },
         }
         if self.bounds is not None:
             out["bounds"] = {"x": list(self.bounds[0]), "y": list(self.bounds[1])}
         if self.obstacles:
-            out["obstacles"] = [{"center": list(o.center), "radius": o.radius}
-                                for o in self.obstacles]
+            out["obstacles"] = [
+                {"center": list(o.center), "radius": o.radius} for o in self.obstacles
+            ]
         return out
 
 
@@ -202,8 +224,15 @@ _MISSING = object()
 
 _SCHEMA: dict[str, tuple[str, ...]] = {
     "": ("name", "robot", "door", "wall", "start", "goal", "bounds", "obstacles", "planner"),
-    "robot": ("drive", "radius", "safety_margin", "reach", "max_speed", "max_turn_rate",
-              "max_door_rate"),
+    "robot": (
+        "drive",
+        "radius",
+        "safety_margin",
+        "reach",
+        "max_speed",
+        "max_turn_rate",
+        "max_door_rate",
+    ),
     "door": ("hinge", "closed_angle_deg", "open_angle_deg", "width", "handle_distance"),
     "wall": ("extent",),
     "start": ("pose",),
@@ -230,13 +259,19 @@ class _Table:
             if key not in known:
                 hint = difflib.get_close_matches(key, known, n=1)
                 value = data[key]
-                if not section and (isinstance(value, Mapping) or (
-                        isinstance(value, list) and value and isinstance(value[0], Mapping))):
-                    extra = (f"; did you mean [{hint[0]}]?" if hint
-                             else f"; known sections: {', '.join(known)}")
+                if not section and (
+                    isinstance(value, Mapping)
+                    or (isinstance(value, list) and value and isinstance(value[0], Mapping))
+                ):
+                    extra = (
+                        f"; did you mean [{hint[0]}]?"
+                        if hint
+                        else f"; known sections: {', '.join(known)}"
+                    )
                     raise SceneError(f"{source}: [{key}] is not a known section{extra}")
-                extra = (f"; did you mean '{hint[0]}'?" if hint
-                         else f"; known keys: {', '.join(known)}")
+                extra = (
+                    f"; did you mean '{hint[0]}'?" if hint else f"; known keys: {', '.join(known)}"
+                )
                 self.fail(key, value, "is not a known key" + extra)
 
     def where(self, key: str | None) -> str:
@@ -255,8 +290,16 @@ class _Table:
             self.fail(key, _MISSING, "is missing (required)")
         return default
 
-    def number(self, key: str, default: Any = _MISSING, *, low: float | None = None,
-               low_open: bool = False, high: float | None = None, unit: str = "") -> float:
+    def number(
+        self,
+        key: str,
+        default: Any = _MISSING,
+        *,
+        low: float | None = None,
+        low_open: bool = False,
+        high: float | None = None,
+        unit: str = "",
+    ) -> float:
         value = self.raw(key, default)
         if isinstance(value, bool) or not isinstance(value, int | float):
             self.fail(key, value, f"must be a number{unit and ' [' + unit + ']'}")
@@ -264,14 +307,16 @@ class _Table:
         if not math.isfinite(value):
             self.fail(key, value, "must be finite")
         if low is not None and (value <= low if low_open else value < low):
-            self.fail(key, value, f"must be {'>' if low_open else '>='} {low:g}"
-                      f"{unit and ' ' + unit}")
+            self.fail(
+                key, value, f"must be {'>' if low_open else '>='} {low:g}{unit and ' ' + unit}"
+            )
         if high is not None and value > high:
             self.fail(key, value, f"must be <= {high:g}{unit and ' ' + unit}")
         return value
 
-    def integer(self, key: str, default: Any = _MISSING, *, low: int,
-                high: int | None = None) -> int:
+    def integer(
+        self, key: str, default: Any = _MISSING, *, low: int, high: int | None = None
+    ) -> int:
         value = self.raw(key, default)
         if isinstance(value, bool) or not isinstance(value, int):
             self.fail(key, value, "must be an integer")
@@ -283,12 +328,18 @@ class _Table:
 
     def vector(self, key: str, length: int, default: Any = _MISSING, unit: str = "") -> list[float]:
         value = self.raw(key, default)
-        ok = isinstance(value, list) and len(value) == length and all(
-            isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
-            for v in value)
+        ok = (
+            isinstance(value, list)
+            and len(value) == length
+            and all(
+                isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+                for v in value
+            )
+        )
         if not ok:
-            self.fail(key, value, f"must be a list of {length} finite numbers"
-                      f"{unit and ' [' + unit + ']'}")
+            self.fail(
+                key, value, f"must be a list of {length} finite numbers{unit and ' [' + unit + ']'}"
+            )
         return [float(v) for v in value]
 
     def choice(self, key: str, options: tuple[str, ...], default: Any = _MISSING) -> str:
@@ -314,8 +365,9 @@ def load_scene(path: str | Path) -> Scene:
     return parse_scene(data, source=str(path), default_name=path.stem)
 
 
-def parse_scene(data: Mapping[str, Any], source: str = "scene",
-                default_name: str = "scene") -> Scene:
+def parse_scene(
+    data: Mapping[str, Any], source: str = "scene", default_name: str = "scene"
+) -> Scene:
     """Validate a scene given as the TOML schema's nested dict."""
     top = _Table(data, "", source)
     name = top.raw("name", default_name)
@@ -347,21 +399,37 @@ def parse_scene(data: Mapping[str, Any], source: str = "scene",
     width = dt_.number("width", low=0.0, low_open=True, unit="m")
     min_width = 2.0 * (robot.radius + robot.safety_margin)
     if width < min_width:
-        dt_.fail("width", width, f"is narrower than 2*(radius + safety_margin) = {min_width:g} m: "
-                 "the base cannot pass")
+        dt_.fail(
+            "width",
+            width,
+            f"is narrower than 2*(radius + safety_margin) = {min_width:g} m: the base cannot pass",
+        )
     handle = dt_.number("handle_distance", low=0.0, low_open=True, high=width, unit="m")
     # a door opened by less than 90 deg leaves the gap between its panel and the far jamb
     gap = width * math.sin(math.radians(min(abs(swing), 90.0)))
     if gap < min_width:
-        dt_.fail("open_angle_deg", swing, f"opens a gap of only {gap:.3f} m between the panel and "
-                 f"the far jamb, narrower than 2*(radius + safety_margin) = {min_width:g} m: "
-                 "the base cannot pass; open the door further")
-    door = Door(hinge=(hinge[0], hinge[1]), closed_angle=math.radians(closed),
-                swing=math.radians(swing), width=width, handle_distance=handle)
+        dt_.fail(
+            "open_angle_deg",
+            swing,
+            f"opens a gap of only {gap:.3f} m between the panel and "
+            f"the far jamb, narrower than 2*(radius + safety_margin) = {min_width:g} m: "
+            "the base cannot pass; open the door further",
+        )
+    door = Door(
+        hinge=(hinge[0], hinge[1]),
+        closed_angle=math.radians(closed),
+        swing=math.radians(swing),
+        width=width,
+        handle_distance=handle,
+    )
     if robot.r_max < robot.radius + robot.safety_margin:
-        rt.fail("reach", reach, f"r_max is less than radius + safety_margin = "
-                f"{robot.radius + robot.safety_margin:g} m: the base can never come close "
-                "enough to the handle")
+        rt.fail(
+            "reach",
+            reach,
+            f"r_max is less than radius + safety_margin = "
+            f"{robot.radius + robot.safety_margin:g} m: the base can never come close "
+            "enough to the handle",
+        )
 
     wt = top.table("wall", {})
     extent = wt.number("extent", 5.0, low=0.0, low_open=True, unit="m")
@@ -389,8 +457,9 @@ def parse_scene(data: Mapping[str, Any], source: str = "scene",
     for i, item in enumerate(raw_obs):
         ot = _Table(item, f"obstacles[{i}]", source)
         c = ot.vector("center", 2, unit="m")
-        obstacles.append(Obstacle((c[0], c[1]),
-                                  ot.number("radius", low=0.0, low_open=True, unit="m")))
+        obstacles.append(
+            Obstacle((c[0], c[1]), ot.number("radius", low=0.0, low_open=True, unit="m"))
+        )
 
     pt = top.table("planner", {})
     settings = PlannerSettings(
@@ -405,10 +474,22 @@ def parse_scene(data: Mapping[str, Any], source: str = "scene",
         reach_of_panel = _distance_to_swing(door, o.center)
         if reach_of_panel < o.radius:
             _Table({}, f"obstacles[{i}]", source).fail(
-                "center", list(o.center), f"puts the disc (radius {o.radius:g} m) in the door's "
-                f"swing, {reach_of_panel:.3f} m from the swept panel: the door could not open")
-    scene = Scene(robot=robot, door=door, start=start, goal=goal, wall_extent=extent,
-                  bounds=bounds, obstacles=tuple(obstacles), planner=settings, name=name)
+                "center",
+                list(o.center),
+                f"puts the disc (radius {o.radius:g} m) in the door's "
+                f"swing, {reach_of_panel:.3f} m from the swept panel: the door could not open",
+            )
+    scene = Scene(
+        robot=robot,
+        door=door,
+        start=start,
+        goal=goal,
+        wall_extent=extent,
+        bounds=bounds,
+        obstacles=tuple(obstacles),
+        planner=settings,
+        name=name,
+    )
     _check_poses(scene, top)
     return scene
 
@@ -425,8 +506,10 @@ def _distance_to_swing(door: Door, p: Point) -> float:
         return max(0.0, r - door.width)
     from .geometry import point_segment_distance
 
-    return min(point_segment_distance(p, door.hinge, door.free_edge(lo)),
-               point_segment_distance(p, door.hinge, door.free_edge(hi)))
+    return min(
+        point_segment_distance(p, door.hinge, door.free_edge(lo)),
+        point_segment_distance(p, door.hinge, door.free_edge(hi)),
+    )
 
 
 def _check_poses(scene: Scene, top: _Table) -> None:
@@ -443,13 +526,20 @@ def _check_poses(scene: Scene, top: _Table) -> None:
 
     def too_close(d: float, extra: float = 0.0) -> str:
         if d < radius + extra:
-            return (f"base centre {d:.3f} m from it < radius{' + obstacle radius' * bool(extra)}"
-                    f" = {radius + extra:g} m; move the pose")
-        return (f"base centre {d:.3f} m from it, inside radius + safety_margin"
-                f"{' + obstacle radius' * bool(extra)} = {r + extra:g} m that the planner keeps; "
-                "move the pose or lower [robot] safety_margin")
-    for section, q, panel_angle in (("start", scene.start, door.closed_angle),
-                                    ("goal", scene.goal, door.open_angle)):
+            return (
+                f"base centre {d:.3f} m from it < radius{' + obstacle radius' * bool(extra)}"
+                f" = {radius + extra:g} m; move the pose"
+            )
+        return (
+            f"base centre {d:.3f} m from it, inside radius + safety_margin"
+            f"{' + obstacle radius' * bool(extra)} = {r + extra:g} m that the planner keeps; "
+            "move the pose or lower [robot] safety_margin"
+        )
+
+    for section, q, panel_angle in (
+        ("start", scene.start, door.closed_angle),
+        ("goal", scene.goal, door.open_angle),
+    ):
         p = (q.x, q.y)
         key = "pose"
         fail = _Table({}, section, top.source).fail
@@ -467,15 +557,17 @@ def _check_poses(scene: Scene, top: _Table) -> None:
         for i, o in enumerate(scene.obstacles):
             d = math.dist(p, o.center)
             if d < r + o.radius:
-                fail(key, shown, f"is in collision with obstacles[{i}]: "
-                     f"{too_close(d, o.radius)}")
+                fail(key, shown, f"is in collision with obstacles[{i}]: {too_close(d, o.radius)}")
         if scene.bounds is not None:
             (x0, x1), (y0, y1) = scene.bounds
             if not (x0 <= q.x <= x1 and y0 <= q.y <= y1):
                 fail(key, shown, f"lies outside [bounds] x = {[x0, x1]}, y = {[y0, y1]}")
     if scene.side_of_wall((scene.goal.x, scene.goal.y)) * scene.start_side > 0:
-        _Table({}, "goal", top.source).fail("pose", [scene.goal.x, scene.goal.y],
-                 "is on the same side of the wall as the start: nothing to traverse")
+        _Table({}, "goal", top.source).fail(
+            "pose",
+            [scene.goal.x, scene.goal.y],
+            "is on the same side of the wall as the start: nothing to traverse",
+        )
 
 
 def write_scene(scene: Scene, path: str | Path) -> None:

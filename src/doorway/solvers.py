@@ -37,11 +37,16 @@ class SolverResult:
     extra: dict[str, Any] = field(default_factory=dict)
 
     def as_dict(self) -> dict[str, Any]:
-        return {"name": self.name, "return_status": self.return_status,
-                "iterations": self.iterations, "cost": self.cost,
-                "build_time_s": self.build_time_s, "solve_time_s": self.solve_time_s,
-                "max_constraint_violation": self.max_constraint_violation,
-                "worst_constraint": self.worst_constraint}
+        return {
+            "name": self.name,
+            "return_status": self.return_status,
+            "iterations": self.iterations,
+            "cost": self.cost,
+            "build_time_s": self.build_time_s,
+            "solve_time_s": self.solve_time_s,
+            "max_constraint_violation": self.max_constraint_violation,
+            "worst_constraint": self.worst_constraint,
+        }
 
 
 def _ipopt(nlp: NLP, max_iterations: int, verbose: bool) -> SolverResult:
@@ -73,18 +78,26 @@ def _solve_with(plugin: str, nlp: NLP, opts: dict[str, Any]) -> SolverResult:
     status = str(stats.get("return_status", "unknown"))
     return SolverResult(
         found=bool(stats.get("success", False)) or status in SUCCESS_STATUSES,
-        w=np.asarray(sol["x"]).ravel(), cost=float(sol["f"]), return_status=status,
-        iterations=int(stats.get("iter_count", -1)), build_time_s=t1 - t0,
-        solve_time_s=t2 - t1, max_constraint_violation=viol, worst_constraint=worst_name,
-        name=plugin)
+        w=np.asarray(sol["x"]).ravel(),
+        cost=float(sol["f"]),
+        return_status=status,
+        iterations=int(stats.get("iter_count", -1)),
+        build_time_s=t1 - t0,
+        solve_time_s=t2 - t1,
+        max_constraint_violation=viol,
+        worst_constraint=worst_name,
+        name=plugin,
+    )
 
 
 BACKENDS: dict[str, Callable[[NLP, int, bool], SolverResult]] = {"ipopt": _ipopt}
 
 
-def solve_nlp(nlp: NLP, backend: str = "ipopt", max_iterations: int = 3000,
-              verbose: bool = False) -> SolverResult:
+def solve_nlp(
+    nlp: NLP, backend: str = "ipopt", max_iterations: int = 3000, verbose: bool = False
+) -> SolverResult:
     if backend not in BACKENDS:
-        raise DoorwayError(f"solver {backend!r} is not available here; choose one of "
-                           f"{', '.join(sorted(BACKENDS))}")
+        raise DoorwayError(
+            f"solver {backend!r} is not available here; choose one of {', '.join(sorted(BACKENDS))}"
+        )
     return BACKENDS[backend](nlp, max_iterations, verbose)

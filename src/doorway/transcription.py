@@ -46,14 +46,14 @@ class NLP:
         """(t (N+1), states (N+1, 4), controls (N, nu)) from a solution vector."""
         wopt = np.asarray(wopt, dtype=float).ravel()
         dts = wopt[: self.n_dt]
-        body = wopt[self.n_dt:]
+        body = wopt[self.n_dt :]
         stride = self.nx + self.nu
         states = np.empty((self.n_steps + 1, self.nx))
         controls = np.empty((self.n_steps, self.nu))
         for k in range(self.n_steps):
-            states[k] = body[k * stride: k * stride + self.nx]
-            controls[k] = body[k * stride + self.nx: (k + 1) * stride]
-        states[-1] = body[self.n_steps * stride:]
+            states[k] = body[k * stride : k * stride + self.nx]
+            controls[k] = body[k * stride + self.nx : (k + 1) * stride]
+        states[-1] = body[self.n_steps * stride :]
         step = dts[self.phase_of_step] if self.n_dt else np.full(self.n_steps, self.fixed_dt)
         t = np.concatenate([[0.0], np.cumsum(step)])
         return t, states, controls
@@ -133,8 +133,10 @@ def build_nlp(scene: Scene, guess: Guess, form: Formulation) -> NLP:
     R_dm = ca.DM(R)
 
     start = [scene.start.x, scene.start.y, scene.start.heading, door.closed_angle]
-    goal_heading = unwrap_near(scene.goal.heading, float(guess.states[-1, 2])
-                               if form.guess != "straight" else scene.start.heading)
+    goal_heading = unwrap_near(
+        scene.goal.heading,
+        float(guess.states[-1, 2]) if form.guess != "straight" else scene.start.heading,
+    )
     goal = [scene.goal.x, scene.goal.y, goal_heading, door.open_angle]
 
     clear_r = robot.radius + robot.safety_margin
@@ -166,7 +168,8 @@ def build_nlp(scene: Scene, guess: Guess, form: Formulation) -> NLP:
         if form.reach == "penalty":
             d_sq = handle_distance_sq(xk[:2], xk[3], door)
             cost += wts.manipulation * manipulation_penalty(
-                d_sq, model.door_rate(uk), robot.r_min, robot.r_max, form.penalty_smoothing)
+                d_sq, model.door_rate(uk), robot.r_min, robot.r_max, form.penalty_smoothing
+            )
         if u_prev is not None and wts.smoothness:
             du = uk - u_prev
             cost += wts.smoothness * ca.dot(du, du)
@@ -187,8 +190,7 @@ def build_nlp(scene: Scene, guess: Guess, form: Formulation) -> NLP:
         b.con("dynamics", xn - x_next, 0.0, 0.0)
         clearance("clearance", xn)
         if k + 1 in manip_knots:
-            b.con("reach", handle_distance_sq(xn[:2], xn[3], door), robot.r_min**2,
-                  robot.r_max**2)
+            b.con("reach", handle_distance_sq(xn[:2], xn[3], door), robot.r_min**2, robot.r_max**2)
         xk, u_prev = xn, uk
     if form.terminal == "quadratic":
         err = xk - ca.DM(goal)
@@ -198,8 +200,20 @@ def build_nlp(scene: Scene, guess: Guess, form: Formulation) -> NLP:
         miss = xk[:2] - ca.DM(goal[:2])
         cost += wts.terminal_position * ca.dot(miss, miss)
 
-    return NLP(w=ca.vertcat(*b.w), f=cost, g=ca.vertcat(*b.g), lbw=np.array(b.lbw),
-               ubw=np.array(b.ubw), lbg=np.array(b.lbg), ubg=np.array(b.ubg),
-               w0=np.array(b.w0), n_steps=N, nx=nx, nu=nu, n_dt=n_dt,
-               phase_of_step=phase_of_step, fixed_dt=T / N, g_names=b.g_names)
-
+    return NLP(
+        w=ca.vertcat(*b.w),
+        f=cost,
+        g=ca.vertcat(*b.g),
+        lbw=np.array(b.lbw),
+        ubw=np.array(b.ubw),
+        lbg=np.array(b.lbg),
+        ubg=np.array(b.ubg),
+        w0=np.array(b.w0),
+        n_steps=N,
+        nx=nx,
+        nu=nu,
+        n_dt=n_dt,
+        phase_of_step=phase_of_step,
+        fixed_dt=T / N,
+        g_names=b.g_names,
+    )

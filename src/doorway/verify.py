@@ -139,7 +139,8 @@ def _handle(scene: Scene, angle: Array) -> Array:
     door = scene.door
     angle = np.asarray(angle, dtype=float)
     return np.asarray(door.hinge, dtype=float) + door.handle_distance * np.stack(
-        [np.cos(angle), np.sin(angle)], axis=-1)
+        [np.cos(angle), np.sin(angle)], axis=-1
+    )
 
 
 # ---- motion between knots --------------------------------------------------------------------
@@ -364,8 +365,9 @@ def check_clearance(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> R
     names = ["door panel", "wall"]
     clear = [
         _segment_distance(p, hinge, edge) - r,
-        np.minimum.reduce([_segment_distance(p, a, b) - r
-                           for a, b in _door_geometry(scene)["walls"]]),
+        np.minimum.reduce(
+            [_segment_distance(p, a, b) - r for a, b in _door_geometry(scene)["walls"]]
+        ),
     ]
     for i, o in enumerate(scene.obstacles):
         names.append(f"obstacles[{i}]")
@@ -415,12 +417,18 @@ def check_reach(scene: Scene, plan: Plan) -> Result:
     knots = np.flatnonzero(np.append(moving, False) | np.insert(moving, 0, False))
     if knots.size == 0:
         ok = unreached <= UNREACHED_DOOR_MOTION_TOL
-        detail = ("the door never moves, so no grasp is needed" if ok else
-                  f"the door creeps {unreached:.3g} rad in steps below {DOOR_MOVING_TOL:g} rad "
-                  f"while out of reach (allowed {UNREACHED_DOOR_MOTION_TOL:g} rad)")
+        detail = (
+            "the door never moves, so no grasp is needed"
+            if ok
+            else f"the door creeps {unreached:.3g} rad in steps below {DOOR_MOVING_TOL:g} rad "
+            f"while out of reach (allowed {UNREACHED_DOOR_MOTION_TOL:g} rad)"
+        )
         check = Check("reach", bool(ok), 0.0, REACH_TOL, "m", None, detail)
-        return check, {"max_reach_violation_m": 0.0, "moving_intervals": 0,
-                       "door_motion_out_of_reach_rad": unreached}
+        return check, {
+            "max_reach_violation_m": 0.0,
+            "moving_intervals": 0,
+            "door_motion_out_of_reach_rad": unreached,
+        }
     dist = all_dist[knots]
     margin = np.minimum(dist - robot.r_min, robot.r_max - dist)  # [m] < 0 outside the annulus
     j = _worst_index(margin, largest=False)
@@ -435,16 +443,21 @@ def check_reach(scene: Scene, plan: Plan) -> Result:
     if ok:
         detail = f"closest to the edge of reach [{robot.r_min:g}, {robot.r_max:g}] m: {where}"
     elif worst <= REACH_TOL:
-        detail = (f"the door moves {unreached:.3g} rad in all while the handle is out of reach "
-                  f"(allowed {UNREACHED_DOOR_MOTION_TOL:g} rad)")
+        detail = (
+            f"the door moves {unreached:.3g} rad in all while the handle is out of reach "
+            f"(allowed {UNREACHED_DOOR_MOTION_TOL:g} rad)"
+        )
     else:
         detail = (
             f"{where}, outside reach [{robot.r_min:g}, {robot.r_max:g}] m by {worst:.3f} m "
             f"(allowed {REACH_TOL:g} m)"
         )
     check = Check("reach", bool(ok), worst, REACH_TOL, "m", _time(plan.t[k]), detail)
-    return check, {"max_reach_violation_m": worst, "moving_intervals": int(np.sum(moving)),
-                   "door_motion_out_of_reach_rad": unreached}
+    return check, {
+        "max_reach_violation_m": worst,
+        "moving_intervals": int(np.sum(moving)),
+        "door_motion_out_of_reach_rad": unreached,
+    }
 
 
 def check_rate_limits(scene: Scene, plan: Plan) -> list[Result]:
@@ -459,8 +472,15 @@ def check_rate_limits(scene: Scene, plan: Plan) -> list[Result]:
     turn = np.abs(np.diff(plan.theta_base)) / dt
     swing = np.abs(np.diff(plan.theta_door)) / dt
     specs = [
-        ("speed", "speed", np.fmax(np.hypot(vf, vl), chord), robot.max_speed, "m/s", "max_speed",
-         "max_speed_m_s"),
+        (
+            "speed",
+            "speed",
+            np.fmax(np.hypot(vf, vl), chord),
+            robot.max_speed,
+            "m/s",
+            "max_speed",
+            "max_speed_m_s",
+        ),
         (
             "turn_rate",
             "|omega_base|",
@@ -608,8 +628,9 @@ def check_doorway(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> Res
     width = scene.door.width
     idx = np.flatnonzero(np.sign(side[:-1]) * np.sign(side[1:]) < 0)
     if idx.size == 0:  # (then the goal, on the other side, is not reached: see "goal")
-        check = Check("doorway", True, 0.0, CLEARANCE_TOL, "m", None,
-                      "the base never crosses the wall's line")
+        check = Check(
+            "doorway", True, 0.0, CLEARANCE_TOL, "m", None, "the base never crosses the wall's line"
+        )
         return check, {"doorway_crossings": 0}
     f = side[idx] / (side[idx] - side[idx + 1])
     u = along[idx] + f * (along[idx + 1] - along[idx])
@@ -618,9 +639,12 @@ def check_doorway(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> Res
     worst = float(outside[j])
     tc = float(t[idx[j]] + f[j] * (t[idx[j] + 1] - t[idx[j]]))
     ok = worst <= CLEARANCE_TOL
-    detail = (f"the base crosses the wall line {idx.size} time(s), all through the doorway" if ok
-              else f"the base crosses the wall line {worst:.3f} m outside the doorway at "
-              f"t = {tc:.2f} s: it goes around the wall, not through the door")
+    detail = (
+        f"the base crosses the wall line {idx.size} time(s), all through the doorway"
+        if ok
+        else f"the base crosses the wall line {worst:.3f} m outside the doorway at "
+        f"t = {tc:.2f} s: it goes around the wall, not through the door"
+    )
     check = Check("doorway", bool(ok), worst, CLEARANCE_TOL, "m", _time(tc), detail)
     return check, {"doorway_crossings": int(idx.size)}
 
@@ -628,20 +652,34 @@ def check_doorway(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> Res
 def check_panel_sweep(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> Result:
     """The moving door panel keeps clear of every disc obstacle on the fine grid [m]."""
     if not scene.obstacles:
-        check = Check("panel_sweep", True, math.inf, -CLEARANCE_TOL, "m", None,
-                      "no obstacles for the panel to hit")
+        check = Check(
+            "panel_sweep",
+            True,
+            math.inf,
+            -CLEARANCE_TOL,
+            "m",
+            None,
+            "no obstacles for the panel to hit",
+        )
         return check, {"min_panel_obstacle_clearance_m": None}
     t, _, _, angle = _sample_points(plan, substeps)
     hinge = np.asarray(scene.door.hinge, dtype=float)
     edge = hinge + scene.door.width * np.column_stack([np.cos(angle), np.sin(angle)])
-    table = np.vstack([_segment_distance(np.asarray(o.center, dtype=float), hinge, edge) - o.radius
-                       for o in scene.obstacles])
+    table = np.vstack(
+        [
+            _segment_distance(np.asarray(o.center, dtype=float), hinge, edge) - o.radius
+            for o in scene.obstacles
+        ]
+    )
     flat = _worst_index(table.ravel(), largest=False)
     i, k = divmod(flat, table.shape[1])
     worst = float(table[i, k])
     ok = worst >= -CLEARANCE_TOL
-    detail = (f"the panel passes obstacles[{i}] {worst:.3f} m away at t = {t[k]:.2f} s" if ok
-              else f"the door panel hits obstacles[{i}] ({-worst:.3f} m deep) at t = {t[k]:.2f} s")
+    detail = (
+        f"the panel passes obstacles[{i}] {worst:.3f} m away at t = {t[k]:.2f} s"
+        if ok
+        else f"the door panel hits obstacles[{i}] ({-worst:.3f} m deep) at t = {t[k]:.2f} s"
+    )
     check = Check("panel_sweep", bool(ok), worst, -CLEARANCE_TOL, "m", _time(t[k]), detail)
     return check, {"min_panel_obstacle_clearance_m": worst}
 
