@@ -75,25 +75,48 @@ def three_phase_guess(scene: Scene) -> Guess:
     slack = 0.5 * gap - (robot.radius + robot.safety_margin)
     infl = robot.radius + robot.safety_margin + min(GUESS_BUFFER, 0.3 * slack)
     reach_pad = min(0.03, 0.25 * (robot.r_max - robot.r_min))
-    try:
-        arc = _manipulation_arc(scene, infl, reach_pad, inside)
-    except PlanningError:  # a tight door: retry with the bare planner margins
-        infl = robot.radius + robot.safety_margin
-        arc = _manipulation_arc(scene, infl, 0.0, inside)
     start = np.array([scene.start.x, scene.start.y])
     goal = np.array([scene.goal.x, scene.goal.y])
-    approach = _free_path(
-        scene,
-        start,
-        arc[0, :2],
-        door.closed_angle,
-        infl,
-        inside,
-        "from the start to the handle of the closed door",
-    )
-    exit_path = _free_path(
-        scene, arc[-1, :2], goal, door.open_angle, infl, inside, "from the open door to the goal"
-    )
+    error: PlanningError | None = None
+    found = None
+    # with the guess's buffer first; a tight door: again with the bare planner margins
+    for margins in ((infl, reach_pad), (robot.radius + robot.safety_margin, 0.0)):
+        try:
+            arcs = _manipulation_arcs(scene, *margins, inside)
+        except PlanningError as exc:
+            error = exc
+            continue
+        for arc in arcs:
+            try:
+                approach = _free_path(
+                    scene,
+                    start,
+                    arc[0],
+                    door.closed_angle,
+                    margins[0],
+                    inside,
+                    "from the start to the handle of the closed door",
+                )
+                exit_path = _free_path(
+                    scene,
+                    arc[-1],
+                    goal,
+                    door.open_angle,
+                    margins[0],
+                    inside,
+                    "from the open door to the goal",
+                )
+            except PlanningError as exc:
+                error = exc
+                continue
+            found = approach, arc, exit_path
+            break
+        if found:
+            break
+    if found is None:
+        assert error is not None
+        raise error
+    approach, arc, exit_path = found
 
     n, T = scene.planner.steps, scene.planner.duration
     frac = NOMINAL_SPEED_FRACTION
@@ -202,51 +225,93 @@ def _arc_margin(
     return margin.min(axis=1)
 
 
-def _manipulation_arc(
-    scene: Scene, infl: float, reach_pad: float, inside: InBounds, samples: int = 24
-) -> np.ndarray:
-    """Base positions (samples, 2) while the door swings, from the best (rho, beta) candidate.
+def _manipulation_arcs(
+    scene: Scene,
+    infl: float,
+    reach_pad: float,
+    inside: InBounds,
+    samples: int = 24,
+    count: int = 4,
+) -> list[np.ndarray]:
+    """Up to ``count`` feasible base paths (samples, 2) while the door swings, best first.
 
-    A seeded random search over the six arc parameters, then three rounds of local refinement,
-    maximising the worst margin; feasible candidates are ranked by margin (capped) and length.
-    Everything is in hinge-relative polar coordinates, so the result moves with the scene.
+    A seeded random search over the six arc parameters, then rounds of local refinement of the
+    best few mutually distinct candidates (their end points at least 0.4 m apart), maximising the
+    worst margin; feasible candidates are ranked by margin (capped) and length. Several are kept
+    because the approach or the exit path of the best one may be blocked. Everything is in
+    hinge-relative polar coordinates, so the result moves with the scene.
     """
     door, robot = scene.door, scene.robot
     hinge = np.array(door.hinge)
     theta = door.closed_angle + np.linspace(0.0, 1.0, samples) * door.swing
     rho_lo, rho_hi = infl, door.handle_distance + robot.r_max
-    # beta > 90 deg keeps the base on its own side of a door that opens less than a right angle
-    beta_lo, beta_hi = math.radians(3.0), math.radians(177.0)
-    lo = np.array([rho_lo] * 3 + [beta_lo] * 3)
-    hi = np.array([rho_hi] * 3 + [beta_hi] * 3)
     rng = np.random.default_rng(0)
+    normal = np.array([-math.sin(door.closed_angle), math.cos(door.closed_angle)])
 
-    def score(params: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def score(params: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         p = _arc_points(params, theta, scene.start_side, hinge)
         worst = _arc_margin(scene, p, theta, infl, reach_pad, inside)
+        # the grasp must be taken from the start's side of the closed door
+        worst = np.where(scene.start_side * ((p[:, 0] - hinge) @ normal) > 0.0, worst, -1.0)
         length = np.linalg.norm(np.diff(p, axis=1), axis=-1).sum(axis=1)
-        return np.where(
-            worst >= 0.0, 1.0 + 10.0 * np.minimum(worst, 0.08) - 0.1 * length, worst
-        ), worst
+        s = np.where(worst >= 0.0, 1.0 + 10.0 * np.minimum(worst, 0.08) - 0.1 * length, worst)
+        return s, worst, p[:, -1]
 
-    u = rng.random((4096, 6))
-    u[:, :3] **= 2  # more candidates close to the hinge, where narrow doors need them
-    cands = lo + (hi - lo) * u
-    s, worst = score(cands)
-    best, best_s, best_w = cands[int(np.argmax(s))], float(s.max()), float(worst[np.argmax(s)])
-    for scale in (0.3, 0.1, 0.03, 0.01, 0.003):
-        trial = np.clip(best + scale * (hi - lo) * rng.standard_normal((1024, 6)), lo, hi)
-        s, worst = score(trial)
-        if s.max() > best_s:
-            i = int(np.argmax(s))
-            best, best_s, best_w = trial[i], float(s[i]), float(worst[i])
-    if best_w < 0.0:
+    def search(
+        lo: np.ndarray, hi: np.ndarray, refine: int, avoid: list[np.ndarray], keep: int
+    ) -> list[tuple[float, float, np.ndarray]]:
+        """Random pool, then local refinement of the best ``keep`` distinct candidates."""
+        u = rng.random((4096, 6))
+        u[:, :3] **= 2  # more candidates close to the hinge, where narrow doors need them
+        cands = lo + (hi - lo) * u
+        s, worst, ends = score(cands)
+        picked: list[int] = []
+        for i in np.argsort(-s):
+            if len(picked) == keep:
+                break
+            taken = [ends[j] for j in picked] + avoid
+            if all(np.linalg.norm(ends[i] - e) > 0.4 for e in taken):
+                picked.append(int(i))
+        out = []
+        for i in picked:
+            best, best_s, w = cands[i], float(s[i]), float(worst[i])
+            for scale in (0.3, 0.1, 0.03, 0.01, 0.003):
+                trial = np.clip(best + scale * (hi - lo) * rng.standard_normal((refine, 6)), lo, hi)
+                ts, tw, _ = score(trial)
+                if ts.max() > best_s:
+                    j = int(np.argmax(ts))
+                    best, best_s, w = trial[j], float(ts[j]), float(tw[j])
+            out.append((best_s, w, _arc_points(best[None], theta, scene.start_side, hinge)[0]))
+        return out
+
+    rho = [rho_lo] * 3, [rho_hi] * 3
+    # first: beta > 0 throughout, the base on one side of the panel (the usual way to hold a
+    # handle); |beta| > 90 deg keeps it on its own side of a door that opens less than 90 deg
+    one_side = search(
+        np.array(rho[0] + [math.radians(3.0)] * 3),
+        np.array(rho[1] + [math.radians(177.0)] * 3),
+        1024,
+        [],
+        1,
+    )
+    # then alternatives where beta may change sign (past the free edge, behind a wide door)
+    others = search(
+        np.array(rho[0] + [math.radians(-177.0)] * 3),
+        np.array(rho[1] + [math.radians(177.0)] * 3),
+        384,
+        [arc[-1] for _, _, arc in one_side],
+        count - 1,
+    )
+    others.sort(key=lambda f: -f[0])
+    best_w = max(w for _, w, _ in one_side + others)
+    found = [arc for _, w, arc in one_side + others if w >= 0.0]
+    if not found:
         raise PlanningError(
             "no collision-free way to hold the handle while the door swings was found for the "
             f"initial guess (best margin {best_w:+.3f} m to reach, panel, walls, obstacles or "
             "bounds); check [robot] reach and radius, [door] handle_distance and width"
         )
-    return _arc_points(best[None], theta, scene.start_side, hinge)[0]
+    return found
 
 
 def _free_path(
