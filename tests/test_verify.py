@@ -332,7 +332,7 @@ def test_knots_moving_faster_than_the_limits_fail_rates() -> None:
     )  # 0.9 rad/s
     assert report.check("kinematics").ok  # each defect alone is within tolerance ...
     assert not report.check("speed").ok  # ... but the knots move faster than max_speed
-    assert report.check("speed").worst == pytest.approx(4.0, rel=1e-6)
+    assert report.check("speed").worst == pytest.approx(4.0 - 0.01, rel=1e-6)  # less 10 um
     assert not report.check("door_rate").ok
 
 

@@ -515,9 +515,10 @@ def _distance_to_swing(door: Door, p: Point) -> float:
 def _check_poses(scene: Scene, top: _Table) -> None:
     """Refuse start/goal poses that collide, lie outside the bounds, or do not cross the wall.
 
-    "In collision" means closer than radius + safety_margin: the planner keeps that clearance at
-    every knot, so a pose inside the margin cannot start or end a plan. The start is checked
-    against the closed panel, the goal against the open one.
+    The start is refused closer than the radius to a wall, the closed panel or an obstacle (the
+    plan moves out of the margin from there). The goal is refused closer than radius +
+    safety_margin to a wall, the open panel or an obstacle: the planner keeps that clearance at
+    every knot after the first, so a plan cannot end there.
     """
     from .geometry import point_segment_distance  # local: geometry is numpy-only and light
 
@@ -551,12 +552,12 @@ def _check_poses(scene: Scene, top: _Table) -> None:
         names = ["wall", "wall", "door panel"]
         for (a, b), what in zip(segments, names, strict=True):
             d = point_segment_distance(p, a, b)
-            if d < r:
+            if d < (r if section == "goal" else radius):
                 opened = " (open)" if what == "door panel" and section == "goal" else ""
                 fail(key, shown, f"is in collision with the {what}{opened}: {too_close(d)}")
         for i, o in enumerate(scene.obstacles):
             d = math.dist(p, o.center)
-            if d < r + o.radius:
+            if d < (r if section == "goal" else radius) + o.radius:
                 fail(key, shown, f"is in collision with obstacles[{i}]: {too_close(d, o.radius)}")
         if scene.bounds is not None:
             (x0, x1), (y0, y1) = scene.bounds

@@ -38,7 +38,8 @@ DOOR_MOVING_TOL = 1e-6  # [rad] |d theta_door| (or [rad/s] |omega_door|) above w
 UNREACHED_DOOR_MOTION_TOL = 1e-4  # [rad] total door motion allowed over intervals out of reach
 REACH_TOL = 1e-3  # [m] allowed base-centre-to-handle distance outside [r_min, r_max]
 RATE_REL_TOL = 1e-6  # [-] relative slack on speed / turn-rate / door-rate limits
-RATE_ABS_TOL = 1e-6  # [m/s or rad/s] absolute slack on the same limits
+RATE_ABS_TOL = 1e-5  # [m/s or rad/s] absolute slack on the same limits (solver tolerance)
+KNOT_DRIFT_TOL = 1e-5  # [m or rad] per-interval knot motion ignored when rates come from knots
 KINEMATIC_TOL = 0.005  # [m] knot k+1 position vs the exact motion from knot k
 HEADING_DEFECT_TOL = 1e-3  # [rad] knot k+1 heading vs theta_base[k] + omega_base * dt
 DOOR_DEFECT_TOL = 1e-3  # [rad] knot k+1 door angle vs theta_door[k] + omega_door * dt
@@ -227,7 +228,7 @@ def verify(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> Verificati
         check_door_opened(scene, plan),
         check_door_range(scene, plan),
         check_clearance(scene, plan, max(int(substeps), MIN_SUBSTEPS)),
-        check_reach(scene, plan),
+        check_reach(scene, plan, max(int(substeps), MIN_SUBSTEPS)),
         *check_rate_limits(scene, plan),
         check_kinematics(scene, plan),
         check_side_slip(scene, plan),
@@ -400,64 +401,68 @@ def check_clearance(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> R
     }
 
 
-def check_reach(scene: Scene, plan: Plan) -> Result:
-    """While the door moves, the handle is within [r_min, r_max] of the base centre at both knots.
+def check_reach(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> Result:
+    """While the door moves, the handle is within [r_min, r_max] of the base centre.
 
-    worst = largest distance outside the annulus [m] over the knots of moving intervals.
+    Checked on the fine grid of every interval in which the door moves (both ends included), and
+    the door's total motion over intervals with an end out of reach, however slow, is bounded.
+    worst = largest distance outside the annulus [m].
     """
     robot = scene.robot
+    n = plan.n_steps
     step = np.abs(np.diff(plan.theta_door))
     rate = np.abs(plan.controls["omega_door"])
     moving = ~((step <= DOOR_MOVING_TOL) & (rate <= DOOR_MOVING_TOL))  # NaN counts as moving
-    # door motion, however slow, made while the handle is out of reach at an end of the interval
-    all_handles = _handle(scene, plan.theta_door)
-    all_dist = np.hypot(plan.x - all_handles[:, 0], plan.y - all_handles[:, 1])
-    out = (all_dist < robot.r_min - REACH_TOL) | (all_dist > robot.r_max + REACH_TOL)
-    unreached = float(np.sum(step[out[:-1] | out[1:]]))
-    knots = np.flatnonzero(np.append(moving, False) | np.insert(moving, 0, False))
-    if knots.size == 0:
-        ok = unreached <= UNREACHED_DOOR_MOTION_TOL
-        detail = (
-            "the door never moves, so no grasp is needed"
-            if ok
-            else f"the door creeps {unreached:.3g} rad in steps below {DOOR_MOVING_TOL:g} rad "
-            f"while out of reach (allowed {UNREACHED_DOOR_MOTION_TOL:g} rad)"
-        )
-        check = Check("reach", bool(ok), 0.0, REACH_TOL, "m", None, detail)
-        return check, {
-            "max_reach_violation_m": 0.0,
-            "moving_intervals": 0,
-            "door_motion_out_of_reach_rad": unreached,
-        }
-    dist = all_dist[knots]
-    margin = np.minimum(dist - robot.r_min, robot.r_max - dist)  # [m] < 0 outside the annulus
-    j = _worst_index(margin, largest=False)
-    worst, k = max(-float(margin[j]), 0.0), int(knots[j])
-    if math.isnan(margin[j]):
-        worst = math.nan
-    ok = worst <= REACH_TOL and unreached <= UNREACHED_DOOR_MOTION_TOL
+
+    def outside(dist: Array) -> Array:
+        """Distance outside the annulus [m] (0 inside, NaN stays NaN)."""
+        return np.maximum(np.maximum(robot.r_min - dist, dist - robot.r_max), 0.0)
+
+    knot_handles = _handle(scene, plan.theta_door)
+    knot_out = outside(np.hypot(plan.x - knot_handles[:, 0], plan.y - knot_handles[:, 1]))
+    away = ~(knot_out <= REACH_TOL)
+    unreached = float(np.sum(step[away[:-1] | away[1:]]))
+    creep_ok = unreached <= UNREACHED_DOOR_MOTION_TOL
+    metrics: dict[str, Metric] = {
+        "moving_intervals": int(np.sum(moving)),
+        "door_motion_out_of_reach_rad": unreached,
+    }
+    creep = (
+        f"the door moves {unreached:.3g} rad in all while the handle is out of reach "
+        f"(allowed {UNREACHED_DOOR_MOTION_TOL:g} rad)"
+    )
+    if not np.any(moving):
+        detail = "the door never moves, so no grasp is needed" if creep_ok else creep
+        metrics["max_reach_violation_m"] = 0.0
+        return Check("reach", bool(creep_ok), 0.0, REACH_TOL, "m", None, detail), metrics
+
+    t, x, y, _, door = interpolate(plan, substeps)
+    i = np.arange(len(t))
+    here = moving[np.minimum(i // substeps, n - 1)]  # points inside (or starting) interval k
+    ends = (i % substeps == 0) & (i > 0) & moving[np.clip(i // substeps - 1, 0, n - 1)]
+    sel = np.flatnonzero(here | ends)
+    handles = _handle(scene, door[sel])
+    dist = np.hypot(x[sel] - handles[:, 0], y[sel] - handles[:, 1])
+    off = outside(dist)
+    j = _worst_index(off, largest=True)
+    worst, tj = float(off[j]), float(t[sel[j]])
+    ok = worst <= REACH_TOL and creep_ok
     where = (
-        f"the base centre is {dist[j]:.3f} m from the handle at t = {plan.t[k]:.2f} s "
-        f"(knot {k}) while the door moves"
+        f"the base centre is {dist[j]:.3f} m from the handle at t = {tj:.2f} s while the door moves"
     )
     if ok:
-        detail = f"closest to the edge of reach [{robot.r_min:g}, {robot.r_max:g}] m: {where}"
+        detail = f"within reach [{robot.r_min:g}, {robot.r_max:g}] m; closest to its edge: {where}"
     elif worst <= REACH_TOL:
-        detail = (
-            f"the door moves {unreached:.3g} rad in all while the handle is out of reach "
-            f"(allowed {UNREACHED_DOOR_MOTION_TOL:g} rad)"
-        )
+        detail = creep
     else:
         detail = (
             f"{where}, outside reach [{robot.r_min:g}, {robot.r_max:g}] m by {worst:.3f} m "
             f"(allowed {REACH_TOL:g} m)"
         )
-    check = Check("reach", bool(ok), worst, REACH_TOL, "m", _time(plan.t[k]), detail)
-    return check, {
-        "max_reach_violation_m": worst,
-        "moving_intervals": int(np.sum(moving)),
-        "door_motion_out_of_reach_rad": unreached,
-    }
+    if not creep_ok and worst > REACH_TOL:
+        detail += "; and " + creep
+    metrics["max_reach_violation_m"] = worst
+    return Check("reach", bool(ok), worst, REACH_TOL, "m", _time(tj), detail), metrics
 
 
 def check_rate_limits(scene: Scene, plan: Plan) -> list[Result]:
@@ -468,9 +473,10 @@ def check_rate_limits(scene: Scene, plan: Plan) -> list[Result]:
     dt = np.where(dt > 0.0, dt, np.nan)
     # the larger of what the controls say and what the knots imply (a chord is never longer
     # than the arc, so chord / dt <= speed for a consistent plan)
-    chord = np.hypot(np.diff(plan.x), np.diff(plan.y)) / dt
-    turn = np.abs(np.diff(plan.theta_base)) / dt
-    swing = np.abs(np.diff(plan.theta_door)) / dt
+    # (less a drift of KNOT_DRIFT_TOL per interval that a converged solver may leave)
+    chord = np.maximum(np.hypot(np.diff(plan.x), np.diff(plan.y)) - KNOT_DRIFT_TOL, 0.0) / dt
+    turn = np.maximum(np.abs(np.diff(plan.theta_base)) - KNOT_DRIFT_TOL, 0.0) / dt
+    swing = np.maximum(np.abs(np.diff(plan.theta_door)) - KNOT_DRIFT_TOL, 0.0) / dt
     specs = [
         (
             "speed",
@@ -626,13 +632,15 @@ def check_doorway(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> Res
     side = rel @ geo["n"]
     along = rel @ geo["e"]
     width = scene.door.width
-    idx = np.flatnonzero(np.sign(side[:-1]) * np.sign(side[1:]) < 0)
+    positive = side > 0.0  # a sample exactly on the line counts as the negative side
+    idx = np.flatnonzero(positive[:-1] != positive[1:])
     if idx.size == 0:  # (then the goal, on the other side, is not reached: see "goal")
         check = Check(
             "doorway", True, 0.0, CLEARANCE_TOL, "m", None, "the base never crosses the wall's line"
         )
         return check, {"doorway_crossings": 0}
-    f = side[idx] / (side[idx] - side[idx + 1])
+    den = side[idx] - side[idx + 1]
+    f = np.where(den != 0.0, side[idx] / np.where(den != 0.0, den, 1.0), 0.0)
     u = along[idx] + f * (along[idx + 1] - along[idx])
     outside = np.maximum(np.maximum(-u, u - width), 0.0)
     j = _worst_index(outside, largest=True)
