@@ -80,9 +80,7 @@ def test_verifier_catches_door_moving_out_of_reach(solved):
     # move the door 20 knots earlier: it now swings while the base is still approaching
     shift = 20
     th = np.concatenate([good.theta_door[shift:], np.full(shift, good.theta_door[-1])])
-    wd = np.concatenate([good.controls["omega_door"][shift:], np.zeros(shift)])
-    dt = good.dt
-    wd = np.diff(th) / dt
+    wd = np.diff(th) / good.dt  # controls consistent with the shifted door
     controls = dict(good.controls, omega_door=wd)
     report = verify(scene, _copy(good, theta_door=th, controls=controls))
     reach = next(c for c in report.checks if c.name == "reach")
@@ -130,13 +128,20 @@ def test_cli_plan_reports_solver_failure_and_exits_1(examples_dir, tmp_path, cap
     assert json.loads(out.read_text())["status"] == "failed"
 
 
-def test_paper_formulation_is_available_and_verified_honestly(examples_dir):
+def test_paper_formulation_is_the_papers_nlp_and_is_judged_by_the_verifier(examples_dir):
+    from doorway.formulation import PAPER
+    from doorway.initial_guess import straight_line_guess
+    from doorway.transcription import build_nlp
+
     scene = with_planner(load_scene(examples_dir / "push-left.toml"), max_iterations=200)
+    # the paper's NLP: uniform steps, no phase variables, no hard reach constraint
+    nlp = build_nlp(scene, straight_line_guess(scene, 0.0), PAPER)
+    assert nlp.n_dt == 0 and "reach" not in nlp.g_names and "clearance_mid" not in nlp.g_names
     result = plan(scene, formulation="paper")
     assert result.formulation == "paper"
-    # whatever the paper's NLP returns, "solved" is only claimed with a passing verification
-    assert (result.status == "solved") == bool(
-        result.verification
-        and result.verification["ok"]
-        and result.solver["return_status"] in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
-    )
+    np.testing.assert_allclose(np.diff(result.t), scene.planner.dt)
+    # the baseline does not converge in 200 iterations here (docs/formulation.md): it must say
+    # so, keep the verifier's report, and not claim success
+    assert result.status == "failed"
+    assert "did not converge" in result.message
+    assert result.verification is not None and not result.verification["ok"]
