@@ -566,6 +566,8 @@ def test_checks_are_invariant_under_rigid_motion(
     for a, b in zip(before.checks, after.checks, strict=True):
         assert a.name == b.name
         assert b.worst == pytest.approx(a.worst, abs=1e-6), a.name
+        if abs(a.worst - a.limit) > 1e-6:  # away from the threshold the verdict must agree too
+            assert a.ok == b.ok, a.name
 
 
 def test_verify_samples_at_least_min_substeps() -> None:
