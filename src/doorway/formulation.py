@@ -62,29 +62,20 @@ ROBUST = Formulation(
 FORMULATIONS = {f.name: f for f in (PAPER, ROBUST)}
 
 # Intermediate variants, one departure at a time, measured in benchmarks/formulations.py.
+_SMOOTH = replace(PAPER, name="paper+smooth", clearance="clamped", penalty_smoothing=1e-3)
+_SMOOTH_GUESS = replace(_SMOOTH, name="paper+smooth+guess", guess="three-phase")
 ABLATIONS = {
-    "paper": PAPER,
-    "paper+smooth": replace(
-        PAPER, name="paper+smooth", clearance="clamped", penalty_smoothing=1e-3
-    ),
-    "paper+guess": replace(PAPER, name="paper+guess", guess="three-phase"),
-    "paper+smooth+guess": replace(
+    f.name: f
+    for f in (
         PAPER,
-        name="paper+smooth+guess",
-        clearance="clamped",
-        penalty_smoothing=1e-3,
-        guess="three-phase",
-    ),
-    "paper+smooth+guess+exact": replace(
-        PAPER,
-        name="paper+smooth+guess+exact",
-        clearance="clamped",
-        penalty_smoothing=1e-3,
-        guess="three-phase",
-        dynamics="exact",
-        door_segment="panel",
-    ),
-    "robust": ROBUST,
+        _SMOOTH,
+        replace(PAPER, name="paper+guess", guess="three-phase"),
+        _SMOOTH_GUESS,
+        replace(
+            _SMOOTH_GUESS, name="paper+smooth+guess+exact", dynamics="exact", door_segment="panel"
+        ),
+        ROBUST,
+    )
 }
 
 GOAL_BOX = 0.02  # [m] half-width of the terminal position box (robust)
