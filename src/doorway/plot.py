@@ -23,13 +23,12 @@ from matplotlib.patches import Circle, Rectangle, Wedge
 
 from .plan import Plan
 from .scene import Scene
-from .verify import interpolate
+from .verify import DOOR_MOVING_TOL, interpolate
 
 __all__ = ["plot_plan"]
 
 FIGSIZE = (15.0, 8.0)  # [in]
 DPI = 110
-MOVE_TOL = 1e-4  # [rad] per-interval door-angle change above which the door counts as moving
 N_DOOR_SNAPSHOTS = 6
 N_BASE_SNAPSHOTS = 12
 REVERSE_SPEED = 0.02  # [m/s] forward speed below minus this is drawn as reversing
@@ -142,7 +141,7 @@ def _resample(plan: Plan, substeps: int) -> _Fine:
 
 def _moving_intervals(plan: Plan) -> list[tuple[int, int]]:
     """Runs of knot intervals in which the door moves, as (first knot, last knot) pairs."""
-    step = np.abs(np.diff(plan.theta_door)) > MOVE_TOL
+    step = np.abs(np.diff(plan.theta_door)) > DOOR_MOVING_TOL  # as the verifier
     runs: list[tuple[int, int]] = []
     k = 0
     while k < len(step):
