@@ -136,7 +136,8 @@ def test_paper_formulation_is_the_papers_nlp_and_is_judged_by_the_verifier(examp
     scene = with_planner(load_scene(examples_dir / "push-left.toml"), max_iterations=200)
     # the paper's NLP: uniform steps, no phase variables, no hard reach constraint
     nlp = build_nlp(scene, straight_line_guess(scene, 0.0), PAPER)
-    assert nlp.n_dt == 0 and "reach" not in nlp.g_names and "clearance_mid" not in nlp.g_names
+    assert nlp.template.nx == 4  # no phase-step states
+    assert "reach" not in nlp.g_names and "clearance_mid" not in nlp.g_names
     result = plan(scene, formulation="paper")
     assert result.formulation == "paper"
     np.testing.assert_allclose(np.diff(result.t), scene.planner.dt)

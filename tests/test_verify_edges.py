@@ -209,9 +209,12 @@ def test_door_rate_is_free_only_in_the_manipulation_phase(examples_dir, name):
     nlp = build_nlp(scene, guess, ROBUST)
     _, n_man, _ = guess.phases
     np.testing.assert_array_equal(nlp.phase_of_step, np.repeat([0, 1, 2], guess.phases))
-    stride = nlp.nx + nlp.nu
-    door_rate = [nlp.n_dt + k * stride + nlp.nx + nlp.nu - 1 for k in range(nlp.n_steps)]
+    tp = nlp.template
+    door_rate = [tp.control_cols(k).stop - 1 for k in range(nlp.n_steps)]
     free = nlp.ubw[door_rate] > 0.0
     np.testing.assert_array_equal(free, np.repeat([False, True, False], guess.phases))
-    # one reach constraint per manipulation knot, both ends included
-    assert nlp.g_names.count("reach") == n_man + 1
+    # the reach constraint binds on every manipulation knot, both ends included, and no other
+    reach = np.array(nlp.g_names) == "reach"
+    bounded = reach & np.isfinite(nlp.ubg)
+    assert bounded.sum() == n_man + 1
+    np.testing.assert_array_equal(np.flatnonzero(bounded), tp.reach_rows[nlp.reach_knots])

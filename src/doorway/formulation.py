@@ -20,6 +20,7 @@ class Weights:
     terminal_heading: float = 20.0  # [cost] per (1 - cos heading error) (robust)
     terminal_position: float = 100.0  # [cost] / [m^2] inside the goal box (robust)
     smoothness: float = 2.0  # [cost] / ([u]^2) on u_{k+1} - u_k, per step (robust)
+    time: float = 10.0  # [cost] / [s] of plan duration ([planner] objective = "time")
 
 
 @dataclass(frozen=True)
@@ -80,3 +81,4 @@ ABLATIONS = {
 
 GOAL_BOX = 0.02  # [m] half-width of the terminal position box (robust)
 PHASE_DT_RANGE = (0.25, 1.6)  # [-] each phase's step may shrink/stretch to this times T/N
+PHASE_DT_RANGE_TIME = (0.02, 1.6)  # [-] the same with objective = "time" (duration <= T)

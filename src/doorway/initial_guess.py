@@ -55,11 +55,13 @@ def straight_line_guess(scene: Scene, goal_heading: float) -> Guess:
     return Guess(states, _controls_from_states(scene, states, t), t, (0, n, 0))
 
 
-def three_phase_guess(scene: Scene) -> Guess:
+def three_phase_guess(scene: Scene, effort: float = 1.0, seed: int = 0) -> Guess:
     """Collision-free approach / manipulate / exit guess (see module docstring).
 
     The geometry is worked out in the door's own frame (hinge at the origin, closed panel along
     +x) and mapped back, so a rotated and translated scene gets exactly the moved guess.
+    ``effort`` scales the size of the random arc search (1 is thorough, ~0.15 s; the planner's
+    first attempt uses 1/16) and ``seed`` seeds it (the planner's last fallback uses another).
     """
     world, robot = scene, scene.robot
     hinge, phi = np.array(scene.door.hinge), scene.door.closed_angle
@@ -82,7 +84,7 @@ def three_phase_guess(scene: Scene) -> Guess:
     # with the guess's buffer first; a tight door: again with the bare planner margins
     for margins in ((infl, reach_pad), (robot.radius + robot.safety_margin, 0.0)):
         try:
-            arcs = _manipulation_arcs(scene, *margins, inside)
+            arcs = _manipulation_arcs(scene, *margins, inside, effort=effort, seed=seed)
         except PlanningError as exc:
             error = exc
             continue
@@ -232,6 +234,8 @@ def _manipulation_arcs(
     inside: InBounds,
     samples: int = 24,
     count: int = 4,
+    effort: float = 1.0,
+    seed: int = 0,
 ) -> list[np.ndarray]:
     """Up to ``count`` feasible base paths (samples, 2) while the door swings, best first.
 
@@ -245,7 +249,7 @@ def _manipulation_arcs(
     hinge = np.array(door.hinge)
     theta = door.closed_angle + np.linspace(0.0, 1.0, samples) * door.swing
     rho_lo, rho_hi = infl, door.handle_distance + robot.r_max
-    rng = np.random.default_rng(0)
+    rng = np.random.default_rng(seed)
     normal = np.array([-math.sin(door.closed_angle), math.cos(door.closed_angle)])
 
     def score(params: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -261,7 +265,7 @@ def _manipulation_arcs(
         lo: np.ndarray, hi: np.ndarray, refine: int, avoid: list[np.ndarray], keep: int
     ) -> list[tuple[float, float, np.ndarray]]:
         """Random pool, then local refinement of the best ``keep`` distinct candidates."""
-        u = rng.random((4096, 6))
+        u = rng.random((max(64, int(4096 * effort)), 6))
         u[:, :3] **= 2  # more candidates close to the hinge, where narrow doors need them
         cands = lo + (hi - lo) * u
         s, worst, ends = score(cands)
@@ -290,7 +294,7 @@ def _manipulation_arcs(
     one_side = search(
         np.array(rho[0] + [math.radians(3.0)] * 3),
         np.array(rho[1] + [math.radians(177.0)] * 3),
-        1024,
+        max(32, int(1024 * effort)),
         [],
         1,
     )
@@ -298,7 +302,7 @@ def _manipulation_arcs(
     others = search(
         np.array(rho[0] + [math.radians(-177.0)] * 3),
         np.array(rho[1] + [math.radians(177.0)] * 3),
-        384,
+        max(16, int(384 * effort)),
         [arc[-1] for _, _, arc in one_side],
         count - 1,
     )

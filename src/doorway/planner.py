@@ -1,18 +1,47 @@
-"""The planner: scene -> initial guess -> NLP -> solver -> plan -> independent verification."""
+"""The planner: scene -> initial guess -> NLP -> solver -> plan -> independent verification.
+
+The robust formulation tries a short cascade of attempts and returns the first plan that both
+converges and passes :func:`doorway.verify`:
+
+1. a quick guess (1/16 of the arc search) and IPOPT started warm (small barrier parameter);
+2. the thorough guess and IPOPT's default start;
+3. the thorough guess from another random seed (another arc), IPOPT's default start.
+
+The paper formulation makes one attempt (straight-line guess, IPOPT defaults), as in the paper.
+Every attempt is recorded in ``plan.solver["attempts"]`` and its time counts in
+``plan.solve_time_s``.
+"""
 
 from __future__ import annotations
 
 import time
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 from .exceptions import DoorwayError, PlanningError
 from .formulation import FORMULATIONS, Formulation
-from .initial_guess import straight_line_guess, three_phase_guess, unwrap_near
+from .initial_guess import Guess, straight_line_guess, three_phase_guess, unwrap_near
 from .plan import CONTROL_NAMES, Plan
 from .scene import Scene
-from .solvers import solve_nlp
+from .solvers import SolverResult, solve_nlp
 from .transcription import build_nlp
-from .verify import verify
+from .verify import VerificationReport, verify
+
+
+@dataclass(frozen=True)
+class Attempt:
+    """One try of the cascade."""
+
+    guess_effort: float  # [-] size of the arc search (1 = thorough)
+    guess_seed: int
+    warm: bool  # start IPOPT warm (trusting the guess)
+    max_iterations: int | None = None  # cap below the scene's max_iterations (None: no cap)
+
+
+CASCADE: tuple[Attempt, ...] = (
+    Attempt(guess_effort=1 / 16, guess_seed=0, warm=True, max_iterations=300),
+    Attempt(guess_effort=1.0, guess_seed=0, warm=False),
+    Attempt(guess_effort=1.0, guess_seed=1, warm=False),
+)
 
 
 def plan(
@@ -21,6 +50,7 @@ def plan(
     formulation: str | Formulation | None = None,
     solver: str | None = None,
     verbose: bool = False,
+    cascade: tuple[Attempt, ...] | None = None,
 ) -> Plan:
     """Plan approach, opening and traversal of the door in ``scene``.
 
@@ -31,36 +61,62 @@ def plan(
     t0 = time.perf_counter()
     form = _formulation(formulation or scene.planner.formulation)
     backend = solver or scene.planner.solver
-    controls_names = CONTROL_NAMES[scene.robot.drive]
-    try:
-        if form.guess == "three-phase":
-            guess = three_phase_guess(scene)
-        else:
-            goal_heading = unwrap_near(scene.goal.heading, scene.start.heading)
-            guess = straight_line_guess(scene, goal_heading)
+    if form.guess == "straight":
+        attempts: tuple[Attempt, ...] = (Attempt(0.0, 0, warm=False),)
+    else:
+        attempts = cascade or CASCADE
+    log: list[dict] = []
+    out: Plan | None = None
+    error: PlanningError | None = None
+    seen: set[tuple] = set()
+    for attempt in attempts:
+        ta = time.perf_counter()
+        try:
+            guess = _guess(scene, form, attempt)
+        except PlanningError as exc:
+            error = exc
+            log.append({"guess": "failed", "message": str(exc), "time_s": _since(ta)})
+            continue
+        key = (guess.phases, guess.states.tobytes(), attempt.warm)
+        if key in seen:  # the same start as an earlier attempt: nothing new to learn
+            continue
+        seen.add(key)
         nlp = build_nlp(scene, guess, form)
-        result = solve_nlp(nlp, backend, scene.planner.max_iterations, verbose)
-    except PlanningError as exc:
-        return Plan(
-            scene=scene.name,
-            status="failed",
-            drive=scene.robot.drive,
-            door_type=scene.door_type,
-            t=[0.0, 0.0],
-            x=[scene.start.x] * 2,
-            y=[scene.start.y] * 2,
-            theta_base=[scene.start.heading] * 2,
-            theta_door=[scene.door.closed_angle] * 2,
-            controls={k: [0.0] for k in controls_names},  # one empty interval
-            solve_time_s=time.perf_counter() - t0,
-            formulation=form.name,
-            solver={"name": backend, "return_status": "not_run", "iterations": 0},
-            message=str(exc),
-        )
-    t, states, controls = nlp.unpack(result.w)
-    out = Plan(
+        cap = scene.planner.max_iterations
+        if attempt.max_iterations is not None:
+            cap = min(cap, attempt.max_iterations)
+        result = solve_nlp(nlp, backend, cap, verbose, warm=attempt.warm)
+        t, states, controls = nlp.unpack(result.w)
+        candidate = _plan_record(scene, form, t, states, controls, result)
+        report = verify(scene, candidate)
+        candidate.verification = report.to_dict()
+        candidate.message = _failure_message(result, report)
+        if result.found and report.ok:
+            candidate.status = "solved"
+        log.append(_attempt_log(attempt, result, report, _since(ta)))
+        out = candidate
+        if candidate.status == "solved":
+            break
+    if out is None:
+        assert error is not None
+        out = _failed_plan(scene, form, backend, str(error))
+    out.solver["attempts"] = log
+    out.solve_time_s = _since(t0)
+    return out
+
+
+def _guess(scene: Scene, form: Formulation, attempt: Attempt) -> Guess:
+    if form.guess == "three-phase":
+        return three_phase_guess(scene, attempt.guess_effort, attempt.guess_seed)
+    goal_heading = unwrap_near(scene.goal.heading, scene.start.heading)
+    return straight_line_guess(scene, goal_heading)
+
+
+def _plan_record(scene, form, t, states, controls, result: SolverResult) -> Plan:
+    names = CONTROL_NAMES[scene.robot.drive]
+    return Plan(
         scene=scene.name,
-        status="solved" if result.found else "failed",
+        status="failed",
         drive=scene.robot.drive,
         door_type=scene.door_type,
         t=t,
@@ -68,23 +124,57 @@ def plan(
         y=states[:, 1],
         theta_base=states[:, 2],
         theta_door=states[:, 3],
-        controls={k: controls[:, i] for i, k in enumerate(controls_names)},
+        controls={k: controls[:, i] for i, k in enumerate(names)},
         formulation=form.name,
         solver=result.as_dict(),
     )
-    out.solve_time_s = time.perf_counter() - t0
-    report = verify(scene, out)
-    out.verification = report.to_dict()
+
+
+def _failure_message(result: SolverResult, report: VerificationReport) -> str:
     if not result.found:
-        out.message = (
+        return (
             f"solver {result.name} did not converge: {result.return_status} after "
             f"{result.iterations} iterations (largest constraint violation "
             f"{result.max_constraint_violation:.2g} in '{result.worst_constraint}')"
         )
-    elif not report.ok:
-        out.status = "failed"
-        out.message = f"plan failed verification: {report.failure_reason()}"
-    return out
+    if not report.ok:
+        return f"plan failed verification: {report.failure_reason()}"
+    return ""
+
+
+def _attempt_log(attempt: Attempt, result: SolverResult, report, seconds: float) -> dict:
+    return {
+        "guess_effort": attempt.guess_effort,
+        "guess_seed": attempt.guess_seed,
+        "warm": attempt.warm,
+        "return_status": result.return_status,
+        "iterations": result.iterations,
+        "verified": bool(report.ok),
+        "build_time_s": result.build_time_s,
+        "time_s": seconds,
+    }
+
+
+def _failed_plan(scene: Scene, form: Formulation, backend: str, message: str) -> Plan:
+    return Plan(
+        scene=scene.name,
+        status="failed",
+        drive=scene.robot.drive,
+        door_type=scene.door_type,
+        t=[0.0, 0.0],
+        x=[scene.start.x] * 2,
+        y=[scene.start.y] * 2,
+        theta_base=[scene.start.heading] * 2,
+        theta_door=[scene.door.closed_angle] * 2,
+        controls={k: [0.0] for k in CONTROL_NAMES[scene.robot.drive]},  # one empty interval
+        formulation=form.name,
+        solver={"name": backend, "return_status": "not_run", "iterations": 0},
+        message=message,
+    )
+
+
+def _since(t0: float) -> float:
+    return time.perf_counter() - t0
 
 
 def _formulation(f: str | Formulation) -> Formulation:

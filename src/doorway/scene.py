@@ -22,7 +22,8 @@ Point = tuple[float, float]
 
 DRIVES = ("unicycle", "omni")
 FORMULATIONS = tuple(_FORMULATIONS)
-SOLVERS = ("ipopt",)
+SOLVERS = ("ipopt", "fatrop")
+OBJECTIVES = ("effort", "time")
 MAX_STEPS = 5000  # [-] largest horizon N accepted
 
 
@@ -106,6 +107,7 @@ class PlannerSettings:
     formulation: str = "robust"  # "robust" (default) or "paper" (faithful baseline)
     solver: str = "ipopt"
     max_iterations: int = 3000  # IPOPT iterations
+    objective: str = "effort"  # "effort" (fixed duration T) or "time" (as fast as allowed, <= T)
 
     @property
     def dt(self) -> float:
@@ -207,6 +209,7 @@ class Scene:
                 "formulation": self.planner.formulation,
                 "solver": self.planner.solver,
                 "max_iterations": self.planner.max_iterations,
+                "objective": self.planner.objective,
             },
         }
         if self.bounds is not None:
@@ -239,7 +242,7 @@ _SCHEMA: dict[str, tuple[str, ...]] = {
     "goal": ("pose",),
     "bounds": ("x", "y"),
     "obstacles": ("center", "radius"),
-    "planner": ("duration", "steps", "formulation", "solver", "max_iterations"),
+    "planner": ("duration", "steps", "formulation", "solver", "max_iterations", "objective"),
 }
 
 
@@ -468,7 +471,15 @@ def parse_scene(
         formulation=pt.choice("formulation", FORMULATIONS, "robust"),
         solver=pt.choice("solver", SOLVERS, "ipopt"),
         max_iterations=pt.integer("max_iterations", 3000, low=1),
+        objective=pt.choice("objective", OBJECTIVES, "effort"),
     )
+    if settings.objective == "time" and settings.formulation != "robust":
+        pt.fail(
+            "objective",
+            "time",
+            f'needs formulation = "robust" (free phase durations); formulation = '
+            f'"{settings.formulation}" has a fixed step',
+        )
 
     for i, o in enumerate(obstacles):
         reach_of_panel = _distance_to_swing(door, o.center)

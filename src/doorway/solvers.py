@@ -1,7 +1,10 @@
 """NLP backends behind one call; each returns a :class:`SolverResult` record.
 
-Backends register themselves in :data:`BACKENDS` if CasADi has the plugin. IPOPT is always there
-(it ships with the casadi wheel).
+A backend turns a :class:`~doorway.transcription.Template` into a CasADi ``nlpsol`` once and keeps
+it: scenes of the same structure only pass new parameters and bounds. Backends register in
+:data:`BACKENDS` when CasADi has the plugin: ``ipopt`` (always, it ships with the casadi wheel) and
+``fatrop`` (the structure-exploiting interior-point solver, fed the stage-wise layout of
+:mod:`doorway.transcription`).
 """
 
 from __future__ import annotations
@@ -15,9 +18,11 @@ import casadi as ca
 import numpy as np
 
 from .exceptions import DoorwayError
-from .transcription import NLP
+from .transcription import NLP, Template
 
-SUCCESS_STATUSES = frozenset({"Solve_Succeeded", "Solved_To_Acceptable_Level"})
+SUCCESS_STATUSES = frozenset(
+    {"Solve_Succeeded", "Solved_To_Acceptable_Level", "SOLVER_RET_SUCCESS"}
+)
 
 
 @dataclass
@@ -29,7 +34,7 @@ class SolverResult:
     cost: float
     return_status: str
     iterations: int
-    build_time_s: float  # [s] nlpsol construction
+    build_time_s: float  # [s] nlpsol construction paid by this call (0 when it was cached)
     solve_time_s: float  # [s] the call itself
     max_constraint_violation: float  # max over g of the bound violation
     worst_constraint: str  # name of the constraint group with that violation ("-" if none)
@@ -49,55 +54,120 @@ class SolverResult:
         }
 
 
-def _ipopt(nlp: NLP, max_iterations: int, verbose: bool) -> SolverResult:
-    opts = {
-        "ipopt.print_level": 5 if verbose else 0,
+@dataclass(frozen=True)
+class SolverOptions:
+    """Backend settings that are baked into a built solver (part of its cache key)."""
+
+    max_iterations: int = 3000
+    verbose: bool = False
+    tolerance: float = 1e-6  # IPOPT / Fatrop overall tolerance
+    warm: bool = False  # trust the initial guess: small barrier parameter, little bound push
+
+
+def _ipopt_options(o: SolverOptions) -> dict[str, Any]:
+    opts: dict[str, Any] = {
+        "ipopt.print_level": 5 if o.verbose else 0,
         "ipopt.sb": "yes",
         "print_time": False,
-        "ipopt.max_iter": max_iterations,
-        "ipopt.tol": 1e-6,
+        "ipopt.max_iter": o.max_iterations,
+        "ipopt.tol": o.tolerance,
         "ipopt.constr_viol_tol": 1e-6,
         "ipopt.acceptable_constr_viol_tol": 1e-5,
         "ipopt.mu_strategy": "adaptive",
     }
-    return _solve_with("ipopt", nlp, opts)
+    if o.warm:
+        # a collision-free guess near the optimum: start the barrier low and do not push the
+        # guess away from its bounds (about half the iterations of the defaults on the examples)
+        opts.update(
+            {
+                "ipopt.mu_strategy": "monotone",
+                "ipopt.mu_init": 1e-3,
+                "ipopt.bound_push": 1e-6,
+                "ipopt.bound_frac": 1e-6,
+            }
+        )
+    return opts
 
 
-def _solve_with(plugin: str, nlp: NLP, opts: dict[str, Any]) -> SolverResult:
+def _fatrop_options(tp: Template, o: SolverOptions) -> dict[str, Any]:
+    return {
+        "structure_detection": "auto",
+        "equality": [bool(e) for e in tp.equality],
+        "expand": True,
+        "print_time": False,
+        "fatrop.print_level": 10 if o.verbose else 0,
+        "fatrop.max_iter": o.max_iterations,
+        "fatrop.tol": o.tolerance,
+        "fatrop.mu_init": 1e-3 if o.warm else 1e-1,
+    }
+
+
+_OPTIONS: dict[str, Callable[[Template, SolverOptions], dict[str, Any]]] = {
+    "ipopt": lambda tp, o: _ipopt_options(o),
+    "fatrop": _fatrop_options,
+}
+BACKENDS: tuple[str, ...] = tuple(name for name in _OPTIONS if ca.has_nlpsol(name))
+_CACHE: dict[tuple[int, str, SolverOptions], ca.Function] = {}
+
+
+def solver_for(tp: Template, backend: str, options: SolverOptions) -> tuple[ca.Function, float]:
+    """The built solver of ``tp`` for ``backend`` and the build time it cost now [s]."""
+    key = (id(tp), backend, options)
+    if key in _CACHE:
+        return _CACHE[key], 0.0
     t0 = time.perf_counter()
-    solver = ca.nlpsol("doorway", plugin, {"x": nlp.w, "f": nlp.f, "g": nlp.g}, opts)
-    t1 = time.perf_counter()
-    sol = solver(x0=nlp.w0, lbx=nlp.lbw, ubx=nlp.ubw, lbg=nlp.lbg, ubg=nlp.ubg)
-    t2 = time.perf_counter()
-    stats = solver.stats()
-    g = np.asarray(sol["g"]).ravel()
-    per_row = np.maximum(nlp.lbg - g, g - nlp.ubg)
-    worst = int(np.argmax(per_row)) if per_row.size else 0
-    viol = max(float(per_row[worst]) if per_row.size else 0.0, 0.0)
-    worst_name = nlp.g_names[worst] if viol > 0.0 else "-"
-    status = str(stats.get("return_status", "unknown"))
-    return SolverResult(
-        found=bool(stats.get("success", False)) or status in SUCCESS_STATUSES,
-        w=np.asarray(sol["x"]).ravel(),
-        cost=float(sol["f"]),
-        return_status=status,
-        iterations=int(stats.get("iter_count", -1)),
-        build_time_s=t1 - t0,
-        solve_time_s=t2 - t1,
-        max_constraint_violation=viol,
-        worst_constraint=worst_name,
-        name=plugin,
-    )
+    problem = {"x": tp.w, "p": tp.p, "f": tp.f, "g": tp.g}
+    solver = ca.nlpsol(f"doorway_{backend}", backend, problem, _OPTIONS[backend](tp, options))
+    _CACHE[key] = solver
+    return solver, time.perf_counter() - t0
 
 
-BACKENDS: dict[str, Callable[[NLP, int, bool], SolverResult]] = {"ipopt": _ipopt}
+def clear_cache() -> None:
+    """Forget every built solver (the next scene of each structure builds again)."""
+    _CACHE.clear()
 
 
 def solve_nlp(
-    nlp: NLP, backend: str = "ipopt", max_iterations: int = 3000, verbose: bool = False
+    nlp: NLP,
+    backend: str = "ipopt",
+    max_iterations: int = 3000,
+    verbose: bool = False,
+    *,
+    warm: bool = False,
 ) -> SolverResult:
     if backend not in BACKENDS:
         raise DoorwayError(
-            f"solver {backend!r} is not available here; choose one of {', '.join(sorted(BACKENDS))}"
+            f"solver {backend!r} is not available here; choose one of {', '.join(BACKENDS)}"
         )
-    return BACKENDS[backend](nlp, max_iterations, verbose)
+    options = SolverOptions(max_iterations, verbose, warm=warm)
+    solver, build = solver_for(nlp.template, backend, options)
+    t1 = time.perf_counter()
+    sol = solver(x0=nlp.w0, p=nlp.p, lbx=nlp.lbw, ubx=nlp.ubw, lbg=nlp.lbg, ubg=nlp.ubg)
+    t2 = time.perf_counter()
+    stats = solver.stats()
+    g = np.asarray(sol["g"]).ravel()
+    w = np.asarray(sol["x"]).ravel()
+    per_row = np.maximum(nlp.lbg - g, g - nlp.ubg)
+    per_row = np.where(np.isnan(per_row), np.inf, per_row)
+    worst = int(np.argmax(per_row)) if per_row.size else 0
+    viol = max(float(per_row[worst]) if per_row.size else 0.0, 0.0)
+    bound_viol = float(np.max(np.maximum(nlp.lbw - w, w - nlp.ubw), initial=0.0))
+    worst_name = nlp.g_names[worst] if viol > 0.0 else "-"
+    if bound_viol > viol:
+        viol, worst_name = bound_viol, "variable bounds"
+    status = stats.get("return_status", "unknown")
+    if not isinstance(status, str):  # Fatrop reports a number; CasADi's unified status is a name
+        status = str(stats.get("unified_return_status", status))
+    found = bool(stats.get("success", False)) or status in SUCCESS_STATUSES
+    return SolverResult(
+        found=bool(found and np.all(np.isfinite(w))),
+        w=w,
+        cost=float(sol["f"]),
+        return_status=status,
+        iterations=int(stats.get("iter_count", -1)),
+        build_time_s=build,
+        solve_time_s=t2 - t1,
+        max_constraint_violation=viol,
+        worst_constraint=worst_name,
+        name=backend,
+    )

@@ -1,219 +1,416 @@
-"""Multiple-shooting transcription of the door NLP, laid out stage by stage.
+"""Multiple-shooting transcription of the door NLP: declared once per structure, filled per scene.
 
-Decision vector: ``[dt_phase (robust only), x_0, u_0, x_1, u_1, ..., u_{N-1}, x_N]``; every
-constraint of stage k is emitted right after stage k's dynamics. The stage blocks are in the order
-a structure-exploiting solver such as Fatrop wants; the three phase steps in front are global
-variables, which such a solver would need carried as constant states (not done yet: IPOPT is the
-only backend in :mod:`doorway.solvers`).
+The symbolic NLP depends only on a :class:`Structure` (formulation, drive, steps, number of disc
+obstacles). Everything that differs between scenes of one structure — hinge, door size, walls,
+obstacles, goal, horizon, where the manipulation phase lies — is a *parameter* ``p`` or a bound
+(``lbw/ubw``, ``lbg/ubg``), so :func:`template` builds the CasADi expressions once and
+:func:`build_nlp` only computes numbers. A solver built from a template is reused across scenes
+(see :mod:`doorway.solvers`).
+
+Layout, stage by stage (what a structure-exploiting solver such as Fatrop expects)::
+
+    w = [x_0, u_0, x_1, u_1, ..., u_{N-1}, x_N]
+    g = [dyn_0, path_0, dyn_1, path_1, ..., dyn_{N-1}, path_{N-1}, path_N]
+
+``dyn_k = x_{k+1} - F(x_k, u_k)`` closes the gap to the next stage and ``path_k`` depends on
+``(x_k, u_k)`` only. In the robust
+formulation the three phase step lengths (approach, manipulate, exit) are carried as constant
+states ``tau`` (``tau_{k+1} = tau_k``), the standard way to give a stage-wise solver a global
+variable; step k uses ``dt_k = e_k . tau_k`` with the one-hot phase ``e_k`` a parameter.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import casadi as ca
 import numpy as np
 
-from .constraints import disc_clearance, door_clearance, handle_distance_sq, manipulation_penalty
-from .formulation import GOAL_BOX, PHASE_DT_RANGE, Formulation
+from .constraints import door_clearance, manipulation_penalty
+from .formulation import GOAL_BOX, PHASE_DT_RANGE, PHASE_DT_RANGE_TIME, Formulation
 from .initial_guess import Guess, unwrap_near
 from .model import CoupledModel
 from .scene import Scene
 
+N_PHASES = 3  # approach, manipulate, exit
+
+
+@dataclass(frozen=True)
+class Structure:
+    """What fixes the shape of the NLP; scenes with equal structures share one solver."""
+
+    formulation: Formulation
+    drive: str  # "unicycle" or "omni"
+    steps: int  # N
+    obstacles: int  # number of disc obstacles
+    objective: str = "effort"  # "effort" (duration fixed to T) or "time" (duration <= T, costed)
+
+    @property
+    def phased(self) -> bool:
+        return self.formulation.reach == "phases"
+
+
+def structure_of(scene: Scene, form: Formulation) -> Structure:
+    return Structure(
+        form, scene.robot.drive, scene.planner.steps, len(scene.obstacles), scene.planner.objective
+    )
+
+
+class _Params:
+    """Named slices of the parameter vector, allocated in order."""
+
+    def __init__(self) -> None:
+        self.slots: dict[str, tuple[int, int]] = {}
+        self.syms: list[ca.SX] = []
+        self.size = 0
+
+    def add(self, name: str, n: int) -> ca.SX:
+        s = ca.SX.sym(name, n)
+        self.slots[name] = (self.size, n)
+        self.syms.append(s)
+        self.size += n
+        return s
+
+    def pack(self, values: dict[str, np.ndarray | float | list[float]]) -> np.ndarray:
+        p = np.zeros(self.size)
+        missing = set(self.slots) - set(values)
+        if missing:
+            raise KeyError(f"parameters without a value: {sorted(missing)}")
+        for name, v in values.items():
+            i, n = self.slots[name]
+            p[i : i + n] = np.ravel(np.asarray(v, dtype=float))
+        return p
+
+
+@dataclass
+class Template:
+    """The symbolic NLP of one :class:`Structure` (built once, see :func:`template`)."""
+
+    structure: Structure
+    w: ca.SX
+    p: ca.SX
+    f: ca.SX
+    g: ca.SX
+    params: _Params
+    g_names: list[str]
+    equality: list[bool]  # per row of g: an equality constraint
+    nx: int  # stage state size (4, plus the phase steps when phased)
+    nu: int
+    reach_rows: np.ndarray  # row of g of the reach constraint at knot k, (N+1,), -1 if none
+    door_rate_cols: np.ndarray  # index in w of omega_door of step k, (N,)
+    tau_cols: np.ndarray  # index in w of the phase steps at knot 0, (3,) or empty
+
+    @property
+    def n_steps(self) -> int:
+        return self.structure.steps
+
+    def state_cols(self, k: int) -> slice:
+        start = k * (self.nx + self.nu)
+        return slice(start, start + self.nx)
+
+    def control_cols(self, k: int) -> slice:
+        start = k * (self.nx + self.nu) + self.nx
+        return slice(start, start + self.nu)
+
 
 @dataclass
 class NLP:
-    """An NLP ready for ``nlpsol``: ``min f(w) s.t. lbg <= g(w) <= ubg, lbw <= w <= ubw``."""
+    """A template with numbers: ``min f(w; p) s.t. lbg <= g(w; p) <= ubg, lbw <= w <= ubw``."""
 
-    w: ca.SX
-    f: ca.SX
-    g: ca.SX
+    template: Template
+    p: np.ndarray
     lbw: np.ndarray
     ubw: np.ndarray
     lbg: np.ndarray
     ubg: np.ndarray
     w0: np.ndarray
-    n_steps: int
-    nx: int
-    nu: int
-    n_dt: int  # number of phase-duration variables at the front of w
-    phase_of_step: np.ndarray  # (N,) index into the dt variables (robust), zeros otherwise
-    fixed_dt: float  # [s] step when n_dt == 0
-    g_names: list[str] = field(default_factory=list)
+    phase_of_step: np.ndarray  # (N,) phase index of every step (zeros when not phased)
+    fixed_dt: float  # [s] step when not phased
+    reach_knots: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+
+    @property
+    def n_steps(self) -> int:
+        return self.template.n_steps
+
+    @property
+    def g_names(self) -> list[str]:
+        return self.template.g_names
 
     def unpack(self, wopt: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(t (N+1), states (N+1, 4), controls (N, nu)) from a solution vector."""
+        tp = self.template
         wopt = np.asarray(wopt, dtype=float).ravel()
-        dts = wopt[: self.n_dt]
-        body = wopt[self.n_dt :]
-        stride = self.nx + self.nu
-        states = np.empty((self.n_steps + 1, self.nx))
-        controls = np.empty((self.n_steps, self.nu))
-        for k in range(self.n_steps):
-            states[k] = body[k * stride : k * stride + self.nx]
-            controls[k] = body[k * stride + self.nx : (k + 1) * stride]
-        states[-1] = body[self.n_steps * stride :]
-        step = dts[self.phase_of_step] if self.n_dt else np.full(self.n_steps, self.fixed_dt)
+        n = tp.n_steps
+        states = np.array([wopt[tp.state_cols(k)][:4] for k in range(n + 1)])
+        controls = np.array([wopt[tp.control_cols(k)] for k in range(n)])
+        if tp.structure.phased:
+            step = wopt[tp.tau_cols][self.phase_of_step]
+        else:
+            step = np.full(n, self.fixed_dt)
         t = np.concatenate([[0.0], np.cumsum(step)])
         return t, states, controls
 
 
-class _Builder:
-    """Collects variables and constraints in stage order."""
+@lru_cache(maxsize=64)
+def template(structure: Structure) -> Template:
+    """Declare the paper's NLP (eqs. 11-15) for one structure, scene data as parameters."""
+    form, N = structure.formulation, structure.steps
+    model = CoupledModel(structure.drive)
+    nu = model.nu
+    phased = structure.phased
+    nx = model.nx + (N_PHASES if phased else 0)
+    wts = form.weights
+    P = _Params()
+    hinge = P.add("hinge", 2)
+    seg_len = P.add("segment_length", 1)  # hinge -> handle (paper) or hinge -> free edge
+    handle_d = P.add("handle_distance", 1)
+    clear_r = P.add("clearance_radius", 1)  # R_base + d_s
+    walls = [(P.add(f"wall{i}_a", 2), P.add(f"wall{i}_b", 2)) for i in range(2)]
+    discs = [(P.add(f"disc{i}_c", 2), P.add(f"disc{i}_r", 1)) for i in range(structure.obstacles)]
+    goal = P.add("goal", 4)  # x, y, heading (unwrapped), open door angle
+    inv_dt_nom = P.add("inv_dt_nominal", 1)  # N / T
+    if phased:
+        onehot = P.add("phase_onehot", N * N_PHASES)
+        counts = P.add("phase_counts", N_PHASES)
+    else:
+        fixed_dt = P.add("dt", 1)
+        reach_lim = P.add("reach_limits", 2)  # r_min, r_max (penalty only)
 
-    def __init__(self) -> None:
-        self.w: list[ca.SX] = []
-        self.lbw: list[float] = []
-        self.ubw: list[float] = []
-        self.w0: list[float] = []
-        self.g: list[ca.SX] = []
-        self.lbg: list[float] = []
-        self.ubg: list[float] = []
-        self.g_names: list[str] = []
+    R = list(wts.effort)
+    if structure.drive == "omni":
+        R = [R[0], wts.effort_omni_lateral, R[1], R[2]]
+    R_dm = ca.DM(R)
+    paper_clear = form.clearance == "paper"
+    step_fn = model.exact_step if form.dynamics == "exact" else model.euler_step
 
-    def var(self, name: str, n: int, lb, ub, x0) -> ca.SX:
-        v = ca.SX.sym(name, n)
-        self.w.append(v)
-        self.lbw.extend(np.broadcast_to(np.asarray(lb, dtype=float), (n,)).tolist())
-        self.ubw.extend(np.broadcast_to(np.asarray(ub, dtype=float), (n,)).tolist())
-        self.w0.extend(np.broadcast_to(np.asarray(x0, dtype=float), (n,)).tolist())
-        return v
+    def handle_d_sq(xk: ca.SX) -> ca.SX:
+        diff = xk[:2] - (hinge + handle_d * ca.vertcat(ca.cos(xk[3]), ca.sin(xk[3])))
+        return ca.dot(diff, diff)
 
-    def con(self, name: str, expr: ca.SX, lb, ub) -> None:
-        n = expr.numel()
-        self.g.append(expr)
-        self.lbg.extend(np.broadcast_to(np.asarray(lb, dtype=float), (n,)).tolist())
-        self.ubg.extend(np.broadcast_to(np.asarray(ub, dtype=float), (n,)).tolist())
-        self.g_names.extend([name] * n)
+    def clearance(xk: ca.SX) -> ca.SX:
+        p = xk[:2]
+        edge = hinge + seg_len * ca.vertcat(ca.cos(xk[3]), ca.sin(xk[3]))
+        terms = [_door_clearance(p, hinge, edge, clear_r, paper_clear)]
+        for a, b in walls:
+            terms.append(_door_clearance(p, a, b, clear_r, paper_clear))
+        for c, r in discs:
+            diff = p - c
+            terms.append(ca.dot(diff, diff) - r**2)
+        return ca.vertcat(*terms)
+
+    w: list[ca.SX] = []
+    g: list[ca.SX] = []
+    g_names: list[str] = []
+    equality: list[bool] = []
+    reach_rows = np.full(N + 1, -1, dtype=int)
+    door_rate_cols = np.zeros(N, dtype=int)
+    n_g = 0
+    n_w = 0
+
+    def con(name: str, expr: ca.SX, eq: bool) -> None:
+        nonlocal n_g
+        g.append(expr)
+        g_names.extend([name] * expr.numel())
+        equality.extend([eq] * expr.numel())
+        n_g += expr.numel()
+
+    cost: ca.SX = ca.SX(0)
+    xs = [ca.SX.sym(f"x{k}", nx) for k in range(N + 1)]
+    us = [ca.SX.sym(f"u{k}", nu) for k in range(N)]
+    tau_cols = np.arange(model.nx, nx) if phased else np.zeros(0, dtype=int)
+    for k in range(N + 1):
+        w.append(xs[k])
+        n_w += nx
+        if k < N:
+            w.append(us[k])
+            door_rate_cols[k] = n_w + nu - 1
+            n_w += nu
+    for k in range(N + 1):
+        xk = xs[k]
+        if k < N:
+            uk = us[k]
+            if phased:
+                dt = ca.dot(onehot[k * N_PHASES : (k + 1) * N_PHASES], xk[model.nx :])
+            else:
+                dt = fixed_dt
+            # ---- dynamics of stage k (gap closing, first in the stage's rows) --------------
+            x_next = step_fn(xk[:4], uk, dt)
+            if phased:
+                x_next = ca.vertcat(x_next, xk[model.nx :])
+            con("dynamics", xs[k + 1] - x_next, True)
+        # ---- path constraints of stage k: depend on (x_k, u_k) only ----------------------
+        if k == 0 and phased:
+            total = ca.dot(counts, xk[model.nx :])
+            con("duration", total, structure.objective != "time")
+            if structure.objective == "time":
+                cost += wts.time * total
+        if k > 0:
+            con("clearance", clearance(xk), False)
+        if phased:
+            reach_rows[k] = n_g
+            con("reach", handle_d_sq(xk), False)
+        if k == N:
+            break
+        if structure.drive == "omni":
+            con("speed", uk[0] ** 2 + uk[1] ** 2, False)
+        if form.midpoint_clearance:
+            con("clearance_mid", clearance(step_fn(xk[:4], uk, 0.5 * dt)), False)
+        # ---- cost of stage k -------------------------------------------------------------
+        cost += dt * inv_dt_nom * ca.dot(R_dm * uk, uk)
+        if form.reach == "penalty":
+            cost += wts.manipulation * manipulation_penalty(
+                handle_d_sq(xk),
+                model.door_rate(uk),
+                reach_lim[0],
+                reach_lim[1],
+                form.penalty_smoothing,
+            )
+        if k > 0 and wts.smoothness:
+            du = uk - us[k - 1]
+            cost += wts.smoothness * ca.dot(du, du)
+
+    xN = xs[N]
+    if form.terminal == "quadratic":
+        err = xN[:4] - goal
+        cost += ca.dot(ca.DM(wts.terminal) * err, err)
+    else:
+        cost += wts.terminal_heading * (1.0 - ca.cos(xN[2] - goal[2]))
+        miss = xN[:2] - goal[:2]
+        cost += wts.terminal_position * ca.dot(miss, miss)
+
+    return Template(
+        structure=structure,
+        w=ca.vertcat(*w),
+        p=ca.vertcat(*P.syms),
+        f=cost,
+        g=ca.vertcat(*g),
+        params=P,
+        g_names=g_names,
+        equality=equality,
+        nx=nx,
+        nu=nu,
+        reach_rows=reach_rows,
+        door_rate_cols=door_rate_cols,
+        tau_cols=tau_cols,
+    )
+
+
+def _door_clearance(p: ca.SX, a: ca.SX, b: ca.SX, radius: ca.SX, paper: bool) -> ca.SX:
+    return door_clearance(p, a, b, radius, paper=paper)
 
 
 def build_nlp(scene: Scene, guess: Guess, form: Formulation) -> NLP:
-    """Declare the paper's NLP (eq. 11-15) for ``scene`` in formulation ``form``."""
+    """The NLP of ``scene`` in formulation ``form``: the cached template plus this scene's numbers."""
+    st = structure_of(scene, form)
+    tp = template(st)
     robot, door = scene.robot, scene.door
-    model = CoupledModel(robot.drive)
-    nx, nu, N = model.nx, model.nu, scene.planner.steps
-    T = scene.planner.duration
-    wts = form.weights
-    b = _Builder()
+    N, T = st.steps, scene.planner.duration
+    nx, nu = tp.nx, tp.nu
+    phased = st.phased
+    inf = math.inf
 
-    # ---- phase durations (robust: approach / manipulate / exit each has its own step) ------
-    phased = form.reach == "phases"
+    # ---- parameters ----------------------------------------------------------------------
+    goal_heading = unwrap_near(
+        scene.goal.heading,
+        float(guess.states[-1, 2]) if form.guess != "straight" else scene.start.heading,
+    )
+    clear_r = robot.radius + robot.safety_margin
+    values: dict[str, object] = {
+        "hinge": door.hinge,
+        "segment_length": door.handle_distance if form.door_segment == "handle" else door.width,
+        "handle_distance": door.handle_distance,
+        "clearance_radius": clear_r,
+        "goal": [scene.goal.x, scene.goal.y, goal_heading, door.open_angle],
+        "inv_dt_nominal": N / T,
+    }
+    for i, (a, b) in enumerate(scene.wall_segments):
+        values[f"wall{i}_a"], values[f"wall{i}_b"] = a, b
+    for i, o in enumerate(scene.obstacles):
+        values[f"disc{i}_c"], values[f"disc{i}_r"] = o.center, clear_r + o.radius
     if phased:
-        counts = np.array(guess.phases)
-        phase_of_step = np.repeat(np.arange(3), counts)
-        dt_nom = T / N
-        dts = b.var("dt", 3, PHASE_DT_RANGE[0] * dt_nom, PHASE_DT_RANGE[1] * dt_nom, dt_nom)
-        b.con("duration", ca.dot(ca.DM(counts.astype(float)), dts), T, T)
-        step_dt = [dts[int(p)] for p in phase_of_step]
-        n_dt = 3
+        counts = np.array(guess.phases, dtype=int)
+        phase_of_step = np.repeat(np.arange(N_PHASES), counts)
+        values["phase_onehot"] = np.eye(N_PHASES)[phase_of_step].ravel()
+        values["phase_counts"] = counts.astype(float)
+        k0 = guess.phases[0]
+        manip_knots = np.arange(k0, k0 + guess.phases[1] + 1)
     else:
         phase_of_step = np.zeros(N, dtype=int)
-        step_dt = [T / N] * N
-        n_dt = 0
-    manip_knots = set()
-    if phased:
-        k0 = guess.phases[0]
-        manip_knots = set(range(k0, k0 + guess.phases[1] + 1))
+        values["dt"] = T / N
+        values["reach_limits"] = [robot.r_min, robot.r_max]
+        manip_knots = np.zeros(0, dtype=int)
+    p = tp.params.pack(values)  # type: ignore[arg-type]
 
-    # ---- bounds --------------------------------------------------------------------------
-    inf = math.inf
+    # ---- bounds on w -----------------------------------------------------------------------
     (xlo, xhi), (ylo, yhi) = scene.bounds if scene.bounds else ((-inf, inf), (-inf, inf))
     dlo, dhi = door.angle_range
     x_lb = [xlo, ylo, -inf, dlo]
     x_ub = [xhi, yhi, inf, dhi]
+    dt_nom = T / N
+    if phased:
+        shortest = PHASE_DT_RANGE_TIME[0] if st.objective == "time" else PHASE_DT_RANGE[0]
+        x_lb += [shortest * dt_nom] * N_PHASES
+        x_ub += [PHASE_DT_RANGE[1] * dt_nom] * N_PHASES
     vmax, wmax, wdmax = robot.max_speed, robot.max_turn_rate, robot.max_door_rate
     if robot.drive == "unicycle":
         u_lb, u_ub = [-vmax, -wmax, -wdmax], [vmax, wmax, wdmax]
     else:
         u_lb, u_ub = [-vmax, -vmax, -wmax, -wdmax], [vmax, vmax, wmax, wdmax]
-    R = list(wts.effort)
-    if robot.drive == "omni":
-        R = [R[0], wts.effort_omni_lateral, R[1], R[2]]
-    R_dm = ca.DM(R)
-
     start = [scene.start.x, scene.start.y, scene.start.heading, door.closed_angle]
-    goal_heading = unwrap_near(
-        scene.goal.heading,
-        float(guess.states[-1, 2]) if form.guess != "straight" else scene.start.heading,
-    )
-    goal = [scene.goal.x, scene.goal.y, goal_heading, door.open_angle]
+    lbw = np.empty(tp.w.numel())
+    ubw = np.empty_like(lbw)
+    w0 = np.empty_like(lbw)
+    tau0 = [dt_nom] * N_PHASES if phased else []
+    for k in range(N + 1):
+        cols = tp.state_cols(k)
+        lo, hi = list(x_lb), list(x_ub)
+        if k == 0:
+            lo[:4] = hi[:4] = start
+        elif k == N and form.terminal == "constrained":
+            g0 = values["goal"]
+            lo[:4] = [max(g0[0] - GOAL_BOX, xlo), max(g0[1] - GOAL_BOX, ylo), -inf, door.open_angle]
+            hi[:4] = [min(g0[0] + GOAL_BOX, xhi), min(g0[1] + GOAL_BOX, yhi), inf, door.open_angle]
+        lbw[cols], ubw[cols] = lo, hi
+        w0[cols] = np.concatenate([guess.states[k], tau0])
+        if k < N:
+            cols = tp.control_cols(k)
+            lo_u, hi_u = list(u_lb), list(u_ub)
+            lbw[cols], ubw[cols] = lo_u, hi_u
+            w0[cols] = np.clip(guess.controls[k], lo_u, hi_u)
+    if phased:
+        manip = np.zeros(N + 1, dtype=bool)
+        manip[manip_knots] = True
+        still = ~(manip[:-1] & manip[1:])  # the door is held outside the manipulation phase
+        lbw[tp.door_rate_cols[still]] = 0.0
+        ubw[tp.door_rate_cols[still]] = 0.0
+        w0[tp.door_rate_cols[still]] = 0.0
 
-    clear_r = robot.radius + robot.safety_margin
-    paper_clear = form.clearance == "paper"
-    seg_len = door.handle_distance if form.door_segment == "handle" else door.width
-    hinge = ca.DM(door.hinge)
-
-    def clearance(name: str, xk: ca.SX) -> None:
-        p = xk[:2]
-        edge = hinge + seg_len * ca.vertcat(ca.cos(xk[3]), ca.sin(xk[3]))
-        terms = [door_clearance(p, hinge, edge, clear_r, paper=paper_clear)]
-        for a, bb in scene.wall_segments:
-            terms.append(door_clearance(p, ca.DM(a), ca.DM(bb), clear_r, paper=paper_clear))
-        for o in scene.obstacles:
-            terms.append(disc_clearance(p, o.center, clear_r + o.radius))
-        b.con(name, ca.vertcat(*terms), 0.0, inf)
-
-    step = model.exact_step if form.dynamics == "exact" else model.euler_step
-    cost = 0
-    xk = b.var("x0", nx, start, start, guess.states[0])
-    u_prev = None
-    for k in range(N):
-        lb_u, ub_u = list(u_lb), list(u_ub)
-        if phased and not (k in manip_knots and k + 1 in manip_knots):
-            lb_u[-1] = ub_u[-1] = 0.0  # door held still outside the manipulation phase
-        uk = b.var(f"u{k}", nu, lb_u, ub_u, np.clip(guess.controls[k], lb_u, ub_u))
-        dt = step_dt[k]
-        cost += dt / (T / N) * ca.dot(R_dm * uk, uk)
-        if form.reach == "penalty":
-            d_sq = handle_distance_sq(xk[:2], xk[3], door)
-            cost += wts.manipulation * manipulation_penalty(
-                d_sq, model.door_rate(uk), robot.r_min, robot.r_max, form.penalty_smoothing
-            )
-        if u_prev is not None and wts.smoothness:
-            du = uk - u_prev
-            cost += wts.smoothness * ca.dot(du, du)
-        if robot.drive == "omni":
-            b.con("speed", uk[0] ** 2 + uk[1] ** 2, -inf, vmax**2)
-        if form.midpoint_clearance:
-            clearance("clearance_mid", step(xk, uk, 0.5 * dt))
-        x_next = step(xk, uk, dt)
-        last = k == N - 1
-        if last and form.terminal == "constrained":
-            lb_x = [goal[0] - GOAL_BOX, goal[1] - GOAL_BOX, -inf, door.open_angle]
-            ub_x = [goal[0] + GOAL_BOX, goal[1] + GOAL_BOX, inf, door.open_angle]
-            lb_x = np.maximum(lb_x, x_lb).tolist()
-            ub_x = np.minimum(ub_x, x_ub).tolist()
-        else:
-            lb_x, ub_x = x_lb, x_ub
-        xn = b.var(f"x{k + 1}", nx, lb_x, ub_x, guess.states[k + 1])
-        b.con("dynamics", xn - x_next, 0.0, 0.0)
-        clearance("clearance", xn)
-        if k + 1 in manip_knots:
-            b.con("reach", handle_distance_sq(xn[:2], xn[3], door), robot.r_min**2, robot.r_max**2)
-        xk, u_prev = xn, uk
-    if form.terminal == "quadratic":
-        err = xk - ca.DM(goal)
-        cost += ca.dot(ca.DM(wts.terminal) * err, err)
-    else:
-        cost += wts.terminal_heading * (1.0 - ca.cos(xk[2] - goal_heading))
-        miss = xk[:2] - ca.DM(goal[:2])
-        cost += wts.terminal_position * ca.dot(miss, miss)
+    # ---- bounds on g -----------------------------------------------------------------------
+    names = np.array(tp.g_names)
+    lbg = np.where(np.array(tp.equality), 0.0, 0.0)
+    ubg = np.where(np.array(tp.equality), 0.0, inf)
+    if robot.drive == "omni":
+        speed = names == "speed"
+        lbg[speed], ubg[speed] = -inf, vmax**2
+    if phased:
+        lbg[names == "duration"] = 0.0 if st.objective == "time" else T
+        ubg[names == "duration"] = T
+        rows = tp.reach_rows
+        lbg[rows], ubg[rows] = -inf, inf
+        lbg[rows[manip_knots]] = robot.r_min**2
+        ubg[rows[manip_knots]] = robot.r_max**2
 
     return NLP(
-        w=ca.vertcat(*b.w),
-        f=cost,
-        g=ca.vertcat(*b.g),
-        lbw=np.array(b.lbw),
-        ubw=np.array(b.ubw),
-        lbg=np.array(b.lbg),
-        ubg=np.array(b.ubg),
-        w0=np.array(b.w0),
-        n_steps=N,
-        nx=nx,
-        nu=nu,
-        n_dt=n_dt,
+        template=tp,
+        p=p,
+        lbw=lbw,
+        ubw=ubw,
+        lbg=lbg,
+        ubg=ubg,
+        w0=w0,
         phase_of_step=phase_of_step,
         fixed_dt=T / N,
-        g_names=b.g_names,
+        reach_knots=manip_knots,
     )
