@@ -302,12 +302,11 @@ def _door_clearance(p: ca.SX, a: ca.SX, b: ca.SX, radius: ca.SX, paper: bool) ->
 
 
 def build_nlp(scene: Scene, guess: Guess, form: Formulation) -> NLP:
-    """The NLP of ``scene`` in formulation ``form``: the cached template plus this scene's numbers."""
+    """The NLP of ``scene`` in ``form``: the cached template plus this scene's numbers."""
     st = structure_of(scene, form)
     tp = template(st)
     robot, door = scene.robot, scene.door
     N, T = st.steps, scene.planner.duration
-    nx, nu = tp.nx, tp.nu
     phased = st.phased
     inf = math.inf
 
