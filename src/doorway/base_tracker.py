@@ -1,0 +1,525 @@
+"""Base tracker: a nonlinear MPC that makes the mobile base follow a plan's path (paper Sec. 4).
+
+At each control tick the tracker solves, from the measured pose, a short optimal-control problem
+on the base kinematics (unicycle, or omni with body-frame velocities) over ``horizon`` steps of
+``1/rate_hz``; the reference is the plan's base motion sampled at ``t + k dt`` and the plan's
+controls serve as feed-forward. The first input of the solution is returned. See docs/tracking.md
+for the formulation and the weights.
+
+The problem is built once in ``__init__`` (reference, measured state and previous input enter as
+parameters or bounds) and warm-started from the previous solution shifted by one step. Backends:
+
+- ``"fatrop"``: multiple shooting, stage-wise layout, Fatrop with ``structure_detection="auto"``.
+- ``"ipopt"``: the same NLP, IPOPT (SX, expanded).
+- ``"sqp"``: the same NLP, CasADi ``sqpmethod`` with the ``qrqp`` QP solver.
+- ``"rti"``: real-time iteration: single shooting, one Gauss-Newton QP per tick (qpOASES).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, replace
+from typing import Any
+
+import casadi as ca
+import numpy as np
+from numpy.typing import NDArray
+
+from .exceptions import DoorwayError
+from .model import CoupledModel
+from .plan import Plan
+from .scene import Scene
+from .verify import arc_displacement
+
+Array = NDArray[np.float64]
+
+TRACKER_SOLVERS = ("fatrop", "ipopt", "sqp", "rti")
+BASE_INPUT_NAMES: dict[str, tuple[str, ...]] = {
+    "unicycle": ("v", "omega_base"),
+    "omni": ("vx", "vy", "omega_base"),
+}
+NX_POSE = 3  # [-] x, y, theta
+
+
+class TrackerError(DoorwayError):
+    """Bad tracker settings or a plan the tracker cannot follow."""
+
+
+@dataclass(frozen=True)
+class TrackerSettings:
+    """How the base NMPC is set up. Weights make every cost term dimensionless."""
+
+    rate_hz: float = 20.0  # [Hz] control rate; one NMPC step lasts dt = 1/rate_hz
+    horizon: int = 20  # [steps] prediction horizon H
+    solver: str = "fatrop"  # one of TRACKER_SOLVERS
+    max_speed: float = 0.6  # [m/s] |v| (unicycle) or |(vx, vy)| (omni); example scenes' [robot]
+    max_turn_rate: float = 1.0  # [rad/s] |omega|; example scenes' [robot]
+    w_position: float = 200.0  # [1/m^2] on |p_k - p_ref,k|^2, stages 1..H
+    w_heading: float = 20.0  # [1/rad^2] on 2 (1 - cos(theta_k - theta_ref,k)) ~ heading error^2
+    w_terminal: float = 5.0  # [-] multiplies the position and heading weights at stage H
+    w_speed: float = 1.0  # [s^2/m^2] on (v - v_ref)^2 (and (vy - vy_ref)^2 for omni)
+    w_turn: float = 0.5  # [s^2/rad^2] on (omega - omega_ref)^2
+    w_speed_rate: float = 2.0  # [s^2/m^2] on the speed change per step (v_k - v_{k-1})^2
+    w_turn_rate: float = 1.0  # [s^2/rad^2] on the turn-rate change per step
+    max_iterations: int = 50  # [-] NLP iterations per tick (fatrop, ipopt, sqp)
+    rti_iterations: int = 1  # [-] Gauss-Newton QPs per tick for "rti" (1 = real-time iteration)
+    jit: bool = False  # compile the CasADi functions with the system C compiler (slower build)
+
+    def __post_init__(self) -> None:
+        def bad(key: str, value: Any, why: str) -> None:
+            raise TrackerError(f"TrackerSettings.{key} = {value!r}: {why}")
+
+        for key in ("rate_hz", "max_speed", "max_turn_rate"):
+            value = getattr(self, key)
+            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+                bad(key, value, "must be a finite number > 0")
+        for key in ("w_position", "w_heading", "w_terminal", "w_speed", "w_turn"):
+            value = getattr(self, key)
+            if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
+                bad(key, value, "must be a finite number >= 0")
+        for key in ("w_speed_rate", "w_turn_rate"):
+            value = getattr(self, key)
+            if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
+                bad(key, value, "must be a finite number >= 0")
+        if isinstance(self.horizon, bool) or not isinstance(self.horizon, int) or self.horizon < 2:
+            bad("horizon", self.horizon, "must be an integer >= 2 steps")
+        for key in ("max_iterations", "rti_iterations"):
+            value = getattr(self, key)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                bad(key, value, "must be an integer >= 1")
+        if self.solver not in TRACKER_SOLVERS:
+            bad("solver", self.solver, f"choose one of {', '.join(TRACKER_SOLVERS)}")
+        if self.solver == "fatrop" and not ca.has_nlpsol("fatrop"):
+            bad("solver", self.solver, "this CasADi build has no Fatrop; use 'ipopt' or 'rti'")
+
+    @property
+    def dt(self) -> float:
+        """[s] NMPC step."""
+        return 1.0 / self.rate_hz
+
+    @classmethod
+    def from_scene(cls, scene: Scene, **overrides: Any) -> TrackerSettings:
+        """Settings whose input bounds are the scene's robot limits (``overrides`` win)."""
+        limits = {"max_speed": scene.robot.max_speed, "max_turn_rate": scene.robot.max_turn_rate}
+        return cls(**{**limits, **overrides})
+
+
+@dataclass(frozen=True)
+class TrackerInfo:
+    """What one :meth:`BaseTracker.step` did."""
+
+    solve_time_s: float  # [s] wall time of the solver call(s) in this tick
+    step_time_s: float  # [s] wall time of the whole step() (reference, warm start, solve)
+    success: bool  # the backend converged; False -> u is the fallback input
+    status: str  # the backend's return status
+    iterations: int  # [-] NLP iterations (or QPs for "rti")
+    tracking_error_m: float  # [m] |measured position - plan position at t|
+    heading_error_rad: float  # [rad] measured heading - plan heading at t, wrapped to [-pi, pi)
+    failures: int  # [-] ticks without success so far, this one included
+
+
+def base_inputs(plan: Plan) -> Array:
+    """(N, nu) plan base inputs: (v, omega) or (vx, vy, omega) per interval."""
+    return np.column_stack([plan.controls[k] for k in BASE_INPUT_NAMES[plan.drive]])
+
+
+def reference(plan: Plan, times: Array) -> tuple[Array, Array]:
+    """Plan base pose (n, 3) and base input (n, nu) at ``times`` [s] (exact arcs between knots).
+
+    Before t = 0 the pose is the first knot, after the end the last knot; there the reference
+    input is zero (the plan stands still).
+    """
+    times = np.atleast_1d(np.asarray(times, dtype=float))
+    n = plan.n_steps
+    k = np.clip(np.searchsorted(plan.t, times, side="right") - 1, 0, n - 1)
+    tau = np.clip(times - plan.t[k], 0.0, plan.t[k + 1] - plan.t[k])
+    vf, vl = plan.body_velocity
+    om = plan.controls["omega_base"]
+    dx, dy = arc_displacement(plan.theta_base[k], om[k], vf[k], vl[k], tau)
+    pose = np.column_stack([plan.x[k] + dx, plan.y[k] + dy, plan.theta_base[k] + om[k] * tau])
+    inputs = base_inputs(plan)[k]
+    outside = (times < plan.t[0]) | (times >= plan.t[-1])
+    inputs[outside] = 0.0
+    pose[times < plan.t[0]] = [plan.x[0], plan.y[0], plan.theta_base[0]]
+    return pose, inputs
+
+
+def base_step_function(drive: str) -> ca.Function:
+    """``F(pose, u, dt) -> pose_next``: exact arc under constant base input (doorway.model)."""
+    model = CoupledModel(drive)
+    nu = len(BASE_INPUT_NAMES[drive])
+    x, u, dt = ca.SX.sym("pose", NX_POSE), ca.SX.sym("u", nu), ca.SX.sym("dt")
+    nxt = model.exact_step(ca.vertcat(x, 0.0), ca.vertcat(u, 0.0), dt)[:NX_POSE]
+    return ca.Function("base_step", [x, u, dt], [nxt], ["pose", "u", "dt"], ["pose_next"])
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+class BaseTracker:
+    """Nonlinear MPC tracking a plan's base path; build once, then call :meth:`step` per tick."""
+
+    def __init__(self, plan: Plan, settings: TrackerSettings | None = None) -> None:
+        self.settings = settings = settings or TrackerSettings()
+        if plan.status != "solved":
+            raise TrackerError(
+                f"plan '{plan.scene}' has status {plan.status!r}; track only a solved plan"
+            )
+        if plan.drive not in BASE_INPUT_NAMES:
+            raise TrackerError(f"plan drive {plan.drive!r} must be 'unicycle' or 'omni'")
+        self.plan = plan
+        self.drive = plan.drive
+        self.nu = len(BASE_INPUT_NAMES[plan.drive])
+        self.nx = NX_POSE + self.nu  # the pose and the previous input (for the rate penalty)
+        self.H = settings.horizon
+        self.dt = settings.dt
+        self._step = base_step_function(plan.drive)
+        self.np = NX_POSE + self.nu + (self.H + 1) * NX_POSE + self.H * self.nu
+        self._lbu, self._ubu = self._input_box()
+        self.failures = 0
+        self._w: Array | None = None  # previous solution (layout of the backend)
+        self._lam_g: Array | None = None
+        self._u_last: Array | None = None  # last input returned
+        t0 = time.perf_counter()
+        if settings.solver == "rti":
+            self._build_rti()
+        else:
+            self._build_nlp()
+        self.build_time_s = time.perf_counter() - t0
+
+    # ---- problem pieces ------------------------------------------------------------------------
+
+    def _input_box(self) -> tuple[Array, Array]:
+        s = self.settings
+        if self.drive == "unicycle":
+            hi = np.array([s.max_speed, s.max_turn_rate])
+        else:
+            hi = np.array([s.max_speed, s.max_speed, s.max_turn_rate])
+        return -hi, hi
+
+    def _weights(self) -> tuple[Array, Array]:
+        """Per-input weights on the deviation from the reference and on the change per step."""
+        s = self.settings
+        if self.drive == "unicycle":
+            return np.array([s.w_speed, s.w_turn]), np.array([s.w_speed_rate, s.w_turn_rate])
+        return (
+            np.array([s.w_speed, s.w_speed, s.w_turn]),
+            np.array([s.w_speed_rate, s.w_speed_rate, s.w_turn_rate]),
+        )
+
+    def _unpack_p(self, p: ca.SX) -> tuple[ca.SX, ca.SX, list[ca.SX], list[ca.SX]]:
+        """Parameter vector -> (pose0, u_prev, ref poses 0..H, ref inputs 0..H-1)."""
+        nu, H = self.nu, self.H
+        pose0 = p[0:NX_POSE]
+        u_prev = p[NX_POSE : NX_POSE + nu]
+        o = NX_POSE + nu
+        refs = [p[o + NX_POSE * k : o + NX_POSE * (k + 1)] for k in range(H + 1)]
+        o += NX_POSE * (H + 1)
+        urefs = [p[o + nu * k : o + nu * (k + 1)] for k in range(H)]
+        return pose0, u_prev, refs, urefs
+
+    def _pose_residual(self, pose: ca.SX, ref: ca.SX, scale: float) -> ca.SX:
+        """Weighted pose error; its squared norm is w_p |dp|^2 + w_h 2 (1 - cos dtheta)."""
+        s = self.settings
+        wp, wh = math.sqrt(s.w_position * scale), math.sqrt(s.w_heading * scale)
+        return ca.vertcat(
+            wp * (pose[0] - ref[0]),
+            wp * (pose[1] - ref[1]),
+            wh * (ca.cos(pose[2]) - ca.cos(ref[2])),
+            wh * (ca.sin(pose[2]) - ca.sin(ref[2])),
+        )
+
+    def _input_residual(self, u: ca.SX, u_prev: ca.SX, uref: ca.SX) -> ca.SX:
+        w_dev, w_rate = self._weights()
+        return ca.vertcat(np.sqrt(w_dev) * (u - uref), np.sqrt(w_rate) * (u - u_prev))
+
+    def _speed_constraint(self, u: ca.SX) -> ca.SX:
+        """Omni only: vx^2 + vy^2 (<= max_speed^2)."""
+        return u[0] ** 2 + u[1] ** 2
+
+    def _function_options(self) -> dict[str, Any]:
+        if not self.settings.jit:
+            return {}
+        return {"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O2"]}}
+
+    # ---- multiple shooting NLP (fatrop, ipopt, sqp) ----------------------------------------------
+
+    def _build_nlp(self) -> None:
+        s, nx, nu, H = self.settings, self.nx, self.nu, self.H
+        p = ca.SX.sym("p", self.np)
+        _, _, refs, urefs = self._unpack_p(p)
+        w, g, lbg, ubg = [], [], [], []
+        f = 0
+        X = ca.SX.sym("X0", nx)
+        w.append(X)
+        for k in range(H):
+            U = ca.SX.sym(f"U{k}", nu)
+            w.append(U)
+            pose, u_prev = X[:NX_POSE], X[NX_POSE:]
+            if k > 0:
+                f += ca.sumsqr(self._pose_residual(pose, refs[k], 1.0))
+            f += ca.sumsqr(self._input_residual(U, u_prev, urefs[k]))
+            X_next = ca.SX.sym(f"X{k + 1}", nx)
+            w.append(X_next)
+            g.append(X_next - ca.vertcat(self._step(pose, U, self.dt), U))
+            lbg += [0.0] * nx
+            ubg += [0.0] * nx
+            if self.drive == "omni":
+                g.append(self._speed_constraint(U))
+                lbg.append(-ca.inf)
+                ubg.append(s.max_speed**2)
+            X = X_next
+        f += ca.sumsqr(self._pose_residual(X[:NX_POSE], refs[H], s.w_terminal))
+        self._nlp = {"x": ca.vertcat(*w), "p": p, "f": f, "g": ca.vertcat(*g)}
+        self._lbg, self._ubg = np.array(lbg), np.array(ubg)
+        self.nw = self._nlp["x"].numel()
+        lbx = np.full(self.nw, -np.inf)
+        ubx = np.full(self.nw, np.inf)
+        for k in range(H):
+            o = k * (nx + nu) + nx
+            lbx[o : o + nu], ubx[o : o + nu] = self._lbu, self._ubu
+        self._lbx, self._ubx = lbx, ubx
+        common: dict[str, Any] = {"print_time": False, **self._function_options()}
+        if s.solver == "ipopt":
+            opts = {
+                **common,
+                "expand": True,
+                "ipopt.print_level": 0,
+                "ipopt.sb": "yes",
+                "ipopt.max_iter": s.max_iterations,
+                "ipopt.tol": 1e-6,
+                "ipopt.warm_start_init_point": "yes",
+                "ipopt.mu_init": 1e-3,
+            }
+            self._solver = ca.nlpsol("base_tracker", "ipopt", self._nlp, opts)
+        elif s.solver == "fatrop":
+            opts = {
+                **common,
+                "expand": True,
+                "structure_detection": "auto",
+                "equality": [bool(lo == hi) for lo, hi in zip(lbg, ubg, strict=True)],
+                "debug": False,
+                "fatrop.print_level": 0,
+                "fatrop.max_iter": s.max_iterations,
+                "fatrop.tol": 1e-6,
+                "fatrop.mu_init": 1e-3,
+            }
+            self._solver = ca.nlpsol("base_tracker", "fatrop", self._nlp, opts)
+        else:
+            opts = {
+                **common,
+                "expand": True,
+                "qpsol": "qrqp",
+                "qpsol_options": {"print_iter": False, "print_header": False, "error_on_fail": False},
+                "print_header": False,
+                "print_iteration": False,
+                "print_status": False,
+                "max_iter": s.max_iterations,
+                "tol_pr": 1e-6,
+                "tol_du": 1e-6,
+                "convexify_strategy": "regularize",
+                "error_on_fail": False,
+            }
+            self._solver = ca.nlpsol("base_tracker", "sqpmethod", self._nlp, opts)
+
+    def nlp_functions(self) -> tuple[ca.Function, ca.Function]:
+        """``(f(w, p), g(w, p))`` of the multiple-shooting NLP (for checks and tests)."""
+        if self.settings.solver == "rti":
+            r = self._rti_residual
+            return (
+                ca.Function("f", [self._rti_u, self._rti_p], [ca.sumsqr(r)]),
+                ca.Function("g", [self._rti_u, self._rti_p], [self._rti_g]),
+            )
+        nlp = self._nlp
+        return (
+            ca.Function("f", [nlp["x"], nlp["p"]], [nlp["f"]]),
+            ca.Function("g", [nlp["x"], nlp["p"]], [nlp["g"]]),
+        )
+
+    # ---- real-time iteration (single shooting, Gauss-Newton, qpOASES) ------------------------
+
+    def _build_rti(self) -> None:
+        s, nu, H = self.settings, self.nu, self.H
+        p = ca.SX.sym("p", self.np)
+        pose0, u_prev0, refs, urefs = self._unpack_p(p)
+        U = ca.SX.sym("U", nu * H)
+        res, g = [], []
+        pose, u_prev = pose0, u_prev0
+        for k in range(H):
+            u = U[nu * k : nu * (k + 1)]
+            if k > 0:
+                res.append(self._pose_residual(pose, refs[k], 1.0))
+            res.append(self._input_residual(u, u_prev, urefs[k]))
+            if self.drive == "omni":
+                g.append(self._speed_constraint(u))
+            pose, u_prev = self._step(pose, u, self.dt), u
+        res.append(self._pose_residual(pose, refs[H], s.w_terminal))
+        r = ca.vertcat(*res)
+        gg = ca.vertcat(*g) if g else ca.SX(0, 1)
+        J = ca.jacobian(r, U)
+        Hgn = J.T @ J
+        grad = J.T @ r
+        Gj = ca.jacobian(gg, U)
+        self._rti_u, self._rti_p, self._rti_residual, self._rti_g = U, p, r, gg
+        opts = {**self._function_options(), "cse": True}
+        self._rti_qp_data = ca.Function(
+            "rti_qp_data", [U, p], [Hgn, grad, gg, Gj], ["U", "p"], ["H", "g", "c", "A"], opts
+        )
+        qp = {"h": Hgn.sparsity(), "a": Gj.sparsity()}
+        self._qp = ca.conic(
+            "rti_qp",
+            "qpoases",
+            qp,
+            {"printLevel": "none", "error_on_fail": False, "sparse": False},
+        )
+        self.nw = nu * H
+        self._ubc = np.full(gg.numel(), s.max_speed**2)
+
+    # ---- the tick --------------------------------------------------------------------------------
+
+    def step(self, t: float, pose: tuple[float, float, float] | Array) -> tuple[Array, TrackerInfo]:
+        """Input for the measured ``pose`` (x [m], y [m], theta [rad]) at plan time ``t`` [s]."""
+        t_step = time.perf_counter()
+        x, y, th = (float(v) for v in pose)
+        if not all(math.isfinite(v) for v in (x, y, th, float(t))):
+            raise TrackerError(f"step(t={t!r}, pose={tuple(pose)!r}): values must be finite")
+        times = t + self.dt * np.arange(self.H + 1)
+        ref_pose, ref_u = reference(self.plan, times)
+        th = self._unwrap_heading(th, ref_pose[0, 2])
+        pose0 = np.array([x, y, th])
+        u_prev = self._u_last if self._u_last is not None else ref_u[0]
+        p = np.concatenate([pose0, u_prev, ref_pose.ravel(), ref_u[: self.H].ravel()])
+        if self.settings.solver == "rti":
+            u, ok, status, iters, solve_time = self._solve_rti(p, ref_u)
+        else:
+            u, ok, status, iters, solve_time = self._solve_nlp(p, pose0, u_prev, ref_pose, ref_u)
+        if not ok:
+            self.failures += 1
+            u = self._fallback(ref_u)
+            self._w = None
+            self._lam_g = None
+        self._u_last = u
+        err = math.hypot(x - ref_pose[0, 0], y - ref_pose[0, 1])
+        info = TrackerInfo(
+            solve_time_s=solve_time,
+            step_time_s=time.perf_counter() - t_step,
+            success=ok,
+            status=status,
+            iterations=iters,
+            tracking_error_m=err,
+            heading_error_rad=_wrap(th - ref_pose[0, 2]),
+            failures=self.failures,
+        )
+        return u.copy(), info
+
+    def _unwrap_heading(self, th: float, ref_heading: float) -> float:
+        """Measured heading shifted by 2 pi k to lie nearest the predicted (or planned) one."""
+        near = ref_heading
+        if self._w is not None and self.settings.solver != "rti":
+            near = float(self._w[self.nx + self.nu + 2])  # heading of X1 = now, predicted
+        elif self._w is not None:
+            near = self._pred_heading
+        return th + 2.0 * math.pi * round((near - th) / (2.0 * math.pi))
+
+    def _fallback(self, ref_u: Array) -> Array:
+        """The previous plan's second input if there is one, else the feed-forward, clipped."""
+        u = self._u_next if getattr(self, "_u_next", None) is not None else ref_u[0]
+        u = np.clip(u, self._lbu, self._ubu)
+        if self.drive == "omni":
+            speed = math.hypot(u[0], u[1])
+            if speed > self.settings.max_speed:
+                u[:2] *= self.settings.max_speed / speed
+        return u
+
+    def _solve_nlp(
+        self, p: Array, pose0: Array, u_prev: Array, ref_pose: Array, ref_u: Array
+    ) -> tuple[Array, bool, str, int, float]:
+        nx, nu, H = self.nx, self.nu, self.H
+        x0 = np.concatenate([pose0, u_prev])
+        if self._w is None:
+            w0 = np.empty(self.nw)
+            blk = w0[: H * (nx + nu)].reshape(H, nx + nu)
+            blk[:, :NX_POSE] = ref_pose[:H]
+            blk[:, NX_POSE:nx] = np.vstack([u_prev, ref_u[: H - 1]])
+            blk[:, nx:] = ref_u[:H]
+            w0[H * (nx + nu) :] = np.concatenate([ref_pose[H], ref_u[H - 1]])
+            lam0 = np.zeros(len(self._lbg))
+        else:
+            w0 = self._shift_ms(self._w)
+            lam0 = self._shift_lam(self._lam_g)
+        w0[:nx] = x0
+        lbx, ubx = self._lbx.copy(), self._ubx.copy()
+        lbx[:nx] = ubx[:nx] = x0
+        t0 = time.perf_counter()
+        sol = self._solver(
+            x0=w0, p=p, lbx=lbx, ubx=ubx, lbg=self._lbg, ubg=self._ubg, lam_g0=lam0
+        )
+        solve_time = time.perf_counter() - t0
+        stats = self._solver.stats()
+        w = np.asarray(sol["x"]).ravel()
+        ok = bool(stats.get("success", False)) and bool(np.all(np.isfinite(w)))
+        status = str(stats.get("return_status", "unknown"))
+        iters = int(stats.get("iter_count", -1))
+        self._w = w
+        self._lam_g = np.asarray(sol["lam_g"]).ravel()
+        u = w[nx : nx + nu].copy()
+        self._u_next = w[2 * nx + nu : 2 * (nx + nu)].copy()
+        return u, ok, status, iters, solve_time
+
+    def _shift_ms(self, w: Array) -> Array:
+        nx, nu, H = self.nx, self.nu, self.H
+        out = w.copy()
+        blk = out[: H * (nx + nu)].reshape(H, nx + nu)
+        old = w[: H * (nx + nu)].reshape(H, nx + nu)
+        blk[:-1] = old[1:]
+        last_x = w[H * (nx + nu) :]
+        blk[-1, :nx] = last_x
+        blk[-1, nx:] = old[-1, nx:]
+        u = old[-1, nx:]
+        nxt = np.asarray(self._step(last_x[:NX_POSE], u, self.dt)).ravel()
+        out[H * (nx + nu) :] = np.concatenate([nxt, u])
+        return out
+
+    def _shift_lam(self, lam: Array) -> Array:
+        per = len(lam) // self.H
+        out = lam.copy()
+        out[:-per] = lam[per:]
+        return out
+
+    def _solve_rti(self, p: Array, ref_u: Array) -> tuple[Array, bool, str, int, float]:
+        nu, H = self.nu, self.H
+        if self._w is None:
+            U = ref_u[:H].ravel().copy()
+        else:
+            U = np.concatenate([self._w[nu:], self._w[-nu:]])
+        lbu = np.tile(self._lbu, H)
+        ubu = np.tile(self._ubu, H)
+        U = np.clip(U, lbu, ubu)
+        ok, status, iters = True, "Solve_Succeeded", 0
+        t0 = time.perf_counter()
+        for _ in range(self.settings.rti_iterations):
+            Hq, gq, c, A = self._rti_qp_data(U, p)
+            args: dict[str, Any] = {"h": Hq, "g": gq, "lbx": lbu - U, "ubx": ubu - U}
+            if self.drive == "omni":
+                args.update(a=A, lba=-np.inf, uba=self._ubc - np.asarray(c).ravel())
+            sol = self._qp(**args)
+            iters += 1
+            qstats = self._qp.stats()
+            if not qstats.get("success", False):
+                ok, status = False, str(qstats.get("return_status", "qp failed"))
+                break
+            U = U + np.asarray(sol["x"]).ravel()
+        solve_time = time.perf_counter() - t0
+        ok = ok and bool(np.all(np.isfinite(U)))
+        self._w = U
+        self._u_next = U[nu : 2 * nu].copy()
+        pose0 = p[:NX_POSE]
+        self._pred_heading = float(pose0[2] + U[nu - 1] * self.dt)
+        return U[:nu].copy(), ok, status, iters, solve_time
+
+
+def with_settings(settings: TrackerSettings, **changes: Any) -> TrackerSettings:
+    """A copy of ``settings`` with ``changes`` (validated again)."""
+    return replace(settings, **changes)
