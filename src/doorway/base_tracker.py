@@ -11,8 +11,7 @@ parameters or bounds) and warm-started from the previous solution shifted by one
 
 - ``"fatrop"``: multiple shooting, stage-wise layout, Fatrop with ``structure_detection="auto"``.
 - ``"ipopt"``: the same NLP, IPOPT (SX, expanded).
-- ``"sqp"``: the same NLP, CasADi ``sqpmethod`` with the ``qrqp`` QP solver.
-- ``"rti"``: real-time iteration: single shooting, one Gauss-Newton QP per tick (qpOASES).
+- ``"rti"``: real-time iteration: single shooting, one Gauss-Newton QP per tick (qrqp).
 """
 
 from __future__ import annotations
@@ -34,12 +33,14 @@ from .verify import arc_displacement
 
 Array = NDArray[np.float64]
 
-TRACKER_SOLVERS = ("fatrop", "ipopt", "sqp", "rti")
+TRACKER_SOLVERS = ("fatrop", "ipopt", "rti")
 BASE_INPUT_NAMES: dict[str, tuple[str, ...]] = {
     "unicycle": ("v", "omega_base"),
     "omni": ("vx", "vy", "omega_base"),
 }
 NX_POSE = 3  # [-] x, y, theta
+FEASIBILITY_TOL = 1e-6  # [m, rad or (m/s)^2] largest constraint violation of a successful solve
+_FATROP_STOPPED = "1"  # Fatrop's return flag for both max_iter and an acceptable point
 
 
 class TrackerError(DoorwayError):
@@ -62,7 +63,7 @@ class TrackerSettings:
     w_turn: float = 0.5  # [s^2/rad^2] on (omega - omega_ref)^2
     w_speed_rate: float = 2.0  # [s^2/m^2] on the speed change per step (v_k - v_{k-1})^2
     w_turn_rate: float = 1.0  # [s^2/rad^2] on the turn-rate change per step
-    max_iterations: int = 50  # [-] NLP iterations per tick (fatrop, ipopt, sqp)
+    max_iterations: int = 50  # [-] NLP iterations per tick (fatrop, ipopt)
     rti_iterations: int = 1  # [-] Gauss-Newton QPs per tick for "rti" (1 = real-time iteration)
     jit: bool = False  # compile the CasADi functions with the system C compiler (slower build)
 
@@ -294,7 +295,7 @@ class BaseTracker:
                 "ipopt.mu_init": 1e-3,
             }
             self._solver = ca.nlpsol("base_tracker", "ipopt", self._nlp, opts)
-        elif s.solver == "fatrop":
+        else:
             opts = {
                 **common,
                 "expand": True,
@@ -303,26 +304,12 @@ class BaseTracker:
                 "debug": False,
                 "fatrop.print_level": 0,
                 "fatrop.max_iter": s.max_iterations,
-                "fatrop.tol": 1e-6,
+                "fatrop.tolerance": 1e-6,
+                "fatrop.tol_acceptable": 1e-4,
+                "fatrop.acceptable_iter": 3,
                 "fatrop.mu_init": 1e-3,
             }
             self._solver = ca.nlpsol("base_tracker", "fatrop", self._nlp, opts)
-        else:
-            opts = {
-                **common,
-                "expand": True,
-                "qpsol": "qrqp",
-                "qpsol_options": {"print_iter": False, "print_header": False, "error_on_fail": False},
-                "print_header": False,
-                "print_iteration": False,
-                "print_status": False,
-                "max_iter": s.max_iterations,
-                "tol_pr": 1e-6,
-                "tol_du": 1e-6,
-                "convexify_strategy": "regularize",
-                "error_on_fail": False,
-            }
-            self._solver = ca.nlpsol("base_tracker", "sqpmethod", self._nlp, opts)
 
     def nlp_functions(self) -> tuple[ca.Function, ca.Function]:
         """``(f(w, p), g(w, p))`` of the multiple-shooting NLP (for checks and tests)."""
@@ -338,7 +325,7 @@ class BaseTracker:
             ca.Function("g", [nlp["x"], nlp["p"]], [nlp["g"]]),
         )
 
-    # ---- real-time iteration (single shooting, Gauss-Newton, qpOASES) ------------------------
+    # ---- real-time iteration (single shooting, Gauss-Newton, qrqp) ------------------------
 
     def _build_rti(self) -> None:
         s, nu, H = self.settings, self.nu, self.H
@@ -368,12 +355,8 @@ class BaseTracker:
             "rti_qp_data", [U, p], [Hgn, grad, gg, Gj], ["U", "p"], ["H", "g", "c", "A"], opts
         )
         qp = {"h": Hgn.sparsity(), "a": Gj.sparsity()}
-        self._qp = ca.conic(
-            "rti_qp",
-            "qpoases",
-            qp,
-            {"printLevel": "none", "error_on_fail": False, "sparse": False},
-        )
+        qp_opts = {"print_iter": False, "print_header": False, "error_on_fail": False}
+        self._qp = ca.conic("rti_qp", "qrqp", qp, qp_opts)
         self.nw = nu * H
         self._ubc = np.full(gg.numel(), s.max_speed**2)
 
@@ -452,16 +435,22 @@ class BaseTracker:
         w0[:nx] = x0
         lbx, ubx = self._lbx.copy(), self._ubx.copy()
         lbx[:nx] = ubx[:nx] = x0
+        max_iter = self.settings.max_iterations
         t0 = time.perf_counter()
-        sol = self._solver(
-            x0=w0, p=p, lbx=lbx, ubx=ubx, lbg=self._lbg, ubg=self._ubg, lam_g0=lam0
-        )
+        sol = self._solver(x0=w0, p=p, lbx=lbx, ubx=ubx, lbg=self._lbg, ubg=self._ubg, lam_g0=lam0)
         solve_time = time.perf_counter() - t0
         stats = self._solver.stats()
         w = np.asarray(sol["x"]).ravel()
-        ok = bool(stats.get("success", False)) and bool(np.all(np.isfinite(w)))
         status = str(stats.get("return_status", "unknown"))
         iters = int(stats.get("iter_count", -1))
+        ok = bool(stats.get("success", False))
+        if self.settings.solver == "fatrop" and status == _FATROP_STOPPED and iters < max_iter:
+            # Fatrop returns 1 both at max_iter and when it stops at an acceptable point
+            # (tol_acceptable held for acceptable_iter iterations); the count tells them apart.
+            ok, status = True, "acceptable"
+        g = np.asarray(sol["g"]).ravel()
+        defect = float(np.max(np.maximum(self._lbg - g, g - self._ubg), initial=0.0))
+        ok = ok and defect <= FEASIBILITY_TOL and bool(np.all(np.isfinite(w)))
         self._w = w
         self._lam_g = np.asarray(sol["lam_g"]).ravel()
         u = w[nx : nx + nu].copy()
