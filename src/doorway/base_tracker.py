@@ -16,9 +16,15 @@ parameters or bounds) and warm-started from the previous solution shifted by one
 
 from __future__ import annotations
 
+import hashlib
 import math
+import os
+import shutil
+import subprocess
+import tempfile
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import casadi as ca
@@ -39,8 +45,12 @@ BASE_INPUT_NAMES: dict[str, tuple[str, ...]] = {
     "omni": ("vx", "vy", "omega_base"),
 }
 NX_POSE = 3  # [-] x, y, theta
+MU_INIT_COLD = 0.1  # [-] barrier parameter to start from when there is no previous solution
+MU_INIT_WARM = 1e-3  # [-] and from the shifted previous solution (fewer iterations)
 FEASIBILITY_TOL = 1e-6  # [m, rad or (m/s)^2] largest constraint violation of a successful solve
+_CFLAGS = "-O2"  # flags for compiled (jit) tracker functions
 _FATROP_STOPPED = "1"  # Fatrop's return flag for both max_iter and an acceptable point
+_FATROP_FLAGS = {"0": "Success", "1": "MaxIterExceeded", "2": "StopAtTinyStep"}  # readable names
 
 
 class TrackerError(DoorwayError):
@@ -65,7 +75,7 @@ class TrackerSettings:
     w_turn_rate: float = 1.0  # [s^2/rad^2] on the turn-rate change per step
     max_iterations: int = 50  # [-] NLP iterations per tick (fatrop, ipopt)
     rti_iterations: int = 1  # [-] Gauss-Newton QPs per tick for "rti" (1 = real-time iteration)
-    jit: bool = False  # compile the CasADi functions with the system C compiler (slower build)
+    jit: bool = False  # compile with the system C compiler: rti cached on disk, NLP per build
 
     def __post_init__(self) -> None:
         def bad(key: str, value: Any, why: str) -> None:
@@ -155,6 +165,42 @@ def base_step_function(drive: str) -> ca.Function:
     return ca.Function("base_step", [x, u, dt], [nxt], ["pose", "u", "dt"], ["pose_next"])
 
 
+def jit_cache_dir() -> Path:
+    """Where compiled tracker functions live: $DOORWAY_CACHE or ~/.cache/doorway."""
+    root = os.environ.get("DOORWAY_CACHE") or Path.home() / ".cache" / "doorway"
+    return Path(root) / "jit"
+
+
+def compiled(fn: ca.Function) -> ca.Function:
+    """``fn`` as C compiled by the system compiler, once per distinct generated source.
+
+    The shared library is named by the SHA-256 of the generated C file, so a second tracker with
+    the same problem (same horizon, rate, weights, drive) loads it without compiling again.
+    """
+    cc = shutil.which(os.environ.get("CC", "cc"))
+    if cc is None:
+        raise TrackerError("TrackerSettings.jit = True needs a C compiler; set CC or jit = False")
+    cache = jit_cache_dir()
+    cache.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory() as tmp:
+        gen = ca.CodeGenerator(f"{fn.name()}.c", {"with_header": False})
+        gen.add(fn)
+        source = Path(gen.generate(tmp + os.sep))
+        digest = hashlib.sha256(source.read_bytes() + _CFLAGS.encode()).hexdigest()[:16]
+        lib = cache / f"{fn.name()}_{digest}.so"
+        if not lib.exists():
+            part = cache / f"{lib.name}.{os.getpid()}.part"
+            cmd = [cc, _CFLAGS, "-shared", "-fPIC", str(source), "-o", str(part), "-lm"]
+            done = subprocess.run(cmd, capture_output=True, text=True, check=False)
+            if done.returncode != 0:
+                raise TrackerError(
+                    f"compiling {fn.name()} with {cc} failed ({done.stderr.strip()[:300]}); "
+                    "set TrackerSettings.jit = False"
+                )
+            part.replace(lib)  # atomic: a concurrent build sees the whole file or none
+    return ca.external(fn.name(), str(lib))
+
+
 def _wrap(a: float) -> float:
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
@@ -183,6 +229,9 @@ class BaseTracker:
         self._w: Array | None = None  # previous solution (layout of the backend)
         self._lam_g: Array | None = None
         self._u_last: Array | None = None  # last input returned
+        self._u_seq: Array | None = None  # (H, nu) inputs of the last successful solve
+        self._ticks_since = 0  # [-] ticks since that solve
+        self._pred_heading = 0.0  # [rad] "rti": heading predicted for the next tick
         t0 = time.perf_counter()
         if settings.solver == "rti":
             self._build_rti()
@@ -243,7 +292,7 @@ class BaseTracker:
     def _function_options(self) -> dict[str, Any]:
         if not self.settings.jit:
             return {}
-        return {"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O2"]}}
+        return {"jit": True, "compiler": "shell", "jit_options": {"flags": [_CFLAGS]}}
 
     # ---- multiple shooting NLP (fatrop, ipopt, sqp) ----------------------------------------------
 
@@ -282,34 +331,36 @@ class BaseTracker:
             o = k * (nx + nu) + nx
             lbx[o : o + nu], ubx[o : o + nu] = self._lbu, self._ubu
         self._lbx, self._ubx = lbx, ubx
-        common: dict[str, Any] = {"print_time": False, **self._function_options()}
+        self._solver = self._nlpsol(MU_INIT_WARM)
+        self._solver_cold = self._nlpsol(MU_INIT_COLD)
+
+    def _nlpsol(self, mu_init: float) -> ca.Function:
+        s = self.settings
+        common: dict[str, Any] = {"print_time": False, "expand": True, **self._function_options()}
         if s.solver == "ipopt":
             opts = {
                 **common,
-                "expand": True,
                 "ipopt.print_level": 0,
                 "ipopt.sb": "yes",
                 "ipopt.max_iter": s.max_iterations,
                 "ipopt.tol": 1e-6,
                 "ipopt.warm_start_init_point": "yes",
-                "ipopt.mu_init": 1e-3,
+                "ipopt.mu_init": mu_init,
             }
-            self._solver = ca.nlpsol("base_tracker", "ipopt", self._nlp, opts)
-        else:
-            opts = {
-                **common,
-                "expand": True,
-                "structure_detection": "auto",
-                "equality": [bool(lo == hi) for lo, hi in zip(lbg, ubg, strict=True)],
-                "debug": False,
-                "fatrop.print_level": 0,
-                "fatrop.max_iter": s.max_iterations,
-                "fatrop.tolerance": 1e-6,
-                "fatrop.tol_acceptable": 1e-4,
-                "fatrop.acceptable_iter": 3,
-                "fatrop.mu_init": 1e-3,
-            }
-            self._solver = ca.nlpsol("base_tracker", "fatrop", self._nlp, opts)
+            return ca.nlpsol("base_tracker", "ipopt", self._nlp, opts)
+        opts = {
+            **common,
+            "structure_detection": "auto",
+            "equality": [bool(lo == hi) for lo, hi in zip(self._lbg, self._ubg, strict=True)],
+            "debug": False,
+            "fatrop.print_level": 0,
+            "fatrop.max_iter": s.max_iterations,
+            "fatrop.tolerance": 1e-6,
+            "fatrop.tol_acceptable": 1e-4,
+            "fatrop.acceptable_iter": 3,
+            "fatrop.mu_init": mu_init,
+        }
+        return ca.nlpsol("base_tracker", "fatrop", self._nlp, opts)
 
     def nlp_functions(self) -> tuple[ca.Function, ca.Function]:
         """``(f(w, p), g(w, p))`` of the multiple-shooting NLP (for checks and tests)."""
@@ -346,19 +397,28 @@ class BaseTracker:
         r = ca.vertcat(*res)
         gg = ca.vertcat(*g) if g else ca.SX(0, 1)
         J = ca.jacobian(r, U)
-        Hgn = J.T @ J
+        lam = ca.SX.sym("lam", gg.numel())  # multipliers of the speed constraints (omni)
+        # Gauss-Newton Hessian of the cost plus the (convex) curvature of the constraints, so
+        # that iterating converges onto the speed circle instead of zig-zagging along it.
+        Hgn = J.T @ J + ca.hessian(ca.dot(lam, gg), U)[0] if g else J.T @ J
         grad = J.T @ r
         Gj = ca.jacobian(gg, U)
         self._rti_u, self._rti_p, self._rti_residual, self._rti_g = U, p, r, gg
-        opts = {**self._function_options(), "cse": True}
-        self._rti_qp_data = ca.Function(
-            "rti_qp_data", [U, p], [Hgn, grad, gg, Gj], ["U", "p"], ["H", "g", "c", "A"], opts
+        qp_data = ca.Function(
+            "rti_qp_data",
+            [U, p, lam],
+            [Hgn, grad, gg, Gj],
+            ["U", "p", "lam"],
+            ["H", "g", "c", "A"],
+            {"cse": True},
         )
+        self._rti_qp_data = compiled(qp_data) if s.jit else qp_data
         qp = {"h": Hgn.sparsity(), "a": Gj.sparsity()}
         qp_opts = {"print_iter": False, "print_header": False, "error_on_fail": False}
         self._qp = ca.conic("rti_qp", "qrqp", qp, qp_opts)
         self.nw = nu * H
         self._ubc = np.full(gg.numel(), s.max_speed**2)
+        self._rti_lam = np.zeros(gg.numel())
 
     # ---- the tick --------------------------------------------------------------------------------
 
@@ -375,13 +435,19 @@ class BaseTracker:
         u_prev = self._u_last if self._u_last is not None else ref_u[0]
         p = np.concatenate([pose0, u_prev, ref_pose.ravel(), ref_u[: self.H].ravel()])
         if self.settings.solver == "rti":
-            u, ok, status, iters, solve_time = self._solve_rti(p, ref_u)
+            u_seq, ok, status, iters, solve_time = self._solve_rti(p, ref_u)
         else:
-            u, ok, status, iters, solve_time = self._solve_nlp(p, pose0, u_prev, ref_pose, ref_u)
-        if not ok:
+            u_seq, ok, status, iters, solve_time = self._solve_nlp(
+                p, pose0, u_prev, ref_pose, ref_u
+            )
+        if ok:
+            self._u_seq, self._ticks_since = u_seq, 0
+            u = u_seq[0].copy()
+        else:
             self.failures += 1
+            self._ticks_since += 1
             u = self._fallback(ref_u)
-            self._w = None
+            self._w = None  # the next tick starts again from the reference
             self._lam_g = None
         self._u_last = u
         err = math.hypot(x - ref_pose[0, 0], y - ref_pose[0, 1])
@@ -407,8 +473,11 @@ class BaseTracker:
         return th + 2.0 * math.pi * round((near - th) / (2.0 * math.pi))
 
     def _fallback(self, ref_u: Array) -> Array:
-        """The previous plan's second input if there is one, else the feed-forward, clipped."""
-        u = self._u_next if getattr(self, "_u_next", None) is not None else ref_u[0]
+        """The last successful solution's input for now (shifted), else the feed-forward."""
+        if self._u_seq is not None and self._ticks_since < self.H:
+            u = self._u_seq[self._ticks_since].copy()
+        else:
+            u = ref_u[0].copy()
         u = np.clip(u, self._lbu, self._ubu)
         if self.drive == "omni":
             speed = math.hypot(u[0], u[1])
@@ -421,7 +490,8 @@ class BaseTracker:
     ) -> tuple[Array, bool, str, int, float]:
         nx, nu, H = self.nx, self.nu, self.H
         x0 = np.concatenate([pose0, u_prev])
-        if self._w is None:
+        warm = self._w is not None
+        if not warm:
             w0 = np.empty(self.nw)
             blk = w0[: H * (nx + nu)].reshape(H, nx + nu)
             blk[:, :NX_POSE] = ref_pose[:H]
@@ -436,10 +506,11 @@ class BaseTracker:
         lbx, ubx = self._lbx.copy(), self._ubx.copy()
         lbx[:nx] = ubx[:nx] = x0
         max_iter = self.settings.max_iterations
+        solver = self._solver if warm else self._solver_cold
         t0 = time.perf_counter()
-        sol = self._solver(x0=w0, p=p, lbx=lbx, ubx=ubx, lbg=self._lbg, ubg=self._ubg, lam_g0=lam0)
+        sol = solver(x0=w0, p=p, lbx=lbx, ubx=ubx, lbg=self._lbg, ubg=self._ubg, lam_g0=lam0)
         solve_time = time.perf_counter() - t0
-        stats = self._solver.stats()
+        stats = solver.stats()
         w = np.asarray(sol["x"]).ravel()
         status = str(stats.get("return_status", "unknown"))
         iters = int(stats.get("iter_count", -1))
@@ -447,15 +518,16 @@ class BaseTracker:
         if self.settings.solver == "fatrop" and status == _FATROP_STOPPED and iters < max_iter:
             # Fatrop returns 1 both at max_iter and when it stops at an acceptable point
             # (tol_acceptable held for acceptable_iter iterations); the count tells them apart.
-            ok, status = True, "acceptable"
+            ok, status = True, "StopAtAcceptablePoint"
+        elif self.settings.solver == "fatrop":
+            status = _FATROP_FLAGS.get(status, f"fatrop return flag {status}")
         g = np.asarray(sol["g"]).ravel()
         defect = float(np.max(np.maximum(self._lbg - g, g - self._ubg), initial=0.0))
         ok = ok and defect <= FEASIBILITY_TOL and bool(np.all(np.isfinite(w)))
         self._w = w
         self._lam_g = np.asarray(sol["lam_g"]).ravel()
-        u = w[nx : nx + nu].copy()
-        self._u_next = w[2 * nx + nu : 2 * (nx + nu)].copy()
-        return u, ok, status, iters, solve_time
+        u_seq = w[: H * (nx + nu)].reshape(H, nx + nu)[:, nx:].copy()
+        return u_seq, ok, status, iters, solve_time
 
     def _shift_ms(self, w: Array) -> Array:
         nx, nu, H = self.nx, self.nu, self.H
@@ -486,10 +558,11 @@ class BaseTracker:
         lbu = np.tile(self._lbu, H)
         ubu = np.tile(self._ubu, H)
         U = np.clip(U, lbu, ubu)
+        lam = self._rti_lam if self._w is not None else np.zeros(len(self._ubc))
         ok, status, iters = True, "Solve_Succeeded", 0
         t0 = time.perf_counter()
         for _ in range(self.settings.rti_iterations):
-            Hq, gq, c, A = self._rti_qp_data(U, p)
+            Hq, gq, c, A = self._rti_qp_data(U, p, lam)
             args: dict[str, Any] = {"h": Hq, "g": gq, "lbx": lbu - U, "ubx": ubu - U}
             if self.drive == "omni":
                 args.update(a=A, lba=-np.inf, uba=self._ubc - np.asarray(c).ravel())
@@ -500,15 +573,76 @@ class BaseTracker:
                 ok, status = False, str(qstats.get("return_status", "qp failed"))
                 break
             U = U + np.asarray(sol["x"]).ravel()
+            lam = np.maximum(np.asarray(sol["lam_a"]).ravel(), 0.0)
         solve_time = time.perf_counter() - t0
         ok = ok and bool(np.all(np.isfinite(U)))
         self._w = U
-        self._u_next = U[nu : 2 * nu].copy()
-        pose0 = p[:NX_POSE]
-        self._pred_heading = float(pose0[2] + U[nu - 1] * self.dt)
-        return U[:nu].copy(), ok, status, iters, solve_time
+        self._rti_lam = np.concatenate([lam[1:], lam[-1:]]) if len(lam) else lam
+        self._pred_heading = float(p[2] + U[nu - 1] * self.dt)
+        return U.reshape(H, nu).copy(), ok, status, iters, solve_time
 
 
-def with_settings(settings: TrackerSettings, **changes: Any) -> TrackerSettings:
-    """A copy of ``settings`` with ``changes`` (validated again)."""
-    return replace(settings, **changes)
+@dataclass(frozen=True)
+class ClosedLoopRun:
+    """A tracker driving an ideal kinematic base (no slip, no delay) along its plan."""
+
+    t: Array  # [s] (n,) simulation times, step 1/sim_rate_hz
+    pose: Array  # [m, m, rad] (n, 3) simulated base pose at t
+    error_m: Array  # [m] (n,) |position - plan position at t|
+    inputs: Array  # (ticks, nu) inputs the tracker returned
+    infos: tuple[TrackerInfo, ...]  # one per tracker tick
+
+    @property
+    def max_error_m(self) -> float:
+        return float(self.error_m.max())
+
+    @property
+    def final_error_m(self) -> float:
+        return float(self.error_m[-1])
+
+    @property
+    def solve_times_s(self) -> Array:
+        return np.array([i.solve_time_s for i in self.infos])
+
+    @property
+    def failures(self) -> int:
+        return sum(not i.success for i in self.infos)
+
+
+def kinematic_closed_loop(
+    tracker: BaseTracker,
+    offset: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    sim_rate_hz: float = 100.0,
+    settle_s: float = 2.0,
+) -> ClosedLoopRun:
+    """Run ``tracker`` on an ideal base simulated with exact arcs (numpy, not the NMPC's model).
+
+    The base starts at the plan's first pose plus ``offset`` (x [m], y [m], theta [rad]) and holds
+    each input until the next tick; the run lasts the plan plus ``settle_s`` [s].
+    """
+    plan = tracker.plan
+    ticks_every = sim_rate_hz / tracker.settings.rate_hz
+    if abs(ticks_every - round(ticks_every)) > 1e-9 or round(ticks_every) < 1:
+        raise TrackerError(
+            f"sim_rate_hz = {sim_rate_hz!r} must be a whole multiple of "
+            f"rate_hz = {tracker.settings.rate_hz!r}"
+        )
+    every = round(ticks_every)
+    h = 1.0 / sim_rate_hz
+    n = round((plan.duration + settle_s) * sim_rate_hz) + 1
+    t = h * np.arange(n)
+    pose = np.empty((n, NX_POSE))
+    pose[0] = [plan.x[0] + offset[0], plan.y[0] + offset[1], plan.theta_base[0] + offset[2]]
+    inputs, infos = [], []
+    u = np.zeros(tracker.nu)
+    for i in range(n - 1):
+        if i % every == 0:
+            u, info = tracker.step(float(t[i]), pose[i])
+            inputs.append(u)
+            infos.append(info)
+        vf, vl, om = (u[0], 0.0, u[1]) if tracker.drive == "unicycle" else (u[0], u[1], u[2])
+        dx, dy = arc_displacement(pose[i, 2], om, vf, vl, h)
+        pose[i + 1] = pose[i] + [dx, dy, om * h]
+    ref, _ = reference(plan, t)
+    error = np.hypot(pose[:, 0] - ref[:, 0], pose[:, 1] - ref[:, 1])
+    return ClosedLoopRun(t, pose, error, np.array(inputs), tuple(infos))

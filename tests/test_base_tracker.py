@@ -1,0 +1,227 @@
+"""Base-tracking NMPC: closed loop on an ideal kinematic base, backends, derivatives, settings.
+
+Thresholds come from measurements (benchmarks/tracker.md): from the plan's own start pose the
+largest error on the example plans is 0.34-0.58 cm and the final error below 0.02 mm with every
+backend; from a 0.3 m / 0.3 rad offset the error is 5-6 cm after 3 s and below 1.3 cm after 10 s.
+"""
+
+from __future__ import annotations
+
+import math
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from doorway.base_tracker import (
+    TRACKER_SOLVERS,
+    BaseTracker,
+    TrackerError,
+    TrackerSettings,
+    kinematic_closed_loop,
+    reference,
+)
+from doorway.verify import arc_displacement
+
+EXAMPLES = ("push-left", "pull-left", "pull-omni")
+MAX_ERROR_M = 0.01  # [m] largest error, started on the plan (measured <= 0.006)
+FINAL_ERROR_M = 0.001  # [m] error 2 s after the plan ends (measured < 2e-5)
+OFFSET = (0.0, 0.3, 0.3)  # [m, m, rad] initial pose error of the recovery test
+
+
+def settings_for(scene, **kw) -> TrackerSettings:
+    return TrackerSettings.from_scene(scene, **kw)
+
+
+@pytest.mark.parametrize("solver", TRACKER_SOLVERS)
+@pytest.mark.parametrize("name", EXAMPLES)
+def test_tracks_plan_closely(solved, name, solver):
+    scene, plan = solved(name)
+    run = kinematic_closed_loop(BaseTracker(plan, settings_for(scene, solver=solver)))
+    assert run.failures == 0
+    assert run.max_error_m < MAX_ERROR_M, f"max error {run.max_error_m:.4f} m"
+    assert run.final_error_m < FINAL_ERROR_M, f"final error {run.final_error_m:.5f} m"
+    u = run.inputs
+    if plan.drive == "unicycle":
+        assert np.all(np.abs(u[:, 0]) <= scene.robot.max_speed + 1e-6)
+    else:
+        assert np.all(np.hypot(u[:, 0], u[:, 1]) <= scene.robot.max_speed + 1e-5)
+    assert np.all(np.abs(u[:, -1]) <= scene.robot.max_turn_rate + 1e-6)
+
+
+@pytest.mark.parametrize("sign", [1.0, -1.0])
+@pytest.mark.parametrize("name", EXAMPLES)
+def test_recovers_from_initial_offset(solved, name, sign):
+    scene, plan = solved(name)
+    offset = tuple(sign * v for v in OFFSET)
+    run = kinematic_closed_loop(BaseTracker(plan, settings_for(scene, solver="rti")), offset)
+    assert run.failures == 0
+    err_3s = run.error_m[np.searchsorted(run.t, 3.0)]
+    assert err_3s < 0.10, f"error {err_3s:.3f} m at 3 s"
+    assert run.error_m[run.t >= 10.0].max() < 0.02
+    assert run.final_error_m < 0.002
+
+    # the same start with the plan's inputs replayed open loop stays off by the offset
+    vf, vl = plan.body_velocity
+    pose = np.array([plan.x[0], plan.y[0], plan.theta_base[0]]) + offset
+    for k in range(np.searchsorted(plan.t, 3.0)):
+        dt, om = plan.dt[k], plan.controls["omega_base"][k]
+        dx, dy = arc_displacement(pose[2], om, vf[k], vl[k], dt)
+        pose = pose + np.array([dx, dy, om * dt])
+    open_loop = math.hypot(pose[0] - plan.x[k + 1], pose[1] - plan.y[k + 1])
+    assert open_loop > 3.0 * err_3s
+
+
+def test_fatrop_and_ipopt_agree_on_the_same_problem(solved):
+    scene, plan = solved("push-left")
+    pose = (plan.x[10] + 0.05, plan.y[10] - 0.08, plan.theta_base[10] + 0.2)
+    t = float(plan.t[10])
+    u = {}
+    for solver in ("fatrop", "ipopt"):
+        u[solver], info = BaseTracker(plan, settings_for(scene, solver=solver)).step(t, pose)
+        assert info.success, info.status
+    np.testing.assert_allclose(u["fatrop"], u["ipopt"], atol=1e-4)
+    # iterated to convergence, the single-shooting Gauss-Newton QPs reach the same optimum
+    rti = BaseTracker(plan, settings_for(scene, solver="rti", rti_iterations=30))
+    u_rti, info = rti.step(t, pose)
+    assert info.success, info.status
+    np.testing.assert_allclose(u_rti, u["ipopt"], atol=1e-4)
+
+
+def test_omni_backends_agree_with_speed_limit_active(solved):
+    scene, plan = solved("pull-omni")
+    k = int(np.argmax(np.hypot(plan.controls["vx"], plan.controls["vy"])))
+    pose = (plan.x[k] - 0.2, plan.y[k] + 0.1, plan.theta_base[k])  # behind: wants full speed
+    u = {}
+    for solver, extra in (("fatrop", {}), ("ipopt", {}), ("rti", {"rti_iterations": 30})):
+        tracker = BaseTracker(plan, settings_for(scene, solver=solver, **extra))
+        u[solver], info = tracker.step(float(plan.t[k]), pose)
+        assert info.success, (solver, info.status)
+    assert math.hypot(u["ipopt"][0], u["ipopt"][1]) == pytest.approx(scene.robot.max_speed, 1e-4)
+    np.testing.assert_allclose(u["fatrop"], u["ipopt"], atol=1e-4)
+    np.testing.assert_allclose(u["rti"], u["ipopt"], atol=1e-4)
+
+
+def _fd_jacobian(fn: ca.Function, w: np.ndarray, p: np.ndarray, h: float = 1e-6) -> np.ndarray:
+    cols = []
+    for i in range(len(w)):
+        e = np.zeros_like(w)
+        e[i] = h
+        hi = np.asarray(fn(w + e, p)).ravel()
+        lo = np.asarray(fn(w - e, p)).ravel()
+        cols.append((hi - lo) / (2 * h))
+    return np.column_stack(cols)
+
+
+@pytest.mark.parametrize("solver", ["fatrop", "rti"])
+@pytest.mark.parametrize("name", ["push-left", "pull-omni"])
+def test_cost_and_constraint_jacobians_match_finite_differences(solved, name, solver):
+    scene, plan = solved(name)
+    tracker = BaseTracker(plan, settings_for(scene, solver=solver, horizon=4))
+    f, g = tracker.nlp_functions()
+    rng = np.random.default_rng(3)
+    times = 5.0 + tracker.dt * np.arange(tracker.H + 1)
+    ref_pose, ref_u = reference(plan, times)
+    p = np.concatenate([ref_pose[0], ref_u[0], ref_pose.ravel(), ref_u[:-1].ravel()])
+    for turn in (0.7, 1e-6):  # a real arc, and the series branch of sinc near omega = 0
+        w = rng.normal(scale=0.5, size=tracker.nw)
+        if solver == "rti":
+            w.reshape(tracker.H, tracker.nu)[:, -1] = turn
+        else:
+            step = tracker.nx + tracker.nu
+            for k in range(tracker.H):
+                w[k * step + tracker.nx + tracker.nu - 1] = turn
+        for fn in (f, g):
+            if fn.numel_out(0) == 0:
+                continue
+            wv, pv = fn.mx_in()
+            jac = ca.Function("J", [wv, pv], [ca.jacobian(fn(wv, pv), wv)])
+            exact = np.asarray(jac(w, p))
+            np.testing.assert_allclose(exact, _fd_jacobian(fn, w, p), rtol=1e-5, atol=1e-6)
+
+
+def test_wrapped_heading_gives_the_same_input(solved):
+    scene, plan = solved("pull-left")
+    k = 40
+    th = float(plan.theta_base[k]) + 0.1
+    inputs = []
+    for heading in (th, th + 2 * math.pi, th - 4 * math.pi):
+        tracker = BaseTracker(plan, settings_for(scene))
+        u, info = tracker.step(float(plan.t[k]), (plan.x[k], plan.y[k], heading))
+        assert info.success
+        assert info.heading_error_rad == pytest.approx(0.1, abs=1e-9)
+        inputs.append(u)
+    np.testing.assert_allclose(inputs[1], inputs[0], atol=1e-7)
+    np.testing.assert_allclose(inputs[2], inputs[0], atol=1e-7)
+
+
+def test_failed_solve_returns_fallback_and_counts(solved):
+    scene, plan = solved("push-left")
+    tracker = BaseTracker(plan, settings_for(scene, solver="ipopt", max_iterations=1))
+    t = float(plan.t[20])
+    u, info = tracker.step(t, (plan.x[20] + 0.4, plan.y[20] - 0.3, plan.theta_base[20] + 1.0))
+    assert not info.success
+    assert info.failures == tracker.failures == 1
+    _, ref_u = reference(plan, [t])
+    np.testing.assert_allclose(u, ref_u[0])  # first tick: no previous solution, feed-forward
+    u2, info2 = tracker.step(t + tracker.dt, (plan.x[20], plan.y[20], plan.theta_base[20]))
+    assert info2.failures == 2 and not info2.success
+    assert np.all(np.abs(u2) <= [scene.robot.max_speed, scene.robot.max_turn_rate])
+
+
+def test_reference_follows_the_plan_and_holds_after_it(solved):
+    _, plan = solved("push-left")
+    pose, u = reference(plan, plan.t[:-1])
+    np.testing.assert_allclose(pose, np.column_stack([plan.x, plan.y, plan.theta_base])[:-1])
+    np.testing.assert_allclose(u[:, 0], plan.controls["v"])
+    pose_mid, _ = reference(plan, plan.t[:-1] + 0.999999 * plan.dt)
+    np.testing.assert_allclose(pose_mid[:, :2], np.column_stack([plan.x, plan.y])[1:], atol=1e-5)
+    after, u_after = reference(plan, [plan.t[-1], plan.t[-1] + 5.0])
+    np.testing.assert_allclose(after, [[plan.x[-1], plan.y[-1], plan.theta_base[-1]]] * 2)
+    np.testing.assert_array_equal(u_after, 0.0)
+
+
+@pytest.mark.parametrize(
+    ("key", "value"),
+    [
+        ("rate_hz", 0.0),
+        ("rate_hz", -20.0),
+        ("rate_hz", float("nan")),
+        ("horizon", 1),
+        ("horizon", 2.5),
+        ("solver", "acados"),
+        ("max_speed", 0.0),
+        ("w_position", -1.0),
+        ("max_iterations", 0),
+    ],
+)
+def test_bad_settings_name_key_and_value(key, value):
+    with pytest.raises(TrackerError) as exc:
+        TrackerSettings(**{key: value})
+    assert f"TrackerSettings.{key} = {value!r}" in str(exc.value)
+
+
+def test_refuses_a_failed_plan(solved):
+    _, plan = solved("push-left")
+    from dataclasses import replace
+
+    with pytest.raises(TrackerError, match="status 'failed'"):
+        BaseTracker(replace(plan, status="failed"))
+
+
+def test_jit_build_is_cached_and_matches(solved, tmp_path, monkeypatch):
+    monkeypatch.setenv("DOORWAY_CACHE", str(tmp_path))
+    scene, plan = solved("push-left")
+    pose, t = (plan.x[30] + 0.03, plan.y[30], plan.theta_base[30]), float(plan.t[30])
+    u_plain, _ = BaseTracker(plan, settings_for(scene, solver="rti")).step(t, pose)
+    first = BaseTracker(plan, settings_for(scene, solver="rti", jit=True))
+    libs = sorted((tmp_path / "jit").glob("*.so"))
+    assert len(libs) == 1
+    mtime = libs[0].stat().st_mtime_ns
+    second = BaseTracker(plan, settings_for(scene, solver="rti", jit=True))
+    assert sorted((tmp_path / "jit").glob("*.so")) == libs
+    assert libs[0].stat().st_mtime_ns == mtime  # loaded, not compiled again
+    for tracker in (first, second):
+        u, info = tracker.step(t, pose)
+        assert info.success
+        np.testing.assert_allclose(u, u_plain, atol=1e-9)
