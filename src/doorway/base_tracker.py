@@ -1,4 +1,4 @@
-"""Base tracker: a nonlinear MPC that makes the mobile base follow a plan's path (paper Sec. 4).
+"""Base tracker: a nonlinear MPC that makes the mobile base follow a plan (paper, execution).
 
 At each control tick the tracker solves, from the measured pose, a short optimal-control problem
 on the base kinematics (unicycle, or omni with body-frame velocities) over ``horizon`` steps of
