@@ -15,7 +15,7 @@ from . import __version__
 from .exceptions import DoorwayError
 from .formulation import FORMULATIONS
 from .plan import Plan, PlanFileError, load_plan, save_plan
-from .scene import Scene, load_scene
+from .scene import OBJECTIVES, SOLVERS, Scene, load_scene
 
 
 def _print_plan_summary(scene: Scene, plan: Plan) -> None:
@@ -173,7 +173,7 @@ def build_parser() -> argparse.ArgumentParser:
         choices=sorted(FORMULATIONS),
         help="robust (default) or the paper-faithful baseline",
     )
-    pp.add_argument("--solver", choices=["ipopt"], help="NLP backend (default ipopt)")
+    pp.add_argument("--solver", choices=list(SOLVERS), help="NLP backend (default ipopt)")
     pp.add_argument("-v", "--verbose", action="store_true", help="show the solver's log")
     pp.set_defaults(func=cmd_plan)
 
@@ -198,7 +198,75 @@ def build_parser() -> argparse.ArgumentParser:
     )
     pd.add_argument("--formulation", choices=sorted(FORMULATIONS))
     pd.set_defaults(func=cmd_demo)
+
+    pb = sub.add_parser(
+        "bench",
+        help="plan and verify a seeded family of random scenes; exit 0 only if all verify",
+    )
+    pb.add_argument("--n", type=_positive_int, default=500, help="number of scenes (default 500)")
+    pb.add_argument("--seed", type=int, default=0, help="seed of the scene family (default 0)")
+    pb.add_argument(
+        "-o", "--output", type=Path, default=Path("doorway-bench"), help="results folder"
+    )
+    pb.add_argument(
+        "--workers", type=_positive_int, default=None, help="worker processes (default: cores)"
+    )
+    pb.add_argument(
+        "--baseline",
+        action="store_true",
+        help="also plan every scene with the paper-faithful formulation (same run)",
+    )
+    pb.add_argument("--solver", choices=list(SOLVERS), default="ipopt")
+    pb.add_argument("--objective", choices=list(OBJECTIVES), default="effort")
+    pb.set_defaults(func=cmd_bench)
     return p
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{value} must be at least 1")
+    return value
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    from .benchmark import BenchmarkSettings, run_benchmark
+
+    settings = BenchmarkSettings(
+        n=args.n,
+        seed=args.seed,
+        workers=args.workers or 0,
+        baseline=args.baseline,
+        solver=args.solver,
+        objective=args.objective,
+    )
+    tty = sys.stderr.isatty()
+
+    def progress(done: int, total: int, ok: int, elapsed: float) -> None:
+        eta = elapsed / done * (total - done)
+        bar = "#" * int(30 * done / total)
+        line = (
+            f"bench [{bar:<30}] {done}/{total} scenes, {ok} verified, "
+            f"{elapsed:.0f} s elapsed, ~{eta:.0f} s left"
+        )
+        if tty:
+            print("\r" + line, end="" if done < total else "\n", file=sys.stderr, flush=True)
+        elif done == total or done % max(1, total // 20) == 0:
+            print(line, file=sys.stderr, flush=True)
+
+    print(
+        f"doorway bench: {args.n} scenes (seed {args.seed}), solver {args.solver}"
+        f"{', with the paper baseline' if args.baseline else ''} -> {args.output}/",
+        flush=True,
+    )
+    result = run_benchmark(args.output, settings, progress)
+    print(result.files["summary"].read_text(encoding="utf-8"))
+    for name, path in result.files.items():
+        print(f"  {name}: {path}")
+    return 0 if result.all_verified else 1
 
 
 def main(argv: list[str] | None = None) -> int:

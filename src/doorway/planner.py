@@ -9,7 +9,8 @@ converges and passes :func:`doorway.verify`:
 
 The paper formulation makes one attempt (straight-line guess, IPOPT defaults), as in the paper.
 Every attempt is recorded in ``plan.solver["attempts"]`` and its time counts in
-``plan.solve_time_s``.
+``plan.solve_time_s`` (all of it — guesses, NLP numbers, solver builds, solves — except the time
+spent in the verifier, which is ``plan.solver["verify_time_s"]``).
 """
 
 from __future__ import annotations
@@ -69,6 +70,7 @@ def plan(
     out: Plan | None = None
     error: PlanningError | None = None
     seen: set[tuple] = set()
+    verify_s = 0.0  # [s] spent in the verifier (reported apart, not in solve_time_s)
     for attempt in attempts:
         ta = time.perf_counter()
         try:
@@ -88,12 +90,14 @@ def plan(
         result = solve_nlp(nlp, backend, cap, verbose, warm=attempt.warm)
         t, states, controls = nlp.unpack(result.w)
         candidate = _plan_record(scene, form, t, states, controls, result)
+        tv = time.perf_counter()
         report = verify(scene, candidate)
+        verify_s += _since(tv)
         candidate.verification = report.to_dict()
         candidate.message = _failure_message(result, report)
         if result.found and report.ok:
             candidate.status = "solved"
-        log.append(_attempt_log(attempt, result, report, _since(ta)))
+        log.append(_attempt_log(attempt, result, report, _since(ta), _since(tv)))
         out = candidate
         if candidate.status == "solved":
             break
@@ -101,7 +105,8 @@ def plan(
         assert error is not None
         out = _failed_plan(scene, form, backend, str(error))
     out.solver["attempts"] = log
-    out.solve_time_s = _since(t0)
+    out.solver["verify_time_s"] = verify_s
+    out.solve_time_s = _since(t0) - verify_s
     return out
 
 
@@ -142,7 +147,9 @@ def _failure_message(result: SolverResult, report: VerificationReport) -> str:
     return ""
 
 
-def _attempt_log(attempt: Attempt, result: SolverResult, report, seconds: float) -> dict:
+def _attempt_log(
+    attempt: Attempt, result: SolverResult, report, seconds: float, verify_s: float
+) -> dict:
     return {
         "guess_effort": attempt.guess_effort,
         "guess_seed": attempt.guess_seed,
@@ -152,6 +159,7 @@ def _attempt_log(attempt: Attempt, result: SolverResult, report, seconds: float)
         "verified": bool(report.ok),
         "build_time_s": result.build_time_s,
         "time_s": seconds,
+        "verify_time_s": verify_s,
     }
 
 

@@ -156,15 +156,23 @@ def solve_nlp(
     if bound_viol > viol:
         viol, worst_name = bound_viol, "variable bounds"
     status = stats.get("return_status", "unknown")
-    if not isinstance(status, str):  # Fatrop reports a number; CasADi's unified status is a name
-        status = str(stats.get("unified_return_status", status))
+    iterations = int(stats.get("iter_count", -1))
+    if not isinstance(status, str):  # Fatrop reports a number: 0 converged, 1 stopped early
+        if status == 0:
+            status = "SOLVER_RET_SUCCESS"
+        elif status == 1 and 0 <= iterations < max_iterations:
+            status = "Solved_To_Acceptable_Level"  # flag 1 below the iteration limit
+        elif status == 1:
+            status = "Maximum_Iterations_Exceeded"
+        else:
+            status = str(stats.get("unified_return_status", status))
     found = bool(stats.get("success", False)) or status in SUCCESS_STATUSES
     return SolverResult(
         found=bool(found and np.all(np.isfinite(w))),
         w=w,
         cost=float(sol["f"]),
         return_status=status,
-        iterations=int(stats.get("iter_count", -1)),
+        iterations=iterations,
         build_time_s=build,
         solve_time_s=t2 - t1,
         max_constraint_violation=viol,

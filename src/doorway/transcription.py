@@ -29,7 +29,13 @@ import casadi as ca
 import numpy as np
 
 from .constraints import door_clearance, manipulation_penalty
-from .formulation import GOAL_BOX, PHASE_DT_RANGE, PHASE_DT_RANGE_TIME, Formulation
+from .formulation import (
+    GOAL_BOX,
+    PHASE_DT_RANGE,
+    PHASE_DT_RANGE_TIME,
+    REACH_MARGIN,
+    Formulation,
+)
 from .initial_guess import Guess, unwrap_near
 from .model import CoupledModel
 from .scene import Scene
@@ -398,8 +404,9 @@ def build_nlp(scene: Scene, guess: Guess, form: Formulation) -> NLP:
         ubg[names == "duration"] = T
         rows = tp.reach_rows
         lbg[rows], ubg[rows] = -inf, inf
-        lbg[rows[manip_knots]] = robot.r_min**2
-        ubg[rows[manip_knots]] = robot.r_max**2
+        margin = min(REACH_MARGIN, 0.25 * (robot.r_max - robot.r_min))
+        lbg[rows[manip_knots]] = (robot.r_min + margin) ** 2
+        ubg[rows[manip_knots]] = (robot.r_max - margin) ** 2
 
     return NLP(
         template=tp,

@@ -1,0 +1,489 @@
+"""Benchmark: a seeded family of random door scenes, planned and verified in worker processes.
+
+:func:`random_scene` draws one scene from the family described in ``benchmarks/README.md``
+(push and pull, both hinge sides, any wall pose, corridor boxes and disc obstacles that leave a
+way through, unicycle and omni bases); every scene passes the ordinary scene validation and is
+written as an ordinary scene file, so any row of the results can be replayed with
+``doorway plan``. :func:`run_benchmark` plans every scene with the default planner (and, with
+``baseline=True``, with the paper-faithful formulation on the same scenes in the same run) and
+writes ``results.csv``, ``summary.md`` and ``benchmark.png``.
+"""
+
+from __future__ import annotations
+
+import csv
+import itertools
+import math
+import multiprocessing
+import os
+import sys
+import time
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .exceptions import DoorwayError, SceneError
+from .planner import plan as make_plan
+from .planner import with_planner
+from .scene import Scene, load_scene, parse_scene, write_scene
+
+STEPS = 100  # [-] horizon N of every generated scene
+BASELINE = "paper"
+
+
+@dataclass(frozen=True)
+class FamilySettings:
+    """Ranges of the scene family (see benchmarks/README.md)."""
+
+    width: tuple[float, float] = (0.80, 1.30)  # [m] door width
+    handle_fraction: tuple[float, float] = (0.70, 0.95)  # [-] handle distance / width
+    r_min: tuple[float, float] = (0.30, 0.40)  # [m] reach annulus inner radius
+    r_max: tuple[float, float] = (0.80, 1.30)  # [m] reach annulus outer radius
+    radius: tuple[float, float] = (0.25, 0.40)  # [m] base radius R
+    safety_margin: float = 0.05  # [m] d_s
+    width_slack: float = 0.05  # [m] width >= 2 (R + d_s) + this
+    swing_deg: tuple[float, float] = (85.0, 100.0)  # [deg] |open angle|
+    start_distance: tuple[float, float] = (1.2, 3.0)  # [m] start to the wall line
+    goal_distance: tuple[float, float] = (1.2, 3.0)  # [m] goal beyond the wall line
+    lateral: float = 1.0  # [m] |offset| of start and goal along the wall from the doorway centre
+    position: float = 5.0  # [m] |coordinate| of the doorway centre
+    corridor_probability: float = 0.3  # [-] chance of a [bounds] box
+    obstacles: tuple[int, int] = (0, 3)  # disc count range
+    no_obstacle_probability: float = 0.4  # [-] chance of a scene without discs
+    disc_radius: tuple[float, float] = (0.10, 0.30)  # [m]
+    omni_probability: float = 0.25  # [-]
+    max_speed: float = 0.6  # [m/s]
+    max_turn_rate: float = 1.0  # [rad/s]
+    max_door_rate: float = 0.6  # [rad/s]
+
+
+def random_scene(
+    rng: np.random.Generator, name: str, family: FamilySettings = FamilySettings()
+) -> Scene:
+    """One valid scene of the family (drawn again until the scene validation accepts it)."""
+    for _ in range(100):
+        data = _draw(rng, name, family)
+        try:
+            return parse_scene(data, source=name, default_name=name)
+        except SceneError:
+            continue
+    raise DoorwayError(f"the scene family rejected 100 draws in a row for {name}; widen it")
+
+
+def generate_scenes(n: int, seed: int, family: FamilySettings = FamilySettings()) -> list[Scene]:
+    """``n`` scenes named ``scene-0000`` ...; the same ``(n, seed)`` gives the same scenes."""
+    rng = np.random.default_rng(seed)
+    return [random_scene(rng, f"scene-{i:04d}", family) for i in range(n)]
+
+
+def _draw(rng: np.random.Generator, name: str, f: FamilySettings) -> dict[str, Any]:
+    """Draw in the doorway's frame (wall on the y axis, start at x < 0), then move rigidly."""
+    u = rng.uniform
+    radius = u(*f.radius)
+    clear = radius + f.safety_margin
+    w_lo = max(f.width[0], 2.0 * clear + f.width_slack)
+    width = u(w_lo, max(w_lo, f.width[1]))
+    r_max = u(*f.r_max)
+    r_min = u(*f.r_min)
+    handle = width * u(*f.handle_fraction)
+    hinge_low = rng.random() < 0.5  # hinge at -y (panel closed along +y) or at +y
+    hinge = np.array([0.0, -0.5 * width if hinge_low else 0.5 * width])
+    closed = 0.5 * math.pi if hinge_low else -0.5 * math.pi
+    pull = rng.random() < 0.5
+    swing = math.radians(u(*f.swing_deg))
+    # a counter-clockwise swing of a panel closed along +y moves it toward -x (the start side)
+    toward_start = 1.0 if hinge_low else -1.0
+    swing *= toward_start if pull else -toward_start
+    start = np.array([-u(*f.start_distance), u(-f.lateral, f.lateral)])
+    goal = np.array([u(*f.goal_distance), u(-f.lateral, f.lateral)])
+    h_start, h_goal = u(-math.pi, math.pi), u(-math.pi, math.pi)
+
+    discs: list[tuple[np.ndarray, float]] = []
+    n_discs = 0
+    if rng.random() >= f.no_obstacle_probability:
+        n_discs = int(rng.integers(max(1, f.obstacles[0]), f.obstacles[1] + 1))
+    route = np.array([start, [-1.0, 0.0], [0.0, 0.0], [1.0, 0.0], goal])
+    for _ in range(40):
+        if len(discs) == n_discs:
+            break
+        rd = u(*f.disc_radius)
+        c = np.array([u(-3.5, 3.5), u(-2.5, 2.5)])
+        if _is_free_for_disc(c, rd, route, hinge, width, clear, r_max, start, goal, discs):
+            discs.append((c, rd))
+
+    # rigid motion: any wall orientation and position
+    phi = u(-math.pi, math.pi)
+    shift = np.array([u(-f.position, f.position), u(-f.position, f.position)])
+    rot = np.array([[math.cos(phi), -math.sin(phi)], [math.sin(phi), math.cos(phi)]])
+
+    def move(p: np.ndarray) -> list[float]:
+        q = rot @ p + shift
+        return [float(q[0]), float(q[1])]
+
+    data: dict[str, Any] = {
+        "name": name,
+        "robot": {
+            "drive": "omni" if rng.random() < f.omni_probability else "unicycle",
+            "radius": radius,
+            "safety_margin": f.safety_margin,
+            "reach": [r_min, r_max],
+            "max_speed": f.max_speed,
+            "max_turn_rate": f.max_turn_rate,
+            "max_door_rate": f.max_door_rate,
+        },
+        "door": {
+            "hinge": move(hinge),
+            "closed_angle_deg": math.degrees(closed + phi),
+            "open_angle_deg": math.degrees(swing),
+            "width": width,
+            "handle_distance": handle,
+        },
+        "start": {"pose": [*move(start), math.degrees(h_start + phi)]},
+        "goal": {"pose": [*move(goal), math.degrees(h_goal + phi)]},
+        "planner": {"duration": _duration(start, goal, width, abs(swing), f), "steps": STEPS},
+    }
+    if discs:
+        data["obstacles"] = [{"center": move(c), "radius": r} for c, r in discs]
+    if rng.random() < f.corridor_probability:
+        far_jamb = hinge + np.array([0.0, width if hinge_low else -width])
+        pts = np.array([move(p) for p in (start, goal, hinge, far_jamb)])
+        pad = clear + max(r_max, width) + 0.6
+        lo, hi = pts.min(axis=0) - pad, pts.max(axis=0) + pad
+        data["bounds"] = {"x": [float(lo[0]), float(hi[0])], "y": [float(lo[1]), float(hi[1])]}
+    return data
+
+
+def _is_free_for_disc(c, rd, route, hinge, width, clear, r_max, start, goal, discs) -> bool:
+    """A disc may go where it leaves the doorway, its approaches and the door's room free."""
+    doorway_mid = hinge + np.array([0.0, width if hinge[1] < 0 else -width]) * 0.5
+    if np.linalg.norm(c - doorway_mid) < width + r_max + clear + rd + 0.3:
+        return False  # the room to hold the handle while the door swings, both sides
+    if abs(c[0]) < rd + 0.05:
+        return False  # on the wall line
+    for p in (start, goal):
+        if np.linalg.norm(c - p) < clear + rd + 0.4:
+            return False
+    for a, b in itertools.pairwise(route):
+        v, wv = b - a, c - a
+        t = np.clip(wv @ v / (v @ v), 0.0, 1.0)
+        if np.linalg.norm(wv - t * v) < 2.0 * clear + rd + 0.1:
+            return False  # a lane of two robot widths along the straight route stays free
+    return all(np.linalg.norm(c - o) > rd + r + 2.0 * clear + 0.1 for o, r in discs)
+
+
+def _duration(start, goal, width, swing, f: FamilySettings) -> float:
+    """A horizon T comfortably above the fastest possible traversal (multiple of 5 s, >= 20 s)."""
+    path = np.linalg.norm(start) + np.linalg.norm(goal) + 2.0 * width
+    fastest = path / f.max_speed + swing / f.max_door_rate
+    return float(max(20.0, 5.0 * math.ceil(2.0 * fastest / 5.0)))
+
+
+# ---- running --------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class BenchmarkSettings:
+    n: int = 500  # [-] scenes
+    seed: int = 0
+    workers: int = 0  # [-] worker processes; 0 = one per core
+    baseline: bool = False  # also plan every scene with the paper-faithful formulation
+    solver: str = "ipopt"
+    objective: str = "effort"  # [planner] objective written into every scene
+
+
+@dataclass
+class BenchmarkResult:
+    rows: list[dict[str, Any]]
+    settings: BenchmarkSettings
+    wall_time_s: float  # [s]
+    files: dict[str, Path] = field(default_factory=dict)
+
+    @property
+    def all_verified(self) -> bool:
+        return all(r["verified"] for r in self.rows)
+
+
+COLUMNS = (
+    "scene",
+    "door_type",
+    "drive",
+    "hinge_side",
+    "obstacles",
+    "corridor",
+    "solver",
+    "solved",
+    "verified",
+    "solve_time_s",
+    "verify_time_s",
+    "iterations",
+    "attempts",
+    "plan_duration_s",
+    "duration_lower_bound_s",
+    "duration_strict_lower_bound_s",
+    "min_clearance_m",
+    "reach_violation_m",
+    "message",
+)
+BASELINE_COLUMNS = ("solved", "verified", "solve_time_s", "iterations", "message")
+
+
+def duration_lower_bound(scene: Scene, x: np.ndarray, y: np.ndarray) -> float:
+    """Path length / v_max + |open angle| / omega_door,max [s] for a base path (x, y).
+
+    The issue's reference time. It is not a strict bound: the base keeps moving while the door
+    swings, so a plan can be faster; :func:`duration_strict_lower_bound` is one.
+    """
+    length = float(np.hypot(np.diff(x), np.diff(y)).sum())
+    return length / scene.robot.max_speed + abs(scene.door.swing) / scene.robot.max_door_rate
+
+
+def duration_strict_lower_bound(scene: Scene, x: np.ndarray, y: np.ndarray) -> float:
+    """max(path length / v_max, |open angle| / omega_door,max) [s]: no plan on (x, y) is faster."""
+    length = float(np.hypot(np.diff(x), np.diff(y)).sum())
+    return max(length / scene.robot.max_speed, abs(scene.door.swing) / scene.robot.max_door_rate)
+
+
+def run_one(path: str, solver: str = "ipopt", baseline: bool = False) -> dict[str, Any]:
+    """Plan (and verify) one scene file; one results row."""
+    scene = load_scene(path)
+    p = make_plan(scene, solver=solver)
+    ver = p.verification or {}
+    row: dict[str, Any] = {
+        "scene": scene.name,
+        "door_type": scene.door_type,
+        "drive": scene.robot.drive,
+        "hinge_side": _hinge_side(scene),
+        "obstacles": len(scene.obstacles),
+        "corridor": scene.bounds is not None,
+        "solver": solver,
+        "solved": p.solver.get("return_status") not in (None, "not_run")
+        and any(a.get("return_status") in _CONVERGED for a in p.solver.get("attempts", [])),
+        "verified": p.status == "solved",
+        "solve_time_s": p.solve_time_s,
+        "verify_time_s": p.solver.get("verify_time_s", 0.0),
+        "iterations": sum(a.get("iterations", 0) for a in p.solver.get("attempts", [])),
+        "attempts": len(p.solver.get("attempts", [])),
+        "plan_duration_s": float(p.t[-1]),
+        "duration_lower_bound_s": duration_lower_bound(scene, p.x, p.y),
+        "duration_strict_lower_bound_s": duration_strict_lower_bound(scene, p.x, p.y),
+        "min_clearance_m": ver.get("min_clearance_m"),
+        "reach_violation_m": ver.get("max_reach_violation_m"),
+        "message": p.message,
+    }
+    if baseline:
+        b = make_plan(with_planner(scene, formulation=BASELINE), solver=solver)
+        row["baseline_solved"] = b.solver.get("return_status") in _CONVERGED
+        row["baseline_verified"] = b.status == "solved"
+        row["baseline_solve_time_s"] = b.solve_time_s
+        row["baseline_iterations"] = b.solver.get("iterations", 0)
+        row["baseline_message"] = b.message
+    return row
+
+
+_CONVERGED = frozenset({"Solve_Succeeded", "Solved_To_Acceptable_Level", "SOLVER_RET_SUCCESS"})
+
+
+def _hinge_side(scene: Scene) -> str:
+    """ "left" / "right": the hinge's side of the doorway seen from the start."""
+    d = scene.door
+    ex, ey = math.cos(d.closed_angle), math.sin(d.closed_angle)
+    nx, ny = d.normal
+    # facing the wall from the start side, the robot's left is (-n rotated)
+    side = scene.start_side
+    left = (-ny * side, nx * side)
+    return "right" if ex * left[0] + ey * left[1] > 0 else "left"
+
+
+def _worker(job: tuple[str, str, bool]) -> dict[str, Any]:
+    path, solver, baseline = job
+    try:
+        return run_one(path, solver, baseline)
+    except Exception as exc:  # a crash is a failed row with its reason, never a lost row
+        name = Path(path).stem
+        return {"scene": name, "solved": False, "verified": False, "message": f"crash: {exc!r}"}
+
+
+def run_benchmark(
+    out_dir: str | Path,
+    settings: BenchmarkSettings = BenchmarkSettings(),
+    progress: Callable[[int, int, int, float], None] | None = None,
+) -> BenchmarkResult:
+    """Generate, plan and verify ``settings.n`` scenes; write the results into ``out_dir``."""
+    out = Path(out_dir)
+    scene_dir = out / "scenes"
+    scene_dir.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for scene in generate_scenes(settings.n, settings.seed):
+        if settings.objective != "effort":
+            scene = with_planner(scene, objective=settings.objective)
+        path = scene_dir / f"{scene.name}.toml"
+        write_scene(scene, path)
+        paths.append(str(path))
+    workers = settings.workers or os.cpu_count() or 1
+    jobs = [(p, settings.solver, settings.baseline) for p in paths]
+    t0 = time.perf_counter()
+    rows: list[dict[str, Any]] = []
+    ok = 0
+    for row in _map(jobs, workers):
+        rows.append(row)
+        ok += bool(row["verified"])
+        if progress:
+            progress(len(rows), len(jobs), ok, time.perf_counter() - t0)
+    wall = time.perf_counter() - t0
+    rows.sort(key=lambda r: r["scene"])
+    result = BenchmarkResult(rows, settings, wall)
+    result.files["results"] = write_csv(rows, out / "results.csv", settings.baseline)
+    result.files["summary"] = out / "summary.md"
+    result.files["summary"].write_text(summary_markdown(result), encoding="utf-8")
+    result.files["figure"] = plot_benchmark(rows, out / "benchmark.png", settings.baseline)
+    return result
+
+
+def _map(jobs: list[tuple[str, str, bool]], workers: int) -> Iterable[dict[str, Any]]:
+    if workers <= 1:
+        yield from map(_worker, jobs)
+        return
+    method = "fork" if sys.platform.startswith("linux") else "spawn"
+    with multiprocessing.get_context(method).Pool(workers) as pool:
+        yield from pool.imap_unordered(_worker, jobs, chunksize=1)
+
+
+def write_csv(rows: list[dict[str, Any]], path: Path, baseline: bool) -> Path:
+    cols = list(COLUMNS) + ([f"baseline_{c}" for c in BASELINE_COLUMNS] if baseline else [])
+    with path.open("w", newline="", encoding="utf-8") as fh:
+        wr = csv.DictWriter(fh, fieldnames=cols, extrasaction="ignore")
+        wr.writeheader()
+        for r in rows:
+            wr.writerow({c: _csv_value(r.get(c)) for c in cols})
+    return path
+
+
+def _csv_value(v: Any) -> Any:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float):
+        return "" if not math.isfinite(v) else f"{v:.6g}"
+    return "" if v is None else v
+
+
+def _times(rows: list[dict[str, Any]], key: str) -> np.ndarray:
+    return np.array([r[key] for r in rows if isinstance(r.get(key), float)], dtype=float)
+
+
+def _stats(t: np.ndarray) -> str:
+    if t.size == 0:
+        return "- | - | -"
+    p50, p95 = np.percentile(t, [50, 95])
+    return f"{1e3 * p50:.0f} | {1e3 * p95:.0f} | {1e3 * t.max():.0f}"
+
+
+def summary_markdown(result: BenchmarkResult) -> str:
+    """Success by door type and drive, time percentiles, and the ratio to the baseline."""
+    rows, st = result.rows, result.settings
+    lines = [
+        f"scenes: {len(rows)} (seed {st.seed}), solver {st.solver}, objective {st.objective}, "
+        f"wall time {result.wall_time_s:.0f} s",
+        "",
+        "| planner | subset | scenes | converged | verified | time p50 [ms] | time p95 [ms] "
+        "| time max [ms] |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    subsets: list[tuple[str, Callable[[dict], bool]]] = [
+        ("all", lambda r: True),
+        ("push", lambda r: r.get("door_type") == "push"),
+        ("pull", lambda r: r.get("door_type") == "pull"),
+        ("omni", lambda r: r.get("drive") == "omni"),
+        ("with obstacles", lambda r: bool(r.get("obstacles"))),
+        ("with corridor", lambda r: bool(r.get("corridor"))),
+    ]
+    planners = [("default", "")] + (
+        [(f"baseline ({BASELINE})", "baseline_")] if st.baseline else []
+    )
+    for label, pre in planners:
+        for sub, keep in subsets:
+            rs = [r for r in rows if keep(r)]
+            if not rs:
+                continue
+            conv = sum(bool(r.get(f"{pre}solved")) for r in rs)
+            ver = sum(bool(r.get(f"{pre}verified")) for r in rs)
+            times = _stats(_times(rs, f"{pre}solve_time_s"))
+            lines.append(
+                f"| {label} | {sub} | {len(rs)} | {conv} ({100 * conv / len(rs):.1f} %) | "
+                f"{ver} ({100 * ver / len(rs):.1f} %) | {times} |"
+            )
+    if st.baseline:
+        t, tb = _times(rows, "solve_time_s"), _times(rows, "baseline_solve_time_s")
+        if t.size and tb.size:
+            lines += [
+                "",
+                f"median speed-up over the baseline: {np.median(tb) / np.median(t):.1f}x "
+                f"(median {1e3 * np.median(tb):.0f} ms vs {1e3 * np.median(t):.0f} ms)",
+            ]
+    dur = np.array([r["plan_duration_s"] for r in rows if r.get("verified")], dtype=float)
+    lb = np.array([r["duration_lower_bound_s"] for r in rows if r.get("verified")], dtype=float)
+    if dur.size:
+        ratio = dur / np.maximum(lb, 1e-9)
+        lines += [
+            "",
+            f"plan duration / reference time (path length / v_max + |swing| / omega_door,max): "
+            f"median {np.median(ratio):.2f}, min {ratio.min():.2f}, max {ratio.max():.2f}",
+        ]
+    failed = [r for r in rows if not r.get("verified")]
+    if failed:
+        lines += ["", "failures (default planner):", ""]
+        lines += [f"- {r['scene']}: {r.get('message', '')}" for r in failed]
+    return "\n".join(lines) + "\n"
+
+
+def plot_benchmark(rows: list[dict[str, Any]], path: Path, baseline: bool) -> Path:
+    """Planning-time histogram (default vs baseline) and verified success by category."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4))
+    t = _times(rows, "solve_time_s")
+    series = [("default", t, "tab:blue")]
+    if baseline:
+        series.append((f"baseline ({BASELINE})", _times(rows, "baseline_solve_time_s"), "tab:red"))
+    allt = np.concatenate([s[1] for s in series if s[1].size]) if t.size else np.array([1e-3])
+    bins = np.logspace(np.log10(max(allt.min(), 1e-3)), np.log10(allt.max() * 1.01), 40)
+    for label, ts, color in series:
+        if ts.size:
+            ax1.hist(ts, bins=bins, alpha=0.6, label=label, color=color)
+    ax1.set_xscale("log")
+    ax1.set_xlabel("planning time per scene [s]")
+    ax1.set_ylabel("scenes")
+    ax1.legend()
+    ax1.set_title(f"{len(rows)} scenes")
+    cats = [
+        ("push", lambda r: r.get("door_type") == "push"),
+        ("pull", lambda r: r.get("door_type") == "pull"),
+        ("unicycle", lambda r: r.get("drive") == "unicycle"),
+        ("omni", lambda r: r.get("drive") == "omni"),
+        ("obstacles", lambda r: bool(r.get("obstacles"))),
+        ("corridor", lambda r: bool(r.get("corridor"))),
+    ]
+    x = np.arange(len(cats))
+    width = 0.38
+    for i, (label, pre, color) in enumerate(
+        [("default", "", "tab:blue")] + ([("baseline", "baseline_", "tab:red")] if baseline else [])
+    ):
+        rate = []
+        for _, keep in cats:
+            rs = [r for r in rows if keep(r)]
+            rate.append(100.0 * sum(bool(r.get(f"{pre}verified")) for r in rs) / max(len(rs), 1))
+        ax2.bar(x + (i - 0.5 * baseline) * width, rate, width, label=label, color=color)
+    ax2.set_xticks(x, [c[0] for c in cats])
+    ax2.set_ylabel("verified [%]")
+    ax2.set_ylim(0, 105)
+    ax2.legend(loc="lower right")
+    ax2.set_title("success by category")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

@@ -1,0 +1,114 @@
+"""The random scene family and the benchmark runner (issue: fast and never-failing planning)."""
+
+from __future__ import annotations
+
+import csv
+import math
+
+import numpy as np
+import pytest
+
+from doorway.benchmark import (
+    COLUMNS,
+    FamilySettings,
+    duration_lower_bound,
+    generate_scenes,
+    random_scene,
+)
+from doorway.cli import main
+from doorway.scene import load_scene, parse_scene, write_scene
+
+
+@pytest.fixture(scope="module")
+def family():
+    return generate_scenes(80, seed=3)
+
+
+def test_generated_scenes_pass_validation_and_round_trip(family, tmp_path):
+    for scene in family[:25]:
+        again = parse_scene(scene.to_toml_dict(), source=scene.name)  # validation runs again
+        assert again == scene
+        path = tmp_path / f"{scene.name}.toml"
+        write_scene(scene, path)
+        assert load_scene(path) == scene
+
+
+def test_generator_is_seeded():
+    a, b = generate_scenes(5, seed=11), generate_scenes(5, seed=11)
+    c = generate_scenes(5, seed=12)
+    assert a == b
+    assert a != c
+
+
+def test_family_covers_the_categories_the_issue_names(family):
+    f = FamilySettings()
+    types = {s.door_type for s in family}
+    assert types == {"push", "pull"}
+    assert {s.robot.drive for s in family} == {"unicycle", "omni"}
+    assert any(s.bounds is not None for s in family)
+    assert any(s.bounds is None for s in family)
+    assert {len(s.obstacles) for s in family} >= {0, 1, 2, 3}
+    # both hinge sides: the hinge left or right of the doorway as seen from the start
+    sides = set()
+    for s in family:
+        d = s.door
+        to_start = np.array([s.start.x, s.start.y]) - np.array(d.hinge)
+        along = np.array([math.cos(d.closed_angle), math.sin(d.closed_angle)])
+        sides.add(np.sign(along[0] * to_start[1] - along[1] * to_start[0]))
+    assert sides == {-1.0, 1.0}
+    for s in family:
+        r = s.robot
+        assert f.width[0] - 1e-9 <= s.door.width <= f.width[1] + 1e-9
+        assert s.door.width >= 2 * (r.radius + r.safety_margin) + f.width_slack - 1e-9
+        frac = s.door.handle_distance / s.door.width
+        assert f.handle_fraction[0] - 1e-9 <= frac <= f.handle_fraction[1] + 1e-9
+        assert f.radius[0] <= r.radius <= f.radius[1]
+        assert f.r_min[0] <= r.r_min <= f.r_min[1] and f.r_max[0] <= r.r_max <= f.r_max[1]
+        assert s.planner.steps == 100
+        d_start = abs(s.side_of_wall((s.start.x, s.start.y)))
+        d_goal = abs(s.side_of_wall((s.goal.x, s.goal.y)))
+        assert f.start_distance[0] - 1e-9 <= d_start <= f.start_distance[1] + 1e-9
+        assert f.goal_distance[0] - 1e-9 <= d_goal <= f.goal_distance[1] + 1e-9
+
+
+def test_discs_leave_the_straight_lane_through_the_doorway_free(family):
+    for s in family:
+        mid = np.array(s.door.hinge) + 0.5 * s.door.width * np.array(
+            [math.cos(s.door.closed_angle), math.sin(s.door.closed_angle)]
+        )
+        clear = s.robot.radius + s.robot.safety_margin
+        for o in s.obstacles:
+            assert np.linalg.norm(np.array(o.center) - mid) > s.door.width + clear + o.radius
+
+
+def test_a_family_that_cannot_be_valid_is_reported():
+    impossible = FamilySettings(width=(0.5, 0.5), width_slack=-10.0, radius=(0.4, 0.4))
+    with pytest.raises(Exception, match="rejected 100 draws"):
+        random_scene(np.random.default_rng(0), "x", impossible)
+
+
+def test_small_benchmark_verifies_every_scene(tmp_path, capsys):
+    out = tmp_path / "bench"
+    code = main(["bench", "--n", "20", "--seed", "0", "-o", str(out), "--workers", "2"])
+    text = capsys.readouterr()
+    assert code == 0, text.out + text.err
+    with (out / "results.csv").open() as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == 20
+    assert set(COLUMNS) <= set(rows[0])
+    assert all(r["verified"] == "true" and r["solved"] == "true" for r in rows)
+    for r in rows:
+        assert float(r["plan_duration_s"]) >= float(r["duration_strict_lower_bound_s"])
+        assert float(r["min_clearance_m"]) >= -0.002
+        assert float(r["reach_violation_m"]) <= 0.001
+        scene = load_scene(out / "scenes" / f"{r['scene']}.toml")  # replayable files
+        assert scene.door_type == r["door_type"]
+    assert (out / "benchmark.png").stat().st_size > 10_000
+    assert "| default | all | 20 |" in (out / "summary.md").read_text()
+
+
+def test_duration_lower_bound_is_path_over_speed_plus_swing_over_door_rate(examples_dir):
+    scene = load_scene(examples_dir / "push-left.toml")
+    x, y = np.array([0.0, 3.0, 3.0]), np.array([0.0, 0.0, 4.0])
+    expected = 7.0 / scene.robot.max_speed + abs(scene.door.swing) / scene.robot.max_door_rate
+    assert duration_lower_bound(scene, x, y) == pytest.approx(expected)

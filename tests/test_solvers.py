@@ -1,0 +1,108 @@
+"""Solver backends, the per-structure template cache, and the time objective."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from doorway import solvers
+from doorway.formulation import ROBUST
+from doorway.initial_guess import three_phase_guess
+from doorway.planner import plan, with_planner
+from doorway.scene import load_scene
+from doorway.transcription import build_nlp, structure_of, template
+
+
+@pytest.mark.skipif("fatrop" not in solvers.BACKENDS, reason="casadi without Fatrop")
+@pytest.mark.parametrize("name", ["push-left", "pull-left", "pull-omni"])
+def test_ipopt_and_fatrop_agree_on_the_same_nlp(examples_dir, name):
+    scene = load_scene(examples_dir / f"{name}.toml")
+    nlp = build_nlp(scene, three_phase_guess(scene), ROBUST)
+    a = solvers.solve_nlp(nlp, "ipopt")
+    b = solvers.solve_nlp(nlp, "fatrop")
+    assert a.found and b.found, (a.return_status, b.return_status)
+    assert b.cost == pytest.approx(a.cost, rel=1e-4)
+    _, sa, _ = nlp.unpack(a.w)
+    _, sb, _ = nlp.unpack(b.w)
+    assert np.max(np.abs(sa[:, :2] - sb[:, :2])) < 5e-3  # same base path to millimetres
+
+
+def test_scenes_of_one_structure_share_the_template_and_the_built_solver(examples_dir):
+    left = load_scene(examples_dir / "push-left.toml")
+    right = load_scene(examples_dir / "push-right.toml")
+    assert structure_of(left, ROBUST) == structure_of(right, ROBUST)
+    assert template(structure_of(left, ROBUST)) is template(structure_of(right, ROBUST))
+    plan(left)
+    again = plan(right)
+    assert again.status == "solved"
+    assert again.solver["attempts"][0]["build_time_s"] == 0.0  # nothing built for this scene
+
+
+def test_a_different_obstacle_count_is_another_structure(examples_dir):
+    from dataclasses import replace
+
+    from doorway.scene import Obstacle
+
+    scene = load_scene(examples_dir / "push-left.toml")
+    other = replace(scene, obstacles=(Obstacle((-1.5, 1.2), 0.1),))
+    assert structure_of(scene, ROBUST) != structure_of(other, ROBUST)
+    tp = template(structure_of(other, ROBUST))
+    assert tp.g_names.count("clearance") == 4 * scene.planner.steps  # door, 2 walls, 1 disc
+
+
+def test_parameters_carry_the_scene_so_one_template_plans_a_moved_scene(examples_dir):
+    scene = load_scene(examples_dir / "pull-left.toml")
+    moved = scene.transformed(0.7, (3.0, -2.0))
+    p0, p1 = plan(scene), plan(moved)
+    assert p0.status == p1.status == "solved"
+    c, s = np.cos(0.7), np.sin(0.7)
+    x = c * p0.x - s * p0.y + 3.0
+    y = s * p0.x + c * p0.y - 2.0
+    assert np.max(np.hypot(x - p1.x, y - p1.y)) < 1e-4
+
+
+@pytest.mark.parametrize("name", ["push-left", "pull-right"])
+def test_time_objective_is_faster_and_still_verified(examples_dir, name):
+    from doorway.benchmark import duration_strict_lower_bound
+
+    scene = load_scene(examples_dir / f"{name}.toml")
+    fast = plan(with_planner(scene, objective="time"))
+    slow = plan(scene)
+    assert fast.status == slow.status == "solved", fast.message
+    assert slow.duration == pytest.approx(scene.planner.duration)
+    assert fast.duration < 0.6 * slow.duration
+    assert fast.duration >= duration_strict_lower_bound(scene, fast.x, fast.y)
+
+
+def test_time_objective_needs_the_robust_formulation(examples_dir, tmp_path):
+    from doorway.exceptions import SceneError
+
+    text = (examples_dir / "push-left.toml").read_text()
+    bad = tmp_path / "bad.toml"
+    bad.write_text(text + '\nformulation = "paper"\nobjective = "time"\n')
+    with pytest.raises(SceneError, match=r"objective = 'time' needs formulation"):
+        load_scene(bad)
+
+
+def test_unknown_backend_is_refused_with_the_choices(examples_dir):
+    from doorway.exceptions import DoorwayError
+
+    scene = load_scene(examples_dir / "push-left.toml")
+    nlp = build_nlp(scene, three_phase_guess(scene), ROBUST)
+    with pytest.raises(DoorwayError, match="choose one of ipopt"):
+        solvers.solve_nlp(nlp, "snopt")
+
+
+def test_cascade_falls_back_when_the_first_attempt_fails(examples_dir):
+    from doorway.planner import Attempt
+
+    scene = load_scene(examples_dir / "pull-left.toml")
+    starved = (Attempt(1 / 16, 0, warm=True, max_iterations=3), Attempt(1.0, 0, warm=False))
+    result = plan(scene, cascade=starved)
+    assert result.status == "solved"
+    first, second = result.solver["attempts"]
+    # a non-converged attempt is never returned as solved, even when its iterate happens to
+    # pass the verifier; the cascade moves on to the next attempt
+    assert first["return_status"] == "Maximum_Iterations_Exceeded"
+    assert second["verified"] and second["return_status"] == "Solve_Succeeded"
+    assert result.solver["return_status"] == "Solve_Succeeded"
