@@ -18,7 +18,11 @@ from pathlib import Path
 from doorway import load_scene, plan
 from doorway.cli import example_scenes
 from doorway.formulation import ABLATIONS
-from doorway.planner import with_planner
+from doorway.planner import Attempt, with_planner
+
+# one attempt per formulation (the thorough guess, IPOPT's default start), so the table compares
+# formulations, not the planner's fallback cascade
+SINGLE = (Attempt(guess_effort=1.0, guess_seed=0, warm=False),)
 
 
 def cpu_name() -> str:
@@ -42,7 +46,7 @@ def main() -> None:
         scene = with_planner(load_scene(path), max_iterations=args.max_iterations)
         for name in args.variants.split(","):
             t0 = time.perf_counter()
-            result = plan(scene, formulation=ABLATIONS[name])
+            result = plan(scene, formulation=ABLATIONS[name], cascade=SINGLE)
             wall = time.perf_counter() - t0
             v = result.verification or {}
             failed = [k for k, c in (v.get("checks") or {}).items() if not c["ok"]]
