@@ -177,7 +177,9 @@ def test_reference_follows_the_plan_and_holds_after_it(solved):
     pose_mid, _ = reference(plan, plan.t[:-1] + 0.999999 * plan.dt)
     np.testing.assert_allclose(pose_mid[:, :2], np.column_stack([plan.x, plan.y])[1:], atol=1e-5)
     after, u_after = reference(plan, [plan.t[-1], plan.t[-1] + 5.0])
-    np.testing.assert_allclose(after, [[plan.x[-1], plan.y[-1], plan.theta_base[-1]]] * 2)
+    np.testing.assert_allclose(
+        after, [[plan.x[-1], plan.y[-1], plan.theta_base[-1]]] * 2, rtol=0, atol=1e-9
+    )
     np.testing.assert_array_equal(u_after, 0.0)
 
 

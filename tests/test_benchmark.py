@@ -24,13 +24,29 @@ def family():
     return generate_scenes(80, seed=3)
 
 
+def _numbers(scene) -> np.ndarray:
+    def walk(v):
+        if isinstance(v, dict):
+            for k in sorted(v):
+                yield from walk(v[k])
+        elif isinstance(v, list):
+            for x in v:
+                yield from walk(x)
+        elif isinstance(v, (int, float)) and not isinstance(v, bool):
+            yield float(v)
+
+    return np.array(list(walk(scene.to_toml_dict())))
+
+
 def test_generated_scenes_pass_validation_and_round_trip(family, tmp_path):
     for scene in family[:25]:
         again = parse_scene(scene.to_toml_dict(), source=scene.name)  # validation runs again
-        assert again == scene
         path = tmp_path / f"{scene.name}.toml"
         write_scene(scene, path)
-        assert load_scene(path) == scene
+        back = load_scene(path)
+        for other in (again, back):  # equal up to the degree <-> radian round trip
+            assert other.door_type == scene.door_type and other.robot == scene.robot
+            np.testing.assert_allclose(_numbers(other), _numbers(scene), rtol=1e-12, atol=1e-12)
 
 
 def test_generator_is_seeded():

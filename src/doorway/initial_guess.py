@@ -15,6 +15,7 @@ The three-phase guess (approach, manipulate, exit) is what makes pull doors solv
 from __future__ import annotations
 
 import heapq
+import itertools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -122,13 +123,24 @@ def three_phase_guess(scene: Scene, effort: float = 1.0, seed: int = 0) -> Guess
 
     n, T = scene.planner.steps, scene.planner.duration
     frac = NOMINAL_SPEED_FRACTION
-    t_app = _length(approach) / (frac * robot.max_speed)
-    t_man = max(
-        abs(door.swing) / (frac * robot.max_door_rate),
-        _length(arc[:, :2]) / (frac * robot.max_speed),
+    v_nom, w_nom = frac * robot.max_speed, frac * robot.max_turn_rate
+    unicycle = robot.drive == "unicycle"
+    # headings in the door's frame (world heading - phi), so the guess moves with the scene
+    h_start = world.start.heading - phi
+    h_goal = unwrap_near(world.goal.heading - phi, h_start)
+    s_man = np.linspace(0.0, 1.0, 2 * len(arc))
+    arc_s = np.linspace(0.0, 1.0, len(arc))
+    arc_fine = np.column_stack(
+        [np.interp(s_man, arc_s, arc[:, 0]), np.interp(s_man, arc_s, arc[:, 1])]
     )
-    t_exit = _length(exit_path) / (frac * robot.max_speed)
-    need = (t_app + t_man + t_exit) * frac
+    app_heads = _segment_headings(approach, h_start)
+    man_heads = _path_headings(arc_fine, app_heads[-1] if app_heads.size else h_start)
+    exit_heads = _segment_headings(exit_path, man_heads[-1])
+    t_app = _drive_time(approach, h_start, app_heads, man_heads[0], v_nom, w_nom, unicycle)
+    t_man = max(abs(door.swing) / (frac * robot.max_door_rate), _length(arc[:, :2]) / v_nom)
+    t_exit = _drive_time(exit_path, man_heads[-1], exit_heads, h_goal, v_nom, w_nom, unicycle)
+    # at full speed, without the guess's turns in place (the optimiser turns while driving)
+    need = (_length(approach) / v_nom + t_man + _length(exit_path) / v_nom) * frac
     if need > T:
         raise PlanningError(
             f"the door needs at least about {need:.1f} s at full speed but [planner] duration = "
@@ -139,15 +151,28 @@ def three_phase_guess(scene: Scene, effort: float = 1.0, seed: int = 0) -> Guess
     counts[int(np.argmax(counts))] += n - counts.sum()
     n_app, n_man, n_exit = (int(c) for c in counts)
 
-    pts_app = _resample(approach, n_app + 1)
-    pts_exit = _resample(exit_path, n_exit + 1)
     s = np.linspace(0.0, 1.0, n_man + 1)
-    arc_s = np.linspace(0.0, 1.0, len(arc))
     pts_man = np.column_stack([np.interp(s, arc_s, arc[:, 0]), np.interp(s, arc_s, arc[:, 1])])
     door_man = door.closed_angle + s * door.swing
+    if unicycle:
+        # drive straight and turn in place: knots that a unicycle can actually connect
+        head_man = _path_headings(pts_man, man_heads[0])
+        rates = (v_nom, w_nom)
+        pts_app, head_app = _drive_and_turn(approach, h_start, app_heads, head_man[0], n_app, rates)
+        pts_exit, head_exit = _drive_and_turn(
+            exit_path, head_man[-1], exit_heads, h_goal, n_exit, rates
+        )
+    else:
+        pts_app, pts_exit = _resample(approach, n_app + 1), _resample(exit_path, n_exit + 1)
+        heads = h_start + np.linspace(0.0, 1.0, n + 1) * (h_goal - h_start)
+        head_app, head_man, head_exit = np.split(heads, [n_app + 1, n_app + n_man + 1])
+        head_man = np.concatenate([[head_app[-1]], head_man])
+        head_exit = np.concatenate([[head_man[-1]], head_exit])
 
     xy = rotate(np.vstack([pts_app, pts_man[1:], pts_exit[1:]]), phi) + hinge
     xy[0] = (world.start.x, world.start.y)
+    heading = np.concatenate([head_app, head_man[1:], head_exit[1:]]) + phi
+    heading[0] = world.start.heading
     door = world.door
     theta_door = np.concatenate(
         [
@@ -157,10 +182,91 @@ def three_phase_guess(scene: Scene, effort: float = 1.0, seed: int = 0) -> Guess
         ]
     )
     scene = world
-    heading = _headings(scene, xy)
     states = np.column_stack([xy, heading, theta_door])
     t = np.linspace(0.0, T, n + 1)
     return Guess(states, _controls_from_states(scene, states, t), t, (n_app, n_man, n_exit))
+
+
+def _segment_headings(poly: np.ndarray, h0: float) -> np.ndarray:
+    """Heading of each non-empty segment, driving forward or in reverse, whichever turns less."""
+    out = []
+    prev = h0
+    for d in np.diff(poly, axis=0):
+        if np.hypot(d[0], d[1]) < 1e-9:
+            continue
+        fwd = math.atan2(d[1], d[0])
+        cands = (unwrap_near(fwd, prev), unwrap_near(fwd + math.pi, prev))
+        prev = min(cands, key=lambda h: abs(h - prev))
+        out.append(prev)
+    return np.array(out)
+
+
+def _path_headings(pts: np.ndarray, h0: float) -> np.ndarray:
+    """A heading per point of a finely sampled path (forward or reverse, whichever turns less)."""
+    heads = np.empty(len(pts))
+    prev = h0
+    for k in range(len(pts)):
+        d = pts[k + 1] - pts[k] if k + 1 < len(pts) else pts[k] - pts[k - 1]
+        if np.hypot(d[0], d[1]) > 1e-9:
+            fwd = math.atan2(d[1], d[0])
+            cands = (unwrap_near(fwd, prev), unwrap_near(fwd + math.pi, prev))
+            prev = min(cands, key=lambda h: abs(h - prev))
+        heads[k] = prev
+    return heads
+
+
+def _drive_pieces(poly, h0, heads, h1) -> list[tuple[str, np.ndarray, np.ndarray, float, float]]:
+    """(kind, p_from, p_to, h_from, h_to) pieces: turn to each segment's heading, then drive."""
+    segs = [(a, b) for a, b in itertools.pairwise(poly) if np.hypot(*(b - a)) >= 1e-9]
+    pieces = []
+    h = h0
+    for (a, b), hs in zip(segs, heads, strict=True):
+        pieces.append(("turn", a, a, h, hs))
+        pieces.append(("drive", a, b, hs, hs))
+        h = hs
+    end = poly[-1]
+    pieces.append(("turn", end, end, h, unwrap_near(h1, h)))
+    return pieces
+
+
+def _drive_time(poly, h0, heads, h1, v: float, w: float, unicycle: bool) -> float:
+    """Time to follow ``poly`` [s], turning in place at its corners when ``unicycle``."""
+    if not unicycle:
+        return _length(poly) / v
+    total = 0.0
+    for kind, a, b, ha, hb in _drive_pieces(poly, h0, heads, h1):
+        total += np.hypot(*(b - a)) / v if kind == "drive" else abs(hb - ha) / w
+    return total
+
+
+def _drive_and_turn(
+    poly, h0, heads, h1, n: int, rates: tuple[float, float]
+) -> tuple[np.ndarray, np.ndarray]:
+    """``n + 1`` knots (positions, headings) that turn in place and drive straight along ``poly``.
+
+    Knot j sits at the fraction j/n of the pieces' total nominal time (``rates`` = nominal
+    speed [m/s] and turn rate [rad/s]), so a unicycle with constant input per step connects them.
+    """
+    v, w = rates
+    pieces = _drive_pieces(poly, h0, heads, h1)
+    cost = np.array(
+        [np.hypot(*(b - a)) / v if k == "drive" else abs(hb - ha) / w for k, a, b, ha, hb in pieces]
+    )
+    total = float(cost.sum())
+    xy = np.empty((n + 1, 2))
+    th = np.empty(n + 1)
+    if total <= 1e-12:
+        xy[:] = poly[-1]
+        th[:] = h0
+        return xy, th
+    edges = np.concatenate([[0.0], np.cumsum(cost)])
+    for j, tau in enumerate(np.linspace(0.0, total, n + 1)):
+        i = int(np.clip(np.searchsorted(edges, tau, side="right") - 1, 0, len(pieces) - 1))
+        _, a, b, ha, hb = pieces[i]
+        f = 0.0 if cost[i] <= 0.0 else min(1.0, (tau - edges[i]) / cost[i])
+        xy[j] = a + f * (b - a)
+        th[j] = ha + f * (hb - ha)
+    return xy, th
 
 
 # ---- pieces --------------------------------------------------------------------------------
@@ -421,25 +527,6 @@ def _resample(poly: np.ndarray, count: int) -> np.ndarray:
     s = 0.5 - 0.5 * np.cos(np.linspace(0.0, np.pi, count))
     target = s * cum[-1]
     return np.column_stack([np.interp(target, cum, poly[:, 0]), np.interp(target, cum, poly[:, 1])])
-
-
-def _headings(scene: Scene, xy: np.ndarray) -> np.ndarray:
-    """Heading per knot: along the motion (forward or reversed, whichever turns less)."""
-    n1 = len(xy)
-    heading = np.empty(n1)
-    heading[0] = scene.start.heading
-    if scene.robot.drive == "omni":
-        goal = unwrap_near(scene.goal.heading, scene.start.heading)
-        return scene.start.heading + np.linspace(0.0, 1.0, n1) * (goal - scene.start.heading)
-    for k in range(1, n1):
-        step = xy[min(k, n1 - 1)] - xy[k - 1]
-        if np.linalg.norm(step) < 1e-6:
-            heading[k] = heading[k - 1]
-            continue
-        fwd = math.atan2(step[1], step[0])
-        cands = [unwrap_near(fwd, heading[k - 1]), unwrap_near(fwd + math.pi, heading[k - 1])]
-        heading[k] = min(cands, key=lambda h: abs(h - heading[k - 1]))
-    return heading
 
 
 def unwrap_near(angle: float, reference: float) -> float:
