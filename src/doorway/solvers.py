@@ -18,7 +18,7 @@ import casadi as ca
 import numpy as np
 
 from .exceptions import DoorwayError
-from .transcription import NLP, Template
+from .transcription import NLP, Structure, Template
 
 SUCCESS_STATUSES = frozenset(
     {"Solve_Succeeded", "Solved_To_Acceptable_Level", "SOLVER_RET_SUCCESS"}
@@ -107,12 +107,12 @@ _OPTIONS: dict[str, Callable[[Template, SolverOptions], dict[str, Any]]] = {
     "fatrop": _fatrop_options,
 }
 BACKENDS: tuple[str, ...] = tuple(name for name in _OPTIONS if ca.has_nlpsol(name))
-_CACHE: dict[tuple[int, str, SolverOptions], ca.Function] = {}
+_CACHE: dict[tuple[Structure, str, SolverOptions], ca.Function] = {}
 
 
 def solver_for(tp: Template, backend: str, options: SolverOptions) -> tuple[ca.Function, float]:
     """The built solver of ``tp`` for ``backend`` and the build time it cost now [s]."""
-    key = (id(tp), backend, options)
+    key = (tp.structure, backend, options)
     if key in _CACHE:
         return _CACHE[key], 0.0
     t0 = time.perf_counter()
