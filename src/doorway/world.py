@@ -1,0 +1,304 @@
+"""World: the MuJoCo model of a scene (floor, walls, door on its hinge, obstacles) with the robot.
+
+Built from the same :class:`~doorway.scene.Scene` the planner reads, so the physics sees exactly
+the planned geometry: the two wall segments as boxes, the door panel as a box on a hinge joint
+(damping, dry friction, optional closer spring), a handle on each face, a frame around the
+doorway, and each disc obstacle as a cylinder. The robot comes from :mod:`doorway.manipulator`.
+
+Contact bits: environment geoms (class ``env``) collide only with robot geoms (classes ``robot``
+and ``gripper``); robot geoms do not collide with each other (the IK keeps the arm off the base)
+and environment geoms not with each other. The gripper never collides with the handle: the
+grasp is the ``grasp`` equality (a ``connect`` between the grip site and the handle's grasp
+site), switched on with ``data.eq_active`` by the simulation when they are close.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .exceptions import DoorwayError
+from .manipulator import ARM_JOINTS, GRIP_FRAME, HUSKY_UR10, Manipulator, robot_actuators_mjcf
+from .manipulator import robot_mjcf as _robot_mjcf
+from .scene import Scene
+
+
+@dataclass(frozen=True)
+class WorldSettings:
+    """Physical properties of the simulated world that the scene file does not hold."""
+
+    timestep: float = 0.002  # [s] MuJoCo integration step
+    wall_thickness: float = 0.10  # [m]
+    wall_height: float = 2.2  # [m]
+    door_height: float = 2.0  # [m] panel height
+    door_thickness: float = 0.04  # [m]
+    door_mass: float = 20.0  # [kg]
+    hinge_damping: float = 2.0  # [N m s/rad]
+    hinge_friction: float = 1.0  # [N m] dry friction (MuJoCo frictionloss)
+    closer_stiffness: float = 0.0  # [N m/rad] door-closer spring towards closed; 0: none
+    handle_height: float = 1.0  # [m] above the floor
+    handle_offset: float = 0.07  # [m] bar axis to the panel's mid-plane
+    obstacle_height: float = 1.0  # [m]
+
+
+class World:
+    """A compiled MuJoCo model and data for one scene, with named accessors.
+
+    Angles of the door are absolute world-frame panel angles like the planner's ``theta_door``.
+    """
+
+    def __init__(
+        self,
+        scene: Scene,
+        settings: WorldSettings | None = None,
+        robot: Manipulator = HUSKY_UR10,
+    ) -> None:
+        import mujoco
+
+        self.scene = scene
+        self.settings = settings or WorldSettings()
+        self.robot = robot
+        self.xml = world_mjcf(scene, self.settings, robot)
+        try:
+            self.model = mujoco.MjModel.from_xml_string(self.xml)
+        except ValueError as exc:  # a MuJoCo compile error is a bug of ours, say so
+            raise DoorwayError(
+                f"the MuJoCo model of scene {scene.name!r} did not compile: {exc}"
+            ) from exc
+        self.data = mujoco.MjData(self.model)
+        m = self.model
+        jid = {n: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, n) for n in _joint_names()}
+        self.base_qpos = np.array([m.jnt_qposadr[jid[n]] for n in ("base_x", "base_y", "base_yaw")])
+        self.base_dof = np.array([m.jnt_dofadr[jid[n]] for n in ("base_x", "base_y", "base_yaw")])
+        self.arm_qpos = np.array([m.jnt_qposadr[jid[n]] for n in ARM_JOINTS])
+        self.arm_dof = np.array([m.jnt_dofadr[jid[n]] for n in ARM_JOINTS])
+        self.door_qpos = int(m.jnt_qposadr[jid["door_hinge"]])
+        self.door_dof = int(m.jnt_dofadr[jid["door_hinge"]])
+
+        def aid(name: str) -> int:
+            return mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, name)
+
+        self.drive_act = np.array([aid(n) for n in ("drive_forward", "drive_lateral", "drive_yaw")])
+        self.arm_act = np.array([aid(n) for n in ARM_JOINTS])
+        self.grip_site = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, GRIP_FRAME)
+        self.handle_site = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "handle_grasp")
+        self.grasp_eq = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_EQUALITY, "grasp")
+        self.gripper_geoms = frozenset(
+            i for i in range(m.ngeom) if m.geom_bodyid[i] == m.body("gripper").id
+        )
+        self.handle_geoms = frozenset(
+            i for i in range(m.ngeom) if m.geom_bodyid[i] == m.body("door_handle").id
+        )
+
+    # ---- state ---------------------------------------------------------------------------
+    def set_base_pose(self, x: float, y: float, theta: float) -> None:
+        self.data.qpos[self.base_qpos] = (x, y, theta)
+
+    def base_pose(self) -> np.ndarray:
+        """(x, y, theta) of the base centre [m, m, rad]."""
+        return self.data.qpos[self.base_qpos].copy()
+
+    def base_velocity(self) -> np.ndarray:
+        """World-frame (xdot, ydot, thetadot) [m/s, m/s, rad/s]."""
+        return self.data.qvel[self.base_dof].copy()
+
+    def door_angle(self) -> float:
+        """Absolute panel angle, as the planner's theta_door [rad]."""
+        return self.scene.door.closed_angle + float(self.data.qpos[self.door_qpos])
+
+    def arm_q(self) -> np.ndarray:
+        return self.data.qpos[self.arm_qpos].copy()
+
+    def set_arm_q(self, q: np.ndarray) -> None:
+        self.data.qpos[self.arm_qpos] = q
+        self.data.ctrl[self.arm_act] = q
+
+    def grip_position(self) -> np.ndarray:
+        return self.data.site_xpos[self.grip_site].copy()
+
+    def handle_position(self) -> np.ndarray:
+        return self.data.site_xpos[self.handle_site].copy()
+
+    @property
+    def grasped(self) -> bool:
+        return bool(self.data.eq_active[self.grasp_eq])
+
+    def set_grasp(self, active: bool) -> None:
+        self.data.eq_active[self.grasp_eq] = 1 if active else 0
+
+    def handle_pose(self, door_angle: float) -> tuple[np.ndarray, np.ndarray]:
+        """World position and rotation of the grasp site when the panel is at ``door_angle``.
+
+        Computed from the scene geometry, not from the simulator, so the IK can aim at the
+        handle of any (measured or planned) door angle.
+        """
+        s = self.settings
+        side = float(self.scene.start_side)
+        c, sn = math.cos(door_angle), math.sin(door_angle)
+        along = np.array([c, sn, 0.0])
+        normal = np.array([-sn, c, 0.0])  # the panel's +y (the wall normal when closed)
+        hinge = np.array([*self.scene.door.hinge, 0.0])
+        p = hinge + self.scene.door.handle_distance * along + side * s.handle_offset * normal
+        p[2] = s.handle_height
+        R = np.column_stack([(0.0, 0.0, -1.0), side * along, -side * normal])
+        return p, R
+
+
+def _joint_names() -> tuple[str, ...]:
+    return ("base_x", "base_y", "base_yaw", *ARM_JOINTS, "door_hinge")
+
+
+def _f(v: float) -> str:
+    return repr(float(v))
+
+
+def _v(*v: float) -> str:
+    return " ".join(_f(x) for x in v)
+
+
+def _yaw_quat(a: float) -> str:
+    return _v(math.cos(a / 2), 0.0, 0.0, math.sin(a / 2))
+
+
+def _segment_box(
+    name: str, a: tuple[float, float], b: tuple[float, float], s: WorldSettings
+) -> str:
+    (ax, ay), (bx, by) = a, b
+    length = math.hypot(bx - ax, by - ay)
+    yaw = math.atan2(by - ay, bx - ax)
+    pos = _v((ax + bx) / 2, (ay + by) / 2, s.wall_height / 2)
+    size = _v(length / 2, s.wall_thickness / 2, s.wall_height / 2)
+    return (
+        f'<geom name="{name}" class="env" type="box" pos="{pos}" quat="{_yaw_quat(yaw)}" '
+        f'size="{size}" rgba="0.82 0.8 0.76 1"/>'
+    )
+
+
+def world_mjcf(
+    scene: Scene, settings: WorldSettings | None = None, robot: Manipulator = HUSKY_UR10
+) -> str:
+    """The MJCF text of ``scene`` with the robot at the origin (the simulation places it)."""
+    s = settings or WorldSettings()
+    door = scene.door
+    hx, hy = door.hinge
+    swing_lo, swing_hi = min(0.0, door.swing), max(0.0, door.swing)
+    pad = math.radians(2.0)
+    side = float(scene.start_side)
+    w = door.width
+    panel_z = s.door_height / 2 + 0.01
+    t = s.door_thickness
+    bar_half = 0.06  # [m] half length of the handle bar
+    grasp_quat = _rotation_quat(
+        np.column_stack([(0.0, 0.0, -1.0), (side, 0.0, 0.0), (0.0, -side, 0.0)])
+    )
+    center = np.array(door.hinge) + (w / 2) * np.array(door.direction(door.closed_angle))
+    walls = "\n    ".join(
+        _segment_box(f"wall_{i}", a, b, s) for i, (a, b) in enumerate(scene.wall_segments)
+    )
+    obstacles = "\n    ".join(
+        f'<geom name="obstacle_{i}" class="env" type="cylinder" '
+        f'pos="{_v(o.center[0], o.center[1], s.obstacle_height / 2)}" '
+        f'size="{_v(o.radius, s.obstacle_height / 2)}" rgba="0.55 0.3 0.3 1"/>'
+        for i, o in enumerate(scene.obstacles)
+    )
+    ex, ey = door.direction(door.closed_angle)
+    header_z = s.door_height + (s.wall_height - s.door_height) / 2
+    frame = (
+        f'<geom name="door_header" class="env" type="box" '
+        f'pos="{_v(center[0], center[1], header_z)}" quat="{_yaw_quat(door.closed_angle)}" '
+        f'size="{_v(w / 2, s.wall_thickness / 2, (s.wall_height - s.door_height) / 2)}" '
+        'rgba="0.82 0.8 0.76 1"/>'
+    )
+    for i, (px, py) in enumerate(((hx, hy), (hx + w * ex, hy + w * ey))):
+        frame += (
+            f'\n    <geom name="jamb_{i}" class="visual" type="box" '
+            f'pos="{_v(px, py, s.door_height / 2)}" quat="{_yaw_quat(door.closed_angle)}" '
+            f'size="{_v(0.02, s.wall_thickness / 2 + 0.01, s.door_height / 2)}" '
+            'rgba="0.45 0.3 0.2 1"/>'
+        )
+    extent = max(8.0, 2.0 * (scene.wall_extent + w))
+    closer = (
+        f' stiffness="{_f(s.closer_stiffness)}" springref="0"' if s.closer_stiffness > 0 else ""
+    )
+    m, hh = s.door_mass, s.door_height
+    door_inertia = _v(m * hh * hh / 12, m * (w * w + hh * hh) / 12, m * w * w / 12)
+    hoff = s.handle_offset
+    door_xml = "\n    ".join(
+        [
+            f'<body name="door" pos="{_v(hx, hy, 0.0)}" quat="{_yaw_quat(door.closed_angle)}">',
+            f'  <joint name="door_hinge" type="hinge" axis="0 0 1" '
+            f'range="{_v(swing_lo - pad, swing_hi + pad)}" damping="{_f(s.hinge_damping)}" '
+            f'frictionloss="{_f(s.hinge_friction)}"{closer}/>',
+            f'  <inertial pos="{_v(w / 2, 0, panel_z)}" mass="{_f(m)}" '
+            f'diaginertia="{door_inertia}"/>',
+            f'  <geom name="door_panel" class="env" type="box" pos="{_v(w / 2, 0, panel_z)}" '
+            f'size="{_v(w / 2 - 0.01, t / 2, hh / 2)}" rgba="0.62 0.44 0.27 1"/>',
+            f'  <body name="door_handle" pos="{_v(door.handle_distance, 0, s.handle_height)}">',
+            f'    <geom class="env" type="cylinder" pos="{_v(0, hoff, 0)}" '
+            f'size="{_v(0.013, bar_half)}" rgba="0.8 0.8 0.85 1"/>',
+            f'    <geom class="env" type="cylinder" pos="{_v(0, -hoff, 0)}" '
+            f'size="{_v(0.013, bar_half)}" rgba="0.8 0.8 0.85 1"/>',
+            f'    <geom class="visual" type="box" size="{_v(0.01, hoff, 0.01)}" '
+            f'pos="0 0 {_f(bar_half - 0.01)}" rgba="0.8 0.8 0.85 1"/>',
+            f'    <geom class="visual" type="box" size="{_v(0.01, hoff, 0.01)}" '
+            f'pos="0 0 {_f(-bar_half + 0.01)}" rgba="0.8 0.8 0.85 1"/>',
+            f'    <site name="handle_grasp" pos="{_v(0, side * hoff, 0)}" quat="{grasp_quat}" '
+            'size="0.015" rgba="0 1 0 1"/>',
+            "  </body>",
+            "</body>",
+        ]
+    )
+    light = _v(center[0], center[1], 6.0)
+    light2 = _v(center[0] - 3, center[1] - 3, 4.0)
+    return f"""<mujoco model="doorway-{scene.name}">
+  <compiler angle="radian" autolimits="true"/>
+  <option timestep="{_f(s.timestep)}" integrator="implicitfast" cone="elliptic"/>
+  <visual>
+    <global offwidth="1280" offheight="720"/>
+    <quality shadowsize="2048"/>
+  </visual>
+  <default>
+    <default class="env"><geom contype="1" conaffinity="2" friction="0.8 0.01 0.001"/></default>
+    <default class="robot"><geom contype="2" conaffinity="1"/></default>
+    <default class="gripper"><geom contype="2" conaffinity="1"/></default>
+    <default class="visual"><geom contype="0" conaffinity="0" group="2"/></default>
+  </default>
+  <asset>
+    <texture name="grid" type="2d" builtin="checker" width="512" height="512"
+             rgb1="0.72 0.74 0.76" rgb2="0.66 0.68 0.7"/>
+    <material name="floor" texture="grid" texrepeat="8 8"/>
+    <texture name="sky" type="skybox" builtin="gradient" rgb1="0.9 0.92 0.95" rgb2="0.6 0.65 0.7"
+             width="256" height="256"/>
+  </asset>
+  <worldbody>
+    <light pos="{light}" dir="0 0 -1" directional="true" diffuse="0.6 0.6 0.6"/>
+    <light pos="{light2}" dir="0.5 0.5 -0.7" diffuse="0.3 0.3 0.3"/>
+    <geom name="floor" class="env" type="plane" size="{_v(extent, extent, 0.1)}" material="floor"/>
+    {walls}
+    {frame}
+    {obstacles}
+    {door_xml}
+    {_robot_mjcf(robot)}
+  </worldbody>
+  <contact>
+    <exclude body1="gripper" body2="door_handle"/>
+  </contact>
+  <equality>
+    <connect name="grasp" site1="{GRIP_FRAME}" site2="handle_grasp" active="false"
+             solref="0.01 1"/>
+  </equality>
+  <actuator>
+    {robot_actuators_mjcf(robot)}
+  </actuator>
+</mujoco>
+"""
+
+
+def _rotation_quat(R: np.ndarray) -> str:
+    import mujoco
+
+    q = np.zeros(4)
+    mujoco.mju_mat2Quat(q, np.ascontiguousarray(R, dtype=float).reshape(9))
+    return _v(*q)
