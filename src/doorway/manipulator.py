@@ -95,8 +95,8 @@ class BaseBody:
     wheelbase: float = 0.512  # [m] front-rear wheel axle distance (drawn only)
     max_speed: float = 1.0  # [m/s]
     # velocity actuators (a stiff damper on the body velocity, a model of the wheel drive)
-    kv_linear: float = 3000.0  # [N s/m]
-    kv_yaw: float = 800.0  # [N m s/rad]
+    kv_linear: float = 10000.0  # [N s/m]
+    kv_yaw: float = 3000.0  # [N m s/rad]
     max_force: float = 1500.0  # [N]
     max_yaw_torque: float = 600.0  # [N m]
 
@@ -112,9 +112,9 @@ class Gripper:
     """A fixed two-finger gripper on the tool flange; its z axis is the approach direction."""
 
     palm_half: Vec3 = (0.035, 0.065, 0.03)  # [m] palm box half sizes
-    finger_half: Vec3 = (0.012, 0.008, 0.045)  # [m] each finger box
+    finger_half: Vec3 = (0.012, 0.008, 0.036)  # [m] each finger box
     finger_gap: float = 0.045  # [m] finger centre to tool axis (along tool y)
-    grip_depth: float = 0.125  # [m] flange to the grip point along tool z
+    grip_depth: float = 0.115  # [m] flange to the grip point along tool z
     mass: float = 0.8  # [kg]
 
 

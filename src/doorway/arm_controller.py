@@ -1,0 +1,290 @@
+"""Arm controller: differential inverse kinematics with Pink on the whole mobile manipulator.
+
+One quadratic program per control step (paper Sec. 3, eq. "Differential Inverse Kinematics"):
+
+* a base task on ``base_link`` whose target is the measured base pose (the base is driven by the
+  base tracker, not by the IK, so the IK keeps it where localisation puts it);
+* an end-effector task on the grip point whose target the simulation sets (pre-grasp pose, the
+  handle, or nothing when the arm is stowed);
+* a posture task towards a reference arm posture (regularisation, and the stow target);
+* joint position and velocity limits (UR10 numbers);
+* barriers: Pink's ``SelfCollisionBarrier`` on the arm-versus-base capsule
+  pairs of :func:`doorway.manipulator.pinocchio_models`, and :class:`WallBarrier` (below)
+  keeping points along the arm off the wall segments and the door panel.
+
+The arm part of the IK configuration is integrated from step to step; it is the joint-position
+target of the MuJoCo position servos. The base part is reset to the measured pose every step.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import pink
+import pinocchio as pin
+from pink.barriers import Barrier, SelfCollisionBarrier
+from pink.exceptions import PinkError
+from pink.limits import ConfigurationLimit, VelocityLimit
+from pink.tasks import FrameTask, PostureTask
+from qpsolvers.exceptions import QPError
+
+from .manipulator import BASE_FRAME, GRIP_FRAME, HUSKY_UR10, READY, Manipulator, pinocchio_models
+from .scene import Scene
+
+Point2 = tuple[float, float]
+
+
+@dataclass(frozen=True)
+class ArmSettings:
+    """Weights and gains of the IK problem."""
+
+    position_cost: float = 1.0  # [cost/m] end-effector position
+    orientation_cost: float = 0.3  # [cost/rad] end-effector tilt and roll about the approach
+    yaw_cost: float = 0.3  # [cost/rad] end-effector yaw about the vertical (approach angle)
+    base_cost: float = 50.0  # [cost/m] base task (target: measured pose)
+    posture_cost: float = 0.02  # [cost/rad] posture regularisation while reaching
+    stow_cost: float = 1.0  # [cost/rad] posture task when the arm is stowed
+    task_gain: float = 1.0  # [-] fraction of the task error corrected per step
+    damping: float = 1e-6  # [-] Tikhonov damping of the QP
+    self_collision_pairs: int = 3  # [-] closest arm-base pairs handed to the barrier
+    self_collision_distance: float = 0.03  # [m] least arm-base distance kept
+    wall_distance: float = 0.04  # [m] least distance from arm surfaces to walls and panel
+    barrier_gain: float = 2.0  # [-] class-K gain of the barriers
+    solver: str = "daqp"  # qpsolvers backend
+
+
+# Points along the arm kept off the walls: (frame, offset in the frame [m], capsule radius [m],
+# also kept off the door panel?). The gripper is kept off the walls but not off the panel it holds.
+_WALL_POINTS: tuple[tuple[str, tuple[float, float, float], float, bool], ...] = (
+    ("forearm_link", (0.0, 0.0, 0.045), 0.07, True),
+    ("forearm_link", (-0.29, 0.0, 0.045), 0.055, True),
+    ("wrist_1_link", (0.0, 0.0, 0.0), 0.06, True),
+    ("wrist_3_link", (0.0, 0.0, 0.0), 0.06, False),
+    ("gripper", (0.0, 0.0, 0.03), 0.07, False),
+)
+
+
+class WallBarrier(Barrier):
+    """Pink barrier h_j = (planar distance of arm point j to the nearest segment) - margin >= 0.
+
+    The segments are the two wall segments (full height) and the door panel at the last angle
+    given to :meth:`set_door_angle`; walls and panel are vertical, so the distance is planar.
+    """
+
+    def __init__(
+        self,
+        scene: Scene,
+        model,
+        margin: float,
+        gain: float,
+        half_thickness: float,
+        panel_half_thickness: float,
+    ) -> None:
+        super().__init__(dim=len(_WALL_POINTS), gain=gain, safe_displacement_gain=0.0)
+        self.walls = [(np.array(a), np.array(b)) for a, b in scene.wall_segments]
+        self.hinge = np.array(scene.door.hinge)
+        self.width = scene.door.width
+        self.margin = margin
+        self.half_thickness = half_thickness
+        self.panel_half_thickness = panel_half_thickness
+        self.frame_ids = [model.getFrameId(f) for f, _, _, _ in _WALL_POINTS]
+        self.offsets = [np.asarray(off, dtype=float) for _, off, _, _ in _WALL_POINTS]
+        self.radii = np.array([r for _, _, r, _ in _WALL_POINTS])
+        self.use_panel = np.array([panel for _, _, _, panel in _WALL_POINTS])
+        self.door_angle = scene.door.closed_angle
+        self._cache_key: tuple[int, float] | None = None
+        self._cache: tuple[np.ndarray, np.ndarray, np.ndarray] = (np.zeros(0),) * 3
+
+    def set_door_angle(self, angle: float) -> None:
+        self.door_angle = angle
+        self._Barrier__q_cache = None  # the panel moved: recompute even if q did not change
+
+    def _segments(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Segment starts (S, 2), ends (S, 2) and half thicknesses (S,); the panel is last."""
+        e = np.array([math.cos(self.door_angle), math.sin(self.door_angle)])
+        starts = np.array([a for a, _ in self.walls] + [self.hinge])
+        ends = np.array([b for _, b in self.walls] + [self.hinge + self.width * e])
+        half = np.array([self.half_thickness] * len(self.walls) + [self.panel_half_thickness])
+        return starts, ends, half
+
+    def _closest(self, configuration) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Barrier values (P,), unit planar directions away from the segments (P, 2), points."""
+        key = (id(configuration.q), self.door_angle)
+        if self._cache_key == key:
+            return self._cache
+        data = configuration.data
+        pts = np.array(
+            [
+                data.oMf[fid].translation + data.oMf[fid].rotation @ off
+                for fid, off in zip(self.frame_ids, self.offsets, strict=True)
+            ]
+        )
+        a, b, half = self._segments()
+        d = b - a  # (S, 2)
+        w = pts[:, None, :2] - a[None]  # (P, S, 2)
+        s = np.clip(np.einsum("psk,sk->ps", w, d) / np.einsum("sk,sk->s", d, d), 0.0, 1.0)
+        r = w - s[..., None] * d[None]
+        dist = np.linalg.norm(r, axis=-1)
+        h = dist - half[None] - self.radii[:, None] - self.margin
+        h = np.where(self.use_panel[:, None] | (np.arange(len(half)) < len(self.walls)), h, np.inf)
+        j = np.argmin(h, axis=1)
+        rows = np.arange(len(pts))
+        n = r[rows, j] / np.maximum(dist[rows, j], 1e-9)[:, None]
+        self._cache_key, self._cache = key, (h[rows, j], n, pts)
+        return self._cache
+
+    def compute_barrier(self, configuration) -> np.ndarray:
+        return self._closest(configuration)[0]
+
+    def compute_jacobian(self, configuration) -> np.ndarray:
+        model, data = configuration.model, configuration.data
+        _, n, pts = self._closest(configuration)
+        rows = np.empty((len(pts), model.nv))
+        for i, fid in enumerate(self.frame_ids):
+            J = pin.getFrameJacobian(model, data, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+            rx, ry, rz = pts[i] - data.oMf[fid].translation
+            # planar velocity of the point: v + w x r, first two rows
+            jx = J[0] + J[4] * rz - J[5] * ry
+            jy = J[1] + J[5] * rx - J[3] * rz
+            rows[i] = n[i, 0] * jx + n[i, 1] * jy
+        return rows
+
+
+@dataclass
+class IKStep:
+    """Outcome of one IK step."""
+
+    q_arm: np.ndarray  # [rad] integrated arm joint targets (6,)
+    ok: bool  # the QP was solved
+    solve_time_s: float  # [s] wall time of the whole step (model update, QP, integration)
+
+
+class ArmController:
+    """Pink differential IK of the Husky + UR10, one :meth:`step` per control period."""
+
+    def __init__(
+        self,
+        scene: Scene,
+        dt: float,
+        settings: ArmSettings | None = None,
+        robot: Manipulator = HUSKY_UR10,
+        wall_half_thickness: float = 0.05,
+        panel_half_thickness: float = 0.02,
+        q_arm: Sequence[float] = READY,
+    ) -> None:
+        self.settings = s = settings or ArmSettings()
+        self.dt = dt
+        self.model, self.geom = pinocchio_models(robot)
+        self.geom_data = pin.GeometryData(self.geom)
+        q = np.zeros(self.model.nq)
+        q[:3] = (scene.start.x, scene.start.y, scene.start.heading)
+        q[3:] = q_arm
+        self.q = q
+        self.configuration = pink.Configuration(
+            self.model,
+            self.model.createData(),
+            q,
+            collision_model=self.geom,
+            collision_data=self.geom_data,
+        )
+        self.ee_task = FrameTask(
+            GRIP_FRAME,
+            position_cost=s.position_cost,
+            # grip frame axes: x vertical (down), y along the panel, z the approach
+            orientation_cost=[s.yaw_cost, s.orientation_cost, s.orientation_cost],
+        )
+        self.ee_task.gain = s.task_gain
+        self.base_task = FrameTask(
+            BASE_FRAME, position_cost=s.base_cost, orientation_cost=s.base_cost
+        )
+        self.posture_task = PostureTask(cost=s.posture_cost)
+        self.posture_task.gain = s.task_gain
+        self.set_posture(np.asarray(q_arm, dtype=float))
+        self.limits = [ConfigurationLimit(self.model), VelocityLimit(self.model)]
+        self.self_collision = SelfCollisionBarrier(
+            n_collision_pairs=min(s.self_collision_pairs, len(self.geom.collisionPairs)),
+            gain=s.barrier_gain,
+            safe_displacement_gain=0.0,
+            d_min=s.self_collision_distance,
+        )
+        self.walls = WallBarrier(
+            scene,
+            self.model,
+            s.wall_distance,
+            s.barrier_gain,
+            wall_half_thickness,
+            panel_half_thickness,
+        )
+        self.reaching = False
+        self.target_position: np.ndarray | None = None
+
+    # ---- targets ---------------------------------------------------------------------------
+    def set_posture(self, q_arm: np.ndarray) -> None:
+        q = self.q.copy()
+        q[3:] = q_arm
+        self.posture_task.set_target(q)
+
+    def set_ee_target(
+        self, position: np.ndarray | None, rotation: np.ndarray | None = None
+    ) -> None:
+        """Aim the grip point at ``position`` (world) with ``rotation``; None: stow the arm."""
+        if position is None:
+            self.reaching = False
+            self.target_position = None
+            self.posture_task.cost = self.settings.stow_cost
+            return
+        self.reaching = True
+        self.target_position = np.asarray(position, dtype=float).copy()
+        self.posture_task.cost = self.settings.posture_cost
+        R = np.eye(3) if rotation is None else rotation
+        self.ee_task.set_target(pin.SE3(R, np.asarray(position, dtype=float)))
+
+    def grip_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """World pose of the grip point in the IK's configuration."""
+        T = self.configuration.get_transform_frame_to_world(GRIP_FRAME)
+        return T.translation.copy(), T.rotation.copy()
+
+    # ---- one step --------------------------------------------------------------------------
+    def step(self, base_pose: Sequence[float], door_angle: float) -> IKStep:
+        """Solve one IK step from the measured base pose and door angle; integrate the arm."""
+        t0 = time.perf_counter()
+        q = self.q.copy()
+        q[:3] = base_pose
+        self.configuration.update(q)
+        self.base_task.set_target(self.configuration.get_transform_frame_to_world(BASE_FRAME))
+        posture_target = self.posture_task.target_q
+        if posture_target is not None:
+            posture_target = posture_target.copy()
+            posture_target[:3] = q[:3]
+            self.posture_task.set_target(posture_target)
+        self.walls.set_door_angle(door_angle)
+        tasks = [self.base_task, self.posture_task]
+        if self.reaching:
+            tasks.append(self.ee_task)
+        ok = True
+        try:
+            v = pink.solve_ik(
+                self.configuration,
+                tasks,
+                self.dt,
+                solver=self.settings.solver,
+                damping=self.settings.damping,
+                limits=self.limits,
+                barriers=[self.self_collision, self.walls],
+                safety_break=False,
+            )
+        except (PinkError, QPError, ValueError):
+            ok = False
+            v = np.zeros(self.model.nv)
+        if not np.all(np.isfinite(v)):
+            ok, v = False, np.zeros(self.model.nv)
+        v[:3] = 0.0  # the base follows the tracker; the IK only moves the arm
+        self.q = pin.integrate(self.model, q, v * self.dt)
+        lo = self.model.lowerPositionLimit[3:]
+        hi = self.model.upperPositionLimit[3:]
+        self.q[3:] = np.clip(self.q[3:], lo, hi)
+        return IKStep(self.q[3:].copy(), ok, time.perf_counter() - t0)

@@ -1,0 +1,76 @@
+"""Reference: the plan's state and controls at any time, for the controllers that execute it.
+
+Between knots the base moves exactly under the interval's constant controls (the same arcs the
+verifier samples); the door angle is linear between its knots. Before ``t[0]`` the reference is
+the first knot at rest, after ``t[N]`` the last knot at rest.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .plan import Plan
+from .verify import DOOR_MOVING_TOL, arc_displacement
+
+
+@dataclass(frozen=True)
+class ReferencePoint:
+    x: float  # [m]
+    y: float  # [m]
+    theta: float  # [rad] base heading (unwrapped, as in the plan)
+    door: float  # [rad] absolute panel angle
+    forward: float  # [m/s] body-frame forward velocity of the interval (vx for omni)
+    lateral: float  # [m/s] body-frame lateral velocity (0 for a unicycle)
+    omega: float  # [rad/s] base turn rate
+    omega_door: float  # [rad/s]
+
+
+class Reference:
+    """Samples a :class:`~doorway.plan.Plan` at arbitrary times."""
+
+    def __init__(self, plan: Plan) -> None:
+        self.plan = plan
+        self.forward, self.lateral = plan.body_velocity
+        self.omega = plan.controls["omega_base"]
+        self.omega_door = plan.controls["omega_door"]
+
+    @property
+    def duration(self) -> float:
+        return self.plan.duration
+
+    def at(self, t: float) -> ReferencePoint:
+        p = self.plan
+        if t <= p.t[0] or t >= p.t[-1]:
+            k = 0 if t <= p.t[0] else -1
+            return ReferencePoint(
+                float(p.x[k]), float(p.y[k]), float(p.theta_base[k]), float(p.theta_door[k]),
+                0.0, 0.0, 0.0, 0.0,
+            )  # fmt: skip
+        k = int(np.searchsorted(p.t, t, side="right") - 1)
+        k = min(max(k, 0), p.n_steps - 1)
+        tau = t - p.t[k]
+        vf, vl, om = float(self.forward[k]), float(self.lateral[k]), float(self.omega[k])
+        dx, dy = arc_displacement(p.theta_base[k], om, vf, vl, tau)
+        frac = tau / (p.t[k + 1] - p.t[k])
+        door = p.theta_door[k] + frac * (p.theta_door[k + 1] - p.theta_door[k])
+        return ReferencePoint(
+            float(p.x[k] + dx),
+            float(p.y[k] + dy),
+            float(p.theta_base[k] + om * tau),
+            float(door),
+            vf,
+            vl,
+            om,
+            float(self.omega_door[k]),
+        )
+
+    def door_motion_window(self) -> tuple[float, float] | None:
+        """(first, last) time the plan moves the door, or None if it never does [s]."""
+        p = self.plan
+        moving = np.abs(np.diff(p.theta_door)) > DOOR_MOVING_TOL
+        if not np.any(moving):
+            return None
+        idx = np.flatnonzero(moving)
+        return float(p.t[idx[0]]), float(p.t[idx[-1] + 1])
