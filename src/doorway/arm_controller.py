@@ -61,7 +61,9 @@ class ArmSettings:
 # also kept off the door panel?). The gripper is kept off the walls but not off the panel it holds.
 _WALL_POINTS: tuple[tuple[str, tuple[float, float, float], float, bool], ...] = (
     ("forearm_link", (0.0, 0.0, 0.045), 0.07, True),
-    ("forearm_link", (-0.29, 0.0, 0.045), 0.055, True),
+    ("forearm_link", (-0.19, 0.0, 0.045), 0.055, True),
+    ("forearm_link", (-0.38, 0.0, 0.045), 0.055, True),
+    ("upper_arm_link", (-0.3, 0.0, 0.17), 0.07, True),
     ("wrist_1_link", (0.0, 0.0, 0.0), 0.06, True),
     ("wrist_3_link", (0.0, 0.0, 0.0), 0.06, False),
     ("gripper", (0.0, 0.0, 0.03), 0.07, False),
@@ -204,6 +206,9 @@ class ArmController:
         self.posture_task = PostureTask(cost=s.posture_cost)
         self.posture_task.gain = s.task_gain
         self.set_posture(np.asarray(q_arm, dtype=float))
+        # The base is driven by the base tracker, not by the IK: its joints get a (near) zero
+        # velocity limit so that neither the tasks nor the barriers can lean on base motion.
+        self.model.velocityLimit[:3] = 1e-9
         self.limits = [ConfigurationLimit(self.model), VelocityLimit(self.model)]
         self.self_collision = SelfCollisionBarrier(
             n_collision_pairs=min(s.self_collision_pairs, len(self.geom.collisionPairs)),

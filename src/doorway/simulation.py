@@ -41,6 +41,7 @@ from .scene import Scene
 from .world import World, WorldSettings
 
 TRACKERS = ("auto", "mpc", "feedforward")
+_DEBUG = None
 
 
 @dataclass(frozen=True)
@@ -59,6 +60,9 @@ class SimSettings:
     standoff: float = 0.10  # [m] pre-grasp distance back from the handle along the approach
     grasp_distance: float = 0.02  # [m] grip point to handle distance that closes the grasp
     max_door_lead: float = 0.15  # [rad] IK door target ahead of the measured door angle
+    barrier_lookahead: float = 0.0  # [s] the IK's barriers see the panel this far ahead
+    max_approach: float = 1.3  # [rad] largest turn of the grasp about the handle bar
+    approach_rate: float = 1.0  # [rad/s] how fast the grasp may turn about the bar
     backoff_time: float = 1.0  # [s] after release, the gripper backs off before tucking
     open_fraction: float = 0.8  # [-] success: least final opening, as a fraction of the swing
     goal_tolerance: float = 0.15  # [m] success: final base position to the goal
@@ -240,6 +244,7 @@ def simulate(
     max_ee_error = 0.0
     u: tuple[float, ...] = (0.0, 0.0) if plan.drive == "unicycle" else (0.0, 0.0, 0.0)
     next_tracker = 0.0
+    approach = 0.0  # [rad] turn of the grasp about the handle bar (see World.handle_pose)
     wall0 = time.perf_counter()
     for i in range(n_ctrl):
         t = i * dt_ctrl
@@ -266,7 +271,7 @@ def simulate(
             release_at = t
         if release_at is not None:
             if t - release_at < s.backoff_time:
-                p, R = world.handle_pose(door)
+                p, R = world.handle_pose(door, approach)
                 p = p - R[:, 2] * s.standoff * min(1.0, (t - release_at) / s.backoff_time)
                 arm.set_ee_target(p, R)
             else:
@@ -274,8 +279,12 @@ def simulate(
                 arm.set_ee_target(None)
         elif grasp_at is not None:
             lead = float(np.clip(ref.door - door, -s.max_door_lead, s.max_door_lead))
-            arm.set_ee_target(*world.handle_pose(door + lead))
-            panel_for_barrier = door + lead  # where the arm is taking the panel
+            wanted = world.approach_angle(door + lead, pose, s.max_approach)
+            step_max = s.approach_rate * dt_ctrl
+            approach += float(np.clip(wanted - approach, -step_max, step_max))
+            arm.set_ee_target(*world.handle_pose(door + lead, approach))
+            # the barriers see the panel where the arm is taking it, a little ahead in time
+            panel_for_barrier = door + lead + ref.omega_door * s.barrier_lookahead
         elif t >= t_grasp - s.pregrasp_time:
             p, R = world.handle_pose(door)
             back = float(np.clip((t_grasp - t) / (0.5 * s.pregrasp_time), 0.0, 1.0))
@@ -286,6 +295,8 @@ def simulate(
                 grasp_at = t
         step = arm.step(pose, panel_for_barrier)
         ik_grip = arm.grip_pose()[0]
+        if _DEBUG is not None:
+            _DEBUG(t, world, arm, door, panel_for_barrier)
         target = arm.target_position if arm.reaching else None
         ik_error = float("nan") if target is None else float(np.linalg.norm(ik_grip - target))
         ik_times.append(step.solve_time_s)

@@ -39,7 +39,7 @@ class WorldSettings:
     hinge_friction: float = 1.0  # [N m] dry friction (MuJoCo frictionloss)
     closer_stiffness: float = 0.0  # [N m/rad] door-closer spring towards closed; 0: none
     handle_height: float = 1.0  # [m] above the floor
-    handle_offset: float = 0.07  # [m] bar axis to the panel's mid-plane
+    handle_offset: float = 0.08  # [m] bar axis to the panel's mid-plane
     obstacle_height: float = 1.0  # [m]
 
 
@@ -128,9 +128,15 @@ class World:
     def set_grasp(self, active: bool) -> None:
         self.data.eq_active[self.grasp_eq] = 1 if active else 0
 
-    def handle_pose(self, door_angle: float) -> tuple[np.ndarray, np.ndarray]:
-        """World position and rotation of the grasp site when the panel is at ``door_angle``.
+    def handle_pose(
+        self, door_angle: float, approach: float = 0.0
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """World position and rotation of a grasp of the handle with the panel at ``door_angle``.
 
+        The grasp frame's z axis (the gripper's approach) points into the panel's start-side
+        face when ``approach`` is 0; a positive ``approach`` [rad] turns it about the vertical
+        bar towards the hinge (the gripper then comes from the free edge's side), a negative one
+        towards the free edge. Its x axis points down, so the fingers straddle the vertical bar.
         Computed from the scene geometry, not from the simulator, so the IK can aim at the
         handle of any (measured or planned) door angle.
         """
@@ -142,8 +148,24 @@ class World:
         hinge = np.array([*self.scene.door.hinge, 0.0])
         p = hinge + self.scene.door.handle_distance * along + side * s.handle_offset * normal
         p[2] = s.handle_height
-        R = np.column_stack([(0.0, 0.0, -1.0), side * along, -side * normal])
+        z = math.cos(approach) * (-side * normal) - math.sin(approach) * along
+        x = np.array([0.0, 0.0, -1.0])
+        R = np.column_stack([x, np.cross(z, x), z])
         return p, R
+
+    def approach_angle(self, door_angle: float, base_xy: np.ndarray, limit: float) -> float:
+        """The ``approach`` of :meth:`handle_pose` that looks from ``base_xy`` at the handle.
+
+        Clipped to [-limit, limit] [rad]: a base behind the panel's handle face (as pull plans
+        put it once the door is half open) gets a grasp from the free edge's side.
+        """
+        p, _ = self.handle_pose(door_angle)
+        side = float(self.scene.start_side)
+        c, sn = math.cos(door_angle), math.sin(door_angle)
+        into = -side * np.array([-sn, c])
+        to_hinge = -np.array([c, sn])
+        v = p[:2] - np.asarray(base_xy[:2], dtype=float)
+        return float(np.clip(math.atan2(v @ to_hinge, v @ into), -limit, limit))
 
 
 def _joint_names() -> tuple[str, ...]:
