@@ -10,11 +10,14 @@ from doorway.manipulator import READY  # noqa: E402
 from doorway.scene import load_scene  # noqa: E402
 from doorway.world import World, WorldSettings  # noqa: E402
 
+HUSKY = sorted((example_scenes()[0].parent / "husky").glob("*.toml"))
 
-@pytest.mark.parametrize("path", example_scenes(), ids=lambda p: p.stem)
-def test_example_world_steps_without_warnings(path):
+
+@pytest.mark.parametrize("shape", ["husky", "disc"])
+@pytest.mark.parametrize("path", example_scenes() + HUSKY, ids=lambda p: p.stem)
+def test_example_world_steps_without_warnings(path, shape):
     scene = load_scene(path)
-    world = World(scene, WorldSettings(closer_stiffness=5.0))
+    world = World(scene, WorldSettings(closer_stiffness=5.0, base_shape=shape))
     world.set_base_pose(scene.start.x, scene.start.y, scene.start.heading)
     world.set_arm_q(np.array(READY))
     world.data.ctrl[world.drive_act] = (0.3, 0.0, 0.2)  # drive while stepping

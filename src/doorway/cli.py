@@ -1,4 +1,4 @@
-"""Command line: a thin skin over :func:`doorway.plan`, :func:`doorway.verify` and the plotter.
+"""Command line: a thin skin over the planner, the verifier, the plotter and the simulation.
 
 Exit codes: 0 success; 1 planning or verification failed; 2 bad input (scene or plan file).
 """
@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 from importlib import resources
 from pathlib import Path
@@ -154,6 +155,110 @@ def cmd_demo(args: argparse.Namespace) -> int:
     return 1 if failures else 0
 
 
+def _has_display() -> bool:
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    if not _has_display():  # offscreen rendering needs a GL context without a window system
+        os.environ.setdefault("MUJOCO_GL", "egl")
+    try:
+        import mujoco
+        import pink  # noqa: F401
+    except ImportError as exc:
+        raise DoorwayError(
+            f"doorway simulate needs the 'sim' extra ({exc.name} is missing); "
+            "install it with: pip install 'doorway[sim]'"
+        ) from exc
+
+    from .simulation import SimSettings, simulate, write_outputs
+    from .world import WorldSettings
+
+    if args.viewer and not _has_display():
+        raise DoorwayError(
+            "--viewer needs a display (DISPLAY or WAYLAND_DISPLAY is not set); run without "
+            "--viewer to simulate headless and write the video instead"
+        )
+    if not 5.0 <= args.control_rate <= 1000.0:
+        raise DoorwayError(f"--control-rate {args.control_rate:g} must be in [5, 1000] Hz")
+    if args.noise < 0:
+        raise DoorwayError(f"--noise {args.noise:g} must be >= 0 m")
+    scene = load_scene(args.scene)
+    if args.plan is not None:
+        plan = load_plan(args.plan)
+        if plan.status != "solved":
+            print(f"note: the plan file says status {plan.status!r}", file=sys.stderr)
+    else:
+        plan = _plan_one(scene, None, None, None, None, False)
+        if plan.status != "solved":
+            print(f"doorway simulate: FAILED: planning: {plan.message}", file=sys.stderr)
+            return 1
+    settings = SimSettings(
+        control_rate_hz=args.control_rate,
+        tracker=args.tracker,
+        pose_noise=args.noise,
+        heading_noise=args.noise,
+        world=WorldSettings(base_shape=args.base_shape),
+    )
+    callback = None
+    viewer = None
+    if args.viewer:
+        import time as _time
+
+        import mujoco.viewer
+
+        start = _time.perf_counter()
+
+        def callback(t: float, world) -> None:
+            nonlocal viewer
+            if viewer is None:
+                viewer = mujoco.viewer.launch_passive(world.model, world.data)
+            viewer.sync()
+            ahead = t - (_time.perf_counter() - start)
+            if ahead > 0:
+                _time.sleep(ahead)
+
+    video = not args.no_video and args.output is not None and not args.viewer
+    print(
+        f"{scene.name}: simulating {plan.duration:.1f} s of plan + "
+        f"{settings.settle_time:g} s ({'with' if video else 'no'} video)",
+        flush=True,
+    )
+    result = simulate(scene, plan, settings, video=video, callback=callback)
+    if viewer is not None:
+        viewer.close()
+    m = result.metrics
+    print(
+        f"  {'success' if m['success'] else 'FAILED'}: door opened {m['final_door_angle_deg']:.1f}"
+        f" deg of {m['door_swing_deg']:.0f}, goal error {m['goal_error_m']:.3f} m, "
+        f"max base error {m['max_base_error_m']:.3f} m, max grip error "
+        f"{m['max_ee_error_m']:.4f} m, {m['collisions']} collisions, "
+        f"{m['solver_failures']} solver failures, tracker {m['tracker']}, "
+        f"real-time factor {m['real_time_factor']}"
+    )
+    for event in m["collision_events"][:5]:
+        print(
+            f"  contact at t = {event['t_s']:.2f} s: {event['robot']} with "
+            f"{event['environment']} for {event['duration_s']:.2f} s"
+        )
+    if args.output is not None:
+        for path in write_outputs(result, scene, args.output, settings.video_fps):
+            print(f"  wrote {path}")
+    if not m["success"]:
+        reasons = []
+        if not m["door_opened"]:
+            reasons.append(f"door opened only {m['final_door_angle_deg']:.1f} deg")
+        if m["goal_error_m"] > settings.goal_tolerance:
+            reasons.append(f"goal error {m['goal_error_m']:.3f} m > {settings.goal_tolerance} m")
+        if m["collisions"]:
+            reasons.append(f"{m['collisions']} forbidden contacts")
+        if m["grasp_time_s"] is None:
+            reasons.append("the handle was never grasped")
+        print(f"doorway simulate: FAILED: {'; '.join(reasons)}", file=sys.stderr)
+        return 1
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="doorway",
@@ -198,6 +303,37 @@ def build_parser() -> argparse.ArgumentParser:
     )
     pd.add_argument("--formulation", choices=sorted(FORMULATIONS))
     pd.set_defaults(func=cmd_demo)
+
+    ps = sub.add_parser(
+        "simulate",
+        help="execute a plan with the Husky + UR10 in MuJoCo; exit 0 only on success",
+    )
+    ps.add_argument("scene", type=Path, help="scene TOML file")
+    ps.add_argument("--plan", type=Path, help="execute this plan JSON instead of planning")
+    ps.add_argument(
+        "-o", "--output", type=Path, help="folder for metrics.json, tracking.png, video.mp4"
+    )
+    ps.add_argument("--no-video", action="store_true", help="do not render video.mp4")
+    ps.add_argument("--viewer", action="store_true", help="live MuJoCo viewer (needs a display)")
+    ps.add_argument(
+        "--tracker",
+        choices=["auto", "mpc", "feedforward"],
+        default="auto",
+        help="base tracker: the NMPC (mpc), feed-forward + P, or auto (mpc if available)",
+    )
+    ps.add_argument(
+        "--base-shape",
+        choices=["husky", "disc"],
+        default="husky",
+        help="base collision shape: the Husky's box (default) or the planner's disc",
+    )
+    ps.add_argument(
+        "--control-rate", type=float, default=50.0, help="IK and tracker rate [Hz] (default 50)"
+    )
+    ps.add_argument(
+        "--noise", type=float, default=0.0, help="localisation noise std [m and rad] (default 0)"
+    )
+    ps.set_defaults(func=cmd_simulate)
     return p
 
 

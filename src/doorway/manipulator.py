@@ -293,8 +293,16 @@ def _capsule_pose(c: Capsule) -> tuple[np.ndarray, np.ndarray, float]:
     return (p0 + p1) / 2, np.column_stack([x, y, z]), half
 
 
-def robot_mjcf(m: Manipulator = HUSKY_UR10, *, gravity_compensation: bool = True) -> str:
+def robot_mjcf(
+    m: Manipulator = HUSKY_UR10,
+    *,
+    gravity_compensation: bool = True,
+    disc_radius: float | None = None,
+) -> str:
     """The robot's ``<body>`` tree for a MuJoCo ``<worldbody>`` (base joints at the floor origin).
+
+    ``disc_radius`` [m] replaces the base's box collision shape by a vertical cylinder of that
+    radius (the planner's disc model); the box is then drawn only.
 
     Geoms of the base and arm get class ``robot``, the gripper's class ``gripper``; the caller's
     ``<default>`` section (see :mod:`doorway.world`) gives those classes their contact bits.
@@ -309,8 +317,16 @@ def robot_mjcf(m: Manipulator = HUSKY_UR10, *, gravity_compensation: bool = True
         '  <joint name="base_yaw" type="hinge" axis="0 0 1" damping="0"/>',
         f'  <inertial pos="{_vec(bx.center)}" mass="{_f(b.mass)}" '
         f'diaginertia="{_vec(b.inertia)}"/>',
-        f'  <geom name="base_box" class="robot" type="box" pos="{_vec(bx.center)}" '
-        f'size="{_vec(bx.half_size)}" rgba="0.85 0.7 0.1 1"/>',
+        f'  <geom name="base_box" class="{"visual" if disc_radius else "robot"}" type="box" '
+        f'pos="{_vec(bx.center)}" size="{_vec(bx.half_size)}" rgba="0.85 0.7 0.1 1"/>',
+        *(
+            [
+                f'  <geom name="base_disc" class="robot" type="cylinder" pos="{_vec(bx.center)}" '
+                f'size="{_f(disc_radius)} {_f(bx.half_size[2])}" rgba="0.85 0.7 0.1 0.3"/>'
+            ]
+            if disc_radius
+            else []
+        ),
         f'  <site name="base_center" pos="0 0 {_f(m.mount_height)}" size="0.02"/>',
     ]
     for sx in (-1, 1):

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -41,7 +42,6 @@ from .scene import Scene
 from .world import World, WorldSettings
 
 TRACKERS = ("auto", "mpc", "feedforward")
-_DEBUG = None
 
 
 @dataclass(frozen=True)
@@ -50,7 +50,7 @@ class SimSettings:
 
     control_rate_hz: float = 50.0  # [Hz] localisation, tracker, IK
     tracker: str = "auto"  # "mpc" (doorway.base_tracker), "feedforward", or "auto"
-    tracker_rate_hz: float = 10.0  # [Hz] NMPC tracker re-solve rate (feedforward: control rate)
+    tracker_rate_hz: float = 20.0  # [Hz] NMPC tracker re-solve rate (feedforward: control rate)
     tracker_horizon: int = 20  # [-] NMPC tracker horizon steps
     settle_time: float = 3.0  # [s] simulated after the plan's end
     pose_noise: float = 0.0  # [m] standard deviation of localisation noise on x and y
@@ -66,7 +66,7 @@ class SimSettings:
     backoff_time: float = 1.0  # [s] after release, the gripper backs off before tucking
     open_fraction: float = 0.8  # [-] success: least final opening, as a fraction of the swing
     goal_tolerance: float = 0.15  # [m] success: final base position to the goal
-    video_fps: float = 25.0  # [1/s]
+    video_fps: float = 20.0  # [1/s]
     video_size: tuple[int, int] = (640, 480)  # [px] width, height
     world: WorldSettings = field(default_factory=WorldSettings)
     arm: ArmSettings = field(default_factory=ArmSettings)
@@ -172,8 +172,12 @@ def simulate(
     *,
     video: bool = False,
     progress: bool = False,
+    callback: Callable[[float, World], None] | None = None,
 ) -> SimResult:
-    """Execute ``plan`` in ``scene``; frames are rendered only when ``video`` is true."""
+    """Execute ``plan`` in ``scene``; frames are rendered only when ``video`` is true.
+
+    ``callback(t, world)`` runs after every control period (the live viewer uses it).
+    """
     import mujoco
 
     s = settings or SimSettings()
@@ -295,8 +299,6 @@ def simulate(
                 grasp_at = t
         step = arm.step(pose, panel_for_barrier)
         ik_grip = arm.grip_pose()[0]
-        if _DEBUG is not None:
-            _DEBUG(t, world, arm, door, panel_for_barrier)
         target = arm.target_position if arm.reaching else None
         ik_error = float("nan") if target is None else float(np.linalg.norm(ik_grip - target))
         ik_times.append(step.solve_time_s)
@@ -336,6 +338,8 @@ def simulate(
             renderer.update_scene(d, camera)
             frames.append(renderer.render().copy())
             next_frame += 1.0 / s.video_fps
+        if callback is not None:
+            callback(float(d.time), world)
         if progress and i % int(s.control_rate_hz * 5) == 0:
             print(
                 f"  t = {t:5.1f} s  door {math.degrees(door - scene.door.closed_angle):+6.1f} deg"
@@ -426,11 +430,11 @@ def _make_renderer(world: World, s: SimSettings):
     toward_start = np.array(door.normal) * scene.start_side
     camera = mujoco.MjvCamera()
     camera.lookat[:] = (*centre, 0.6)
-    camera.distance = 5.2
+    camera.distance = 6.0
     # look from the start side, 35 degrees off the wall normal, towards the door
     view = -toward_start
-    camera.azimuth = math.degrees(math.atan2(view[1], view[0])) + 35.0
-    camera.elevation = -32.0
+    camera.azimuth = math.degrees(math.atan2(view[1], view[0])) + 40.0
+    camera.elevation = -52.0
     return renderer, camera
 
 

@@ -24,6 +24,8 @@ from .manipulator import ARM_JOINTS, GRIP_FRAME, HUSKY_UR10, Manipulator, robot_
 from .manipulator import robot_mjcf as _robot_mjcf
 from .scene import Scene
 
+BASE_SHAPES = ("husky", "disc")
+
 
 @dataclass(frozen=True)
 class WorldSettings:
@@ -41,6 +43,15 @@ class WorldSettings:
     handle_height: float = 1.0  # [m] above the floor
     handle_offset: float = 0.08  # [m] bar axis to the panel's mid-plane
     obstacle_height: float = 1.0  # [m]
+    base_shape: str = "husky"  # base collision shape: "husky" (990 x 670 mm box) or "disc"
+    # ("disc": the planner's disc of the scene's [robot] radius, to run a plan on the robot the
+    # planner assumed)
+
+    def __post_init__(self) -> None:
+        if self.base_shape not in BASE_SHAPES:
+            raise DoorwayError(
+                f"base shape {self.base_shape!r} is unknown; use one of {', '.join(BASE_SHAPES)}"
+            )
 
 
 class World:
@@ -272,6 +283,8 @@ def world_mjcf(
             "</body>",
         ]
     )
+    disc = scene.robot.radius if s.base_shape == "disc" else None
+    robot_xml = _robot_mjcf(robot, disc_radius=disc)
     light = _v(center[0], center[1], 6.0)
     light2 = _v(center[0] - 3, center[1] - 3, 4.0)
     return f"""<mujoco model="doorway-{scene.name}">
@@ -295,14 +308,14 @@ def world_mjcf(
              width="256" height="256"/>
   </asset>
   <worldbody>
-    <light pos="{light}" dir="0 0 -1" directional="true" diffuse="0.6 0.6 0.6"/>
+    <light pos="{light}" dir="0 0 -1" directional="true" diffuse="0.6 0.6 0.6" castshadow="false"/>
     <light pos="{light2}" dir="0.5 0.5 -0.7" diffuse="0.3 0.3 0.3"/>
     <geom name="floor" class="env" type="plane" size="{_v(extent, extent, 0.1)}" material="floor"/>
     {walls}
     {frame}
     {obstacles}
     {door_xml}
-    {_robot_mjcf(robot)}
+    {robot_xml}
   </worldbody>
   <contact>
     <exclude body1="gripper" body2="door_handle"/>

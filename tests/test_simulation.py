@@ -1,0 +1,89 @@
+"""doorway simulate: plans executed by the Husky + UR10 in MuJoCo, judged by the metrics."""
+
+import json
+import math
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("mujoco")
+pytest.importorskip("pink")
+
+from doorway import load_scene, plan, save_plan
+from doorway.cli import main
+from doorway.simulation import SimSettings, simulate
+
+HUSKY = Path(__file__).resolve().parents[1] / "examples" / "husky"
+KEYS = {
+    "success",
+    "final_door_angle_deg",
+    "goal_error_m",
+    "max_base_error_m",
+    "max_ee_error_m",
+    "collisions",
+    "solver_failures",
+    "sim_time_s",
+    "wall_time_s",
+    "real_time_factor",
+}
+
+_PLANS: dict = {}
+
+
+def husky(name: str):
+    if name not in _PLANS:
+        scene = load_scene(HUSKY / f"{name}.toml")
+        _PLANS[name] = (scene, plan(scene))
+    return _PLANS[name]
+
+
+def test_push_door_is_opened_by_the_arm_and_passed(tmp_path):
+    scene, p = husky("husky-push")
+    plan_file = tmp_path / "plan.json"
+    save_plan(p, plan_file)
+    out = tmp_path / "run"
+    code = main(["simulate", str(HUSKY / "husky-push.toml"), "--plan", str(plan_file),
+                 "-o", str(out), "--no-video"])  # fmt: skip
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics.keys() >= KEYS
+    assert code == 0, metrics
+    assert metrics["success"] is True
+    assert metrics["collisions"] == 0
+    assert metrics["final_door_angle_deg"] >= 0.8 * math.degrees(abs(scene.door.swing))
+    assert metrics["goal_error_m"] <= 0.15
+    assert metrics["max_ee_error_m"] < 0.02  # the grasp held the gripper on the handle
+    assert metrics["grasp_time_s"] is not None
+    assert (out / "tracking.png").stat().st_size > 0
+    assert not (out / "video.mp4").exists()
+
+
+def test_without_a_grasp_the_door_stays_shut_and_the_run_fails():
+    """The door opens only through the arm: without a grasp only the base bumps it open."""
+    import numpy as np
+
+    scene, p = husky("husky-push")
+    result = simulate(scene, p, SimSettings(grasp_distance=0.0, tracker="feedforward"))
+    m, series = result.metrics, result.series
+    assert m["grasp_time_s"] is None
+    assert m["collisions"] > 0  # the base runs into the panel
+    first = m["collision_events"][0]
+    assert first["environment"] == "door_panel"
+    # until the robot first touches it, the door has not moved
+    before = np.interp(first["t_s"] - 0.05, series["t"], series["door"]) - scene.door.closed_angle
+    assert abs(math.degrees(before)) < 1.0
+    assert first["t_s"] > m["planned_door_window_s"][0] + 1.0  # where the grasped door moved
+    assert m["success"] is False
+
+
+def test_viewer_without_a_display_is_a_clear_error(monkeypatch, capsys):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    assert main(["simulate", str(HUSKY / "husky-push.toml"), "--viewer"]) == 1
+    assert "needs a display" in capsys.readouterr().err
+
+
+def test_a_bad_scene_file_exits_2(tmp_path, capsys):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[robot]\ndrive = 'tank'\n")
+    assert main(["simulate", str(bad), "--no-video"]) == 2
+    assert "error" in capsys.readouterr().err
