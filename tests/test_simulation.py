@@ -87,3 +87,16 @@ def test_a_bad_scene_file_exits_2(tmp_path, capsys):
     bad.write_text("[robot]\ndrive = 'tank'\n")
     assert main(["simulate", str(bad), "--no-video"]) == 2
     assert "error" in capsys.readouterr().err
+
+
+def test_pull_door_is_opened_through_both_handles_and_passed():
+    """Pull plans put the base behind the handle's face half way: the arm changes bars."""
+    scene, p = husky("husky-pull")
+    result = simulate(scene, p, SimSettings())
+    m = result.metrics
+    assert m["success"] is True, m
+    assert m["regrasps"] == 1
+    assert m["collisions"] == 0
+    assert m["final_door_angle_deg"] >= 0.8 * math.degrees(abs(scene.door.swing))
+    assert m["max_ee_error_m"] < 0.02
+    assert m["paused_s"] > 0  # the plan clock stood still while the arm went round the edge

@@ -44,5 +44,8 @@ def test_door_turns_on_its_hinge_only_under_a_torque():
         mujoco.mj_step(world.model, world.data)
     assert (world.door_angle() - closed) * np.sign(scene.door.swing) > 0.05
     mujoco.mj_forward(world.model, world.data)
-    handle, _ = world.handle_pose(world.door_angle())
-    np.testing.assert_allclose(world.handle_position(), handle, atol=1e-9)
+    for face in (1, -1):  # the IK's handle geometry is the simulator's, on both faces
+        handle, R = world.handle_pose(world.door_angle(), 0.0, face)
+        site = world.handle_sites[face]
+        np.testing.assert_allclose(world.handle_position(face), handle, atol=1e-9)
+        np.testing.assert_allclose(world.data.site_xmat[site].reshape(3, 3), R, atol=1e-9)

@@ -52,7 +52,7 @@ class ArmSettings:
     damping: float = 1e-6  # [-] Tikhonov damping of the QP
     self_collision_pairs: int = 3  # [-] closest arm-base pairs handed to the barrier
     self_collision_distance: float = 0.03  # [m] least arm-base distance kept
-    wall_distance: float = 0.04  # [m] least distance from arm surfaces to walls and panel
+    wall_distance: float = 0.03  # [m] least distance from arm surfaces to walls and panel
     barrier_gain: float = 2.0  # [-] class-K gain of the barriers
     solver: str = "daqp"  # qpsolvers backend
 
@@ -64,8 +64,9 @@ _WALL_POINTS: tuple[tuple[str, tuple[float, float, float], float, bool], ...] = 
     ("forearm_link", (-0.19, 0.0, 0.045), 0.055, True),
     ("forearm_link", (-0.38, 0.0, 0.045), 0.055, True),
     ("upper_arm_link", (-0.3, 0.0, 0.17), 0.07, True),
-    ("wrist_1_link", (0.0, 0.0, 0.0), 0.06, True),
-    ("wrist_3_link", (0.0, 0.0, 0.0), 0.06, False),
+    ("wrist_1_link", (0.0, 0.0, 0.08), 0.05, True),
+    ("wrist_2_link", (0.0, 0.0, 0.043), 0.05, True),
+    ("wrist_3_link", (0.0, 0.0, 0.038), 0.045, False),
     ("gripper", (0.0, 0.0, 0.03), 0.07, False),
 )
 
@@ -248,14 +249,25 @@ class ArmController:
         R = np.eye(3) if rotation is None else rotation
         self.ee_task.set_target(pin.SE3(R, np.asarray(position, dtype=float)))
 
+    def sync(self, q_arm: Sequence[float]) -> None:
+        """Restart the integration from measured joint angles (on releasing the handle, so
+        that the servos do not spring back by what the grasp held them off their targets)."""
+        self.q[3:] = q_arm
+
     def grip_pose(self) -> tuple[np.ndarray, np.ndarray]:
         """World pose of the grip point in the IK's configuration."""
         T = self.configuration.get_transform_frame_to_world(GRIP_FRAME)
         return T.translation.copy(), T.rotation.copy()
 
     # ---- one step --------------------------------------------------------------------------
-    def step(self, base_pose: Sequence[float], door_angle: float) -> IKStep:
-        """Solve one IK step from the measured base pose and door angle; integrate the arm."""
+    def step(
+        self, base_pose: Sequence[float], door_angle: float, gripper_off_panel: bool = False
+    ) -> IKStep:
+        """Solve one IK step from the measured base pose and door angle; integrate the arm.
+
+        ``gripper_off_panel`` keeps the wrist and gripper off the door panel too (normally
+        they may come close: they hold its handle).
+        """
         t0 = time.perf_counter()
         q = self.q.copy()
         q[:3] = base_pose
@@ -267,6 +279,7 @@ class ArmController:
             posture_target[:3] = q[:3]
             self.posture_task.set_target(posture_target)
         self.walls.set_door_angle(door_angle)
+        self.walls.use_panel[-2:] = gripper_off_panel
         tasks = [self.base_task, self.posture_task]
         if self.reaching:
             tasks.append(self.ee_task)

@@ -114,7 +114,7 @@ class Gripper:
     palm_half: Vec3 = (0.035, 0.05, 0.03)  # [m] palm box half sizes
     finger_half: Vec3 = (0.012, 0.008, 0.036)  # [m] each finger box
     finger_gap: float = 0.035  # [m] finger centre to tool axis (along tool y)
-    grip_depth: float = 0.115  # [m] flange to the grip point along tool z
+    grip_depth: float = 0.125  # [m] flange to the grip point along tool z
     mass: float = 0.8  # [kg]
 
 

@@ -64,6 +64,14 @@ class SimSettings:
     max_approach: float = 1.3  # [rad] largest turn of the grasp about the handle bar
     approach_rate: float = 1.0  # [rad/s] how fast the grasp may turn about the bar
     backoff_time: float = 1.0  # [s] after release, the gripper backs off before tucking
+    regrasp: bool = True  # change to the other face's bar when the base passes the held face
+    regrasp_face_distance: float = 0.05  # [m] base centre to the held face's plane that starts it
+    regrasp_leg_time: float = 0.8  # [s] per leg of the move around the free edge
+    regrasp_clearance: float = 0.15  # [m] gripper past the free edge while changing faces
+    regrasp_timeout: float = 8.0  # [s] give up the regrasp after this long
+    regrasp_brake_time: float = 0.4  # [s] least time the door is held still before release
+    regrasp_door_rate: float = 0.01  # [rad/s] door rate below which it counts as still
+    regrasp_approach: float | None = 0.8  # [rad] approach on the other bar; None: towards base
     open_fraction: float = 0.8  # [-] success: least final opening, as a fraction of the swing
     goal_tolerance: float = 0.15  # [m] success: final base position to the goal
     video_fps: float = 20.0  # [1/s]
@@ -165,6 +173,84 @@ class _ContactCounter:
             self.last_seen[pair] = t
 
 
+class _Regrasp:
+    """The gripper's way from one handle bar to the other, around the panel's free edge.
+
+    Legs (each ``regrasp_leg_time``): back off the held bar along its approach; out past the
+    free edge on the held face's side; across to the other face's side, turning the gripper; to
+    the pre-grasp pose of the other bar; onto the other bar. The plan clock and the base stand
+    still meanwhile; the door stays where it is (hinge friction). The IK keeps the gripper off
+    the panel on all legs but the last.
+    """
+
+    def __init__(self, approach: float, back: float, t: float, s: SimSettings) -> None:
+        self.requested = t
+        self.start = math.inf  # set by begin() once the door stands still
+        self.braking = True
+        self.front_approach = approach
+        self.back = back
+        self.s = s
+        self.leg = s.regrasp_leg_time
+        self.standoff = s.standoff
+        self.points: list[np.ndarray] = []
+        self.rotations: list[np.ndarray] = []
+
+    def begin(self, world: World, door: float, t: float) -> None:
+        """Release done: lay out the way around the free edge from the current door angle."""
+        s = self.s
+        self.braking = False
+        self.start = t
+        p0, R0 = world.handle_pose(door, self.front_approach, 1)
+        p4, R4 = world.handle_pose(door, self.back, -1)
+        along = np.array([math.cos(door), math.sin(door), 0.0])
+        out = _face_normal(world, door)
+        edge = np.array([*world.scene.door.free_edge(door), p0[2]]) + along * s.regrasp_clearance
+        clear = s.regrasp_clearance
+        # off the held bar straight away from the face first (the fixed fingers stand for an
+        # opened gripper: they pass through the bar, the gripper never collides with it)
+        self.points = [
+            p0,
+            p0 + out * s.standoff,
+            edge + out * clear,
+            edge - out * clear,
+            p4 - R4[:, 2] * s.standoff,
+            p4,
+        ]
+        self.rotations = [R0, R0, R0, R4, R4, R4]
+
+    def target(self, t: float, world: World, door: float) -> tuple[np.ndarray, np.ndarray]:
+        """Target at time ``t``; the last two points follow the other bar at ``door``."""
+        import pinocchio as pin
+
+        p4, R4 = world.handle_pose(door, self.back, -1)
+        self.points[-2:] = [p4 - R4[:, 2] * self.standoff, p4]
+        self.rotations[-3:] = [R4, R4, R4]
+        u = (t - self.start) / self.leg
+        k = min(int(u), len(self.points) - 2)
+        f = float(np.clip(u - k, 0.0, 1.0))
+        p = (1 - f) * self.points[k] + f * self.points[k + 1]
+        Ra, Rb = self.rotations[k], self.rotations[k + 1]
+        R = Ra @ pin.exp3(f * pin.log3(Ra.T @ Rb))
+        return p, R
+
+    @property
+    def legs(self) -> int:
+        return len(self.points) - 1
+
+    def around_edge(self, t: float) -> bool:
+        """On the legs around the free edge (the gripper is then kept off the panel)."""
+        return not self.braking and 1.0 <= (t - self.start) / self.leg < self.legs - 1
+
+    def at_last_leg(self, t: float) -> bool:
+        return not self.braking and (t - self.start) / self.leg >= self.legs - 1
+
+
+def _face_normal(world: World, door: float) -> np.ndarray:
+    """Outward normal of the start-side face (bar +1) at panel angle ``door``."""
+    side = float(world.scene.start_side)
+    return side * np.array([-math.sin(door), math.cos(door), 0.0])
+
+
 def simulate(
     scene: Scene,
     plan: Plan,
@@ -218,7 +304,6 @@ def simulate(
     next_frame = 0.0
 
     t_end = plan.t[-1] + s.settle_time
-    n_ctrl = math.ceil(t_end / dt_ctrl)
     log: dict[str, list[float]] = {
         k: []
         for k in (
@@ -250,45 +335,92 @@ def simulate(
     next_tracker = 0.0
     approach = 0.0  # [rad] turn of the grasp about the handle bar (see World.handle_pose)
     wall0 = time.perf_counter()
-    for i in range(n_ctrl):
+    t_plan = 0.0  # [s] plan clock: stands still while the arm changes bars (regrasp)
+    face = 1  # bar held or aimed at: +1 start-side face, -1 the other face
+    regrasp: _Regrasp | None = None
+    regrasps = 0
+    i = 0
+    while t_plan < t_end:
         t = i * dt_ctrl
+        i += 1
         # 1-2. measurements
         pose = world.base_pose()
         if s.pose_noise > 0 or s.heading_noise > 0:
             pose = pose + rng.normal(0.0, [s.pose_noise, s.pose_noise, s.heading_noise])
         door = world.door_angle()
-        # 3. base tracker
-        if t + 1e-9 >= next_tracker:
-            u, info = tracker.step(t, tuple(float(v) for v in pose))
+        # 3. base tracker (stopped while the plan clock stands still)
+        if regrasp is not None:
+            u = (0.0,) * len(u)
+        elif t_plan + 1e-9 >= next_tracker:
+            u, info = tracker.step(t_plan, tuple(float(v) for v in pose))
             tracker_times.append(float(info.solve_time_s))
             tracker_failures += 0 if info.success else 1
-            next_tracker += tracker_period
+            next_tracker = t_plan + tracker_period
         if plan.drive == "unicycle":
             d.ctrl[world.drive_act] = (u[0], 0.0, u[1])
         else:
             d.ctrl[world.drive_act] = u
         # 4. arm: phase and target
-        ref = reference.at(t)
+        ref = reference.at(t_plan)
         panel_for_barrier = door
-        if release_at is None and (t >= t_release and grasp_at is not None):
+        if release_at is None and (t_plan >= t_release and grasp_at is not None):
             world.set_grasp(False)
+            arm.sync(world.arm_q())
             release_at = t
+            regrasp = None
         if release_at is not None:
             if t - release_at < s.backoff_time:
-                p, R = world.handle_pose(door, approach)
+                p, R = world.handle_pose(door, approach, face)
                 p = p - R[:, 2] * s.standoff * min(1.0, (t - release_at) / s.backoff_time)
                 arm.set_ee_target(p, R)
             else:
                 arm.set_posture(np.array(TUCKED))
                 arm.set_ee_target(None)
+        elif regrasp is not None and regrasp.braking:
+            # hold the door still (no lead) so that it does not coast into the gripper
+            arm.set_ee_target(*world.handle_pose(door, regrasp.front_approach, 1))
+            still = abs(float(d.qvel[world.door_dof])) < s.regrasp_door_rate
+            if t - regrasp.requested >= s.regrasp_brake_time and still:
+                world.set_grasp(False)
+                arm.sync(world.arm_q())
+                regrasp.begin(world, door, t)
+                face = -1  # aim at (and measure against) the other bar from now on
+        elif regrasp is not None:
+            target = regrasp.target(t, world, door)
+            arm.set_ee_target(*target)
+            if regrasp.at_last_leg(t):
+                gap = float(np.linalg.norm(world.grip_position() - world.handle_position(face)))
+                if gap < s.grasp_distance:
+                    world.set_grasp(True, face)
+                    regrasp = None  # the plan clock runs on
+                elif t - regrasp.requested > s.regrasp_timeout:
+                    regrasp = None  # give up; the run will show it
         elif grasp_at is not None:
             lead = float(np.clip(ref.door - door, -s.max_door_lead, s.max_door_lead))
-            wanted = world.approach_angle(door + lead, pose, s.max_approach)
+            wanted = world.approach_angle(door + lead, pose, s.max_approach, face)
             step_max = s.approach_rate * dt_ctrl
             approach += float(np.clip(wanted - approach, -step_max, step_max))
-            arm.set_ee_target(*world.handle_pose(door + lead, approach))
-            # the barriers see the panel where the arm is taking it, a little ahead in time
-            panel_for_barrier = door + lead + ref.omega_door * s.barrier_lookahead
+            arm.set_ee_target(*world.handle_pose(door + lead, approach, face))
+            panel_for_barrier = door + lead  # the barriers see the panel where it is going
+            if not world.grasped:  # a regrasp that timed out: close as soon as it is there
+                gap = float(np.linalg.norm(world.grip_position() - world.handle_position(face)))
+                if gap < s.grasp_distance:
+                    world.set_grasp(True, face)
+            if (
+                s.regrasp
+                and face == 1
+                and world.grasped
+                and world.face_distance(door, pose) < s.regrasp_face_distance
+            ):
+                # the base is about to pass behind the held face: stop the door, then change to
+                # the other bar
+                back = (
+                    world.approach_angle(door, pose, s.max_approach, -1)
+                    if s.regrasp_approach is None
+                    else s.regrasp_approach
+                )
+                regrasp = _Regrasp(approach, back, t, s)
+                regrasps += 1
         elif t >= t_grasp - s.pregrasp_time:
             p, R = world.handle_pose(door)
             back = float(np.clip((t_grasp - t) / (0.5 * s.pregrasp_time), 0.0, 1.0))
@@ -297,7 +429,10 @@ def simulate(
             if t >= t_grasp - dt_ctrl and gap < s.grasp_distance:
                 world.set_grasp(True)
                 grasp_at = t
-        step = arm.step(pose, panel_for_barrier)
+        if regrasp is None:
+            t_plan += dt_ctrl
+        keep_gripper_off = regrasp is not None and regrasp.around_edge(t)
+        step = arm.step(pose, panel_for_barrier, gripper_off_panel=keep_gripper_off)
         ik_grip = arm.grip_pose()[0]
         target = arm.target_position if arm.reaching else None
         ik_error = float("nan") if target is None else float(np.linalg.norm(ik_grip - target))
@@ -309,7 +444,7 @@ def simulate(
             mujoco.mj_step(m, d)
             if d.ncon:
                 contacts.update(d, float(d.time))
-        gap = float(np.linalg.norm(world.grip_position() - world.handle_position()))
+        gap = float(np.linalg.norm(world.grip_position() - world.handle_position(face)))
         if world.grasped:
             max_ee_error = max(max_ee_error, gap)
         ee_err = gap if world.grasped else float("nan")
@@ -368,6 +503,8 @@ def simulate(
             "grasp_time_s": None if grasp_at is None else round(grasp_at, 3),
             "release_time_s": None if release_at is None else round(release_at, 3),
             "planned_door_window_s": [round(t_grasp, 3), round(t_release, 3)],
+            "regrasps": regrasps,
+            "paused_s": round(float(d.time) - t_plan, 3),
         }
     )
     metrics["success"] = bool(

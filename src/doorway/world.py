@@ -8,8 +8,9 @@ doorway, and each disc obstacle as a cylinder. The robot comes from :mod:`doorwa
 Contact bits: environment geoms (class ``env``) collide only with robot geoms (classes ``robot``
 and ``gripper``); robot geoms do not collide with each other (the IK keeps the arm off the base)
 and environment geoms not with each other. The gripper never collides with the handle: the
-grasp is the ``grasp`` equality (a ``connect`` between the grip site and the handle's grasp
-site), switched on with ``data.eq_active`` by the simulation when they are close.
+grasp is the ``grasp`` equality (a ``connect`` between the grip site and the grasp site of the
+start-side bar; ``grasp_back`` for the bar on the other face), switched on with
+``data.eq_active`` by the simulation when they are close.
 """
 
 from __future__ import annotations
@@ -41,7 +42,7 @@ class WorldSettings:
     hinge_friction: float = 1.0  # [N m] dry friction (MuJoCo frictionloss)
     closer_stiffness: float = 0.0  # [N m/rad] door-closer spring towards closed; 0: none
     handle_height: float = 1.0  # [m] above the floor
-    handle_offset: float = 0.08  # [m] bar axis to the panel's mid-plane
+    handle_offset: float = 0.09  # [m] bar axis to the panel's mid-plane
     obstacle_height: float = 1.0  # [m]
     base_shape: str = "husky"  # base collision shape: "husky" (990 x 670 mm box) or "disc"
     # ("disc": the planner's disc of the scene's [robot] radius, to run a plan on the robot the
@@ -94,8 +95,15 @@ class World:
         self.drive_act = np.array([aid(n) for n in ("drive_forward", "drive_lateral", "drive_yaw")])
         self.arm_act = np.array([aid(n) for n in ARM_JOINTS])
         self.grip_site = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, GRIP_FRAME)
-        self.handle_site = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "handle_grasp")
-        self.grasp_eq = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_EQUALITY, "grasp")
+        # face +1: the bar on the start side's face; -1: the bar on the other face
+        self.handle_sites = {
+            f: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, n)
+            for f, n in ((1, "handle_grasp"), (-1, "handle_grasp_back"))
+        }
+        self.grasp_eqs = {
+            f: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_EQUALITY, n)
+            for f, n in ((1, "grasp"), (-1, "grasp_back"))
+        }
         self.gripper_geoms = frozenset(
             i for i in range(m.ngeom) if m.geom_bodyid[i] == m.body("gripper").id
         )
@@ -129,25 +137,39 @@ class World:
     def grip_position(self) -> np.ndarray:
         return self.data.site_xpos[self.grip_site].copy()
 
-    def handle_position(self) -> np.ndarray:
-        return self.data.site_xpos[self.handle_site].copy()
+    def handle_position(self, face: int = 1) -> np.ndarray:
+        return self.data.site_xpos[self.handle_sites[face]].copy()
 
     @property
     def grasped(self) -> bool:
-        return bool(self.data.eq_active[self.grasp_eq])
+        return any(bool(self.data.eq_active[e]) for e in self.grasp_eqs.values())
 
-    def set_grasp(self, active: bool) -> None:
-        self.data.eq_active[self.grasp_eq] = 1 if active else 0
+    def set_grasp(self, active: bool, face: int = 1) -> None:
+        """Close (``active``) or open the grasp of bar ``face``; opening releases both bars."""
+        if active:
+            self.data.eq_active[self.grasp_eqs[face]] = 1
+        else:
+            for e in self.grasp_eqs.values():
+                self.data.eq_active[e] = 0
+
+    def face_distance(self, door_angle: float, xy: np.ndarray) -> float:
+        """Signed distance of ``xy`` from the panel's mid-plane, positive on the start-side
+        face (the face of bar +1) [m]."""
+        side = float(self.scene.start_side)
+        c, sn = math.cos(door_angle), math.sin(door_angle)
+        n = side * np.array([-sn, c])
+        return float(n @ (np.asarray(xy[:2], dtype=float) - np.asarray(self.scene.door.hinge)))
 
     def handle_pose(
-        self, door_angle: float, approach: float = 0.0
+        self, door_angle: float, approach: float = 0.0, face: int = 1
     ) -> tuple[np.ndarray, np.ndarray]:
         """World position and rotation of a grasp of the handle with the panel at ``door_angle``.
 
-        The grasp frame's z axis (the gripper's approach) points into the panel's start-side
-        face when ``approach`` is 0; a positive ``approach`` [rad] turns it about the vertical
-        bar towards the hinge (the gripper then comes from the free edge's side), a negative one
-        towards the free edge. Its x axis points down, so the fingers straddle the vertical bar.
+        ``face`` +1 is the bar on the start side's face, -1 the bar on the other face. The grasp
+        frame's z axis (the gripper's approach) points into that face when ``approach`` is 0; a
+        positive ``approach`` [rad] turns it about the vertical bar towards the hinge (the
+        gripper then comes from the free edge's side), a negative one towards the free edge. Its
+        x axis points down, so the fingers straddle the vertical bar.
         Computed from the scene geometry, not from the simulator, so the IK can aim at the
         handle of any (measured or planned) door angle.
         """
@@ -157,23 +179,26 @@ class World:
         along = np.array([c, sn, 0.0])
         normal = np.array([-sn, c, 0.0])  # the panel's +y (the wall normal when closed)
         hinge = np.array([*self.scene.door.hinge, 0.0])
-        p = hinge + self.scene.door.handle_distance * along + side * s.handle_offset * normal
+        out = face * side * normal  # the face's outward normal
+        p = hinge + self.scene.door.handle_distance * along + s.handle_offset * out
         p[2] = s.handle_height
-        z = math.cos(approach) * (-side * normal) - math.sin(approach) * along
+        z = -math.cos(approach) * out - math.sin(approach) * along
         x = np.array([0.0, 0.0, -1.0])
         R = np.column_stack([x, np.cross(z, x), z])
         return p, R
 
-    def approach_angle(self, door_angle: float, base_xy: np.ndarray, limit: float) -> float:
-        """The ``approach`` of :meth:`handle_pose` that looks from ``base_xy`` at the handle.
+    def approach_angle(
+        self, door_angle: float, base_xy: np.ndarray, limit: float, face: int = 1
+    ) -> float:
+        """The ``approach`` of :meth:`handle_pose` that looks from ``base_xy`` at bar ``face``.
 
-        Clipped to [-limit, limit] [rad]: a base behind the panel's handle face (as pull plans
+        Clipped to [-limit, limit] [rad]: a base level with the panel's plane (as pull plans
         put it once the door is half open) gets a grasp from the free edge's side.
         """
-        p, _ = self.handle_pose(door_angle)
+        p, _ = self.handle_pose(door_angle, 0.0, face)
         side = float(self.scene.start_side)
         c, sn = math.cos(door_angle), math.sin(door_angle)
-        into = -side * np.array([-sn, c])
+        into = -face * side * np.array([-sn, c])
         to_hinge = -np.array([c, sn])
         v = p[:2] - np.asarray(base_xy[:2], dtype=float)
         return float(np.clip(math.atan2(v @ to_hinge, v @ into), -limit, limit))
@@ -225,6 +250,9 @@ def world_mjcf(
     bar_half = 0.06  # [m] half length of the handle bar
     grasp_quat = _rotation_quat(
         np.column_stack([(0.0, 0.0, -1.0), (side, 0.0, 0.0), (0.0, -side, 0.0)])
+    )
+    back_quat = _rotation_quat(
+        np.column_stack([(0.0, 0.0, -1.0), (-side, 0.0, 0.0), (0.0, side, 0.0)])
     )
     center = np.array(door.hinge) + (w / 2) * np.array(door.direction(door.closed_angle))
     walls = "\n    ".join(
@@ -279,6 +307,8 @@ def world_mjcf(
             f'pos="0 0 {_f(-bar_half + 0.01)}" rgba="0.8 0.8 0.85 1"/>',
             f'    <site name="handle_grasp" pos="{_v(0, side * hoff, 0)}" quat="{grasp_quat}" '
             'size="0.015" rgba="0 1 0 1"/>',
+            f'    <site name="handle_grasp_back" pos="{_v(0, -side * hoff, 0)}" '
+            f'quat="{back_quat}" size="0.015" rgba="0 1 0 1"/>',
             "  </body>",
             "</body>",
         ]
@@ -322,6 +352,8 @@ def world_mjcf(
   </contact>
   <equality>
     <connect name="grasp" site1="{GRIP_FRAME}" site2="handle_grasp" active="false"
+             solref="0.01 1"/>
+    <connect name="grasp_back" site1="{GRIP_FRAME}" site2="handle_grasp_back" active="false"
              solref="0.01 1"/>
   </equality>
   <actuator>
