@@ -71,7 +71,24 @@ _WALL_POINTS: tuple[tuple[str, tuple[float, float, float], float, bool], ...] = 
 )
 
 
-class WallBarrier(Barrier):
+class _NoSafeDisplacement:
+    """Barriers without Pink's safe-displacement cost: their QP objective term is zero.
+
+    (Pink's base class would still compute and cache the Jacobian for it, and compare
+    configurations twice per step; with a zero gain that is all the term does.)
+    """
+
+    def compute_qp_objective(self, configuration) -> tuple[np.ndarray, np.ndarray]:
+        nv = configuration.model.nv
+        return np.zeros((nv, nv)), np.zeros(nv)
+
+
+class ArmSelfCollisionBarrier(_NoSafeDisplacement, SelfCollisionBarrier):
+    """Pink's self-collision barrier on the arm-versus-base pairs, without the safe-displacement
+    cost (which acts as a heavy damping on every task)."""
+
+
+class WallBarrier(_NoSafeDisplacement, Barrier):
     """Pink barrier h_j = (planar distance of arm point j to the nearest segment) - margin >= 0.
 
     The segments are the two wall segments (full height) and the door panel at the last angle
@@ -96,6 +113,10 @@ class WallBarrier(Barrier):
         self.panel_half_thickness = panel_half_thickness
         self.frame_ids = [model.getFrameId(f) for f, _, _, _ in _WALL_POINTS]
         self.offsets = [np.asarray(off, dtype=float) for _, off, _, _ in _WALL_POINTS]
+        self.frame_groups: dict[int, np.ndarray] = {}
+        for i, fid in enumerate(self.frame_ids):
+            self.frame_groups.setdefault(fid, np.zeros(0, dtype=int))
+            self.frame_groups[fid] = np.append(self.frame_groups[fid], i)
         self.radii = np.array([r for _, _, r, _ in _WALL_POINTS])
         self.use_panel = np.array([panel for _, _, _, panel in _WALL_POINTS])
         self.door_angle = scene.door.closed_angle
@@ -147,13 +168,13 @@ class WallBarrier(Barrier):
         model, data = configuration.model, configuration.data
         _, n, pts = self._closest(configuration)
         rows = np.empty((len(pts), model.nv))
-        for i, fid in enumerate(self.frame_ids):
+        for fid, idx in self.frame_groups.items():
             J = pin.getFrameJacobian(model, data, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
-            rx, ry, rz = pts[i] - data.oMf[fid].translation
-            # planar velocity of the point: v + w x r, first two rows
-            jx = J[0] + J[4] * rz - J[5] * ry
-            jy = J[1] + J[5] * rx - J[3] * rz
-            rows[i] = n[i, 0] * jx + n[i, 1] * jy
+            r = pts[idx] - data.oMf[fid].translation  # (k, 3) lever arms
+            # planar velocity of each point: v + w x r, first two rows
+            jx = J[0][None] + np.outer(r[:, 2], J[4]) - np.outer(r[:, 1], J[5])
+            jy = J[1][None] + np.outer(r[:, 0], J[5]) - np.outer(r[:, 2], J[3])
+            rows[idx] = n[idx, :1] * jx + n[idx, 1:] * jy
         return rows
 
 
@@ -211,7 +232,7 @@ class ArmController:
         # velocity limit so that neither the tasks nor the barriers can lean on base motion.
         self.model.velocityLimit[:3] = 1e-9
         self.limits = [ConfigurationLimit(self.model), VelocityLimit(self.model)]
-        self.self_collision = SelfCollisionBarrier(
+        self.self_collision = ArmSelfCollisionBarrier(
             n_collision_pairs=min(s.self_collision_pairs, len(self.geom.collisionPairs)),
             gain=s.barrier_gain,
             safe_displacement_gain=0.0,

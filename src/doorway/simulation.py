@@ -93,7 +93,7 @@ class SimResult:
         return bool(self.metrics["success"])
 
 
-def make_tracker(plan: Plan, settings: SimSettings) -> tuple[Any, str]:
+def make_tracker(scene: Scene, plan: Plan, settings: SimSettings) -> tuple[Any, str]:
     """The base tracker named by ``settings.tracker`` and its name."""
     kind = settings.tracker
     if kind not in TRACKERS:
@@ -108,7 +108,9 @@ def make_tracker(plan: Plan, settings: SimSettings) -> tuple[Any, str]:
                     "use --tracker feedforward"
                 ) from exc
         else:
-            ts = TrackerSettings(rate_hz=settings.tracker_rate_hz, horizon=settings.tracker_horizon)
+            ts = TrackerSettings.from_scene(
+                scene, rate_hz=settings.tracker_rate_hz, horizon=settings.tracker_horizon
+            )
             return BaseTracker(plan, ts), "mpc"
     return FeedforwardTracker(plan, FeedforwardSettings(rate_hz=settings.control_rate_hz)), (
         "feedforward"
@@ -282,7 +284,7 @@ def simulate(
     if window is None:
         raise DoorwayError("the plan never moves the door; nothing to execute")
     t_grasp, t_release = window
-    tracker, tracker_name = make_tracker(plan, s)
+    tracker, tracker_name = make_tracker(scene, plan, s)
     tracker_period = 1.0 / (s.tracker_rate_hz if tracker_name == "mpc" else s.control_rate_hz)
 
     world.set_base_pose(scene.start.x, scene.start.y, scene.start.heading)
@@ -353,7 +355,8 @@ def simulate(
             u = (0.0,) * len(u)
         elif t_plan + 1e-9 >= next_tracker:
             u, info = tracker.step(t_plan, tuple(float(v) for v in pose))
-            tracker_times.append(float(info.solve_time_s))
+            # the whole step where the tracker reports it, else its solve time
+            tracker_times.append(float(getattr(info, "step_time_s", info.solve_time_s)))
             tracker_failures += 0 if info.success else 1
             next_tracker = t_plan + tracker_period
         if plan.drive == "unicycle":
