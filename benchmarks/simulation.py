@@ -45,7 +45,7 @@ def first_contact(m: dict) -> str:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--tracker", default="auto", choices=["auto", "mpc", "feedforward"])
-    ap.add_argument("--control-rate", type=float, default=50.0)
+    ap.add_argument("--control-rate", type=float, default=25.0)
     ap.add_argument("-o", "--output", type=Path, default=Path("benchmarks/simulation.md"))
     args = ap.parse_args()
     rows = []

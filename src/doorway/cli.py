@@ -328,7 +328,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="base collision shape: the Husky's box (default) or the planner's disc",
     )
     ps.add_argument(
-        "--control-rate", type=float, default=50.0, help="IK and tracker rate [Hz] (default 50)"
+        "--control-rate", type=float, default=25.0, help="IK and tracker rate [Hz] (default 25)"
     )
     ps.add_argument(
         "--noise", type=float, default=0.0, help="localisation noise std [m and rad] (default 0)"

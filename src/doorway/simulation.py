@@ -48,9 +48,9 @@ TRACKERS = ("auto", "mpc", "feedforward")
 class SimSettings:
     """How the plan is executed and judged."""
 
-    control_rate_hz: float = 50.0  # [Hz] localisation, tracker, IK
+    control_rate_hz: float = 25.0  # [Hz] localisation, tracker, IK
     tracker: str = "auto"  # "mpc" (doorway.base_tracker), "feedforward", or "auto"
-    tracker_rate_hz: float = 20.0  # [Hz] NMPC tracker re-solve rate (feedforward: control rate)
+    tracker_rate_hz: float = 25.0  # [Hz] NMPC tracker re-solve rate (feedforward: control rate)
     tracker_horizon: int = 20  # [-] NMPC tracker horizon steps
     settle_time: float = 3.0  # [s] simulated after the plan's end
     pose_noise: float = 0.0  # [m] standard deviation of localisation noise on x and y
