@@ -60,6 +60,8 @@ class SimSettings:
     standoff: float = 0.10  # [m] pre-grasp distance back from the handle along the approach
     grasp_distance: float = 0.02  # [m] grip point to handle distance that closes the grasp
     max_door_lead: float = 0.15  # [rad] IK door target ahead of the measured door angle
+    max_door_lag: float = 0.12  # [rad] door behind the plan by more: the plan clock waits
+    max_pause: float = 20.0  # [s] most simulated time beyond the plan's end (plan clock waits)
     barrier_lookahead: float = 0.0  # [s] the IK's barriers see the panel this far ahead
     max_approach: float = 1.3  # [rad] largest turn of the grasp about the handle bar
     approach_rate: float = 1.0  # [rad/s] how fast the grasp may turn about the bar
@@ -68,8 +70,9 @@ class SimSettings:
     regrasp_face_distance: float = 0.05  # [m] base centre to the held face's plane that starts it
     regrasp_leg_time: float = 0.8  # [s] per leg of the move around the free edge
     regrasp_clearance: float = 0.15  # [m] gripper past the free edge while changing faces
-    regrasp_timeout: float = 8.0  # [s] give up the regrasp after this long
+    regrasp_timeout: float = 8.0  # [s] after the release, give up the regrasp after this long
     regrasp_brake_time: float = 0.4  # [s] least time the door is held still before release
+    regrasp_brake_max: float = 1.5  # [s] release after this long even if the door still turns
     regrasp_door_rate: float = 0.01  # [rad/s] door rate below which it counts as still
     regrasp_approach: float | None = 0.8  # [rad] approach on the other bar; None: towards base
     open_fraction: float = 0.8  # [-] success: least final opening, as a fraction of the swing
@@ -185,8 +188,9 @@ class _Regrasp:
     the panel on all legs but the last.
     """
 
-    def __init__(self, approach: float, back: float, t: float, s: SimSettings) -> None:
+    def __init__(self, approach: float, back: float, t: float, door: float, s: SimSettings) -> None:
         self.requested = t
+        self.door = door  # [rad] panel angle at the request, held while braking
         self.start = math.inf  # set by begin() once the door stands still
         self.braking = True
         self.front_approach = approach
@@ -341,8 +345,10 @@ def simulate(
     face = 1  # bar held or aimed at: +1 start-side face, -1 the other face
     regrasp: _Regrasp | None = None
     regrasps = 0
+    regrasp_log: list[dict[str, float]] = []
     i = 0
-    while t_plan < t_end:
+    lagging = False  # the door is more than max_door_lag behind the plan: the clock waits
+    while t_plan < t_end and i * dt_ctrl < t_end + s.max_pause:
         t = i * dt_ctrl
         i += 1
         # 1-2. measurements
@@ -351,7 +357,7 @@ def simulate(
             pose = pose + rng.normal(0.0, [s.pose_noise, s.pose_noise, s.heading_noise])
         door = world.door_angle()
         # 3. base tracker (stopped while the plan clock stands still)
-        if regrasp is not None:
+        if regrasp is not None or lagging:
             u = (0.0,) * len(u)
         elif t_plan + 1e-9 >= next_tracker:
             u, info = tracker.step(t_plan, tuple(float(v) for v in pose))
@@ -380,13 +386,18 @@ def simulate(
                 arm.set_posture(np.array(TUCKED))
                 arm.set_ee_target(None)
         elif regrasp is not None and regrasp.braking:
-            # hold the door still (no lead) so that it does not coast into the gripper
+            # follow the door without lead (it slows down on the hinge friction) so that it does
+            # not coast into the gripper after the release
             arm.set_ee_target(*world.handle_pose(door, regrasp.front_approach, 1))
             still = abs(float(d.qvel[world.door_dof])) < s.regrasp_door_rate
-            if t - regrasp.requested >= s.regrasp_brake_time and still:
+            waited = t - regrasp.requested
+            if waited >= s.regrasp_brake_time and (still or waited >= s.regrasp_brake_max):
                 world.set_grasp(False)
                 arm.sync(world.arm_q())
                 regrasp.begin(world, door, t)
+                regrasp_log.append(
+                    {"requested_s": round(regrasp.requested, 3), "released_s": round(t, 3)}
+                )
                 face = -1  # aim at (and measure against) the other bar from now on
         elif regrasp is not None:
             target = regrasp.target(t, world, door)
@@ -395,8 +406,10 @@ def simulate(
                 gap = float(np.linalg.norm(world.grip_position() - world.handle_position(face)))
                 if gap < s.grasp_distance:
                     world.set_grasp(True, face)
+                    regrasp_log[-1]["grasped_s"] = round(t, 3)
                     regrasp = None  # the plan clock runs on
-                elif t - regrasp.requested > s.regrasp_timeout:
+                elif t - regrasp.start > s.regrasp_timeout:
+                    regrasp_log[-1]["gave_up_s"] = round(t, 3)
                     regrasp = None  # give up; the run will show it
         elif grasp_at is not None:
             lead = float(np.clip(ref.door - door, -s.max_door_lead, s.max_door_lead))
@@ -422,7 +435,7 @@ def simulate(
                     if s.regrasp_approach is None
                     else s.regrasp_approach
                 )
-                regrasp = _Regrasp(approach, back, t, s)
+                regrasp = _Regrasp(approach, back, t, door, s)
                 regrasps += 1
         elif t >= t_grasp - s.pregrasp_time:
             p, R = world.handle_pose(door)
@@ -432,7 +445,13 @@ def simulate(
             if t >= t_grasp - dt_ctrl and gap < s.grasp_distance:
                 world.set_grasp(True)
                 grasp_at = t
-        if regrasp is None:
+        # the plan clock runs unless the arm is changing bars or the door has fallen behind
+        lagging = (
+            world.grasped
+            and release_at is None
+            and abs(reference.at(t_plan).door - world.door_angle()) > s.max_door_lag
+        )
+        if regrasp is None and not lagging:
             t_plan += dt_ctrl
         keep_gripper_off = regrasp is not None and regrasp.around_edge(t)
         step = arm.step(pose, panel_for_barrier, gripper_off_panel=keep_gripper_off)
@@ -507,6 +526,7 @@ def simulate(
             "release_time_s": None if release_at is None else round(release_at, 3),
             "planned_door_window_s": [round(t_grasp, 3), round(t_release, 3)],
             "regrasps": regrasps,
+            "regrasp_events": regrasp_log,
             "paused_s": round(float(d.time) - t_plan, 3),
         }
     )
