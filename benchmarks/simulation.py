@@ -49,6 +49,7 @@ def main() -> None:
     ap.add_argument("-o", "--output", type=Path, default=Path("benchmarks/simulation.md"))
     args = ap.parse_args()
     rows = []
+    load_before = os.getloadavg()[0]
     for path in HUSKY + example_scenes():
         scene = load_scene(path)
         t0 = time.perf_counter()
@@ -105,7 +106,9 @@ def main() -> None:
         f"Machine: {os.cpu_count()} cores, {cpu_name()}, Python {platform.python_version()}."
         f" Command: `python benchmarks/simulation.py --tracker {args.tracker} --control-rate "
         f"{args.control_rate:g}`. Headless, no video; real-time factor = simulated time / wall "
-        "time of the whole loop (physics, tracker, IK, logging).",
+        "time of the whole loop (physics, tracker, IK, logging). 1-minute load average "
+        f"{load_before:.1f} before and {os.getloadavg()[0]:.1f} after the runs (other jobs on "
+        "the machine lower the real-time factors).",
         "",
         "| " + " | ".join(head) + " |",
         "|" + "---|" * len(head),

@@ -218,10 +218,12 @@ def cmd_simulate(args: argparse.Namespace) -> int:
             if ahead > 0:
                 _time.sleep(ahead)
 
-    video = not args.no_video and args.output is not None and not args.viewer
+    video = None
+    if not args.no_video and args.output is not None and not args.viewer:
+        video = args.output / "video.mp4"
     print(
         f"{scene.name}: simulating {plan.duration:.1f} s of plan + "
-        f"{settings.settle_time:g} s ({'with' if video else 'no'} video)",
+        f"{settings.settle_time:g} s ({'with' if video is not None else 'no'} video)",
         flush=True,
     )
     result = simulate(scene, plan, settings, video=video, callback=callback)
@@ -242,7 +244,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
             f"{event['environment']} for {event['duration_s']:.2f} s"
         )
     if args.output is not None:
-        for path in write_outputs(result, scene, args.output, settings.video_fps):
+        for path in write_outputs(result, scene, args.output):
             print(f"  wrote {path}")
     if not m["success"]:
         reasons = []

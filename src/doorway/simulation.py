@@ -26,7 +26,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -89,7 +89,7 @@ class SimResult:
 
     metrics: dict[str, Any]
     series: dict[str, np.ndarray]
-    frames: list[np.ndarray]
+    video: Path | None = None  # the video written during the run, if any
 
     @property
     def success(self) -> bool:
@@ -118,11 +118,6 @@ def make_tracker(scene: Scene, plan: Plan, settings: SimSettings) -> tuple[Any, 
     return FeedforwardTracker(plan, FeedforwardSettings(rate_hz=settings.control_rate_hz)), (
         "feedforward"
     )
-
-
-def _rotation_yaw(theta: float) -> np.ndarray:
-    c, s = math.cos(theta), math.sin(theta)
-    return np.array([[c, -s], [s, c]])
 
 
 class _ContactCounter:
@@ -262,11 +257,11 @@ def simulate(
     plan: Plan,
     settings: SimSettings | None = None,
     *,
-    video: bool = False,
+    video: Path | None = None,
     progress: bool = False,
     callback: Callable[[float, World], None] | None = None,
 ) -> SimResult:
-    """Execute ``plan`` in ``scene``; frames are rendered only when ``video`` is true.
+    """Execute ``plan`` in ``scene``; with ``video`` (a path), render offscreen and write an MP4.
 
     ``callback(t, world)`` runs after every control period (the live viewer uses it).
     """
@@ -304,9 +299,15 @@ def simulate(
     )
     rng = np.random.default_rng(s.seed)
     contacts = _ContactCounter(world)
-    renderer, camera, frames = None, None, []
-    if video:
+    renderer, camera, writer = None, None, None
+    if video is not None:
+        import imageio.v2 as imageio
+
         renderer, camera = _make_renderer(world, s)
+        Path(video).parent.mkdir(parents=True, exist_ok=True)
+        writer = imageio.get_writer(
+            video, fps=s.video_fps, codec="libx264", quality=7, macro_block_size=8
+        )
     next_frame = 0.0
 
     t_end = plan.t[-1] + s.settle_time
@@ -493,7 +494,7 @@ def simulate(
             log[k].append(float(v))
         if renderer is not None and d.time + 1e-9 >= next_frame:
             renderer.update_scene(d, camera)
-            frames.append(renderer.render().copy())
+            writer.append_data(renderer.render())
             next_frame += 1.0 / s.video_fps
         if callback is not None:
             callback(float(d.time), world)
@@ -504,6 +505,7 @@ def simulate(
     wall = time.perf_counter() - wall0
     if renderer is not None:
         renderer.close()
+        writer.close()
 
     series = {k: np.asarray(v) for k, v in log.items()}
     metrics = _metrics(scene, plan, s, world, series, contacts, max_ee_error)
@@ -516,7 +518,7 @@ def simulate(
             "sim_time_s": round(float(d.time), 4),
             "wall_time_s": round(wall, 4),
             "real_time_factor": round(float(d.time) / wall, 2) if wall > 0 else None,
-            "video": bool(video),
+            "video": video is not None,
             "control_rate_hz": 1.0 / dt_ctrl,
             "ik_time_ms_mean": round(1e3 * float(np.mean(ik_times)), 4),
             "ik_time_ms_p95": round(1e3 * float(np.percentile(ik_times, 95)), 4),
@@ -536,7 +538,7 @@ def simulate(
         and metrics["collisions"] == 0
         and grasp_at is not None
     )
-    return SimResult(metrics, series, frames)
+    return SimResult(metrics, series, None if video is None else Path(video))
 
 
 def _metrics(
@@ -598,8 +600,8 @@ def _make_renderer(world: World, s: SimSettings):
     return renderer, camera
 
 
-def write_outputs(result: SimResult, scene: Scene, out_dir: Path, fps: float) -> list[Path]:
-    """Write metrics.json, tracking.png and (when frames exist) video.mp4 into ``out_dir``."""
+def write_outputs(result: SimResult, scene: Scene, out_dir: Path) -> list[Path]:
+    """Write metrics.json and tracking.png into ``out_dir`` (the video is written by the run)."""
     import json
 
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -610,14 +612,8 @@ def write_outputs(result: SimResult, scene: Scene, out_dir: Path, fps: float) ->
     path = out_dir / "tracking.png"
     plot_tracking(result, scene, path)
     written.append(path)
-    if result.frames:
-        import imageio.v2 as imageio
-
-        path = out_dir / "video.mp4"
-        imageio.mimwrite(
-            path, result.frames, fps=fps, codec="libx264", quality=7, macro_block_size=8
-        )
-        written.append(path)
+    if result.video is not None:
+        written.append(result.video)
     return written
 
 
@@ -669,7 +665,3 @@ def plot_tracking(result: SimResult, scene: Scene, path: Path) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
-
-
-def settings_dict(s: SimSettings) -> dict[str, Any]:
-    return asdict(s)
