@@ -641,6 +641,12 @@ def plot_tracking(result: SimResult, scene: Scene, path: Path) -> None:
     ax.plot(sr["x"], sr["y"], color="tab:orange", label="executed")
     ax.plot(scene.goal.x, scene.goal.y, "k*", ms=10, label="goal")
     ax.set_aspect("equal")
+    # frame the paths and the door, not the whole (long) wall
+    xs = np.concatenate([sr["x"], sr["x_ref"], [door.hinge[0], scene.goal.x]])
+    ys = np.concatenate([sr["y"], sr["y_ref"], [door.hinge[1], scene.goal.y]])
+    pad = door.width
+    ax.set_xlim(xs.min() - pad, xs.max() + pad)
+    ax.set_ylim(ys.min() - pad, ys.max() + pad)
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.legend(loc="best", fontsize=8)
