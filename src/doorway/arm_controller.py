@@ -77,12 +77,22 @@ class _NoSafeDisplacement:
     """Barriers without Pink's safe-displacement cost: their QP objective term is zero.
 
     (Pink's base class would still compute and cache the Jacobian for it, and compare
-    configurations twice per step; with a zero gain that is all the term does.)
+    configurations twice per step; with a zero gain that is all the term does.) The linear
+    class-K function is the default one of Pink's barriers.
     """
 
     def compute_qp_objective(self, configuration) -> tuple[np.ndarray, np.ndarray]:
         nv = configuration.model.nv
         return np.zeros((nv, nv)), np.zeros(nv)
+
+    def compute_qp_inequalities(
+        self, configuration, dt: float = 1e-3
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Pink's inequalities ``-J dq / dt <= gain h`` with the identity class-K function,
+        computed once per call (no cache lookups)."""
+        return -self.compute_jacobian(configuration) / dt, self.gain * self.compute_barrier(
+            configuration
+        )
 
 
 class ArmSelfCollisionBarrier(_NoSafeDisplacement, SelfCollisionBarrier):
@@ -248,6 +258,7 @@ class ArmController:
             wall_half_thickness,
             panel_half_thickness,
         )
+        self.barriers: list[Barrier] = [self.self_collision, self.walls]
         self.reaching = False
         self.target_position: np.ndarray | None = None
 
@@ -315,7 +326,7 @@ class ArmController:
                 solver=self.settings.solver,
                 damping=self.settings.damping,
                 limits=self.limits,
-                barriers=[self.self_collision, self.walls],
+                barriers=self.barriers,
                 safety_break=False,
             )
         except (PinkError, QPError, ValueError):
