@@ -12,6 +12,8 @@ $(BIN)/doorway: pyproject.toml
 
 demo: $(BIN)/doorway
 	MPLBACKEND=Agg $(BIN)/doorway demo -o doorway-demo
+	MPLBACKEND=Agg $(BIN)/doorway simulate examples/husky/husky-push.toml --no-video -o doorway-demo/sim-husky-push
+	MPLBACKEND=Agg $(BIN)/doorway simulate examples/husky/husky-pull.toml --no-video -o doorway-demo/sim-husky-pull
 
 test: $(BIN)/doorway
 	$(BIN)/ruff check src tests benchmarks
