@@ -11,9 +11,13 @@ from __future__ import annotations
 import argparse
 import os
 import platform
+import sys
 import time
 from datetime import date
 from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from machine import cpu_name, markdown_table
 
 from doorway import load_scene, plan
 from doorway.cli import example_scenes
@@ -23,16 +27,6 @@ from doorway.planner import Attempt, with_planner
 # one attempt per formulation (the thorough guess, IPOPT's default start), so the table compares
 # formulations, not the planner's fallback cascade
 SINGLE = (Attempt(guess_effort=1.0, guess_seed=0, warm=False),)
-
-
-def cpu_name() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown CPU"
 
 
 def main() -> None:
@@ -81,10 +75,8 @@ def main() -> None:
         f" Command: `python benchmarks/formulations.py --max-iterations "
         f"{args.max_iterations}`.",
         "",
-        "| " + " | ".join(head) + " |",
-        "|" + "---|" * len(head),
     ]
-    lines += ["| " + " | ".join(map(str, r)) + " |" for r in rows]
+    lines += markdown_table(head, rows)
     args.output.write_text("\n".join(lines) + "\n")
     print(f"wrote {args.output}")
 

@@ -12,11 +12,15 @@ from __future__ import annotations
 import argparse
 import os
 import platform
+import sys
 import time
 from datetime import date
 from pathlib import Path
 
 import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from machine import cpu_name
 
 from doorway.arm_controller import ArmController
 from doorway.cli import example_scenes
@@ -24,16 +28,6 @@ from doorway.scene import load_scene
 from doorway.world import World
 
 PUSH = example_scenes()[0].parent / "husky" / "husky-push.toml"
-
-
-def cpu_name() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown CPU"
 
 
 def time_steps(arm: ArmController, world: World, n: int) -> np.ndarray:

@@ -13,9 +13,13 @@ from __future__ import annotations
 import argparse
 import os
 import platform
+import sys
 import time
 from datetime import date
 from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from machine import cpu_name, markdown_table
 
 from doorway import load_scene, plan
 from doorway.cli import example_scenes
@@ -23,16 +27,6 @@ from doorway.simulation import SimSettings, simulate
 from doorway.world import WorldSettings
 
 HUSKY = sorted((example_scenes()[0].parent / "husky").glob("*.toml"))
-
-
-def cpu_name() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown CPU"
 
 
 def first_contact(m: dict) -> str:
@@ -110,10 +104,8 @@ def main() -> None:
         f"{load_before:.1f} before and {os.getloadavg()[0]:.1f} after the runs (other jobs on "
         "the machine lower the real-time factors).",
         "",
-        "| " + " | ".join(head) + " |",
-        "|" + "---|" * len(head),
     ]
-    lines += ["| " + " | ".join(map(str, r)) + " |" for r in rows]
+    lines += markdown_table(head, rows)
     args.output.write_text("\n".join(lines) + "\n")
     print(f"wrote {args.output}")
 

@@ -13,11 +13,15 @@ from __future__ import annotations
 import argparse
 import os
 import platform
+import sys
 import time
 from datetime import date
 from pathlib import Path
 
 import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from machine import cpu_name
 
 from doorway import load_scene, plan
 from doorway.base_tracker import BaseTracker, TrackerSettings, kinematic_closed_loop
@@ -29,16 +33,6 @@ BACKENDS = (  # (label, settings changes)
     ("rti", {"solver": "rti"}),
     ("rti + jit", {"solver": "rti", "jit": True}),
 )
-
-
-def cpu_name() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown CPU"
 
 
 def main() -> None:
