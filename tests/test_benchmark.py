@@ -128,3 +128,13 @@ def test_duration_lower_bound_is_path_over_speed_plus_swing_over_door_rate(examp
     x, y = np.array([0.0, 3.0, 3.0]), np.array([0.0, 0.0, 4.0])
     expected = 7.0 / scene.robot.max_speed + abs(scene.door.swing) / scene.robot.max_door_rate
     assert duration_lower_bound(scene, x, y) == pytest.approx(expected)
+
+
+def test_hinge_side_is_seen_from_the_start_facing_the_door(examples_dir):
+    from doorway.benchmark import _hinge_side
+
+    # push-left: the robot at x < 0 faces +x, the hinge is at y = -0.5: on its right
+    assert _hinge_side(load_scene(examples_dir / "push-left.toml")) == "right"
+    assert _hinge_side(load_scene(examples_dir / "push-right.toml")) == "left"
+    moved = load_scene(examples_dir / "push-left.toml").transformed(2.0, (1.0, 3.0))
+    assert _hinge_side(moved) == "right"

@@ -106,3 +106,26 @@ def test_cascade_falls_back_when_the_first_attempt_fails(examples_dir):
     assert first["return_status"] == "Maximum_Iterations_Exceeded"
     assert second["verified"] and second["return_status"] == "Solve_Succeeded"
     assert result.solver["return_status"] == "Solve_Succeeded"
+
+
+@pytest.mark.skipif("fatrop" not in solvers.BACKENDS, reason="casadi without Fatrop")
+def test_fatrop_keeps_its_iteration_limit_on_the_next_scene(examples_dir):
+    # CasADi's Fatrop interface forgets its options when the constraint bounds change; the
+    # cache must not hand the second scene a solver that has dropped the limit
+    for name in ("push-left", "pull-right"):
+        scene = load_scene(examples_dir / f"{name}.toml")
+        nlp = build_nlp(scene, three_phase_guess(scene), ROBUST)
+        result = solvers.solve_nlp(nlp, "fatrop", max_iterations=5)
+        assert result.iterations <= 6, (name, result.iterations)
+        assert not result.found
+
+
+@pytest.mark.skipif("fatrop" not in solvers.BACKENDS, reason="casadi without Fatrop")
+def test_an_infeasible_nlp_is_not_found_by_either_backend(examples_dir):
+    scene = load_scene(examples_dir / "pull-right.toml")
+    nlp = build_nlp(scene, three_phase_guess(scene), ROBUST)
+    nlp.ubw[nlp.template.door_rate_cols] = 0.0  # the door may never move: it cannot open
+    nlp.lbw[nlp.template.door_rate_cols] = 0.0
+    for backend in ("ipopt", "fatrop"):
+        result = solvers.solve_nlp(nlp, backend, max_iterations=300)
+        assert not result.found, (backend, result.return_status)

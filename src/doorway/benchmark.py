@@ -259,8 +259,7 @@ def run_one(path: str, solver: str = "ipopt", baseline: bool = False) -> dict[st
         "obstacles": len(scene.obstacles),
         "corridor": scene.bounds is not None,
         "solver": solver,
-        "solved": p.solver.get("return_status") not in (None, "not_run")
-        and any(a.get("return_status") in _CONVERGED for a in p.solver.get("attempts", [])),
+        "solved": p.solver.get("return_status") in _CONVERGED,  # the returned plan's solve
         "verified": p.status == "solved",
         "solve_time_s": p.solve_time_s,
         "verify_time_s": p.solver.get("verify_time_s", 0.0),
@@ -274,7 +273,7 @@ def run_one(path: str, solver: str = "ipopt", baseline: bool = False) -> dict[st
         "message": p.message,
     }
     if baseline:
-        b = make_plan(with_planner(scene, formulation=BASELINE), solver=solver)
+        b = make_plan(with_planner(scene, formulation=BASELINE, objective="effort"), solver=solver)
         row["baseline_solved"] = b.solver.get("return_status") in _CONVERGED
         row["baseline_verified"] = b.status == "solved"
         row["baseline_solve_time_s"] = b.solve_time_s
@@ -287,14 +286,14 @@ _CONVERGED = frozenset({"Solve_Succeeded", "Solved_To_Acceptable_Level", "SOLVER
 
 
 def _hinge_side(scene: Scene) -> str:
-    """ "left" / "right": the hinge's side of the doorway seen from the start."""
+    """ "left" / "right": the hinge's side of the doorway for a robot at the start facing it."""
     d = scene.door
-    ex, ey = math.cos(d.closed_angle), math.sin(d.closed_angle)
+    ex, ey = math.cos(d.closed_angle), math.sin(d.closed_angle)  # hinge -> free edge
     nx, ny = d.normal
-    # facing the wall from the start side, the robot's left is (-n rotated)
-    side = scene.start_side
-    left = (-ny * side, nx * side)
-    return "right" if ex * left[0] + ey * left[1] > 0 else "left"
+    fx, fy = -scene.start_side * nx, -scene.start_side * ny  # from the start toward the wall
+    left = (-fy, fx)
+    # the hinge lies at -e from the doorway's middle: on the left when e points right
+    return "left" if ex * left[0] + ey * left[1] < 0 else "right"
 
 
 def _worker(job: tuple[str, str, bool]) -> dict[str, Any]:

@@ -79,7 +79,7 @@ def plan(
             error = exc
             log.append({"guess": "failed", "message": str(exc), "time_s": _since(ta)})
             continue
-        key = (guess.phases, guess.states.tobytes(), attempt.warm)
+        key = (guess.phases, guess.states.tobytes(), attempt.warm, attempt.max_iterations)
         if key in seen:  # the same start as an earlier attempt: nothing new to learn
             continue
         seen.add(key)

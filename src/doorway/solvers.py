@@ -9,6 +9,7 @@ it: scenes of the same structure only pass new parameters and bounds. Backends r
 
 from __future__ import annotations
 
+import hashlib
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -23,6 +24,7 @@ from .transcription import NLP, Structure, Template
 SUCCESS_STATUSES = frozenset(
     {"Solve_Succeeded", "Solved_To_Acceptable_Level", "SOLVER_RET_SUCCESS"}
 )
+FEASIBLE_TOL = 1e-6  # largest bound or constraint violation of an acceptable Fatrop stop
 
 
 @dataclass
@@ -107,12 +109,20 @@ _OPTIONS: dict[str, Callable[[Template, SolverOptions], dict[str, Any]]] = {
     "fatrop": _fatrop_options,
 }
 BACKENDS: tuple[str, ...] = tuple(name for name in _OPTIONS if ca.has_nlpsol(name))
-_CACHE: dict[tuple[Structure, str, SolverOptions], ca.Function] = {}
+_CACHE: dict[tuple[Structure, str, SolverOptions, bytes], ca.Function] = {}
 
 
-def solver_for(tp: Template, backend: str, options: SolverOptions) -> tuple[ca.Function, float]:
-    """The built solver of ``tp`` for ``backend`` and the build time it cost now [s]."""
-    key = (tp.structure, backend, options)
+def solver_for(
+    tp: Template, backend: str, options: SolverOptions, bounds_key: bytes = b""
+) -> tuple[ca.Function, float]:
+    """The built solver of ``tp`` for ``backend`` and the build time it cost now [s].
+
+    Fatrop's CasADi interface falls back to Fatrop's default options (iteration limit,
+    tolerance, initial barrier) when it is called with constraint bounds other than those of its
+    previous call, so a Fatrop solver is reused only for identical ``lbg``/``ubg``
+    (``bounds_key``); IPOPT solvers are reused for every scene of the structure.
+    """
+    key = (tp.structure, backend, options, bounds_key if backend == "fatrop" else b"")
     if key in _CACHE:
         return _CACHE[key], 0.0
     t0 = time.perf_counter()
@@ -140,7 +150,8 @@ def solve_nlp(
             f"solver {backend!r} is not available here; choose one of {', '.join(BACKENDS)}"
         )
     options = SolverOptions(max_iterations, verbose, warm=warm)
-    solver, build = solver_for(nlp.template, backend, options)
+    bounds_key = hashlib.sha1(nlp.lbg.tobytes() + nlp.ubg.tobytes()).digest()
+    solver, build = solver_for(nlp.template, backend, options, bounds_key)
     t1 = time.perf_counter()
     sol = solver(x0=nlp.w0, p=nlp.p, lbx=nlp.lbw, ubx=nlp.ubw, lbg=nlp.lbg, ubg=nlp.ubg)
     t2 = time.perf_counter()
@@ -157,16 +168,20 @@ def solve_nlp(
         viol, worst_name = bound_viol, "variable bounds"
     status = stats.get("return_status", "unknown")
     iterations = int(stats.get("iter_count", -1))
+    acceptable = False
     if not isinstance(status, str):  # Fatrop reports a number: 0 converged, 1 stopped early
         if status == 0:
             status = "SOLVER_RET_SUCCESS"
-        elif status == 1 and 0 <= iterations < max_iterations:
-            status = "Solved_To_Acceptable_Level"  # flag 1 below the iteration limit
-        elif status == 1:
+        elif status == 1 and 0 <= iterations < max_iterations and viol <= FEASIBLE_TOL:
+            # flag 1 below the iteration limit (in force: see solver_for) at a feasible point
+            status, acceptable = "Solved_To_Acceptable_Level", True
+        elif status == 1 and iterations >= max_iterations:
             status = "Maximum_Iterations_Exceeded"
         else:
             status = str(stats.get("unified_return_status", status))
-    found = bool(stats.get("success", False)) or status in SUCCESS_STATUSES
+    found = bool(stats.get("success", False)) or acceptable
+    if backend == "ipopt":
+        found = found or status in SUCCESS_STATUSES
     return SolverResult(
         found=bool(found and np.all(np.isfinite(w))),
         w=w,
