@@ -198,9 +198,9 @@ def template(structure: Structure) -> Template:
     def clearance(xk: ca.SX) -> ca.SX:
         p = xk[:2]
         edge = hinge + seg_len * ca.vertcat(ca.cos(xk[3]), ca.sin(xk[3]))
-        terms = [_door_clearance(p, hinge, edge, clear_r, paper_clear)]
+        terms = [door_clearance(p, hinge, edge, clear_r, paper=paper_clear)]
         for a, b in walls:
-            terms.append(_door_clearance(p, a, b, clear_r, paper_clear))
+            terms.append(door_clearance(p, a, b, clear_r, paper=paper_clear))
         for c, r in discs:
             diff = p - c
             terms.append(ca.dot(diff, diff) - r**2)
@@ -301,10 +301,6 @@ def template(structure: Structure) -> Template:
         door_rate_cols=door_rate_cols,
         tau_cols=tau_cols,
     )
-
-
-def _door_clearance(p: ca.SX, a: ca.SX, b: ca.SX, radius: ca.SX, paper: bool) -> ca.SX:
-    return door_clearance(p, a, b, radius, paper=paper)
 
 
 def build_nlp(scene: Scene, guess: Guess, form: Formulation) -> NLP:
