@@ -29,6 +29,7 @@ from .exceptions import DoorwayError, SceneError
 from .planner import plan as make_plan
 from .planner import with_planner
 from .scene import Scene, load_scene, parse_scene, write_scene
+from .solvers import SUCCESS_STATUSES
 
 STEPS = 100  # [-] horizon N of every generated scene
 BASELINE = "paper"
@@ -259,7 +260,7 @@ def run_one(path: str, solver: str = "ipopt", baseline: bool = False) -> dict[st
         "obstacles": len(scene.obstacles),
         "corridor": scene.bounds is not None,
         "solver": solver,
-        "solved": p.solver.get("return_status") in _CONVERGED,  # the returned plan's solve
+        "solved": p.solver.get("return_status") in SUCCESS_STATUSES,  # the returned plan's solve
         "verified": p.status == "solved",
         "solve_time_s": p.solve_time_s,
         "verify_time_s": p.solver.get("verify_time_s", 0.0),
@@ -274,15 +275,12 @@ def run_one(path: str, solver: str = "ipopt", baseline: bool = False) -> dict[st
     }
     if baseline:
         b = make_plan(with_planner(scene, formulation=BASELINE, objective="effort"), solver=solver)
-        row["baseline_solved"] = b.solver.get("return_status") in _CONVERGED
+        row["baseline_solved"] = b.solver.get("return_status") in SUCCESS_STATUSES
         row["baseline_verified"] = b.status == "solved"
         row["baseline_solve_time_s"] = b.solve_time_s
         row["baseline_iterations"] = b.solver.get("iterations", 0)
         row["baseline_message"] = b.message
     return row
-
-
-_CONVERGED = frozenset({"Solve_Succeeded", "Solved_To_Acceptable_Level", "SOLVER_RET_SUCCESS"})
 
 
 def _hinge_side(scene: Scene) -> str:
