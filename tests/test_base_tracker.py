@@ -177,8 +177,10 @@ def test_reference_follows_the_plan_and_holds_after_it(solved):
     pose_mid, _ = reference(plan, plan.t[:-1] + 0.999999 * plan.dt)
     np.testing.assert_allclose(pose_mid[:, :2], np.column_stack([plan.x, plan.y])[1:], atol=1e-5)
     after, u_after = reference(plan, [plan.t[-1], plan.t[-1] + 5.0])
+    # the reference integrates the last control; the plan's knots meet the dynamics to the
+    # solver's tolerance (the first attempt stops at an NLP error of 1e-4)
     np.testing.assert_allclose(
-        after, [[plan.x[-1], plan.y[-1], plan.theta_base[-1]]] * 2, rtol=0, atol=1e-9
+        after, [[plan.x[-1], plan.y[-1], plan.theta_base[-1]]] * 2, rtol=0, atol=1e-6
     )
     np.testing.assert_array_equal(u_after, 0.0)
 

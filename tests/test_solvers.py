@@ -97,7 +97,10 @@ def test_cascade_falls_back_when_the_first_attempt_fails(examples_dir):
     from doorway.planner import Attempt
 
     scene = load_scene(examples_dir / "pull-left.toml")
-    starved = (Attempt(1 / 16, 0, warm=True, max_iterations=3), Attempt(1.0, 0, warm=False))
+    starved = (
+        Attempt(1 / 16, 0, warm=True, max_iterations=3, solver="ipopt"),
+        Attempt(1.0, 0, warm=False, solver="ipopt"),
+    )
     result = plan(scene, cascade=starved)
     assert result.status == "solved"
     first, second = result.solver["attempts"]
@@ -106,6 +109,26 @@ def test_cascade_falls_back_when_the_first_attempt_fails(examples_dir):
     assert first["return_status"] == "Maximum_Iterations_Exceeded"
     assert second["verified"] and second["return_status"] == "Solve_Succeeded"
     assert result.solver["return_status"] == "Solve_Succeeded"
+
+
+@pytest.mark.skipif("fatrop" not in solvers.BACKENDS, reason="casadi without Fatrop")
+def test_auto_falls_back_from_fatrop_to_ipopt(examples_dir):
+    from doorway.planner import CASCADE, Attempt
+
+    scene = load_scene(examples_dir / "pull-left.toml")
+    assert scene.planner.solver == "auto" and CASCADE[0].solver == "fatrop"
+    starved = (
+        Attempt(1 / 16, 0, warm=True, max_iterations=3),  # Fatrop under "auto"
+        Attempt(1 / 16, 0, warm=True, max_iterations=300, solver="ipopt"),
+    )
+    result = plan(scene, cascade=starved)
+    first, second = result.solver["attempts"]
+    assert (first["solver"], first["return_status"]) == ("fatrop", "Maximum_Iterations_Exceeded")
+    assert second["solver"] == "ipopt" and second["verified"]
+    assert result.status == "solved" and result.solver["name"] == "ipopt"
+    # a scene that asks for one backend gets it on every attempt (the repeat is skipped)
+    forced = plan(with_planner(scene, solver="fatrop"), cascade=starved)
+    assert [a["solver"] for a in forced.solver["attempts"]] == ["fatrop", "fatrop"]
 
 
 @pytest.mark.skipif("fatrop" not in solvers.BACKENDS, reason="casadi without Fatrop")

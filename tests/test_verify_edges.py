@@ -11,6 +11,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from doorway import solvers
 from doorway.formulation import ROBUST
 from doorway.initial_guess import three_phase_guess
 from doorway.scene import Door, Obstacle, _distance_to_swing, load_scene
@@ -209,12 +210,19 @@ def test_door_rate_is_free_only_in_the_manipulation_phase(examples_dir, name):
     nlp = build_nlp(scene, guess, ROBUST)
     _, n_man, _ = guess.phases
     np.testing.assert_array_equal(nlp.phase_of_step, np.repeat([0, 1, 2], guess.phases))
+    np.testing.assert_array_equal(nlp.door_moving, np.repeat([False, True, False], guess.phases))
     tp = nlp.template
-    door_rate = [tp.control_cols(k).stop - 1 for k in range(nlp.n_steps)]
-    free = nlp.ubw[door_rate] > 0.0
-    np.testing.assert_array_equal(free, np.repeat([False, True, False], guess.phases))
-    # the reach constraint binds on every manipulation knot, both ends included, and no other
-    reach = np.array(nlp.g_names) == "reach"
-    bounded = reach & np.isfinite(nlp.ubg)
-    assert bounded.sum() == n_man + 1
-    np.testing.assert_array_equal(np.flatnonzero(bounded), tp.reach_rows[nlp.reach_knots])
+    # bounds are constants of the structure; the phases live in the per-stage parameters
+    stage = tp.params.slots["stage"]
+    per_knot = nlp.p[stage[0] : stage[0] + stage[1]].reshape(nlp.n_steps + 1, -1)
+    np.testing.assert_array_equal(per_knot[:-1, 3], nlp.door_moving)
+    reach_on = per_knot[:, 4] > 0
+    assert reach_on.sum() == n_man + 1  # every manipulation knot, both ends included
+    np.testing.assert_array_equal(np.flatnonzero(reach_on), nlp.reach_knots)
+    assert all(nlp.g_names[r] == "reach" for r in tp.reach_rows)
+    # a held door's rate enters only the cost: the solution's door rate is exactly 0 there
+    result = solvers.solve_nlp(nlp, "ipopt", 300, warm=True)
+    _, states, controls = nlp.unpack(result.w)
+    assert result.found
+    assert np.all(controls[~nlp.door_moving, -1] == 0.0)
+    assert np.ptp(states[: guess.phases[0] + 1, 3]) < 1e-9  # closed until the grasp

@@ -437,9 +437,16 @@ class BaseTracker:
         if self.settings.solver == "rti":
             u_seq, ok, status, iters, solve_time = self._solve_rti(p, ref_u)
         else:
+            warm = self._w is not None
             u_seq, ok, status, iters, solve_time = self._solve_nlp(
                 p, pose0, u_prev, ref_pose, ref_u
             )
+            if not ok and warm:
+                # a warm start can stall (seen with Fatrop on a degenerate tick: robot exactly
+                # on a standing reference); retry once from the reference before falling back
+                self._w = self._lam_g = None
+                u_seq, ok, status, more, again = self._solve_nlp(p, pose0, u_prev, ref_pose, ref_u)
+                iters, solve_time = iters + more, solve_time + again
         if ok:
             self._u_seq, self._ticks_since = u_seq, 0
             u = u_seq[0].copy()

@@ -191,7 +191,7 @@ class BenchmarkSettings:
     seed: int = 0
     workers: int = 0  # [-] worker processes; 0 = one per core
     baseline: bool = False  # also plan every scene with the paper-faithful formulation
-    solver: str = "ipopt"
+    solver: str = "auto"
     objective: str = "effort"  # [planner] objective written into every scene
 
 
@@ -247,7 +247,7 @@ def duration_strict_lower_bound(scene: Scene, x: np.ndarray, y: np.ndarray) -> f
     return max(length / scene.robot.max_speed, abs(scene.door.swing) / scene.robot.max_door_rate)
 
 
-def run_one(path: str, solver: str = "ipopt", baseline: bool = False) -> dict[str, Any]:
+def run_one(path: str, solver: str = "auto", baseline: bool = False) -> dict[str, Any]:
     """Plan (and verify) one scene file; one results row."""
     scene = load_scene(path)
     p = make_plan(scene, solver=solver)
@@ -259,7 +259,7 @@ def run_one(path: str, solver: str = "ipopt", baseline: bool = False) -> dict[st
         "hinge_side": _hinge_side(scene),
         "obstacles": len(scene.obstacles),
         "corridor": scene.bounds is not None,
-        "solver": solver,
+        "solver": p.solver.get("name", solver),  # the backend of the returned plan
         "solved": p.solver.get("return_status") in SUCCESS_STATUSES,  # the returned plan's solve
         "verified": p.status == "solved",
         "solve_time_s": p.solve_time_s,
@@ -274,7 +274,8 @@ def run_one(path: str, solver: str = "ipopt", baseline: bool = False) -> dict[st
         "message": p.message,
     }
     if baseline:
-        b = make_plan(with_planner(scene, formulation=BASELINE, objective="effort"), solver=solver)
+        # the paper's setup: its formulation, a straight-line guess, IPOPT
+        b = make_plan(with_planner(scene, formulation=BASELINE, objective="effort"), solver="ipopt")
         row["baseline_solved"] = b.solver.get("return_status") in SUCCESS_STATUSES
         row["baseline_verified"] = b.status == "solved"
         row["baseline_solve_time_s"] = b.solve_time_s

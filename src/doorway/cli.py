@@ -280,7 +280,11 @@ def build_parser() -> argparse.ArgumentParser:
         choices=sorted(FORMULATIONS),
         help="robust (default) or the paper-faithful baseline",
     )
-    pp.add_argument("--solver", choices=list(SOLVERS), help="NLP backend (default ipopt)")
+    pp.add_argument(
+        "--solver",
+        choices=list(SOLVERS),
+        help="NLP backend (default auto: Fatrop, IPOPT as the fallback)",
+    )
     pp.add_argument("-v", "--verbose", action="store_true", help="show the solver's log")
     pp.set_defaults(func=cmd_plan)
 
@@ -323,7 +327,7 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="also plan every scene with the paper-faithful formulation (same run)",
     )
-    pb.add_argument("--solver", choices=list(SOLVERS), default="ipopt")
+    pb.add_argument("--solver", choices=list(SOLVERS), default="auto")
     pb.add_argument("--objective", choices=list(OBJECTIVES), default="effort")
     pb.set_defaults(func=cmd_bench)
     ps = sub.add_parser(

@@ -19,7 +19,6 @@ class Weights:
     terminal: tuple[float, float, float, float] = (1000.0, 1000.0, 100.0, 1000.0)  # Q_f diagonal
     terminal_heading: float = 20.0  # [cost] per (1 - cos heading error) (robust)
     terminal_position: float = 100.0  # [cost] / [m^2] inside the goal box (robust)
-    smoothness: float = 2.0  # [cost] / ([u]^2) on u_{k+1} - u_k, per step (robust)
     time: float = 10.0  # [cost] / [s] of plan duration ([planner] objective = "time")
 
 
@@ -46,7 +45,6 @@ PAPER = Formulation(
     guess="straight",
     midpoint_clearance=False,
     terminal="quadratic",
-    weights=Weights(smoothness=0.0),
 )
 
 ROBUST = Formulation(

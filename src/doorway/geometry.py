@@ -29,13 +29,15 @@ def point_segment_distance(p: Sequence[float], a: Sequence[float], b: Sequence[f
 def points_segments_distance(p: ArrayLike, a: ArrayLike, b: ArrayLike) -> NDArray[np.float64]:
     """Vectorised point-to-segment distance; ``p``, ``a``, ``b`` (..., 2) broadcast together."""
     p, a, b = (np.asarray(v, dtype=float) for v in (p, a, b))
-    d = b - a
-    w = p - a
-    den = np.sum(d * d, axis=-1)
-    safe = np.where(den > 0.0, den, 1.0)
-    t = np.clip(np.sum(w * d, axis=-1) / safe, 0.0, 1.0)
-    t = np.where(den > 0.0, t, 0.0)
-    return np.linalg.norm(w - t[..., None] * d, axis=-1)
+    ax, ay = a[..., 0], a[..., 1]
+    dx, dy = b[..., 0] - ax, b[..., 1] - ay
+    wx, wy = p[..., 0] - ax, p[..., 1] - ay
+    den = dx * dx + dy * dy
+    degenerate = den <= 0.0
+    t = (wx * dx + wy * dy) / np.where(degenerate, 1.0, den)
+    t = np.where(degenerate, 0.0, np.minimum(np.maximum(t, 0.0), 1.0))
+    ex, ey = wx - t * dx, wy - t * dy
+    return np.sqrt(ex * ex + ey * ey)
 
 
 def _orientation(p: NDArray, q: NDArray, r: NDArray) -> NDArray:

@@ -17,7 +17,7 @@ from __future__ import annotations
 import heapq
 import itertools
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -84,12 +84,15 @@ def three_phase_guess(scene: Scene, effort: float = 1.0, seed: int = 0) -> Guess
     found = None
     # with the guess's buffer first; a tight door: again with the bare planner margins
     for margins in ((infl, reach_pad), (robot.radius + robot.safety_margin, 0.0)):
-        try:
-            arcs = _manipulation_arcs(scene, *margins, inside, effort=effort, seed=seed)
-        except PlanningError as exc:
-            error = exc
-            continue
-        for arc in arcs:
+        arcs = _manipulation_arcs(scene, *margins, inside, effort=effort, seed=seed)
+        while True:  # the arcs are searched lazily: alternatives only when the first is blocked
+            try:
+                arc = next(arcs)
+            except StopIteration:
+                break
+            except PlanningError as exc:
+                error = exc
+                break
             try:
                 approach = _free_path(
                     scene,
@@ -342,7 +345,7 @@ def _manipulation_arcs(
     count: int = 4,
     effort: float = 1.0,
     seed: int = 0,
-) -> list[np.ndarray]:
+) -> Iterator[np.ndarray]:
     """Up to ``count`` feasible base paths (samples, 2) while the door swings, best first.
 
     A seeded random search over the six arc parameters, then rounds of local refinement of the
@@ -404,7 +407,14 @@ def _manipulation_arcs(
         [],
         1,
     )
-    # then alternatives where beta may change sign (past the free edge, behind a wide door)
+    yielded = False
+    for _, w, arc in one_side:
+        if w >= 0.0:
+            yielded = True
+            yield arc
+    # then, only if the caller needs more (the approach or exit of the first is blocked, or it
+    # does not exist), alternatives where beta may change sign (past the free edge, behind a
+    # wide door); drawn after the first search, so the random stream is the same either way
     others = search(
         np.array(rho[0] + [math.radians(-177.0)] * 3),
         np.array(rho[1] + [math.radians(177.0)] * 3),
@@ -413,15 +423,17 @@ def _manipulation_arcs(
         count - 1,
     )
     others.sort(key=lambda f: -f[0])
-    best_w = max(w for _, w, _ in one_side + others)
-    found = [arc for _, w, arc in one_side + others if w >= 0.0]
-    if not found:
+    for _, w, arc in others:
+        if w >= 0.0:
+            yielded = True
+            yield arc
+    if not yielded:
+        best_w = max(w for _, w, _ in one_side + others)
         raise PlanningError(
             "no collision-free way to hold the handle while the door swings was found for the "
             f"initial guess (best margin {best_w:+.3f} m to reach, panel, walls, obstacles or "
             "bounds); check [robot] reach and radius, [door] handle_distance and width"
         )
-    return found
 
 
 def _free_path(
@@ -483,8 +495,9 @@ def _free_path(
     pad = np.where((ii < 2) | (jj < 2), 0.02, 0.0)
     ok = clear(pts[ii], pts[jj], 0.0) | (clear(pts[ii], pts[jj], 0.02) & (pad > 0))
     adj: list[list[tuple[int, float]]] = [[] for _ in range(m)]
-    for i, j in zip(ii[ok], jj[ok], strict=True):
-        w = float(np.linalg.norm(pts[i] - pts[j]))
+    ei, ej = ii[ok], jj[ok]
+    lengths = np.hypot(*(pts[ej] - pts[ei]).T)
+    for i, j, w in zip(ei.tolist(), ej.tolist(), lengths.tolist(), strict=True):
         adj[i].append((j, w))
         adj[j].append((i, w))
     dist = np.full(m, np.inf)

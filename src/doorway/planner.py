@@ -3,11 +3,14 @@
 The robust formulation tries a short cascade of attempts and returns the first plan that both
 converges and passes :func:`doorway.verify`:
 
-1. a quick guess (1/16 of the arc search) and IPOPT started warm (small barrier parameter);
-2. the thorough guess and IPOPT's default start;
-3. the thorough guess from another random seed (another arc), IPOPT's default start.
+1. a quick guess (1/16 of the arc search), Fatrop started warm (small barrier parameter);
+2. the same guess, IPOPT started warm;
+3. the thorough guess and IPOPT's default start;
+4. the thorough guess from another random seed (another arc), IPOPT's default start.
 
-The paper formulation makes one attempt (straight-line guess, IPOPT defaults), as in the paper.
+That is ``solver = "auto"`` (the default); ``"ipopt"`` or ``"fatrop"`` uses that backend for every
+attempt (attempts that would repeat an earlier one are skipped). The paper formulation makes one
+attempt (straight-line guess, IPOPT defaults), as in the paper.
 Every attempt is recorded in ``plan.solver["attempts"]`` and its time counts in
 ``plan.solve_time_s`` (all of it — guesses, NLP numbers, solver builds, solves — except the time
 spent in the verifier, which is ``plan.solver["verify_time_s"]``).
@@ -23,7 +26,7 @@ from .formulation import FORMULATIONS, Formulation
 from .initial_guess import Guess, straight_line_guess, three_phase_guess, unwrap_near
 from .plan import CONTROL_NAMES, Plan
 from .scene import Scene
-from .solvers import SolverResult, solve_nlp
+from .solvers import BACKENDS, SolverResult, solve_nlp
 from .transcription import build_nlp
 from .verify import VerificationReport, verify
 
@@ -36,13 +39,26 @@ class Attempt:
     guess_seed: int
     warm: bool  # start IPOPT warm (trusting the guess)
     max_iterations: int | None = None  # cap below the scene's max_iterations (None: no cap)
+    solver: str = "fatrop"  # backend under solver = "auto" (IPOPT when Fatrop is missing)
+    tolerance: float = 1e-6  # the backend's overall NLP tolerance
+    midpoint_clearance: bool = True  # False: clearance at the knots only (d_s covers the rest)
 
 
+_QUICK = Attempt(guess_effort=1 / 16, guess_seed=0, warm=True, max_iterations=300, tolerance=1e-4)
 CASCADE: tuple[Attempt, ...] = (
-    Attempt(guess_effort=1 / 16, guess_seed=0, warm=True, max_iterations=300),
-    Attempt(guess_effort=1.0, guess_seed=0, warm=False),
-    Attempt(guess_effort=1.0, guess_seed=1, warm=False),
+    replace(_QUICK, midpoint_clearance=False),
+    _QUICK,
+    Attempt(guess_effort=1 / 16, guess_seed=0, warm=True, max_iterations=300, solver="ipopt"),
+    Attempt(guess_effort=1.0, guess_seed=0, warm=False, solver="ipopt"),
+    Attempt(guess_effort=1.0, guess_seed=1, warm=False, solver="ipopt"),
 )
+
+
+def backend_for(attempt: Attempt, choice: str) -> str:
+    """The NLP backend of ``attempt`` when the scene asks for ``choice``."""
+    if choice != "auto":
+        return choice
+    return attempt.solver if attempt.solver in BACKENDS else "ipopt"
 
 
 def plan(
@@ -63,7 +79,7 @@ def plan(
     form = _formulation(formulation or scene.planner.formulation)
     backend = solver or scene.planner.solver
     if form.guess == "straight":
-        attempts: tuple[Attempt, ...] = (Attempt(0.0, 0, warm=False),)
+        attempts: tuple[Attempt, ...] = (Attempt(0.0, 0, warm=False, solver="ipopt"),)
     else:
         attempts = cascade or CASCADE
     log: list[dict] = []
@@ -79,15 +95,20 @@ def plan(
             error = exc
             log.append({"guess": "failed", "message": str(exc), "time_s": _since(ta)})
             continue
-        key = (guess.phases, guess.states.tobytes(), attempt.warm, attempt.max_iterations)
+        name = backend_for(attempt, backend)
+        key = (guess.phases, guess.states.tobytes(), attempt.warm, attempt.max_iterations, name)
+        form_k = form
+        if form.midpoint_clearance and not attempt.midpoint_clearance:
+            form_k = replace(form, midpoint_clearance=False)
+        key += (attempt.tolerance, form_k)
         if key in seen:  # the same start as an earlier attempt: nothing new to learn
             continue
         seen.add(key)
-        nlp = build_nlp(scene, guess, form)
+        nlp = build_nlp(scene, guess, form_k)
         cap = scene.planner.max_iterations
         if attempt.max_iterations is not None:
             cap = min(cap, attempt.max_iterations)
-        result = solve_nlp(nlp, backend, cap, verbose, warm=attempt.warm)
+        result = solve_nlp(nlp, name, cap, verbose, warm=attempt.warm, tolerance=attempt.tolerance)
         t, states, controls = nlp.unpack(result.w)
         candidate = _plan_record(scene, form, t, states, controls, result)
         tv = time.perf_counter()
@@ -154,6 +175,8 @@ def _attempt_log(
         "guess_effort": attempt.guess_effort,
         "guess_seed": attempt.guess_seed,
         "warm": attempt.warm,
+        "solver": result.name,
+        "midpoint_clearance": attempt.midpoint_clearance,
         "return_status": result.return_status,
         "iterations": result.iterations,
         "verified": bool(report.ok),

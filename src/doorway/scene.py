@@ -22,7 +22,7 @@ Point = tuple[float, float]
 
 DRIVES = ("unicycle", "omni")
 FORMULATIONS = tuple(_FORMULATIONS)
-SOLVERS = ("ipopt", "fatrop")
+SOLVERS = ("auto", "ipopt", "fatrop")  # auto: Fatrop first, IPOPT as the fallback
 OBJECTIVES = ("effort", "time")
 MAX_STEPS = 5000  # [-] largest horizon N accepted
 
@@ -105,7 +105,7 @@ class PlannerSettings:
     duration: float = 20.0  # [s] horizon length T
     steps: int = 100  # horizon steps N
     formulation: str = "robust"  # "robust" (default) or "paper" (faithful baseline)
-    solver: str = "ipopt"
+    solver: str = "auto"  # "auto" (Fatrop, then IPOPT fallbacks), "ipopt" or "fatrop"
     max_iterations: int = 3000  # IPOPT iterations
     objective: str = "effort"  # "effort" (fixed duration T) or "time" (as fast as allowed, <= T)
 
@@ -469,7 +469,7 @@ def parse_scene(
         duration=pt.number("duration", 20.0, low=0.0, low_open=True, unit="s"),
         steps=pt.integer("steps", 100, low=10, high=MAX_STEPS),
         formulation=pt.choice("formulation", FORMULATIONS, "robust"),
-        solver=pt.choice("solver", SOLVERS, "ipopt"),
+        solver=pt.choice("solver", SOLVERS, "auto"),
         max_iterations=pt.integer("max_iterations", 3000, low=1),
         objective=pt.choice("objective", OBJECTIVES, "effort"),
     )

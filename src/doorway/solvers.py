@@ -18,6 +18,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from .compiled import compiled_problem
 from .exceptions import DoorwayError
 from .transcription import NLP, Structure, Template
 
@@ -92,16 +93,18 @@ def _ipopt_options(o: SolverOptions) -> dict[str, Any]:
 
 
 def _fatrop_options(tp: Template, o: SolverOptions) -> dict[str, Any]:
-    return {
+    opts: dict[str, Any] = {
         "structure_detection": "auto",
         "equality": [bool(e) for e in tp.equality],
-        "expand": True,
         "print_time": False,
         "fatrop.print_level": 10 if o.verbose else 0,
         "fatrop.max_iter": o.max_iterations,
         "fatrop.tol": o.tolerance,
-        "fatrop.mu_init": 1e-3 if o.warm else 1e-1,
+        "fatrop.mu_init": 1e-1,
     }
+    if o.warm:  # as for IPOPT: small barrier, the guess kept where it is
+        opts.update({"fatrop.mu_init": 1e-3, "fatrop.bound_push": 1e-6, "fatrop.bound_frac": 1e-6})
+    return opts
 
 
 _OPTIONS: dict[str, Callable[[Template, SolverOptions], dict[str, Any]]] = {
@@ -126,8 +129,13 @@ def solver_for(
     if key in _CACHE:
         return _CACHE[key], 0.0
     t0 = time.perf_counter()
-    problem = {"x": tp.w, "p": tp.p, "f": tp.f, "g": tp.g}
-    solver = ca.nlpsol(f"doorway_{backend}", backend, problem, _OPTIONS[backend](tp, options))
+    opts = _OPTIONS[backend](tp, options)
+    library = compiled_problem(tp, backend)
+    if library is not None:  # the stage-mapped, compiled problem (see doorway.compiled)
+        solver = ca.nlpsol(f"doorway_{backend}", backend, library, opts)
+    else:  # CasADi's SX virtual machine on the flat problem
+        problem = {"x": tp.w, "p": tp.p, "f": tp.f, "g": tp.g}
+        solver = ca.nlpsol(f"doorway_{backend}", backend, problem, {**opts, "expand": True})
     _CACHE[key] = solver
     return solver, time.perf_counter() - t0
 
@@ -144,12 +152,13 @@ def solve_nlp(
     verbose: bool = False,
     *,
     warm: bool = False,
+    tolerance: float = 1e-6,
 ) -> SolverResult:
     if backend not in BACKENDS:
         raise DoorwayError(
             f"solver {backend!r} is not available here; choose one of {', '.join(BACKENDS)}"
         )
-    options = SolverOptions(max_iterations, verbose, warm=warm)
+    options = SolverOptions(max_iterations, verbose, tolerance, warm)
     bounds_key = hashlib.sha1(nlp.lbg.tobytes() + nlp.ubg.tobytes()).digest()
     solver, build = solver_for(nlp.template, backend, options, bounds_key)
     t1 = time.perf_counter()

@@ -52,6 +52,7 @@ class Structure:
     steps: int  # N
     obstacles: int  # number of disc obstacles
     objective: str = "effort"  # "effort" (duration fixed to T) or "time" (duration <= T, costed)
+    bounded: bool = False  # the scene has a [bounds] box (four linear rows per knot)
 
     @property
     def phased(self) -> bool:
@@ -60,7 +61,12 @@ class Structure:
 
 def structure_of(scene: Scene, form: Formulation) -> Structure:
     return Structure(
-        form, scene.robot.drive, scene.planner.steps, len(scene.obstacles), scene.planner.objective
+        form,
+        scene.robot.drive,
+        scene.planner.steps,
+        len(scene.obstacles),
+        scene.planner.objective,
+        scene.bounds is not None,
     )
 
 
@@ -107,6 +113,13 @@ class Template:
     reach_rows: np.ndarray  # row of g of the reach constraint at knot k, (N+1,), -1 if none
     door_rate_cols: np.ndarray  # index in w of omega_door of step k, (N,)
     tau_cols: np.ndarray  # index in w of the phase steps at knot 0, (3,) or empty
+    lbw: np.ndarray  # bounds of w and g: constants of the structure
+    ubw: np.ndarray
+    lbg: np.ndarray
+    ubg: np.ndarray
+    stages: dict[str, ca.Function]  # "first", "middle", "last": (x, [u, x_next], p, p_stage)
+    n_global_params: int  # p = [scene parameters (this many), per-stage parameters]
+    n_stage_params: int  # per-stage parameters per knot
 
     @property
     def n_steps(self) -> int:
@@ -133,8 +146,12 @@ class NLP:
     ubg: np.ndarray
     w0: np.ndarray
     phase_of_step: np.ndarray  # (N,) phase index of every step (zeros when not phased)
-    fixed_dt: float  # [s] step when not phased
+    fixed_dt: float  # [s] T / N: the step when not phased, the unit of tau when phased
     reach_knots: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+    door_moving: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))  # (N,)
+    closed_angle: float = 0.0  # [rad] theta_door = closed_angle + swing * sigma
+    swing: float = 1.0  # [rad]
+    control_limits: np.ndarray = field(default_factory=lambda: np.ones(0))  # u = limits * u_scaled
 
     @property
     def n_steps(self) -> int:
@@ -150,25 +167,64 @@ class NLP:
         wopt = np.asarray(wopt, dtype=float).ravel()
         n = tp.n_steps
         states = np.array([wopt[tp.state_cols(k)][:4] for k in range(n + 1)])
-        controls = np.array([wopt[tp.control_cols(k)] for k in range(n)])
-        if tp.structure.phased:
-            step = wopt[tp.tau_cols][self.phase_of_step]
+        states[:, 3] = self.closed_angle + self.swing * states[:, 3]
+        controls = np.array([wopt[tp.control_cols(k)] for k in range(n)]) * self.control_limits
+        controls[:, -1] *= self.door_moving  # a held door's rate only enters the cost: exactly 0
+        if tp.tau_cols.size:
+            step = self.fixed_dt * wopt[tp.tau_cols][self.phase_of_step]  # tau in units of T/N
         else:
             step = np.full(n, self.fixed_dt)
         t = np.concatenate([[0.0], np.cumsum(step)])
         return t, states, controls
 
 
+@dataclass
+class StageRows:
+    """The rows one kind of stage contributes to g, with their names and bounds."""
+
+    names: list[str] = field(default_factory=list)
+    lbg: list[float] = field(default_factory=list)
+    ubg: list[float] = field(default_factory=list)
+    exprs: list[ca.SX] = field(default_factory=list)
+
+    def add(self, name: str, expr: ca.SX, lo: float, hi: float) -> None:
+        n = expr.numel()
+        self.exprs.append(expr)
+        self.names.extend([name] * n)
+        self.lbg.extend([lo] * n)
+        self.ubg.extend([hi] * n)
+
+    def index(self, name: str) -> int:
+        return self.names.index(name) if name in self.names else -1
+
+
 @lru_cache(maxsize=64)
 def template(structure: Structure) -> Template:
-    """Declare the paper's NLP (eqs. 11-15) for one structure, scene data as parameters."""
+    """Declare the paper's NLP (eqs. 11-15) for one structure, scene data as parameters.
+
+    The NLP is laid out stage by stage: three CasADi functions (the first stage, any middle
+    stage, the last knot) give each stage's rows of g and its share of the cost from
+    ``(x_k, u_k, x_{k+1})``, the scene's parameters and that stage's own parameters. They are
+    composed symbolically into one SX NLP here, and mapped over the stages by
+    :mod:`doorway.compiled`. Every bound is a constant of the structure (see the module
+    docstring), so scenes differ only in ``p`` and the initial guess.
+    """
     form, N = structure.formulation, structure.steps
     model = CoupledModel(structure.drive)
     nu = model.nu
     phased = structure.phased
-    nx = model.nx + (N_PHASES if phased else 0)
+    # the phase step lengths are free (constant states tau) only when the duration is costed;
+    # with the duration fixed to T the steps are T/N, the phases sized by the guess
+    free_phases = phased and structure.objective == "time"
+    nx = model.nx + (N_PHASES if free_phases else 0)
     wts = form.weights
     P = _Params()
+    start = P.add("start", 3)  # x, y, heading of the base at t = 0
+    closed = P.add("closed_angle", 1)  # theta_door = closed + swing * sigma
+    swing = P.add("swing", 1)
+    inv_swing = P.add("inv_swing", 1)
+    u_max = P.add("control_limits", nu)  # u = u_max * u_scaled
+    dt_nom = P.add("dt_nominal", 1)  # T / N
     hinge = P.add("hinge", 2)
     seg_len = P.add("segment_length", 1)  # hinge -> handle (paper) or hinge -> free edge
     handle_d = P.add("handle_distance", 1)
@@ -176,13 +232,17 @@ def template(structure: Structure) -> Template:
     walls = [(P.add(f"wall{i}_a", 2), P.add(f"wall{i}_b", 2)) for i in range(2)]
     discs = [(P.add(f"disc{i}_c", 2), P.add(f"disc{i}_r", 1)) for i in range(structure.obstacles)]
     goal = P.add("goal", 4)  # x, y, heading (unwrapped), open door angle
-    inv_dt_nom = P.add("inv_dt_nominal", 1)  # N / T
+    box = P.add("bounds", 4) if structure.bounded else None  # x_lo, x_hi, y_lo, y_hi
     if phased:
-        onehot = P.add("phase_onehot", N * N_PHASES)
         counts = P.add("phase_counts", N_PHASES)
+        reach_mid = P.add("reach_mid", 1)  # (lo^2 + hi^2) / 2 of the annulus [m^2]
+        reach_inv_half = P.add("reach_inv_half", 1)  # 2 / (hi^2 - lo^2) [1 / m^2]
     else:
-        fixed_dt = P.add("dt", 1)
         reach_lim = P.add("reach_limits", 2)  # r_min, r_max (penalty only)
+    n_global = P.size
+    # per-stage parameters, one column per knot: one-hot phase (3), door moving, reach on
+    n_sp = N_PHASES + 2
+    P.add("stage", n_sp * (N + 1))
 
     R = list(wts.effort)
     if structure.drive == "omni":
@@ -190,14 +250,19 @@ def template(structure: Structure) -> Template:
     R_dm = ca.DM(R)
     paper_clear = form.clearance == "paper"
     step_fn = model.exact_step if form.dynamics == "exact" else model.euler_step
+    inf = math.inf
 
-    def handle_d_sq(xk: ca.SX) -> ca.SX:
-        diff = xk[:2] - (hinge + handle_d * ca.vertcat(ca.cos(xk[3]), ca.sin(xk[3])))
+    def physical(xk: ca.SX) -> ca.SX:
+        """[x, y, theta_base, theta_door] of a stage state."""
+        return ca.vertcat(xk[:3], closed + swing * xk[3])
+
+    def handle_d_sq(xp: ca.SX) -> ca.SX:
+        diff = xp[:2] - (hinge + handle_d * ca.vertcat(ca.cos(xp[3]), ca.sin(xp[3])))
         return ca.dot(diff, diff)
 
-    def clearance(xk: ca.SX) -> ca.SX:
-        p = xk[:2]
-        edge = hinge + seg_len * ca.vertcat(ca.cos(xk[3]), ca.sin(xk[3]))
+    def clearance(xp: ca.SX) -> ca.SX:
+        p = xp[:2]
+        edge = hinge + seg_len * ca.vertcat(ca.cos(xp[3]), ca.sin(xp[3]))
         terms = [door_clearance(p, hinge, edge, clear_r, paper=paper_clear)]
         for a, b in walls:
             terms.append(door_clearance(p, a, b, clear_r, paper=paper_clear))
@@ -206,100 +271,147 @@ def template(structure: Structure) -> Template:
             terms.append(ca.dot(diff, diff) - r**2)
         return ca.vertcat(*terms)
 
-    w: list[ca.SX] = []
-    g: list[ca.SX] = []
-    g_names: list[str] = []
-    equality: list[bool] = []
-    reach_rows = np.full(N + 1, -1, dtype=int)
-    door_rate_cols = np.zeros(N, dtype=int)
-    n_g = 0
-    n_w = 0
+    x, xn = ca.SX.sym("x", nx), ca.SX.sym("x_next", nx)
+    u = ca.SX.sym("u", nu)
+    pg = ca.vertcat(*P.syms[:-1])  # the scene's parameters
+    ps = ca.SX.sym("p_stage", n_sp)  # this stage's parameters
+    onehot, moving, reach_on = ps[:N_PHASES], ps[N_PHASES], ps[N_PHASES + 1]
 
-    def con(name: str, expr: ca.SX, eq: bool) -> None:
-        nonlocal n_g
-        g.append(expr)
-        g_names.extend([name] * expr.numel())
-        equality.extend([eq] * expr.numel())
-        n_g += expr.numel()
-
-    cost: ca.SX = ca.SX(0)
-    xs = [ca.SX.sym(f"x{k}", nx) for k in range(N + 1)]
-    us = [ca.SX.sym(f"u{k}", nu) for k in range(N)]
-    tau_cols = np.arange(model.nx, nx) if phased else np.zeros(0, dtype=int)
-    for k in range(N + 1):
-        w.append(xs[k])
-        n_w += nx
-        if k < N:
-            w.append(us[k])
-            door_rate_cols[k] = n_w + nu - 1
-            n_w += nu
-    for k in range(N + 1):
-        xk = xs[k]
-        if k < N:
-            uk = us[k]
+    def stage(kind: str) -> tuple[StageRows, ca.SX]:
+        """Rows and cost of a "first", "middle" or "last" stage."""
+        rows, cost = StageRows(), ca.SX(0)
+        xp = physical(x)
+        if kind != "last":
+            uk = u * u_max  # physical input
+            rel = ca.dot(onehot, x[model.nx :]) if free_phases else 1.0  # step / (T / N)
             if phased:
-                dt = ca.dot(onehot[k * N_PHASES : (k + 1) * N_PHASES], xk[model.nx :])
-            else:
-                dt = fixed_dt
-            # ---- dynamics of stage k (gap closing, first in the stage's rows) --------------
-            x_next = step_fn(xk[:4], uk, dt)
-            if phased:
-                x_next = ca.vertcat(x_next, xk[model.nx :])
-            con("dynamics", xs[k + 1] - x_next, True)
-        # ---- path constraints of stage k: depend on (x_k, u_k) only ----------------------
-        if k == 0 and phased:
-            total = ca.dot(counts, xk[model.nx :])
-            con("duration", total, structure.objective != "time")
-            if structure.objective == "time":
-                cost += wts.time * total
-        if k > 0:
-            con("clearance", clearance(xk), False)
+                uk = ca.vertcat(uk[: nu - 1], moving * uk[nu - 1])  # the door is held
+            dt = dt_nom * rel
+            # ---- dynamics (gap closing, first in the stage's rows) ---------------------------
+            nxt = step_fn(xp, uk, dt)
+            x_next = ca.vertcat(nxt[:3], x[3] + dt * model.door_rate(uk) * inv_swing)
+            if free_phases:
+                x_next = ca.vertcat(x_next, x[model.nx :])
+            rows.add("dynamics", xn - x_next, 0.0, 0.0)
+        # ---- path constraints: depend on (x_k, u_k) only -------------------------------------
+        if kind == "first":
+            rows.add("start", x[:3] - start, 0.0, 0.0)
+            if free_phases:  # duration <= T, costed
+                total = ca.dot(counts, x[model.nx :])  # duration / (T / N)
+                rows.add("duration", total, 0.0, float(N))
+                cost += wts.time * dt_nom * total
+        else:
+            rows.add("clearance", clearance(xp), 0.0, inf)
+            if box is not None:
+                rows.add("bounds", ca.vertcat(x[0] - box[0], box[1] - x[0]), 0.0, inf)
+                rows.add("bounds", ca.vertcat(x[1] - box[2], box[3] - x[1]), 0.0, inf)
         if phased:
-            reach_rows[k] = n_g
-            con("reach", handle_d_sq(xk), False)
-        if k == N:
-            break
+            rows.add("reach", reach_on * (handle_d_sq(xp) - reach_mid) * reach_inv_half, -1, 1)
+        if kind == "last":
+            if form.terminal == "quadratic":
+                err = xp - goal
+                cost += ca.dot(ca.DM(wts.terminal) * err, err)
+            else:
+                rows.add("goal", xp[:2] - goal[:2], -GOAL_BOX, GOAL_BOX)
+                cost += wts.terminal_heading * (1.0 - ca.cos(xp[2] - goal[2]))
+                miss = xp[:2] - goal[:2]
+                cost += wts.terminal_position * ca.dot(miss, miss)
+            return rows, cost
         if structure.drive == "omni":
-            con("speed", uk[0] ** 2 + uk[1] ** 2, False)
+            rows.add("speed", u[0] ** 2 + u[1] ** 2, -inf, 1.0)
         if form.midpoint_clearance:
-            con("clearance_mid", clearance(step_fn(xk[:4], uk, 0.5 * dt)), False)
-        # ---- cost of stage k -------------------------------------------------------------
-        cost += dt * inv_dt_nom * ca.dot(R_dm * uk, uk)
+            rows.add("clearance_mid", clearance(step_fn(xp, uk, 0.5 * dt)), 0.0, inf)
+        # ---- cost: effort (the door rate is costed on every step, so it is 0 when held) ----
+        u_cost = u * u_max
+        cost += rel * ca.dot(R_dm * u_cost, u_cost)
         if form.reach == "penalty":
             cost += wts.manipulation * manipulation_penalty(
-                handle_d_sq(xk),
+                handle_d_sq(xp),
                 model.door_rate(uk),
                 reach_lim[0],
                 reach_lim[1],
                 form.penalty_smoothing,
             )
-        if k > 0 and wts.smoothness:
-            du = uk - us[k - 1]
-            cost += wts.smoothness * ca.dot(du, du)
+        return rows, cost
 
-    xN = xs[N]
-    if form.terminal == "quadratic":
-        err = xN[:4] - goal
-        cost += ca.dot(ca.DM(wts.terminal) * err, err)
-    else:
-        cost += wts.terminal_heading * (1.0 - ca.cos(xN[2] - goal[2]))
-        miss = xN[:2] - goal[:2]
-        cost += wts.terminal_position * ca.dot(miss, miss)
+    kinds = {k: stage(k) for k in ("first", "middle", "last")}
+    functions = {}
+    for kind, (rows, cost) in kinds.items():
+        args = [x, pg, ps] if kind == "last" else [x, u, xn, pg, ps]
+        names = ["x", "p", "p_stage"] if kind == "last" else ["x", "u", "x_next", "p", "p_stage"]
+        functions[kind] = ca.Function(
+            f"stage_{kind}", args, [ca.vertcat(*rows.exprs), cost], names, ["g", "cost"]
+        )
+
+    # ---- compose the stages into one SX NLP ---------------------------------------------------
+    xs = [ca.SX.sym(f"x{k}", nx) for k in range(N + 1)]
+    us = [ca.SX.sym(f"u{k}", nu) for k in range(N)]
+    p_all = ca.vertcat(*P.syms)
+    stage_p = ca.reshape(P.syms[-1], n_sp, N + 1)
+    w, g, f = [], [], ca.SX(0)
+    g_names: list[str] = []
+    lbg: list[float] = []
+    ubg: list[float] = []
+    reach_rows = np.full(N + 1, -1, dtype=int)
+    door_rate_cols = np.zeros(N, dtype=int)
+    for k in range(N + 1):
+        kind = "first" if k == 0 else ("last" if k == N else "middle")
+        rows = kinds[kind][0]
+        if rows.index("reach") >= 0:
+            reach_rows[k] = len(g_names) + rows.index("reach")
+        g_names += rows.names
+        lbg += rows.lbg
+        ubg += rows.ubg
+        w.append(xs[k])
+        if k < N:
+            w.append(us[k])
+            door_rate_cols[k] = k * (nx + nu) + nx + nu - 1
+            gk, ck = functions[kind](xs[k], us[k], xs[k + 1], pg, stage_p[:, k])
+        else:
+            gk, ck = functions[kind](xs[k], pg, stage_p[:, k])
+        g.append(gk)
+        f += ck
+    tau_cols = np.arange(model.nx, nx)  # empty unless the phase steps are free
+
+    # ---- bounds on w: constants of the structure -------------------------------------------
+    shortest = PHASE_DT_RANGE_TIME[0] if structure.objective == "time" else PHASE_DT_RANGE[0]
+    x_lb = [-inf, -inf, -inf, 0.0] + [shortest] * (nx - model.nx)
+    x_ub = [inf, inf, inf, 1.0] + [PHASE_DT_RANGE[1]] * (nx - model.nx)
+    lbw, ubw = [], []
+    for k in range(N + 1):
+        lo, hi = list(x_lb), list(x_ub)
+        if k == 0:
+            lo[3] = hi[3] = 0.0  # the door starts closed
+        elif k == N and form.terminal == "constrained":
+            lo[3] = hi[3] = 1.0  # and ends open
+        lbw += lo
+        ubw += hi
+        if k < N:
+            lbw += [-1.0] * nu
+            ubw += [1.0] * nu
+    lbg_a, ubg_a = np.array(lbg, dtype=float), np.array(ubg, dtype=float)
 
     return Template(
         structure=structure,
         w=ca.vertcat(*w),
-        p=ca.vertcat(*P.syms),
-        f=cost,
+        p=p_all,
+        f=f,
         g=ca.vertcat(*g),
         params=P,
         g_names=g_names,
-        equality=equality,
+        equality=list(lbg_a == ubg_a),
         nx=nx,
         nu=nu,
         reach_rows=reach_rows,
         door_rate_cols=door_rate_cols,
         tau_cols=tau_cols,
+        lbw=np.array(lbw),
+        ubw=np.array(ubw),
+        lbg=lbg_a,
+        ubg=ubg_a,
+        stages=functions,
+        n_global_params=n_global,
+        n_stage_params=n_sp,
     )
 
 
@@ -310,7 +422,6 @@ def build_nlp(scene: Scene, guess: Guess, form: Formulation) -> NLP:
     robot, door = scene.robot, scene.door
     N, T = st.steps, scene.planner.duration
     phased = st.phased
-    inf = math.inf
 
     # ---- parameters ----------------------------------------------------------------------
     goal_heading = unwrap_near(
@@ -318,101 +429,78 @@ def build_nlp(scene: Scene, guess: Guess, form: Formulation) -> NLP:
         float(guess.states[-1, 2]) if form.guess != "straight" else scene.start.heading,
     )
     clear_r = robot.radius + robot.safety_margin
+    vmax, wmax, wdmax = robot.max_speed, robot.max_turn_rate, robot.max_door_rate
+    limits = [vmax, wmax, wdmax] if robot.drive == "unicycle" else [vmax, vmax, wmax, wdmax]
     values: dict[str, object] = {
+        "start": [scene.start.x, scene.start.y, scene.start.heading],
+        "closed_angle": door.closed_angle,
+        "swing": door.swing,
+        "inv_swing": 1.0 / door.swing,
+        "control_limits": limits,
+        "dt_nominal": T / N,
         "hinge": door.hinge,
         "segment_length": door.handle_distance if form.door_segment == "handle" else door.width,
         "handle_distance": door.handle_distance,
         "clearance_radius": clear_r,
         "goal": [scene.goal.x, scene.goal.y, goal_heading, door.open_angle],
-        "inv_dt_nominal": N / T,
     }
+    if st.bounded:
+        (xlo, xhi), (ylo, yhi) = scene.bounds
+        values["bounds"] = [xlo, xhi, ylo, yhi]
     for i, (a, b) in enumerate(scene.wall_segments):
         values[f"wall{i}_a"], values[f"wall{i}_b"] = a, b
     for i, o in enumerate(scene.obstacles):
         values[f"disc{i}_c"], values[f"disc{i}_r"] = o.center, clear_r + o.radius
+    moving = np.ones(N, dtype=bool)
     if phased:
         counts = np.array(guess.phases, dtype=int)
         phase_of_step = np.repeat(np.arange(N_PHASES), counts)
-        values["phase_onehot"] = np.eye(N_PHASES)[phase_of_step].ravel()
+        onehot = np.eye(N_PHASES)[phase_of_step]
         values["phase_counts"] = counts.astype(float)
         k0 = guess.phases[0]
         manip_knots = np.arange(k0, k0 + guess.phases[1] + 1)
+        manip = np.zeros(N + 1, dtype=bool)
+        manip[manip_knots] = True
+        moving = manip[:-1] & manip[1:]  # the door is held outside the manipulation phase
+        stage = np.zeros((N + 1, tp.n_stage_params))  # one row per knot
+        stage[:N, :N_PHASES] = onehot
+        stage[:N, N_PHASES] = moving
+        stage[:, N_PHASES + 1] = manip
+        values["stage"] = stage
+        margin = min(REACH_MARGIN, 0.25 * (robot.r_max - robot.r_min))
+        lo2, hi2 = (robot.r_min + margin) ** 2, (robot.r_max - margin) ** 2
+        values["reach_mid"] = 0.5 * (lo2 + hi2)
+        values["reach_inv_half"] = 2.0 / (hi2 - lo2)
     else:
         phase_of_step = np.zeros(N, dtype=int)
-        values["dt"] = T / N
         values["reach_limits"] = [robot.r_min, robot.r_max]
+        values["stage"] = np.zeros((N + 1, tp.n_stage_params))
         manip_knots = np.zeros(0, dtype=int)
     p = tp.params.pack(values)  # type: ignore[arg-type]
 
-    # ---- bounds on w -----------------------------------------------------------------------
-    (xlo, xhi), (ylo, yhi) = scene.bounds if scene.bounds else ((-inf, inf), (-inf, inf))
-    dlo, dhi = door.angle_range
-    x_lb = [xlo, ylo, -inf, dlo]
-    x_ub = [xhi, yhi, inf, dhi]
-    dt_nom = T / N
-    if phased:
-        shortest = PHASE_DT_RANGE_TIME[0] if st.objective == "time" else PHASE_DT_RANGE[0]
-        x_lb += [shortest * dt_nom] * N_PHASES
-        x_ub += [PHASE_DT_RANGE[1] * dt_nom] * N_PHASES
-    vmax, wmax, wdmax = robot.max_speed, robot.max_turn_rate, robot.max_door_rate
-    if robot.drive == "unicycle":
-        u_lb, u_ub = [-vmax, -wmax, -wdmax], [vmax, wmax, wdmax]
-    else:
-        u_lb, u_ub = [-vmax, -vmax, -wmax, -wdmax], [vmax, vmax, wmax, wdmax]
-    start = [scene.start.x, scene.start.y, scene.start.heading, door.closed_angle]
-    lbw = np.empty(tp.w.numel())
-    ubw = np.empty_like(lbw)
-    w0 = np.empty_like(lbw)
-    tau0 = [dt_nom] * N_PHASES if phased else []
+    # ---- initial guess in the scaled variables --------------------------------------------
+    w0 = np.empty(tp.w.numel())
+    sigma = np.clip((guess.states[:, 3] - door.closed_angle) / door.swing, 0.0, 1.0)
+    tau0 = [1.0] * (tp.nx - 4)
     for k in range(N + 1):
-        cols = tp.state_cols(k)
-        lo, hi = list(x_lb), list(x_ub)
-        if k == 0:
-            lo[:4] = hi[:4] = start
-        elif k == N and form.terminal == "constrained":
-            g0 = values["goal"]
-            lo[:4] = [max(g0[0] - GOAL_BOX, xlo), max(g0[1] - GOAL_BOX, ylo), -inf, door.open_angle]
-            hi[:4] = [min(g0[0] + GOAL_BOX, xhi), min(g0[1] + GOAL_BOX, yhi), inf, door.open_angle]
-        lbw[cols], ubw[cols] = lo, hi
-        w0[cols] = np.concatenate([guess.states[k], tau0])
+        w0[tp.state_cols(k)] = np.concatenate([guess.states[k, :3], [sigma[k]], tau0])
         if k < N:
-            cols = tp.control_cols(k)
-            lo_u, hi_u = list(u_lb), list(u_ub)
-            lbw[cols], ubw[cols] = lo_u, hi_u
-            w0[cols] = np.clip(guess.controls[k], lo_u, hi_u)
-    if phased:
-        manip = np.zeros(N + 1, dtype=bool)
-        manip[manip_knots] = True
-        still = ~(manip[:-1] & manip[1:])  # the door is held outside the manipulation phase
-        lbw[tp.door_rate_cols[still]] = 0.0
-        ubw[tp.door_rate_cols[still]] = 0.0
-        w0[tp.door_rate_cols[still]] = 0.0
-
-    # ---- bounds on g -----------------------------------------------------------------------
-    names = np.array(tp.g_names)
-    lbg = np.where(np.array(tp.equality), 0.0, 0.0)
-    ubg = np.where(np.array(tp.equality), 0.0, inf)
-    if robot.drive == "omni":
-        speed = names == "speed"
-        lbg[speed], ubg[speed] = -inf, vmax**2
-    if phased:
-        lbg[names == "duration"] = 0.0 if st.objective == "time" else T
-        ubg[names == "duration"] = T
-        rows = tp.reach_rows
-        lbg[rows], ubg[rows] = -inf, inf
-        margin = min(REACH_MARGIN, 0.25 * (robot.r_max - robot.r_min))
-        lbg[rows[manip_knots]] = (robot.r_min + margin) ** 2
-        ubg[rows[manip_knots]] = (robot.r_max - margin) ** 2
+            w0[tp.control_cols(k)] = np.clip(guess.controls[k] / limits, -1.0, 1.0)
+    w0[tp.door_rate_cols[~moving]] = 0.0
 
     return NLP(
         template=tp,
         p=p,
-        lbw=lbw,
-        ubw=ubw,
-        lbg=lbg,
-        ubg=ubg,
+        lbw=tp.lbw.copy(),
+        ubw=tp.ubw.copy(),
+        lbg=tp.lbg.copy(),
+        ubg=tp.ubg.copy(),
         w0=w0,
         phase_of_step=phase_of_step,
         fixed_dt=T / N,
         reach_knots=manip_knots,
+        door_moving=moving,
+        closed_angle=door.closed_angle,
+        swing=door.swing,
+        control_limits=np.array(limits),
     )

@@ -1,0 +1,250 @@
+"""The NLP of a template as compiled C: stage derivatives mapped over the horizon.
+
+CasADi's default path evaluates the NLP's functions (cost, constraints, their Jacobian and the
+Hessian of the Lagrangian) in its SX virtual machine, as one flat expression graph over all N
+stages. That graph is too large to compile (about 18 MB of C for the Hessian alone), but every
+stage of a :class:`~doorway.transcription.Template` is the same function of its own
+``(x_k, u_k, x_{k+1})`` and parameters. So here each stage's derivatives are derived
+symbolically once (small SX functions), *mapped* over the stages and scattered into the global
+sparse Jacobian and Hessian by constant index lists, and the whole set of functions a solver asks
+for (``nlp_f``, ``nlp_g``, ``nlp_grad_f``, ``nlp_jac_g``, ``nlp_hess_l``, ...) is generated as C,
+compiled with the system's C compiler and loaded as the solver's problem. The generated code is
+small (one body per stage kind plus loops) and compiles in seconds; the shared library is kept in
+a cache directory keyed by a hash of its source, so each structure compiles once per machine.
+
+The Hessian of the Lagrangian is block diagonal in ``(x_k, u_k)`` because the dynamics rows are
+``x_{k+1} - F(x_k, u_k)``, linear in ``x_{k+1}``; the stage functions rely on that.
+
+Without a C compiler (or with ``DOORWAY_COMPILE=0``) :func:`compiled_problem` returns ``None`` and
+the solvers use CasADi's SX problem as before.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from .transcription import Structure, Template
+
+CACHE_ENV = "DOORWAY_CACHE"  # directory of compiled problems (default ~/.cache/doorway/nlp)
+COMPILE_ENV = "DOORWAY_COMPILE"  # "0" disables compilation
+COMPILER_FLAGS = ("-O1", "-shared", "-fPIC")
+
+
+def cache_dir() -> Path:
+    root = os.environ.get(CACHE_ENV)
+    return Path(root) if root else Path.home() / ".cache" / "doorway" / "nlp"
+
+
+def compiler() -> str | None:
+    """The C compiler used, or None when compilation is off or none is installed."""
+    if os.environ.get(COMPILE_ENV, "1") == "0":
+        return None
+    return shutil.which(os.environ.get("CC", "gcc")) or shutil.which("cc")
+
+
+def _nonzeros(expr: ca.SX) -> tuple[ca.SX, ca.Sparsity]:
+    return ca.vertcat(*expr.nonzeros()), expr.sparsity()
+
+
+class _StageDerivatives:
+    """Symbolic derivatives of one stage kind, as functions of the stage's arguments."""
+
+    def __init__(self, tp: Template, kind: str, triangular: bool) -> None:
+        F = tp.stages[kind]
+        nx, nu = tp.nx, tp.nu
+        last = kind == "last"
+        self.args = [ca.SX.sym(F.name_in(i), F.sparsity_in(i)) for i in range(F.n_in())]
+        g, cost = F(*self.args)
+        z = self.args[0] if last else ca.vertcat(*self.args[:3])  # (x, [u, x_next])
+        zh = self.args[0] if last else ca.vertcat(*self.args[:2])  # the Hessian's block
+        lam_f, lam_g = ca.SX.sym("lam_f"), ca.SX.sym("lam_g", g.numel())
+        jac_nz, self.jac_sp = _nonzeros(ca.jacobian(g, z))
+        grad = ca.gradient(cost, zh)
+        lag = lam_f * cost + ca.dot(lam_g, g)
+        hess = ca.hessian(lag, zh)[0]
+        if triangular:  # IPOPT takes the upper triangle, Fatrop the whole matrix
+            hess = ca.triu(hess)
+        hess_nz, self.hess_sp = _nonzeros(hess)
+        self.ng = g.numel()
+        self.nz = nx if last else 2 * nx + nu
+        self.jac = ca.Function(f"{F.name()}_jac", self.args, [jac_nz])
+        self.grad = ca.Function(f"{F.name()}_grad", self.args, [grad])
+        self.hess = ca.Function(f"{F.name()}_hess", [*self.args, lam_f, lam_g], [hess_nz])
+
+
+def _scatter(
+    n_rows: int, n_cols: int, blocks: list[tuple[ca.Sparsity, int, list[int]]]
+) -> tuple[ca.Sparsity, np.ndarray]:
+    """Global sparsity of stacked local blocks and, per global nonzero, its stacked index.
+
+    ``blocks`` lists (local sparsity, row offset, global column of each local column).
+    """
+    rows, cols = [], []
+    for sp, r0, colmap in blocks:
+        r, c = sp.get_triplet()
+        rows.extend(np.asarray(r, dtype=int) + r0)
+        cols.extend(np.asarray(colmap, dtype=int)[np.asarray(c, dtype=int)])
+    rows, cols = [int(r) for r in rows], [int(c) for c in cols]
+    sp = ca.Sparsity.triplet(n_rows, n_cols, rows, cols)
+    idx = np.asarray(sp.get_nz([r + c * n_rows for r, c in zip(rows, cols, strict=True)]))
+    if len(np.unique(idx)) != len(idx) or len(idx) != sp.nnz() or idx.min() < 0:
+        raise AssertionError("stage blocks overlap; the stage layout is broken")
+    order = np.empty(len(idx), dtype=int)
+    order[idx] = np.arange(len(idx))
+    return sp, order
+
+
+def oracle_functions(tp: Template, backend: str) -> list[ca.Function]:
+    """The functions CasADi's ``backend`` evaluates, built from mapped stage derivatives.
+
+    Names and signatures are those of ``nlpsol(...).generate_dependencies()``, which differ
+    between backends (IPOPT: ``nlp_grad_f`` also returns f, ``nlp_hess_l`` only the upper
+    triangle; Fatrop: the gradient alone, the full Hessian with the Lagrangian's gradient).
+    """
+    ipopt = backend == "ipopt"
+    N, nx, nu = tp.n_steps, tp.nx, tp.nu
+    ns = nx + nu
+    nw, ng, npar = tp.w.numel(), tp.g.numel(), tp.p.numel()
+    w, p = ca.MX.sym("x", nw), ca.MX.sym("p", npar)
+    lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", ng)
+    W = ca.reshape(w[: N * ns], ns, N)
+    X = ca.horzcat(W[:nx, :], w[N * ns :])  # (nx, N + 1)
+    U = W[nx:, :]
+    pg = p[: tp.n_global_params]
+    PS = ca.reshape(p[tp.n_global_params :], tp.n_stage_params, N + 1)
+    der = {kind: _StageDerivatives(tp, kind, ipopt) for kind in ("first", "middle", "last")}
+    ng0, ngm = der["first"].ng, der["middle"].ng
+    g_off = [0] + [ng0 + ngm * (k - 1) for k in range(1, N + 1)]  # first row of stage k
+    lam = [lam_g[g_off[0] : g_off[1]]]
+    lam_mid = ca.reshape(lam_g[g_off[1] : g_off[N]], ngm, N - 1)
+    lam_last = lam_g[g_off[N] :]
+
+    def stage_cols(k: int, last: bool, with_next: bool) -> list[int]:
+        cols = list(range(k * ns, k * ns + (nx if last else ns)))
+        if with_next:
+            cols += list(range((k + 1) * ns, (k + 1) * ns + nx))
+        return cols
+
+    def call(kind: str, fn: str, *extra: ca.MX) -> ca.MX:
+        """fn of every stage of ``kind``, stacked (mid stages through a serial map)."""
+        d = der[kind]
+        f = getattr(d, fn) if fn != "eval" else tp.stages[kind]
+        if kind == "first":
+            return f(X[:, 0], U[:, 0], X[:, 1], pg, PS[:, 0], *extra)
+        if kind == "last":
+            return f(X[:, N], pg, PS[:, N], *extra)
+        return f.map(N - 1, "serial")(X[:, 1:N], U[:, 1:N], X[:, 2 : N + 1], pg, PS[:, 1:N], *extra)
+
+    g0, c0 = call("first", "eval")
+    gm, cm = call("middle", "eval")
+    gN, cN = call("last", "eval")
+    g = ca.vertcat(g0, ca.vec(gm), gN)
+    f = c0 + ca.sum2(cm) + cN
+
+    # ---- Jacobian of g: each stage's rows against its (x_k, u_k, x_{k+1}) ---------------------
+    blocks = [(der["first"].jac_sp, 0, stage_cols(0, False, True))]
+    blocks += [(der["middle"].jac_sp, g_off[k], stage_cols(k, False, True)) for k in range(1, N)]
+    blocks += [(der["last"].jac_sp, g_off[N], stage_cols(N, True, False))]
+    jac_sp, jac_order = _scatter(ng, nw, blocks)
+    jac_stack = ca.vertcat(call("first", "jac"), ca.vec(call("middle", "jac")), call("last", "jac"))
+    jac = ca.MX(jac_sp, jac_stack[jac_order.tolist()])
+
+    # ---- gradient of f (stage blocks do not overlap in (x_k, u_k)) ----------------------------
+    grad = ca.vertcat(call("first", "grad"), ca.vec(call("middle", "grad")), call("last", "grad"))
+
+    # ---- Hessian of the Lagrangian: block diagonal in (x_k, u_k) ------------------------------
+    hblocks = [(der["first"].hess_sp, 0, stage_cols(0, False, False))]
+    hblocks += [(der["middle"].hess_sp, k * ns, stage_cols(k, False, False)) for k in range(1, N)]
+    hblocks += [(der["last"].hess_sp, N * ns, stage_cols(N, True, False))]
+    hess_sp, hess_order = _scatter(nw, nw, hblocks)
+    h0 = der["first"].hess(X[:, 0], U[:, 0], X[:, 1], pg, PS[:, 0], lam_f, lam[0])
+    hm = der["middle"].hess.map(N - 1, "serial")(
+        X[:, 1:N], U[:, 1:N], X[:, 2 : N + 1], pg, PS[:, 1:N], lam_f, lam_mid
+    )
+    hN = der["last"].hess(X[:, N], pg, PS[:, N], lam_f, lam_last)
+    hess_stack = ca.vertcat(h0, ca.vec(hm), hN)
+    hess = ca.MX(hess_sp, hess_stack[hess_order.tolist()])
+    grad_lag = grad + ca.mtimes(jac.T, lam_g)
+    lag = lam_f * f + ca.dot(lam_g, g)
+
+    xp, lfg = ["x", "p"], ["x", "p", "lam_f", "lam_g"]
+    if ipopt:
+        grad_f = ca.Function("nlp_grad_f", [w, p], [f, grad], xp, ["f", "grad_f_x"])
+        hess_l = ca.Function(
+            "nlp_hess_l", [w, p, lam_f, lam_g], [hess], lfg, ["triu_hess_gamma_x_x"]
+        )
+    else:
+        grad_f = ca.Function("nlp_grad_f", [w, p], [grad], xp, ["grad_f_x"])
+        hess_l = ca.Function(
+            "nlp_hess_l",
+            [w, p, lam_f, lam_g],
+            [grad_lag, hess],
+            lfg,
+            ["grad_gamma_x", "hess_gamma_x_x"],
+        )
+    return [
+        ca.Function("nlp", [w, p], [f, g], xp, ["f", "g"]),
+        ca.Function("nlp_f", [w, p], [f], xp, ["f"]),
+        ca.Function("nlp_g", [w, p], [g], xp, ["g"]),
+        grad_f,
+        ca.Function("nlp_jac_g", [w, p], [g, jac], xp, ["g", "jac_g_x"]),
+        hess_l,
+        ca.Function(
+            "nlp_grad",
+            [w, p, lam_f, lam_g],
+            [f, g, grad_lag, ca.gradient(lag, p)],
+            lfg,
+            ["f", "g", "grad_gamma_x", "grad_gamma_p"],
+        ),
+    ]
+
+
+_BUILT: dict[tuple[Structure, str], str | None] = {}
+
+
+def compiled_problem(tp: Template, backend: str) -> str | None:
+    """Path of the compiled shared library of ``tp``'s NLP for ``backend``, or None.
+
+    Built once per machine (cached on disk by a hash of the source) and looked up once per
+    process; None when no C compiler is available or compilation is switched off.
+    """
+    cc = compiler()
+    if cc is None:
+        return None
+    key = (tp.structure, backend)
+    if key not in _BUILT:
+        _BUILT[key] = _build(tp, backend, cc)
+    return _BUILT[key]
+
+
+def _build(tp: Template, backend: str, cc: str) -> str | None:
+    name = "doorway_nlp"
+    gen = ca.CodeGenerator(f"{name}.c", {"with_header": False})
+    for fn in oracle_functions(tp, backend):
+        gen.add(fn)
+    with tempfile.TemporaryDirectory() as tmp:
+        gen.generate(tmp + os.sep)
+        source = Path(tmp, f"{name}.c").read_bytes()
+        key = hashlib.sha1(source + " ".join(COMPILER_FLAGS).encode()).hexdigest()[:16]
+        out = cache_dir() / f"{name}_{key}.so"
+        if not out.exists():
+            out.parent.mkdir(parents=True, exist_ok=True)
+            part = out.with_suffix(f".{os.getpid()}.part")
+            result = subprocess.run(
+                [cc, *COMPILER_FLAGS, str(Path(tmp, f"{name}.c")), "-o", str(part), "-lm"],
+                capture_output=True,
+                text=True,
+            )
+            if result.returncode != 0:
+                part.unlink(missing_ok=True)
+                return None
+            part.replace(out)  # atomic: parallel workers never load a half-written file
+    return str(out)

@@ -1,0 +1,132 @@
+"""The compiled, stage-mapped NLP (doorway.compiled) against CasADi's flat SX problem."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from doorway import compiled, solvers
+from doorway.formulation import PAPER, ROBUST
+from doorway.initial_guess import straight_line_guess, three_phase_guess
+from doorway.planner import plan, with_planner
+from doorway.scene import load_scene
+from doorway.transcription import build_nlp
+
+pytestmark = pytest.mark.skipif(compiled.compiler() is None, reason="no C compiler")
+
+CASES = [
+    ("push-left", ROBUST, {}),
+    ("pull-right", ROBUST, {"objective": "time"}),  # free phase steps (tau states)
+    ("push-left", PAPER, {}),  # penalty, fixed step, quadratic terminal
+]
+
+
+def _nlp(examples_dir, name, form, changes):
+    scene = with_planner(load_scene(examples_dir / f"{name}.toml"), **changes)
+    if form.guess == "straight":
+        guess = straight_line_guess(scene, scene.goal.heading)
+    else:
+        guess = three_phase_guess(scene)
+    return scene, build_nlp(scene, guess, form)
+
+
+@pytest.mark.parametrize(("name", "form", "changes"), CASES)
+@pytest.mark.parametrize("backend", ["ipopt", "fatrop"])
+def test_mapped_derivatives_equal_the_flat_ones(examples_dir, name, form, changes, backend):
+    _, nlp = _nlp(examples_dir, name, form, changes)
+    tp = nlp.template
+    fns = {f.name(): f for f in compiled.oracle_functions(tp, backend)}
+    rng = np.random.default_rng(3)
+    w = nlp.w0 + 0.05 * rng.standard_normal(nlp.w0.size)  # away from the guess's symmetries
+    lam_g = rng.standard_normal(tp.g.numel())
+    lam_f = 0.7
+    lag = lam_f * tp.f + ca.dot(ca.DM(lam_g), tp.g)
+    hess = ca.hessian(lag, tp.w)[0]
+    ref = ca.Function(
+        "ref",
+        [tp.w, tp.p],
+        [tp.f, tp.g, ca.gradient(tp.f, tp.w), ca.jacobian(tp.g, tp.w), hess],
+    )(w, nlp.p)
+    f, g, grad, jac, hess_ref = (np.asarray(ca.DM(r).full()) for r in ref)
+    np.testing.assert_allclose(fns["nlp_f"](w, nlp.p).full(), f, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(fns["nlp_g"](w, nlp.p).full(), g, rtol=1e-12, atol=1e-12)
+    _, jac2 = fns["nlp_jac_g"](w, nlp.p)
+    np.testing.assert_allclose(jac2.full(), jac, rtol=1e-12, atol=1e-12)
+    grad2 = fns["nlp_grad_f"](w, nlp.p)
+    grad2 = grad2[1] if backend == "ipopt" else grad2  # IPOPT's also returns f
+    np.testing.assert_allclose(np.asarray(grad2.full()), grad, rtol=1e-12, atol=1e-12)
+    out = fns["nlp_hess_l"](w, nlp.p, lam_f, lam_g)
+    if backend == "ipopt":  # the upper triangle
+        np.testing.assert_allclose(out.full(), np.triu(hess_ref), rtol=1e-10, atol=1e-10)
+    else:
+        grad_lag, hess2 = out
+        np.testing.assert_allclose(hess2.full(), hess_ref, rtol=1e-10, atol=1e-10)
+        np.testing.assert_allclose(
+            grad_lag.full().ravel(), grad.ravel() + jac.T @ lam_g, rtol=1e-10, atol=1e-10
+        )
+
+
+def test_the_hessian_is_block_diagonal_by_stage(examples_dir):
+    # what the stage mapping relies on: dynamics rows are linear in x_{k+1}, so no term of
+    # the Lagrangian couples two stages
+    _, nlp = _nlp(examples_dir, "pull-left", ROBUST, {})
+    tp = nlp.template
+    sp = ca.hessian(tp.f + ca.dot(ca.SX.sym("l", tp.g.numel()), tp.g), tp.w)[0].sparsity()
+    rows, cols = (np.asarray(v) for v in sp.get_triplet())
+    ns = tp.nx + tp.nu
+    assert np.all(rows // ns == cols // ns)
+
+
+@pytest.mark.parametrize("backend", ["ipopt", "fatrop"])
+def test_compiled_and_virtual_machine_solves_agree(examples_dir, backend, monkeypatch):
+    if backend not in solvers.BACKENDS:
+        pytest.skip("casadi without Fatrop")
+    _, nlp = _nlp(examples_dir, "pull-left", ROBUST, {})
+    fast = solvers.solve_nlp(nlp, backend, 300, warm=True)
+    assert compiled.compiled_problem(nlp.template, backend) is not None
+    monkeypatch.setenv(compiled.COMPILE_ENV, "0")
+    solvers.clear_cache()
+    try:
+        assert compiled.compiled_problem(nlp.template, backend) is None
+        slow = solvers.solve_nlp(nlp, backend, 300, warm=True)
+    finally:
+        solvers.clear_cache()
+    assert fast.found and slow.found
+    assert fast.cost == pytest.approx(slow.cost, rel=1e-6)
+    np.testing.assert_allclose(fast.w, slow.w, atol=1e-5)
+
+
+def test_the_library_is_cached_on_disk(examples_dir, tmp_path, monkeypatch):
+    _, nlp = _nlp(examples_dir, "push-left", ROBUST, {})
+    monkeypatch.setenv(compiled.CACHE_ENV, str(tmp_path))
+    compiled._BUILT.clear()
+    try:
+        first = compiled.compiled_problem(nlp.template, "ipopt")
+        assert first is not None and first.startswith(str(tmp_path))
+        stamp = (tmp_path / first.rsplit("/", 1)[1]).stat().st_mtime_ns
+        compiled._BUILT.clear()
+        assert compiled.compiled_problem(nlp.template, "ipopt") == first  # not rebuilt
+        assert (tmp_path / first.rsplit("/", 1)[1]).stat().st_mtime_ns == stamp
+        assert not list(tmp_path.glob("*.part"))
+    finally:
+        compiled._BUILT.clear()
+
+
+def test_knots_only_first_attempt_falls_back_to_midpoint_clearance(examples_dir):
+    # the first attempt keeps clearance at the knots only and relies on d_s between them; the
+    # verifier checks the motion in between, and the cascade adds the midpoint rows when the
+    # knots alone do not hold (here: 30 coarse steps, a 3 cm margin)
+    scene = load_scene(examples_dir / "pull-left.toml")
+    result = plan(scene)
+    assert result.status == "solved"
+    assert [a["midpoint_clearance"] for a in result.solver["attempts"]] == [False]
+    coarse = replace(scene, robot=replace(scene.robot, safety_margin=0.03))
+    result = plan(with_planner(coarse, steps=30))
+    first, second = result.solver["attempts"]
+    assert first["midpoint_clearance"] is False and not first["verified"]
+    assert first["return_status"] in solvers.SUCCESS_STATUSES  # converged, rejected by verify
+    assert second["midpoint_clearance"] is True and second["verified"]
+    assert result.status == "solved"
