@@ -26,7 +26,7 @@ from doorway.planner import Attempt, with_planner
 
 # one attempt per formulation (the thorough guess, IPOPT's default start), so the table compares
 # formulations, not the planner's fallback cascade
-SINGLE = (Attempt(guess_effort=1.0, guess_seed=0, warm=False),)
+SINGLE = (Attempt(guess_effort=1.0, guess_seed=0, warm=False, solver="ipopt"),)
 
 
 def main() -> None:

@@ -69,6 +69,8 @@ def three_phase_guess(scene: Scene, effort: float = 1.0, seed: int = 0) -> Guess
     scene = world.transformed(-phi, tuple(-rotate(hinge, -phi)))  # canonical; bounds dropped
 
     def inside(p: np.ndarray, inset: float) -> np.ndarray:
+        if world.bounds is None:  # nothing to rotate back and test
+            return np.ones(p.shape[:-1], dtype=bool)
         return _in_bounds(world, rotate(p, phi) + hinge, inset)
 
     door = scene.door
