@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -129,6 +131,24 @@ def test_auto_falls_back_from_fatrop_to_ipopt(examples_dir):
     # a scene that asks for one backend gets it on every attempt (the repeat is skipped)
     forced = plan(with_planner(scene, solver="fatrop"), cascade=starved)
     assert [a["solver"] for a in forced.solver["attempts"]] == ["fatrop", "fatrop"]
+
+
+def test_bounds_are_constants_of_the_structure(examples_dir):
+    # scenes of one structure differ only in p and the guess, so one built solver serves all
+    # (CasADi's Fatrop interface resets its options whenever the bounds change)
+    a = load_scene(examples_dir / "push-left.toml")
+    b = load_scene(examples_dir / "pull-right.toml")
+    b = replace(b, robot=replace(b.robot, radius=0.28), planner=a.planner)
+    na = build_nlp(a, three_phase_guess(a), ROBUST)
+    nb = build_nlp(b, three_phase_guess(b), ROBUST)
+    assert na.template is nb.template
+    for key in ("lbw", "ubw", "lbg", "ubg"):
+        np.testing.assert_array_equal(getattr(na, key), getattr(nb, key))
+    assert not np.array_equal(na.p, nb.p)
+    solvers.clear_cache()
+    for nlp in (na, nb):
+        assert solvers.solve_nlp(nlp, "ipopt", 300, warm=True).found
+    assert len(solvers._CACHE) == 1
 
 
 @pytest.mark.skipif("fatrop" not in solvers.BACKENDS, reason="casadi without Fatrop")

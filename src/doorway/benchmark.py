@@ -220,6 +220,7 @@ COLUMNS = (
     "solve_time_s",
     "verify_time_s",
     "iterations",
+    "cost",
     "attempts",
     "plan_duration_s",
     "duration_lower_bound_s",
@@ -266,6 +267,7 @@ def run_one(path: str, solver: str = "auto", baseline: bool = False) -> dict[str
         "verify_time_s": p.solver.get("verify_time_s", 0.0),
         "iterations": sum(a.get("iterations", 0) for a in p.solver.get("attempts", [])),
         "attempts": len(p.solver.get("attempts", [])),
+        "cost": p.solver.get("cost", float("nan")),  # the returned plan's NLP cost
         "plan_duration_s": float(p.t[-1]),
         "duration_lower_bound_s": duration_lower_bound(scene, p.x, p.y),
         "duration_strict_lower_bound_s": duration_strict_lower_bound(scene, p.x, p.y),
@@ -274,14 +276,22 @@ def run_one(path: str, solver: str = "auto", baseline: bool = False) -> dict[str
         "message": p.message,
     }
     if baseline:
-        # the paper's setup: its formulation, a straight-line guess, IPOPT
-        b = make_plan(with_planner(scene, formulation=BASELINE, objective="effort"), solver="ipopt")
-        row["baseline_solved"] = b.solver.get("return_status") in SUCCESS_STATUSES
-        row["baseline_verified"] = b.status == "solved"
-        row["baseline_solve_time_s"] = b.solve_time_s
-        row["baseline_iterations"] = b.solver.get("iterations", 0)
-        row["baseline_message"] = b.message
+        row.update(run_baseline(path))
     return row
+
+
+def run_baseline(path: str) -> dict[str, Any]:
+    """The paper's setup on one scene file: its formulation, a straight-line guess, IPOPT."""
+    scene = load_scene(path)
+    b = make_plan(with_planner(scene, formulation=BASELINE, objective="effort"), solver="ipopt")
+    return {
+        "scene": scene.name,
+        "baseline_solved": b.solver.get("return_status") in SUCCESS_STATUSES,
+        "baseline_verified": b.status == "solved",
+        "baseline_solve_time_s": b.solve_time_s,
+        "baseline_iterations": b.solver.get("iterations", 0),
+        "baseline_message": b.message,
+    }
 
 
 def _hinge_side(scene: Scene) -> str:
@@ -295,12 +305,14 @@ def _hinge_side(scene: Scene) -> str:
     return "left" if ex * left[0] + ey * left[1] < 0 else "right"
 
 
-def _worker(job: tuple[str, str, bool]) -> dict[str, Any]:
-    path, solver, baseline = job
+def _worker(job: tuple[str, str, str]) -> dict[str, Any]:
+    path, solver, kind = job
     try:
-        return run_one(path, solver, baseline)
+        return run_baseline(path) if kind == "baseline" else run_one(path, solver)
     except Exception as exc:  # a crash is a failed row with its reason, never a lost row
         name = Path(path).stem
+        if kind == "baseline":
+            return {"scene": name, "baseline_verified": False, "baseline_message": repr(exc)}
         return {"scene": name, "solved": False, "verified": False, "message": f"crash: {exc!r}"}
 
 
@@ -321,17 +333,23 @@ def run_benchmark(
         write_scene(scene, path)
         paths.append(str(path))
     workers = settings.workers or os.cpu_count() or 1
-    jobs = [(p, settings.solver, settings.baseline) for p in paths]
+    # two passes over the same worker pool: every scene with the default planner, then every
+    # scene with the baseline, so neither disturbs the other's timing (interleaved, the
+    # baseline's long IPOPT runs evicted the default planner from the caches: +38 % median)
+    passes = [[(p, settings.solver, "plan") for p in paths]]
+    if settings.baseline:
+        passes.append([(p, settings.solver, "baseline") for p in paths])
+    total = sum(len(jobs) for jobs in passes)
     t0 = time.perf_counter()
-    rows: list[dict[str, Any]] = []
+    by_scene: dict[str, dict[str, Any]] = {}
     ok = 0
-    for row in _map(jobs, workers):
-        rows.append(row)
-        ok += bool(row["verified"])
+    for done, row in enumerate(_map(passes, workers), start=1):
+        by_scene.setdefault(row["scene"], {}).update(row)
+        ok += bool(row.get("verified", False))
         if progress:
-            progress(len(rows), len(jobs), ok, time.perf_counter() - t0)
+            progress(done, total, ok, time.perf_counter() - t0)
     wall = time.perf_counter() - t0
-    rows.sort(key=lambda r: r["scene"])
+    rows = sorted(by_scene.values(), key=lambda r: r["scene"])
     result = BenchmarkResult(rows, settings, wall)
     result.files["results"] = write_csv(rows, out / "results.csv", settings.baseline)
     result.files["summary"] = out / "summary.md"
@@ -340,13 +358,16 @@ def run_benchmark(
     return result
 
 
-def _map(jobs: list[tuple[str, str, bool]], workers: int) -> Iterable[dict[str, Any]]:
+def _map(passes: list[list[tuple[str, str, str]]], workers: int) -> Iterable[dict[str, Any]]:
+    """Rows of every job, pass after pass (a pass ends before the next one starts)."""
     if workers <= 1:
-        yield from map(_worker, jobs)
+        for jobs in passes:
+            yield from map(_worker, jobs)
         return
     method = "fork" if sys.platform.startswith("linux") else "spawn"
     with multiprocessing.get_context(method).Pool(workers) as pool:
-        yield from pool.imap_unordered(_worker, jobs, chunksize=1)
+        for jobs in passes:
+            yield from pool.imap_unordered(_worker, jobs, chunksize=1)
 
 
 def write_csv(rows: list[dict[str, Any]], path: Path, baseline: bool) -> Path:

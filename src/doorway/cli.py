@@ -390,7 +390,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
         eta = elapsed / done * (total - done)
         bar = "#" * int(30 * done / total)
         line = (
-            f"bench [{bar:<30}] {done}/{total} scenes, {ok} verified, "
+            f"bench [{bar:<30}] {done}/{total} plans, {ok} verified, "
             f"{elapsed:.0f} s elapsed, ~{eta:.0f} s left"
         )
         if tty:

@@ -1,9 +1,11 @@
 """NLP backends behind one call; each returns a :class:`SolverResult` record.
 
 A backend turns a :class:`~doorway.transcription.Template` into a CasADi ``nlpsol`` once and keeps
-it: scenes of the same structure only pass new parameters and bounds. Backends register in
-:data:`BACKENDS` when CasADi has the plugin: ``ipopt`` (always, it ships with the casadi wheel) and
-``fatrop`` (the structure-exploiting interior-point solver, fed the stage-wise layout of
+it: scenes of the same structure only pass new parameters (the bounds are constants of the
+structure). The problem is the compiled, stage-mapped library of :mod:`doorway.compiled` when a
+C compiler is available, CasADi's SX problem otherwise. Backends register in :data:`BACKENDS`
+when CasADi has the plugin: ``ipopt`` (always, it ships with the casadi wheel) and ``fatrop``
+(the structure-exploiting interior-point solver, fed the stage-wise layout of
 :mod:`doorway.transcription`).
 """
 

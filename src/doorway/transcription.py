@@ -1,11 +1,15 @@
 """Multiple-shooting transcription of the door NLP: declared once per structure, filled per scene.
 
 The symbolic NLP depends only on a :class:`Structure` (formulation, drive, steps, number of disc
-obstacles). Everything that differs between scenes of one structure — hinge, door size, walls,
-obstacles, goal, horizon, where the manipulation phase lies — is a *parameter* ``p`` or a bound
-(``lbw/ubw``, ``lbg/ubg``), so :func:`template` builds the CasADi expressions once and
-:func:`build_nlp` only computes numbers. A solver built from a template is reused across scenes
-(see :mod:`doorway.solvers`).
+obstacles, objective, whether there is a bounds box). Everything that differs between scenes of
+one structure — start, goal, hinge, door size and swing, walls, discs, limits, horizon, where the
+manipulation phase lies — is a *parameter* ``p``; the bounds ``lbw/ubw, lbg/ubg`` are constants
+of the structure. For that the variables are scaled: controls by their limits (``u / u_max`` in
+[-1, 1]), the door angle as the opening fraction ``sigma`` (0 closed, 1 open), the free phase
+steps by ``T / N``; the start pose and the goal box are rows of ``g``, the reach annulus and the
+held door go through per-stage parameters. So :func:`template` builds the CasADi expressions
+once, :func:`build_nlp` only computes numbers, and a solver built from a template is reused for
+every scene (see :mod:`doorway.solvers`; CasADi's Fatrop interface needs the constant bounds).
 
 Layout, stage by stage (what a structure-exploiting solver such as Fatrop expects)::
 
@@ -13,10 +17,12 @@ Layout, stage by stage (what a structure-exploiting solver such as Fatrop expect
     g = [dyn_0, path_0, dyn_1, path_1, ..., dyn_{N-1}, path_{N-1}, path_N]
 
 ``dyn_k = x_{k+1} - F(x_k, u_k)`` closes the gap to the next stage and ``path_k`` depends on
-``(x_k, u_k)`` only. In the robust
-formulation the three phase step lengths (approach, manipulate, exit) are carried as constant
-states ``tau`` (``tau_{k+1} = tau_k``), the standard way to give a stage-wise solver a global
-variable; step k uses ``dt_k = e_k . tau_k`` with the one-hot phase ``e_k`` a parameter.
+``(x_k, u_k)`` only; three stage functions (first, middle, last; ``Template.stages``) produce
+them, and :mod:`doorway.compiled` maps their derivatives over the horizon. With
+``objective = "time"`` the three phase step lengths (approach, manipulate, exit) are carried as
+constant states ``tau`` (``tau_{k+1} = tau_k``), the standard way to give a stage-wise solver a
+global variable; step k uses ``dt_k = (T / N) e_k . tau_k`` with the one-hot phase ``e_k`` a
+parameter. With ``objective = "effort"`` every step is ``T / N``.
 """
 
 from __future__ import annotations
