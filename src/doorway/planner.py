@@ -87,13 +87,19 @@ def plan(
     error: PlanningError | None = None
     seen: set[tuple] = set()
     verify_s = 0.0  # [s] spent in the verifier (reported apart, not in solve_time_s)
+    guesses: dict[tuple[float, int], Guess | PlanningError] = {}  # one search per effort, seed
     for attempt in attempts:
         ta = time.perf_counter()
-        try:
-            guess = _guess(scene, form, attempt)
-        except PlanningError as exc:
-            error = exc
-            log.append({"guess": "failed", "message": str(exc), "time_s": _since(ta)})
+        gkey = (attempt.guess_effort, attempt.guess_seed)
+        if gkey not in guesses:
+            try:
+                guesses[gkey] = _guess(scene, form, attempt)
+            except PlanningError as exc:
+                guesses[gkey] = exc
+                log.append({"guess": "failed", "message": str(exc), "time_s": _since(ta)})
+        guess = guesses[gkey]
+        if isinstance(guess, PlanningError):  # failed above; later attempts on it are skipped
+            error = guess
             continue
         name = backend_for(attempt, backend)
         key = (guess.phases, guess.states.tobytes(), attempt.warm, attempt.max_iterations, name)
