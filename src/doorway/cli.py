@@ -32,6 +32,12 @@ def _print_plan_summary(scene: Scene, plan: Plan) -> None:
         f"goal error {v.get('goal_distance_m', float('nan')):.3f} m"
         f"  min clearance {v.get('min_clearance_m', float('nan')):+.3f} m"
     )
+    built = sum(a.get("build_time_s", 0.0) for a in plan.solver.get("attempts", []))
+    if built > 0.2:
+        print(
+            f"  (of which {built * 1000:.0f} ms built the solver of a new NLP structure; "
+            "compiled once per machine, later scenes reuse it)"
+        )
 
 
 def _plan_one(
