@@ -45,12 +45,9 @@ def test_mapped_derivatives_equal_the_flat_ones(examples_dir, name, form, change
     lam_f = 0.7
     lag = lam_f * tp.f + ca.dot(ca.DM(lam_g), tp.g)
     hess = ca.hessian(lag, tp.w)[0]
-    ref = ca.Function(
-        "ref",
-        [tp.w, tp.p],
-        [tp.f, tp.g, ca.gradient(tp.f, tp.w), ca.jacobian(tp.g, tp.w), hess],
-    )(w, nlp.p)
-    f, g, grad, jac, hess_ref = (np.asarray(ca.DM(r).full()) for r in ref)
+    outs = [tp.f, tp.g, ca.gradient(tp.f, tp.w), ca.jacobian(tp.g, tp.w), hess]
+    ref = ca.Function("ref", [tp.w, tp.p], [*outs, ca.gradient(lag, tp.w)])(w, nlp.p)
+    f, g, grad, jac, hess_ref, grad_lag_ref = (np.asarray(ca.DM(r).full()) for r in ref)
     np.testing.assert_allclose(fns["nlp_f"](w, nlp.p).full(), f, rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(fns["nlp_g"](w, nlp.p).full(), g, rtol=1e-12, atol=1e-12)
     _, jac2 = fns["nlp_jac_g"](w, nlp.p)
@@ -64,9 +61,9 @@ def test_mapped_derivatives_equal_the_flat_ones(examples_dir, name, form, change
     else:
         grad_lag, hess2 = out
         np.testing.assert_allclose(hess2.full(), hess_ref, rtol=1e-10, atol=1e-10)
-        np.testing.assert_allclose(
-            grad_lag.full().ravel(), grad.ravel() + jac.T @ lam_g, rtol=1e-10, atol=1e-10
-        )
+        np.testing.assert_allclose(grad_lag.full(), grad_lag_ref, rtol=1e-10, atol=1e-10)
+    _, _, grad_lag2, _ = fns["nlp_grad"](w, nlp.p, lam_f, lam_g)
+    np.testing.assert_allclose(grad_lag2.full(), grad_lag_ref, rtol=1e-10, atol=1e-10)
 
 
 def test_the_hessian_is_block_diagonal_by_stage(examples_dir):
@@ -113,6 +110,24 @@ def test_the_library_is_cached_on_disk(examples_dir, tmp_path, monkeypatch):
         assert not list(tmp_path.glob("*.part"))
     finally:
         compiled._BUILT.clear()
+
+
+def test_a_damaged_library_is_dropped_and_still_solves(examples_dir, tmp_path, monkeypatch):
+    _, nlp = _nlp(examples_dir, "push-right", ROBUST, {})
+    monkeypatch.setenv(compiled.CACHE_ENV, str(tmp_path))
+    compiled._BUILT.clear()
+    solvers.clear_cache()
+    try:
+        path = compiled.compiled_problem(nlp.template, "ipopt")
+        assert path is not None
+        open(path, "wb").close()  # truncated, as after a crash or a foreign machine's file
+        with pytest.warns(RuntimeWarning, match="could not load the compiled NLP"):
+            result = solvers.solve_nlp(nlp, "ipopt", 300, warm=True)
+        assert result.found
+        assert not list(tmp_path.glob("*.so"))  # removed, rebuilt by a later process
+    finally:
+        compiled._BUILT.clear()
+        solvers.clear_cache()
 
 
 def test_knots_only_first_attempt_falls_back_to_midpoint_clearance(examples_dir):

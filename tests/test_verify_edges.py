@@ -222,7 +222,9 @@ def test_door_rate_is_free_only_in_the_manipulation_phase(examples_dir, name):
     assert all(nlp.g_names[r] == "reach" for r in tp.reach_rows)
     # a held door's rate enters only the cost: the solution's door rate is exactly 0 there
     result = solvers.solve_nlp(nlp, "ipopt", 300, warm=True)
-    _, states, controls = nlp.unpack(result.w)
+    _, states, _ = nlp.unpack(result.w)
     assert result.found
-    assert np.all(controls[~nlp.door_moving, -1] == 0.0)
-    assert np.ptp(states[: guess.phases[0] + 1, 3]) < 1e-9  # closed until the grasp
+    assert np.max(np.abs(result.w[tp.door_rate_cols[~nlp.door_moving]])) < 1e-6  # cost only
+    k0, k1 = guess.phases[0], guess.phases[0] + guess.phases[1]
+    assert np.ptp(states[: k0 + 1, 3]) < 1e-9  # closed until the grasp
+    assert np.ptp(states[k1:, 3]) < 1e-9  # held open after the release

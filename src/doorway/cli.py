@@ -333,7 +333,12 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="also plan every scene with the paper-faithful formulation (same run)",
     )
-    pb.add_argument("--solver", choices=list(SOLVERS), default="auto")
+    pb.add_argument(
+        "--solver",
+        choices=list(SOLVERS),
+        default="auto",
+        help="backend of the default planner (the baseline is always the paper's IPOPT)",
+    )
     pb.add_argument("--objective", choices=list(OBJECTIVES), default="effort")
     pb.set_defaults(func=cmd_bench)
     ps = sub.add_parser(

@@ -23,9 +23,11 @@ from __future__ import annotations
 
 import hashlib
 import os
+import platform
 import shutil
 import subprocess
 import tempfile
+from functools import lru_cache
 from pathlib import Path
 
 import casadi as ca
@@ -172,7 +174,7 @@ def oracle_functions(tp: Template, backend: str) -> list[ca.Function]:
     hN = der["last"].hess(X[:, N], pg, PS[:, N], lam_f, lam_last)
     hess_stack = ca.vertcat(h0, ca.vec(hm), hN)
     hess = ca.MX(hess_sp, hess_stack[hess_order.tolist()])
-    grad_lag = grad + ca.mtimes(jac.T, lam_g)
+    grad_lag = lam_f * grad + ca.mtimes(jac.T, lam_g)  # gradient of lam_f f + lam_g' g
     lag = lam_f * f + ca.dot(lam_g, g)
 
     xp, lfg = ["x", "p"], ["x", "p", "lam_f", "lam_g"]
@@ -210,6 +212,25 @@ def oracle_functions(tp: Template, backend: str) -> list[ca.Function]:
 _BUILT: dict[tuple[Structure, str], str | None] = {}
 
 
+@lru_cache(maxsize=8)
+def _toolchain(cc: str) -> str:
+    """What, besides the source, decides the library: machine, compiler and its version, flags."""
+    try:
+        version = subprocess.run([cc, "--version"], capture_output=True, text=True).stdout
+    except OSError:
+        version = ""
+    first = version.splitlines()[0] if version else cc
+    return "|".join([platform.machine(), platform.system(), first, *COMPILER_FLAGS, ca.__version__])
+
+
+def forget(tp: Template, backend: str) -> None:
+    """Drop ``tp``'s library for ``backend`` (unloadable, e.g. a damaged cache file)."""
+    path = _BUILT.pop((tp.structure, backend), None)
+    if path:
+        Path(path).unlink(missing_ok=True)
+    _BUILT[(tp.structure, backend)] = None  # this process uses CasADi's SX problem from now on
+
+
 def compiled_problem(tp: Template, backend: str) -> str | None:
     """Path of the compiled shared library of ``tp``'s NLP for ``backend``, or None.
 
@@ -233,11 +254,13 @@ def _build(tp: Template, backend: str, cc: str) -> str | None:
     with tempfile.TemporaryDirectory() as tmp:
         gen.generate(tmp + os.sep)
         source = Path(tmp, f"{name}.c").read_bytes()
-        key = hashlib.sha1(source + " ".join(COMPILER_FLAGS).encode()).hexdigest()[:16]
+        key = hashlib.sha1(source + _toolchain(cc).encode()).hexdigest()[:16]
         out = cache_dir() / f"{name}_{key}.so"
         if not out.exists():
             out.parent.mkdir(parents=True, exist_ok=True)
-            part = out.with_suffix(f".{os.getpid()}.part")
+            fd, part_name = tempfile.mkstemp(suffix=".part", dir=out.parent)  # unique name
+            os.close(fd)
+            part = Path(part_name)
             result = subprocess.run(
                 [cc, *COMPILER_FLAGS, str(Path(tmp, f"{name}.c")), "-o", str(part), "-lm"],
                 capture_output=True,
@@ -246,5 +269,6 @@ def _build(tp: Template, backend: str, cc: str) -> str | None:
             if result.returncode != 0:
                 part.unlink(missing_ok=True)
                 return None
+            part.chmod(0o755)
             part.replace(out)  # atomic: parallel workers never load a half-written file
     return str(out)

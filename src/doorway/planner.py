@@ -124,13 +124,13 @@ def plan(
         candidate.message = _failure_message(result, report)
         if result.found and report.ok:
             candidate.status = "solved"
-        log.append(_attempt_log(attempt, result, report, _since(ta), _since(tv)))
+        log.append(_attempt_log(attempt, form_k, result, report, _since(ta), _since(tv)))
         out = candidate
         if candidate.status == "solved":
             break
     if out is None:
         assert error is not None
-        out = _failed_plan(scene, form, backend, str(error))
+        out = _failed_plan(scene, form, backend_for(attempts[0], backend), str(error))
     out.solver["attempts"] = log
     out.solver["verify_time_s"] = verify_s
     out.solve_time_s = _since(t0) - verify_s
@@ -175,14 +175,19 @@ def _failure_message(result: SolverResult, report: VerificationReport) -> str:
 
 
 def _attempt_log(
-    attempt: Attempt, result: SolverResult, report, seconds: float, verify_s: float
+    attempt: Attempt,
+    form: Formulation,
+    result: SolverResult,
+    report: VerificationReport,
+    seconds: float,
+    verify_s: float,
 ) -> dict:
     return {
         "guess_effort": attempt.guess_effort,
         "guess_seed": attempt.guess_seed,
         "warm": attempt.warm,
         "solver": result.name,
-        "midpoint_clearance": attempt.midpoint_clearance,
+        "midpoint_clearance": form.midpoint_clearance,  # of the NLP actually solved
         "return_status": result.return_status,
         "iterations": result.iterations,
         "verified": bool(report.ok),

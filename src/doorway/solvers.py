@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import hashlib
 import time
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -20,7 +21,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from .compiled import compiled_problem
+from .compiled import compiled_problem, forget
 from .exceptions import DoorwayError
 from .transcription import NLP, Structure, Template
 
@@ -133,9 +134,19 @@ def solver_for(
     t0 = time.perf_counter()
     opts = _OPTIONS[backend](tp, options)
     library = compiled_problem(tp, backend)
+    solver = None
     if library is not None:  # the stage-mapped, compiled problem (see doorway.compiled)
-        solver = ca.nlpsol(f"doorway_{backend}", backend, library, opts)
-    else:  # CasADi's SX virtual machine on the flat problem
+        try:
+            solver = ca.nlpsol(f"doorway_{backend}", backend, library, opts)
+        except RuntimeError as exc:  # a damaged or foreign cache file: drop it, use SX
+            warnings.warn(
+                f"could not load the compiled NLP {library} ({exc}); removed it, using "
+                "CasADi's virtual machine for this structure",
+                RuntimeWarning,
+                stacklevel=2,
+            )
+            forget(tp, backend)
+    if solver is None:  # CasADi's SX virtual machine on the flat problem
         problem = {"x": tp.w, "p": tp.p, "f": tp.f, "g": tp.g}
         solver = ca.nlpsol(f"doorway_{backend}", backend, problem, {**opts, "expand": True})
     _CACHE[key] = solver
