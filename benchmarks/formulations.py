@@ -9,15 +9,12 @@ matters (docs/formulation.md quotes it).
 from __future__ import annotations
 
 import argparse
-import os
-import platform
 import sys
 import time
-from datetime import date
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from machine import cpu_name, markdown_table
+from machine import machine_summary, write_report
 
 from doorway import load_scene, plan
 from doorway.cli import example_scenes
@@ -68,17 +65,12 @@ def main() -> None:
         "max reach violation [m]",
         "min clearance [m]",
     )
-    lines = [
-        f"# Formulation ablation ({date.today().isoformat()})",
-        "",
-        f"Machine: {os.cpu_count()} cores, {cpu_name()}, Python {platform.python_version()}."
+    about = (
+        f"Machine: {machine_summary()}."
         f" Command: `python benchmarks/formulations.py --max-iterations "
-        f"{args.max_iterations}`.",
-        "",
-    ]
-    lines += markdown_table(head, rows)
-    args.output.write_text("\n".join(lines) + "\n")
-    print(f"wrote {args.output}")
+        f"{args.max_iterations}`."
+    )
+    write_report(args.output, "Formulation ablation", about, head, rows)
 
 
 if __name__ == "__main__":

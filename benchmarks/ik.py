@@ -11,16 +11,14 @@ from __future__ import annotations
 
 import argparse
 import os
-import platform
 import sys
 import time
-from datetime import date
 from pathlib import Path
 
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from machine import cpu_name
+from machine import machine_summary, write_report
 
 from doorway.arm_controller import ArmController
 from doorway.cli import example_scenes
@@ -72,20 +70,13 @@ def main() -> None:
         )
         print(" | ".join(rows[-1]), flush=True)
     head = ("IK step", "mean [ms]", "median [ms]", "p95 [ms]")
-    lines = [
-        f"# Pink IK step time ({date.today().isoformat()})",
-        "",
-        f"Machine: {os.cpu_count()} cores, {cpu_name()}, Python {platform.python_version()}, "
+    about = (
+        f"Machine: {machine_summary()}, "
         f"load average {os.getloadavg()[0]:.1f}. Command: `python benchmarks/ik.py -n {args.n}`."
         " One step = configuration update (kinematics, Jacobians, capsule distances), QP build"
-        " by Pink, DAQP solve, integration.",
-        "",
-        "| " + " | ".join(head) + " |",
-        "|" + "---|" * len(head),
-    ]
-    lines += ["| " + " | ".join(r) + " |" for r in rows]
-    args.output.write_text("\n".join(lines) + "\n")
-    print(f"wrote {args.output}")
+        " by Pink, DAQP solve, integration."
+    )
+    write_report(args.output, "Pink IK step time", about, head, rows)
 
 
 if __name__ == "__main__":

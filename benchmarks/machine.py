@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import os
 import platform
 from collections.abc import Iterable, Sequence
+from datetime import date
 from pathlib import Path
 
 
@@ -23,3 +25,18 @@ def markdown_table(head: Sequence[str], rows: Iterable[Sequence[object]]) -> lis
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     lines += ["| " + " | ".join(map(str, r)) + " |" for r in rows]
     return lines
+
+
+def machine_summary() -> str:
+    """ "N cores, <CPU>, Python x.y.z": the start of every table's "Machine:" line."""
+    return f"{os.cpu_count()} cores, {cpu_name()}, Python {platform.python_version()}"
+
+
+def write_report(
+    path: Path, title: str, about: str, head: Sequence[str], rows: Iterable[Sequence[object]]
+) -> None:
+    """Write "# title (today)", the ``about`` paragraph and the table to ``path``; say so."""
+    lines = [f"# {title} ({date.today().isoformat()})", "", about, ""]
+    lines += markdown_table(head, rows)
+    path.write_text("\n".join(lines) + "\n")
+    print(f"wrote {path}")

@@ -12,14 +12,12 @@ from __future__ import annotations
 
 import argparse
 import os
-import platform
 import sys
 import time
-from datetime import date
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from machine import cpu_name, markdown_table
+from machine import machine_summary, write_report
 
 from doorway import load_scene, plan
 from doorway.cli import example_scenes
@@ -94,20 +92,15 @@ def main() -> None:
         "tracker step mean [ms]",
         "first forbidden contact",
     )
-    lines = [
-        f"# Simulation of the example plans ({date.today().isoformat()})",
-        "",
-        f"Machine: {os.cpu_count()} cores, {cpu_name()}, Python {platform.python_version()}."
+    about = (
+        f"Machine: {machine_summary()}."
         f" Command: `python benchmarks/simulation.py --tracker {args.tracker} --control-rate "
         f"{args.control_rate:g}`. Headless, no video; real-time factor = simulated time / wall "
         "time of the whole loop (physics, tracker, IK, logging). 1-minute load average "
         f"{load_before:.1f} before and {os.getloadavg()[0]:.1f} after the runs (other jobs on "
-        "the machine lower the real-time factors).",
-        "",
-    ]
-    lines += markdown_table(head, rows)
-    args.output.write_text("\n".join(lines) + "\n")
-    print(f"wrote {args.output}")
+        "the machine lower the real-time factors)."
+    )
+    write_report(args.output, "Simulation of the example plans", about, head, rows)
 
 
 if __name__ == "__main__":
