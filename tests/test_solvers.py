@@ -164,6 +164,19 @@ def test_fatrop_keeps_its_iteration_limit_on_the_next_scene(examples_dir):
 
 
 @pytest.mark.skipif("fatrop" not in solvers.BACKENDS, reason="casadi without Fatrop")
+def test_fatrop_keeps_its_iteration_limit_when_variable_bounds_change(examples_dir):
+    # the interface also resets its options on new lbx/ubx: edited variable bounds get their
+    # own solver, never one that has dropped the limit
+    scene = load_scene(examples_dir / "push-left.toml")
+    nlp = build_nlp(scene, three_phase_guess(scene), ROBUST)
+    assert solvers.solve_nlp(nlp, "fatrop", max_iterations=5).iterations <= 6
+    nlp.ubw[nlp.template.door_rate_cols] = 0.0  # the door may never move
+    nlp.lbw[nlp.template.door_rate_cols] = 0.0
+    result = solvers.solve_nlp(nlp, "fatrop", max_iterations=5)
+    assert result.iterations <= 6 and not result.found
+
+
+@pytest.mark.skipif("fatrop" not in solvers.BACKENDS, reason="casadi without Fatrop")
 def test_an_infeasible_nlp_is_not_found_by_either_backend(examples_dir):
     scene = load_scene(examples_dir / "pull-right.toml")
     nlp = build_nlp(scene, three_phase_guess(scene), ROBUST)

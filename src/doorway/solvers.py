@@ -124,9 +124,11 @@ def solver_for(
     """The built solver of ``tp`` for ``backend`` and the build time it cost now [s].
 
     Fatrop's CasADi interface falls back to Fatrop's default options (iteration limit,
-    tolerance, initial barrier) when it is called with constraint bounds other than those of its
-    previous call, so a Fatrop solver is reused only for identical ``lbg``/``ubg``
-    (``bounds_key``); IPOPT solvers are reused for every scene of the structure.
+    tolerance, initial barrier) when it is called with bounds (``lbx``/``ubx`` or ``lbg``/``ubg``)
+    other than those of its previous call, so a Fatrop solver is reused only for identical
+    bounds (``bounds_key``). The template's bounds are constants of its structure, so that is
+    one solver per structure unless a caller edits an NLP's bounds; IPOPT solvers are reused for
+    every scene of the structure.
     """
     key = (tp.structure, backend, options, bounds_key if backend == "fatrop" else b"")
     if key in _CACHE:
@@ -172,7 +174,8 @@ def solve_nlp(
             f"solver {backend!r} is not available here; choose one of {', '.join(BACKENDS)}"
         )
     options = SolverOptions(max_iterations, verbose, tolerance, warm)
-    bounds_key = hashlib.sha1(nlp.lbg.tobytes() + nlp.ubg.tobytes()).digest()
+    bounds = (nlp.lbw, nlp.ubw, nlp.lbg, nlp.ubg)
+    bounds_key = hashlib.sha1(b"".join(b.tobytes() for b in bounds)).digest()
     solver, build = solver_for(nlp.template, backend, options, bounds_key)
     t1 = time.perf_counter()
     sol = solver(x0=nlp.w0, p=nlp.p, lbx=nlp.lbw, ubx=nlp.ubw, lbg=nlp.lbg, ubg=nlp.ubg)
