@@ -61,7 +61,6 @@ class _StageDerivatives:
 
     def __init__(self, tp: Template, kind: str, triangular: bool) -> None:
         F = tp.stages[kind]
-        nx, nu = tp.nx, tp.nu
         last = kind == "last"
         self.args = [ca.SX.sym(F.name_in(i), F.sparsity_in(i)) for i in range(F.n_in())]
         g, cost = F(*self.args)
@@ -76,7 +75,6 @@ class _StageDerivatives:
             hess = ca.triu(hess)
         hess_nz, self.hess_sp = _nonzeros(hess)
         self.ng = g.numel()
-        self.nz = nx if last else 2 * nx + nu
         self.jac = ca.Function(f"{F.name()}_jac", self.args, [jac_nz])
         self.grad = ca.Function(f"{F.name()}_grad", self.args, [grad])
         self.hess = ca.Function(f"{F.name()}_hess", [*self.args, lam_f, lam_g], [hess_nz])
@@ -125,9 +123,11 @@ def oracle_functions(tp: Template, backend: str) -> list[ca.Function]:
     der = {kind: _StageDerivatives(tp, kind, ipopt) for kind in ("first", "middle", "last")}
     ng0, ngm = der["first"].ng, der["middle"].ng
     g_off = [0] + [ng0 + ngm * (k - 1) for k in range(1, N + 1)]  # first row of stage k
-    lam = [lam_g[g_off[0] : g_off[1]]]
-    lam_mid = ca.reshape(lam_g[g_off[1] : g_off[N]], ngm, N - 1)
-    lam_last = lam_g[g_off[N] :]
+    lam = {  # each stage kind's share of lam_g, in the layout of its calls below
+        "first": lam_g[g_off[0] : g_off[1]],
+        "middle": ca.reshape(lam_g[g_off[1] : g_off[N]], ngm, N - 1),
+        "last": lam_g[g_off[N] :],
+    }
 
     def stage_cols(k: int, last: bool, with_next: bool) -> list[int]:
         cols = list(range(k * ns, k * ns + (nx if last else ns)))
@@ -135,19 +135,25 @@ def oracle_functions(tp: Template, backend: str) -> list[ca.Function]:
             cols += list(range((k + 1) * ns, (k + 1) * ns + nx))
         return cols
 
-    def call(kind: str, fn: str, *extra: ca.MX) -> ca.MX:
-        """fn of every stage of ``kind``, stacked (mid stages through a serial map)."""
-        d = der[kind]
-        f = getattr(d, fn) if fn != "eval" else tp.stages[kind]
+    def call(kind: str, f: ca.Function, *extra: ca.MX) -> ca.MX:
+        """f on every stage of ``kind`` (the middle stages through a serial map)."""
         if kind == "first":
             return f(X[:, 0], U[:, 0], X[:, 1], pg, PS[:, 0], *extra)
         if kind == "last":
             return f(X[:, N], pg, PS[:, N], *extra)
         return f.map(N - 1, "serial")(X[:, 1:N], U[:, 1:N], X[:, 2 : N + 1], pg, PS[:, 1:N], *extra)
 
-    g0, c0 = call("first", "eval")
-    gm, cm = call("middle", "eval")
-    gN, cN = call("last", "eval")
+    def stacked(fn: str, with_lam: bool = False) -> ca.MX:
+        """The stage derivative ``fn`` of every stage, stage after stage, in one column."""
+        first, middle, last = (
+            call(k, getattr(der[k], fn), *((lam_f, lam[k]) if with_lam else ()))
+            for k in ("first", "middle", "last")
+        )
+        return ca.vertcat(first, ca.vec(middle), last)
+
+    g0, c0 = call("first", tp.stages["first"])
+    gm, cm = call("middle", tp.stages["middle"])
+    gN, cN = call("last", tp.stages["last"])
     g = ca.vertcat(g0, ca.vec(gm), gN)
     f = c0 + ca.sum2(cm) + cN
 
@@ -156,24 +162,17 @@ def oracle_functions(tp: Template, backend: str) -> list[ca.Function]:
     blocks += [(der["middle"].jac_sp, g_off[k], stage_cols(k, False, True)) for k in range(1, N)]
     blocks += [(der["last"].jac_sp, g_off[N], stage_cols(N, True, False))]
     jac_sp, jac_order = _scatter(ng, nw, blocks)
-    jac_stack = ca.vertcat(call("first", "jac"), ca.vec(call("middle", "jac")), call("last", "jac"))
-    jac = ca.MX(jac_sp, jac_stack[jac_order.tolist()])
+    jac = ca.MX(jac_sp, stacked("jac")[jac_order.tolist()])
 
     # ---- gradient of f (stage blocks do not overlap in (x_k, u_k)) ----------------------------
-    grad = ca.vertcat(call("first", "grad"), ca.vec(call("middle", "grad")), call("last", "grad"))
+    grad = stacked("grad")
 
     # ---- Hessian of the Lagrangian: block diagonal in (x_k, u_k) ------------------------------
     hblocks = [(der["first"].hess_sp, 0, stage_cols(0, False, False))]
     hblocks += [(der["middle"].hess_sp, k * ns, stage_cols(k, False, False)) for k in range(1, N)]
     hblocks += [(der["last"].hess_sp, N * ns, stage_cols(N, True, False))]
     hess_sp, hess_order = _scatter(nw, nw, hblocks)
-    h0 = der["first"].hess(X[:, 0], U[:, 0], X[:, 1], pg, PS[:, 0], lam_f, lam[0])
-    hm = der["middle"].hess.map(N - 1, "serial")(
-        X[:, 1:N], U[:, 1:N], X[:, 2 : N + 1], pg, PS[:, 1:N], lam_f, lam_mid
-    )
-    hN = der["last"].hess(X[:, N], pg, PS[:, N], lam_f, lam_last)
-    hess_stack = ca.vertcat(h0, ca.vec(hm), hN)
-    hess = ca.MX(hess_sp, hess_stack[hess_order.tolist()])
+    hess = ca.MX(hess_sp, stacked("hess", with_lam=True)[hess_order.tolist()])
     grad_lag = lam_f * grad + ca.mtimes(jac.T, lam_g)  # gradient of lam_f f + lam_g' g
     lag = lam_f * f + ca.dot(lam_g, g)
 
