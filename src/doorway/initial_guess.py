@@ -86,39 +86,35 @@ def three_phase_guess(scene: Scene, effort: float = 1.0, seed: int = 0) -> Guess
     found = None
     # with the guess's buffer first; a tight door: again with the bare planner margins
     for margins in ((infl, reach_pad), (robot.radius + robot.safety_margin, 0.0)):
-        arcs = _manipulation_arcs(scene, *margins, inside, effort=effort, seed=seed)
-        while True:  # the arcs are searched lazily: alternatives only when the first is blocked
-            try:
-                arc = next(arcs)
-            except StopIteration:
+        try:
+            # the arcs are searched lazily: the alternatives only when the first is blocked
+            for arc in _manipulation_arcs(scene, *margins, inside, effort=effort, seed=seed):
+                try:
+                    approach = _free_path(
+                        scene,
+                        start,
+                        arc[0],
+                        door.closed_angle,
+                        margins[0],
+                        inside,
+                        "from the start to the handle of the closed door",
+                    )
+                    exit_path = _free_path(
+                        scene,
+                        arc[-1],
+                        goal,
+                        door.open_angle,
+                        margins[0],
+                        inside,
+                        "from the open door to the goal",
+                    )
+                except PlanningError as exc:
+                    error = exc
+                    continue
+                found = approach, arc, exit_path
                 break
-            except PlanningError as exc:
-                error = exc
-                break
-            try:
-                approach = _free_path(
-                    scene,
-                    start,
-                    arc[0],
-                    door.closed_angle,
-                    margins[0],
-                    inside,
-                    "from the start to the handle of the closed door",
-                )
-                exit_path = _free_path(
-                    scene,
-                    arc[-1],
-                    goal,
-                    door.open_angle,
-                    margins[0],
-                    inside,
-                    "from the open door to the goal",
-                )
-            except PlanningError as exc:
-                error = exc
-                continue
-            found = approach, arc, exit_path
-            break
+        except PlanningError as exc:  # no arc at all with these margins
+            error = exc
         if found:
             break
     if found is None:
