@@ -248,7 +248,7 @@ def duration_strict_lower_bound(scene: Scene, x: np.ndarray, y: np.ndarray) -> f
     return max(length / scene.robot.max_speed, abs(scene.door.swing) / scene.robot.max_door_rate)
 
 
-def run_one(path: str, solver: str = "auto", baseline: bool = False) -> dict[str, Any]:
+def run_one(path: str, solver: str = "auto") -> dict[str, Any]:
     """Plan (and verify) one scene file; one results row."""
     scene = load_scene(path)
     p = make_plan(scene, solver=solver)
@@ -275,8 +275,6 @@ def run_one(path: str, solver: str = "auto", baseline: bool = False) -> dict[str
         "reach_violation_m": ver.get("max_reach_violation_m"),
         "message": p.message,
     }
-    if baseline:
-        row.update(run_baseline(path))
     return row
 
 

@@ -3,10 +3,13 @@
 The robust formulation tries a short cascade of attempts and returns the first plan that both
 converges and passes :func:`doorway.verify`:
 
-1. a quick guess (1/16 of the arc search), Fatrop started warm (small barrier parameter);
-2. the same guess, IPOPT started warm;
-3. the thorough guess and IPOPT's default start;
-4. the thorough guess from another random seed (another arc), IPOPT's default start.
+1. a quick guess (1/16 of the arc search), Fatrop started warm (small barrier parameter), NLP
+   tolerance 1e-4, clearance at the knots only (d_s covers the motion between them; the
+   verifier checks it);
+2. the same with the clearance also at every interval's midpoint;
+3. the same guess, IPOPT started warm;
+4. the thorough guess and IPOPT's default start;
+5. the thorough guess from another random seed (another arc), IPOPT's default start.
 
 That is ``solver = "auto"`` (the default); ``"ipopt"`` or ``"fatrop"`` uses that backend for every
 attempt (attempts that would repeat an earlier one are skipped). The paper formulation makes one
