@@ -114,7 +114,7 @@ class Template:
     params: _Params
     g_names: list[str]
     equality: list[bool]  # per row of g: an equality constraint
-    nx: int  # stage state size (4, plus the phase steps when phased)
+    nx: int  # stage state size (4, plus the three phase steps when they are free: "time")
     nu: int
     reach_rows: np.ndarray  # row of g of the reach constraint at knot k, (N+1,), -1 if none
     door_rate_cols: np.ndarray  # index in w of omega_door of step k, (N,)
