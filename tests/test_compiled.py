@@ -105,7 +105,14 @@ def test_the_library_is_cached_on_disk(examples_dir, tmp_path, monkeypatch):
         assert first is not None and first.startswith(str(tmp_path))
         stamp = (tmp_path / first.rsplit("/", 1)[1]).stat().st_mtime_ns
         compiled._BUILT.clear()
+
+        def no_derivation(*args):
+            raise AssertionError("a cached library must load without deriving the problem")
+
+        monkeypatch.setattr(compiled, "oracle_functions", no_derivation)
         assert compiled.compiled_problem(nlp.template, "ipopt") == first  # not rebuilt
+        with pytest.raises(AssertionError, match="cached library"):  # not on disk: derives
+            compiled.compiled_problem(nlp.template, "fatrop")
         assert (tmp_path / first.rsplit("/", 1)[1]).stat().st_mtime_ns == stamp
         assert not list(tmp_path.glob("*.part"))
     finally:

@@ -10,7 +10,9 @@ sparse Jacobian and Hessian by constant index lists, and the whole set of functi
 for (``nlp_f``, ``nlp_g``, ``nlp_grad_f``, ``nlp_jac_g``, ``nlp_hess_l``, ...) is generated as C,
 compiled with the system's C compiler and loaded as the solver's problem. The generated code is
 small (one body per stage kind plus loops) and compiles in seconds; the shared library is kept in
-a cache directory keyed by a hash of its source, so each structure compiles once per machine.
+a cache directory keyed by a hash of what decides it (this package's source, the structure, the
+backend, the toolchain), so each structure compiles once per machine and a cached library is
+loaded without deriving anything.
 
 The Hessian of the Lagrangian is block diagonal in ``(x_k, u_k)`` because the dynamics rows are
 ``x_{k+1} - F(x_k, u_k)``, linear in ``x_{k+1}``; the stage functions rely on that.
@@ -112,7 +114,7 @@ def oracle_functions(tp: Template, backend: str) -> list[ca.Function]:
     ipopt = backend == "ipopt"
     N, nx, nu = tp.n_steps, tp.nx, tp.nu
     ns = nx + nu
-    nw, ng, npar = tp.w.numel(), tp.g.numel(), tp.p.numel()
+    nw, ng, npar = tp.n_w, tp.n_g, tp.p.numel()
     w, p = ca.MX.sym("x", nw), ca.MX.sym("p", npar)
     lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", ng)
     W = ca.reshape(w[: N * ns], ns, N)
@@ -245,29 +247,49 @@ def compiled_problem(tp: Template, backend: str) -> str | None:
     return _BUILT[key]
 
 
+@lru_cache(maxsize=1)
+def _package_source() -> bytes:
+    """The source of every module of this package (the template and its derivatives follow
+    from it and the structure alone)."""
+    root = Path(__file__).parent
+    return b"".join(f.name.encode() + f.read_bytes() for f in sorted(root.glob("*.py")))
+
+
+def library_path(tp: Template, backend: str, cc: str) -> Path:
+    """Where the library of ``tp`` for ``backend`` is cached.
+
+    The name hashes what decides the generated code and its machine code: the package's source,
+    the structure, the backend and the toolchain (machine, compiler, flags, CasADi version). So
+    a library already on disk is loaded without deriving or generating anything.
+    """
+    recipe = b"|".join(
+        [_package_source(), repr(tp.structure).encode(), backend.encode(), _toolchain(cc).encode()]
+    )
+    return cache_dir() / f"doorway_nlp_{hashlib.sha1(recipe).hexdigest()[:20]}.so"
+
+
 def _build(tp: Template, backend: str, cc: str) -> str | None:
+    out = library_path(tp, backend, cc)
+    if out.exists():
+        return str(out)
     name = "doorway_nlp"
     gen = ca.CodeGenerator(f"{name}.c", {"with_header": False})
     for fn in oracle_functions(tp, backend):
         gen.add(fn)
     with tempfile.TemporaryDirectory() as tmp:
         gen.generate(tmp + os.sep)
-        source = Path(tmp, f"{name}.c").read_bytes()
-        key = hashlib.sha1(source + _toolchain(cc).encode()).hexdigest()[:16]
-        out = cache_dir() / f"{name}_{key}.so"
-        if not out.exists():
-            out.parent.mkdir(parents=True, exist_ok=True)
-            fd, part_name = tempfile.mkstemp(suffix=".part", dir=out.parent)  # unique name
-            os.close(fd)
-            part = Path(part_name)
-            result = subprocess.run(
-                [cc, *COMPILER_FLAGS, str(Path(tmp, f"{name}.c")), "-o", str(part), "-lm"],
-                capture_output=True,
-                text=True,
-            )
-            if result.returncode != 0:
-                part.unlink(missing_ok=True)
-                return None
-            part.chmod(0o755)
-            part.replace(out)  # atomic: parallel workers never load a half-written file
+        out.parent.mkdir(parents=True, exist_ok=True)
+        fd, part_name = tempfile.mkstemp(suffix=".part", dir=out.parent)  # unique name
+        os.close(fd)
+        part = Path(part_name)
+        result = subprocess.run(
+            [cc, *COMPILER_FLAGS, str(Path(tmp, f"{name}.c")), "-o", str(part), "-lm"],
+            capture_output=True,
+            text=True,
+        )
+        if result.returncode != 0:
+            part.unlink(missing_ok=True)
+            return None
+        part.chmod(0o755)
+        part.replace(out)  # atomic: parallel workers never load a half-written file
     return str(out)

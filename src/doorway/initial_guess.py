@@ -21,6 +21,7 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.random  # imported here, not lazily inside the first plan
 
 from .exceptions import PlanningError
 from .geometry import points_segments_distance, rotate, segments_distance, wrap_angle

@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from functools import lru_cache
+from functools import cached_property, lru_cache
 
 import casadi as ca
 import numpy as np
@@ -107,10 +107,7 @@ class Template:
     """The symbolic NLP of one :class:`Structure` (built once, see :func:`template`)."""
 
     structure: Structure
-    w: ca.SX
     p: ca.SX
-    f: ca.SX
-    g: ca.SX
     params: _Params
     g_names: list[str]
     equality: list[bool]  # per row of g: an equality constraint
@@ -130,6 +127,32 @@ class Template:
     @property
     def n_steps(self) -> int:
         return self.structure.steps
+
+    @property
+    def n_w(self) -> int:
+        return self.lbw.size
+
+    @property
+    def n_g(self) -> int:
+        return self.lbg.size
+
+    @cached_property
+    def _flat(self) -> tuple[ca.SX, ca.SX, ca.SX]:
+        return _compose(self)
+
+    @property
+    def w(self) -> ca.SX:
+        """The decision variables of the flat SX NLP (composed on first use: the compiled
+        problem of :mod:`doorway.compiled` works from the stage functions alone)."""
+        return self._flat[0]
+
+    @property
+    def f(self) -> ca.SX:
+        return self._flat[1]
+
+    @property
+    def g(self) -> ca.SX:
+        return self._flat[2]
 
     def state_cols(self, k: int) -> slice:
         start = k * (self.nx + self.nu)
@@ -349,34 +372,21 @@ def template(structure: Structure) -> Template:
             f"stage_{kind}", args, [ca.vertcat(*rows.exprs), cost], names, ["g", "cost"]
         )
 
-    # ---- compose the stages into one SX NLP ---------------------------------------------------
-    xs = [ca.SX.sym(f"x{k}", nx) for k in range(N + 1)]
-    us = [ca.SX.sym(f"u{k}", nu) for k in range(N)]
-    p_all = ca.vertcat(*P.syms)
-    stage_p = ca.reshape(P.syms[-1], n_sp, N + 1)
-    w, g, f = [], [], ca.SX(0)
+    # ---- the rows of g, stage after stage (the flat SX NLP is composed by _compose) -----------
     g_names: list[str] = []
     lbg: list[float] = []
     ubg: list[float] = []
     reach_rows = np.full(N + 1, -1, dtype=int)
     door_rate_cols = np.zeros(N, dtype=int)
     for k in range(N + 1):
-        kind = "first" if k == 0 else ("last" if k == N else "middle")
-        rows = kinds[kind][0]
+        rows = kinds[_stage_kind(k, N)][0]
         if rows.index("reach") >= 0:
             reach_rows[k] = len(g_names) + rows.index("reach")
         g_names += rows.names
         lbg += rows.lbg
         ubg += rows.ubg
-        w.append(xs[k])
         if k < N:
-            w.append(us[k])
             door_rate_cols[k] = k * (nx + nu) + nx + nu - 1
-            gk, ck = functions[kind](xs[k], us[k], xs[k + 1], pg, stage_p[:, k])
-        else:
-            gk, ck = functions[kind](xs[k], pg, stage_p[:, k])
-        g.append(gk)
-        f += ck
     tau_cols = np.arange(model.nx, nx)  # empty unless the phase steps are free
 
     # ---- bounds on w: constants of the structure -------------------------------------------
@@ -399,10 +409,7 @@ def template(structure: Structure) -> Template:
 
     return Template(
         structure=structure,
-        w=ca.vertcat(*w),
-        p=p_all,
-        f=f,
-        g=ca.vertcat(*g),
+        p=ca.vertcat(*P.syms),
         params=P,
         g_names=g_names,
         equality=list(lbg_a == ubg_a),
@@ -419,6 +426,34 @@ def template(structure: Structure) -> Template:
         n_global_params=n_global,
         n_stage_params=n_sp,
     )
+
+
+def _stage_kind(k: int, n_steps: int) -> str:
+    return "first" if k == 0 else ("last" if k == n_steps else "middle")
+
+
+def _compose(tp: Template) -> tuple[ca.SX, ca.SX, ca.SX]:
+    """(w, f, g) of the flat SX NLP: the stage functions called on every stage of the horizon.
+
+    Used by CasADi's SX virtual machine when no compiled problem is available, and by tests.
+    """
+    N, nx, nu = tp.n_steps, tp.nx, tp.nu
+    xs = [ca.SX.sym(f"x{k}", nx) for k in range(N + 1)]
+    us = [ca.SX.sym(f"u{k}", nu) for k in range(N)]
+    pg = tp.p[: tp.n_global_params]
+    stage_p = ca.reshape(tp.p[tp.n_global_params :], tp.n_stage_params, N + 1)
+    w, g, f = [], [], ca.SX(0)
+    for k in range(N + 1):
+        fn = tp.stages[_stage_kind(k, N)]
+        w.append(xs[k])
+        if k < N:
+            w.append(us[k])
+            gk, ck = fn(xs[k], us[k], xs[k + 1], pg, stage_p[:, k])
+        else:
+            gk, ck = fn(xs[k], pg, stage_p[:, k])
+        g.append(gk)
+        f += ck
+    return ca.vertcat(*w), f, ca.vertcat(*g)
 
 
 def build_nlp(scene: Scene, guess: Guess, form: Formulation) -> NLP:
@@ -485,7 +520,7 @@ def build_nlp(scene: Scene, guess: Guess, form: Formulation) -> NLP:
     p = tp.params.pack(values)  # type: ignore[arg-type]
 
     # ---- initial guess in the scaled variables --------------------------------------------
-    w0 = np.empty(tp.w.numel())
+    w0 = np.empty(tp.n_w)
     sigma = np.clip((guess.states[:, 3] - door.closed_angle) / door.swing, 0.0, 1.0)
     tau0 = [1.0] * (tp.nx - 4)
     for k in range(N + 1):
