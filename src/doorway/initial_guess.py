@@ -24,7 +24,7 @@ import numpy as np
 import numpy.random  # imported here, not lazily inside the first plan
 
 from .exceptions import PlanningError
-from .geometry import points_segments_distance, rotate, segments_distance, wrap_angle
+from .geometry import points_segments_distance, rotate, segments_distance
 from .scene import Scene
 
 GUESS_BUFFER = 0.04  # [m] extra clearance the guess keeps beyond R_base + d_s (at most)
@@ -69,10 +69,10 @@ def three_phase_guess(scene: Scene, effort: float = 1.0, seed: int = 0) -> Guess
     hinge, phi = np.array(scene.door.hinge), scene.door.closed_angle
     scene = world.transformed(-phi, tuple(-rotate(hinge, -phi)))  # canonical; bounds dropped
 
-    def inside(p: np.ndarray, inset: float) -> np.ndarray:
-        if world.bounds is None:  # nothing to rotate back and test
-            return np.ones(p.shape[:-1], dtype=bool)
+    def in_world_bounds(p: np.ndarray, inset: float) -> np.ndarray:
         return _in_bounds(world, rotate(p, phi) + hinge, inset)
+
+    inside = None if world.bounds is None else in_world_bounds  # None: no box to test
 
     door = scene.door
     # the guess keeps a buffer beyond R_base + d_s, smaller on doors with little slack (the
@@ -262,12 +262,16 @@ def _drive_and_turn(
         th[:] = h0
         return xy, th
     edges = np.concatenate([[0.0], np.cumsum(cost)])
-    for j, tau in enumerate(np.linspace(0.0, total, n + 1)):
-        i = int(np.clip(np.searchsorted(edges, tau, side="right") - 1, 0, len(pieces) - 1))
-        _, a, b, ha, hb = pieces[i]
-        f = 0.0 if cost[i] <= 0.0 else min(1.0, (tau - edges[i]) / cost[i])
-        xy[j] = a + f * (b - a)
-        th[j] = ha + f * (hb - ha)
+    tau = np.linspace(0.0, total, n + 1)
+    i = np.clip(np.searchsorted(edges, tau, side="right") - 1, 0, len(pieces) - 1)
+    a = np.array([pc[1] for pc in pieces])[i]
+    b = np.array([pc[2] for pc in pieces])[i]
+    ha = np.array([pc[3] for pc in pieces])[i]
+    hb = np.array([pc[4] for pc in pieces])[i]
+    span = cost[i]
+    f = np.where(span > 0.0, np.minimum(1.0, (tau - edges[i]) / np.where(span > 0, span, 1)), 0.0)
+    xy[:] = a + f[:, None] * (b - a)
+    th[:] = ha + f * (hb - ha)
     return xy, th
 
 
@@ -300,46 +304,85 @@ def _in_bounds(scene: Scene, p: np.ndarray, inset: float) -> np.ndarray:
     )
 
 
-def _arc_points(params: np.ndarray, theta: np.ndarray, side: int, hinge: np.ndarray) -> np.ndarray:
-    """Base positions (C, S, 2) for candidates ``params`` (C, 6) = (rho0, rhom, rho1, beta0, ...).
+class _ArcScorer:
+    """Base paths of arc candidates and their worst margins, for one scene (constants kept).
 
-    rho and beta are piecewise linear in the swing fraction through start, middle and end values.
+    A candidate ``params`` (C, 6) = (rho0, rhom, rho1, beta0, betam, beta1) is the base at
+    distance rho from the hinge and angle beta off the panel, both piecewise linear in the swing
+    fraction through start, middle and end values; it is sampled at the door angles ``theta``.
     """
-    s = np.linspace(0.0, 1.0, len(theta))
-    w1 = np.clip(1.0 - 2.0 * s, 0.0, None)  # weight of the start value
-    w3 = np.clip(2.0 * s - 1.0, 0.0, None)  # weight of the end value
-    w2 = 1.0 - w1 - w3
-    rho = params[:, 0:1] * w1 + params[:, 1:2] * w2 + params[:, 2:3] * w3
-    beta = params[:, 3:4] * w1 + params[:, 4:5] * w2 + params[:, 5:6] * w3
-    ang = theta[None, :] + side * beta
-    return hinge + rho[..., None] * np.stack([np.cos(ang), np.sin(ang)], axis=-1)
 
+    def __init__(
+        self,
+        scene: Scene,
+        theta: np.ndarray,
+        infl: float,
+        reach_pad: float,
+        inside: InBounds | None,
+    ) -> None:
+        door, robot = scene.door, scene.robot
+        self.theta, self.side, self.inside = theta, scene.start_side, inside
+        self.hx, self.hy = door.hinge
+        s = np.linspace(0.0, 1.0, len(theta))
+        self.w1 = np.clip(1.0 - 2.0 * s, 0.0, None)  # weight of the start value
+        self.w3 = np.clip(2.0 * s - 1.0, 0.0, None)  # weight of the end value
+        self.w2 = 1.0 - self.w1 - self.w3
+        c, sn = np.cos(theta), np.sin(theta)
+        self.handle = (self.hx + door.handle_distance * c, self.hy + door.handle_distance * sn)
+        self.reach = (robot.r_min + reach_pad, robot.r_max - reach_pad)
+        # segments the base keeps infl from: the panel (moving with theta), then the walls
+        self.segments = [(self.hx, self.hy, door.width * c, door.width * sn)]
+        for a, b in scene.wall_segments:
+            self.segments.append((a[0], a[1], b[0] - a[0], b[1] - a[1]))
+        self.discs = [(o.center[0], o.center[1], o.radius + infl) for o in scene.obstacles]
+        self.infl = infl
+        self.normal = (-math.sin(door.closed_angle), math.cos(door.closed_angle))
 
-def _arc_margin(
-    scene: Scene, p: np.ndarray, theta: np.ndarray, infl: float, reach_pad: float, inside: InBounds
-) -> np.ndarray:
-    """Worst margin (C,) of each candidate path p (C, S, 2) to reach, panel, walls, discs, box."""
-    door, robot = scene.door, scene.robot
-    hinge = np.array(door.hinge)
-    dirs = np.stack([np.cos(theta), np.sin(theta)], -1)  # (S, 2)
-    d = np.linalg.norm(p - (hinge + door.handle_distance * dirs)[None], axis=-1)
-    margin = np.minimum(d - (robot.r_min + reach_pad), (robot.r_max - reach_pad) - d)
-    edge = hinge + door.width * dirs
-    margin = np.minimum(margin, points_segments_distance(p, hinge, edge[None]) - infl)
-    for a, b in scene.wall_segments:
-        margin = np.minimum(margin, points_segments_distance(p, np.array(a), np.array(b)) - infl)
-    centers, radii = _discs(scene)
-    for c, r in zip(centers, radii, strict=True):
-        margin = np.minimum(margin, np.linalg.norm(p - c, axis=-1) - (r + infl))
-    margin = np.where(inside(p, 0.02), margin, -1.0)
-    return margin.min(axis=1)
+    def points(self, params: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Base positions (x, y), each (C, S), of the candidates."""
+        rho = params[:, 0:1] * self.w1 + params[:, 1:2] * self.w2 + params[:, 2:3] * self.w3
+        beta = params[:, 3:4] * self.w1 + params[:, 4:5] * self.w2 + params[:, 5:6] * self.w3
+        ang = self.theta + self.side * beta
+        return self.hx + rho * np.cos(ang), self.hy + rho * np.sin(ang)
+
+    def path(self, params: np.ndarray) -> np.ndarray:
+        """The base path (S, 2) of one candidate (6,)."""
+        x, y = self.points(params[None])
+        return np.column_stack([x[0], y[0]])
+
+    def margins(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Worst margin (C,) of each candidate to reach, panel, walls, discs and bounds [m]."""
+        d = np.sqrt((x - self.handle[0]) ** 2 + (y - self.handle[1]) ** 2)
+        margin = np.minimum(d - self.reach[0], self.reach[1] - d)
+        for ax, ay, dx, dy in self.segments:  # point to segment [a, a + d]
+            wx, wy = x - ax, y - ay
+            den = np.maximum(dx * dx + dy * dy, 1e-300)  # a zero-length segment: t = 0
+            t = np.clip((wx * dx + wy * dy) / den, 0.0, 1.0)
+            ex, ey = wx - t * dx, wy - t * dy
+            margin = np.minimum(margin, np.sqrt(ex * ex + ey * ey) - self.infl)
+        for cx, cy, r in self.discs:
+            margin = np.minimum(margin, np.sqrt((x - cx) ** 2 + (y - cy) ** 2) - r)
+        if self.inside is not None:
+            margin = np.where(self.inside(np.stack([x, y], axis=-1), 0.02), margin, -1.0)
+        return margin.min(axis=1)
+
+    def score(self, params: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(score, worst margin, end point) of each candidate: feasible ones rank by margin
+        (capped) and length; the grasp must be taken from the start's side of the closed door."""
+        x, y = self.points(params)
+        worst = self.margins(x, y)
+        grasp = (x[:, 0] - self.hx) * self.normal[0] + (y[:, 0] - self.hy) * self.normal[1]
+        worst = np.where(self.side * grasp > 0.0, worst, -1.0)
+        length = np.sqrt(np.diff(x, axis=1) ** 2 + np.diff(y, axis=1) ** 2).sum(axis=1)
+        s = np.where(worst >= 0.0, 1.0 + 10.0 * np.minimum(worst, 0.08) - 0.1 * length, worst)
+        return s, worst, np.column_stack([x[:, -1], y[:, -1]])
 
 
 def _manipulation_arcs(
     scene: Scene,
     infl: float,
     reach_pad: float,
-    inside: InBounds,
+    inside: InBounds | None,
     samples: int = 24,
     count: int = 4,
     effort: float = 1.0,
@@ -354,20 +397,11 @@ def _manipulation_arcs(
     hinge-relative polar coordinates, so the result moves with the scene.
     """
     door, robot = scene.door, scene.robot
-    hinge = np.array(door.hinge)
     theta = door.closed_angle + np.linspace(0.0, 1.0, samples) * door.swing
     rho_lo, rho_hi = infl, door.handle_distance + robot.r_max
     rng = np.random.default_rng(seed)
-    normal = np.array([-math.sin(door.closed_angle), math.cos(door.closed_angle)])
-
-    def score(params: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        p = _arc_points(params, theta, scene.start_side, hinge)
-        worst = _arc_margin(scene, p, theta, infl, reach_pad, inside)
-        # the grasp must be taken from the start's side of the closed door
-        worst = np.where(scene.start_side * ((p[:, 0] - hinge) @ normal) > 0.0, worst, -1.0)
-        length = np.linalg.norm(np.diff(p, axis=1), axis=-1).sum(axis=1)
-        s = np.where(worst >= 0.0, 1.0 + 10.0 * np.minimum(worst, 0.08) - 0.1 * length, worst)
-        return s, worst, p[:, -1]
+    scorer = _ArcScorer(scene, theta, infl, reach_pad, inside)
+    score = scorer.score
 
     def search(
         lo: np.ndarray, hi: np.ndarray, refine: int, avoid: list[np.ndarray], keep: int
@@ -393,7 +427,7 @@ def _manipulation_arcs(
                 if ts.max() > best_s:
                     j = int(np.argmax(ts))
                     best, best_s, w = trial[j], float(ts[j]), float(tw[j])
-            out.append((best_s, w, _arc_points(best[None], theta, scene.start_side, hinge)[0]))
+            out.append((best_s, w, scorer.path(best)))
         return out
 
     rho = [rho_lo] * 3, [rho_hi] * 3
@@ -441,23 +475,23 @@ def _free_path(
     b: np.ndarray,
     door_angle: float,
     infl: float,
-    inside: InBounds,
+    inside: InBounds | None,
     what: str,
 ) -> np.ndarray:
     """Shortest polyline from a to b avoiding inflated segments and discs (visibility graph)."""
     segs = _obstacle_segments(scene, door_angle)
     centers, radii = _discs(scene)
 
-    def clear(p: np.ndarray, q: np.ndarray, pad: float) -> np.ndarray:
-        """Edge (p[i], q[i]) keeps ``infl - pad`` from every obstacle; p, q (E, 2)."""
-        ok = np.ones(len(p), dtype=bool)
-        for s0, s1 in segs:
-            ok &= segments_distance(p, q, s0[None], s1[None]) >= infl - pad
-        for c, r in zip(centers, radii, strict=True):
-            ok &= points_segments_distance(c[None], p, q) >= r + infl - pad
-        return ok
+    def margin(p: np.ndarray, q: np.ndarray) -> np.ndarray:
+        """Smallest distance of edge (p[i], q[i]) to an obstacle, less ``infl``; p, q (E, 2)."""
+        p, q = p[:, None], q[:, None]  # against every segment and disc at once
+        out = segments_distance(p, q, segs[None, :, 0], segs[None, :, 1]).min(axis=1) - infl
+        if len(centers):
+            to_discs = points_segments_distance(centers[None], p, q) - (radii + infl)
+            out = np.minimum(out, to_discs.min(axis=1))
+        return out
 
-    if clear(a[None], b[None], 0.02)[0]:
+    if margin(a[None], b[None])[0] >= -0.02:
         return np.array([a, b])
     ring = np.linspace(0.0, 2.0 * np.pi, 12, endpoint=False)
     circle = np.stack([np.cos(ring), np.sin(ring)], axis=-1)
@@ -485,14 +519,16 @@ def _free_path(
     for dist in (infl + 0.05, 0.8, 1.4):
         nodes.extend([middle + dist * n, middle - dist * n])
     pts = np.array(nodes)
-    free = clear(pts, pts, 0.0) & inside(pts, 0.02)
+    free = margin(pts, pts) >= 0.0
+    if inside is not None:
+        free &= inside(pts, 0.02)
     free[:2] = True
     pts = pts[free]
     m = len(pts)
     ii, jj = np.triu_indices(m, k=1)
     # the endpoints themselves may sit inside the buffer (grasp poses do): allow a small pad there
     pad = np.where((ii < 2) | (jj < 2), 0.02, 0.0)
-    ok = clear(pts[ii], pts[jj], 0.0) | (clear(pts[ii], pts[jj], 0.02) & (pad > 0))
+    ok = margin(pts[ii], pts[jj]) >= -pad
     adj: list[list[tuple[int, float]]] = [[] for _ in range(m)]
     ei, ej = ii[ok], jj[ok]
     lengths = np.hypot(*(pts[ej] - pts[ei]).T)
@@ -543,7 +579,8 @@ def _resample(poly: np.ndarray, count: int) -> np.ndarray:
 
 def unwrap_near(angle: float, reference: float) -> float:
     """``angle`` shifted by a multiple of 2*pi to lie within pi of ``reference``."""
-    return reference + float(wrap_angle(angle - reference))
+    a = float(angle) - float(reference)
+    return reference + -((-a + math.pi) % (2.0 * math.pi) - math.pi)  # wrap_angle, on floats
 
 
 def _controls_from_states(scene: Scene, states: np.ndarray, t: np.ndarray) -> np.ndarray:
