@@ -14,7 +14,6 @@ The three-phase guess (approach, manipulate, exit) is what makes pull doors solv
 
 from __future__ import annotations
 
-import heapq
 import itertools
 import math
 from collections.abc import Callable, Iterator
@@ -529,26 +528,21 @@ def _free_path(
     # the endpoints themselves may sit inside the buffer (grasp poses do): allow a small pad there
     pad = np.where((ii < 2) | (jj < 2), 0.02, 0.0)
     ok = margin(pts[ii], pts[jj]) >= -pad
-    adj: list[list[tuple[int, float]]] = [[] for _ in range(m)]
-    ei, ej = ii[ok], jj[ok]
-    lengths = np.hypot(*(pts[ej] - pts[ei]).T)
-    for i, j, w in zip(ei.tolist(), ej.tolist(), lengths.tolist(), strict=True):
-        adj[i].append((j, w))
-        adj[j].append((i, w))
-    dist = np.full(m, np.inf)
+    lengths = np.full((m, m), np.inf)  # the visibility graph, dense (m is a few dozen)
+    lengths[ii[ok], jj[ok]] = np.hypot(*(pts[jj[ok]] - pts[ii[ok]]).T)
+    lengths = np.minimum(lengths, lengths.T)
+    dist = np.full(m, np.inf)  # Dijkstra from node 0 (a) to node 1 (b)
     prev = np.full(m, -1)
+    open_ = np.ones(m, dtype=bool)
     dist[0] = 0.0
-    heap = [(0.0, 0)]
-    while heap:
-        dcur, i = heapq.heappop(heap)
-        if i == 1:
+    while True:
+        i = int(np.argmin(np.where(open_, dist, np.inf)))
+        if not (open_[i] and np.isfinite(dist[i])) or i == 1:
             break
-        if dcur > dist[i]:
-            continue
-        for j, w in adj[i]:
-            if dcur + w < dist[j]:
-                dist[j], prev[j] = dcur + w, i
-                heapq.heappush(heap, (dcur + w, j))
+        open_[i] = False
+        through = dist[i] + lengths[i]
+        better = open_ & (through < dist)
+        dist[better], prev[better] = through[better], i
     if not np.isfinite(dist[1]):
         raise PlanningError(
             f"no collision-free path found {what} through the doorway for the initial guess "

@@ -155,6 +155,19 @@ def solver_for(
     return solver, time.perf_counter() - t0
 
 
+_BOUNDS_DM: dict[bytes, tuple[ca.DM, ...]] = {}
+
+
+def _bounds_dm(key: bytes, bounds: tuple[np.ndarray, ...]) -> tuple[ca.DM, ...]:
+    """The bounds as CasADi matrices, converted once per distinct bounds (``key`` hashes them):
+    they are constants of a structure, and converting ~2000 numbers costs ~0.2 ms a call."""
+    if key not in _BOUNDS_DM:
+        if len(_BOUNDS_DM) >= 64:
+            _BOUNDS_DM.clear()
+        _BOUNDS_DM[key] = tuple(ca.DM(b) for b in bounds)
+    return _BOUNDS_DM[key]
+
+
 def clear_cache() -> None:
     """Forget every built solver (the next scene of each structure builds again)."""
     _CACHE.clear()
@@ -178,7 +191,8 @@ def solve_nlp(
     bounds_key = hashlib.sha1(b"".join(b.tobytes() for b in bounds)).digest()
     solver, build = solver_for(nlp.template, backend, options, bounds_key)
     t1 = time.perf_counter()
-    sol = solver(x0=nlp.w0, p=nlp.p, lbx=nlp.lbw, ubx=nlp.ubw, lbg=nlp.lbg, ubg=nlp.ubg)
+    lbx, ubx, lbg, ubg = _bounds_dm(bounds_key, bounds)
+    sol = solver(x0=nlp.w0, p=nlp.p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
     t2 = time.perf_counter()
     stats = solver.stats()
     g = np.asarray(sol["g"]).ravel()

@@ -194,10 +194,11 @@ class NLP:
         """(t (N+1), states (N+1, 4), controls (N, nu)) from a solution vector."""
         tp = self.template
         wopt = np.asarray(wopt, dtype=float).ravel()
-        n = tp.n_steps
-        states = np.array([wopt[tp.state_cols(k)][:4] for k in range(n + 1)])
+        n, nx = tp.n_steps, tp.nx
+        stages = wopt[: n * (nx + tp.nu)].reshape(n, nx + tp.nu)  # [x_k, u_k] per row
+        states = np.vstack([stages[:, :4], wopt[n * (nx + tp.nu) :][:4]])
         states[:, 3] = self.closed_angle + self.swing * states[:, 3]
-        controls = np.array([wopt[tp.control_cols(k)] for k in range(n)]) * self.control_limits
+        controls = stages[:, nx:] * self.control_limits
         controls[:, -1] *= self.door_moving  # a held door's rate only enters the cost: exactly 0
         if tp.tau_cols.size:
             step = self.fixed_dt * wopt[tp.tau_cols][self.phase_of_step]  # tau in units of T/N
@@ -520,13 +521,11 @@ def build_nlp(scene: Scene, guess: Guess, form: Formulation) -> NLP:
     p = tp.params.pack(values)  # type: ignore[arg-type]
 
     # ---- initial guess in the scaled variables --------------------------------------------
-    w0 = np.empty(tp.n_w)
     sigma = np.clip((guess.states[:, 3] - door.closed_angle) / door.swing, 0.0, 1.0)
-    tau0 = [1.0] * (tp.nx - 4)
-    for k in range(N + 1):
-        w0[tp.state_cols(k)] = np.concatenate([guess.states[k, :3], [sigma[k]], tau0])
-        if k < N:
-            w0[tp.control_cols(k)] = np.clip(guess.controls[k] / limits, -1.0, 1.0)
+    states = np.ones((N + 1, tp.nx))  # the phase steps tau (if any) start at T / N
+    states[:, :3], states[:, 3] = guess.states[:, :3], sigma
+    controls = np.clip(guess.controls / limits, -1.0, 1.0)
+    w0 = np.concatenate([np.hstack([states[:N], controls]).ravel(), states[N]])
     w0[tp.door_rate_cols[~moving]] = 0.0
 
     return NLP(
