@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import replace
 
+import casadi as ca
 import numpy as np
 import pytest
 
@@ -149,6 +150,37 @@ def test_bounds_are_constants_of_the_structure(examples_dir):
     for nlp in (na, nb):
         assert solvers.solve_nlp(nlp, "ipopt", 300, warm=True).found
     assert len(solvers._CACHE) == 1
+
+
+def test_no_door_angle_constraint_can_only_hold_with_equality(examples_dir):
+    # a held door's sigma is pinned to 0 or 1 by the dynamics; a bound 0 <= sigma <= 1 there
+    # would leave the interior-point solvers no interior. So sigma has no bounds, the start and
+    # the end are equality rows, and the range is a row only where the door moves.
+    scene = load_scene(examples_dir / "pull-right.toml")
+    guess = three_phase_guess(scene)
+    nlp = build_nlp(scene, guess, ROBUST)
+    tp = nlp.template
+    sigma = [tp.state_cols(k).start + 3 for k in range(tp.n_steps + 1)]
+    assert np.all(np.isinf(nlp.lbw[sigma])) and np.all(np.isinf(nlp.ubw[sigma]))
+    names = np.array(nlp.g_names)
+    assert list(names).count("door_closed") == 1 and list(names).count("door_open") == 1
+    result = solvers.solve_nlp(nlp, "ipopt", 300, warm=True)
+    assert result.found
+    _, states, _ = nlp.unpack(result.w)
+    opening = (states[:, 3] - scene.door.closed_angle) / scene.door.swing
+    assert opening[0] == pytest.approx(0.0, abs=1e-8)
+    assert opening[-1] == pytest.approx(1.0, abs=1e-8)
+    assert opening.min() >= -1e-6 and opening.max() <= 1 + 1e-6
+    # the range rows: active (sigma - 1/2) inside the manipulation phase, 0 elsewhere
+    g = np.asarray(ca.Function("g", [tp.w, tp.p], [tp.g])(result.w, nlp.p)).ravel()
+    k0, n_man = guess.phases[0], guess.phases[1]
+    free = np.zeros(tp.n_steps + 1, dtype=bool)
+    free[k0 + 1 : k0 + n_man] = True
+    stage = nlp.p[tp.n_global_params :].reshape(tp.n_steps + 1, tp.n_stage_params)
+    np.testing.assert_array_equal(stage[:, -1].astype(bool), free)
+    rows = g[names == "door_range"]  # one per middle knot, k = 1 .. N-1
+    np.testing.assert_allclose(rows[~free[1:-1]], 0.0, atol=1e-12)
+    np.testing.assert_allclose(rows[free[1:-1]], opening[1:-1][free[1:-1]] - 0.5, atol=1e-9)
 
 
 @pytest.mark.skipif("fatrop" not in solvers.BACKENDS, reason="casadi without Fatrop")

@@ -270,8 +270,9 @@ def template(structure: Structure) -> Template:
     else:
         reach_lim = P.add("reach_limits", 2)  # r_min, r_max (penalty only)
     n_global = P.size
-    # per-stage parameters, one column per knot: one-hot phase (3), door moving, reach on
-    n_sp = N_PHASES + 2
+    # per-stage parameters, one column per knot: one-hot phase (3), door moving, reach on,
+    # door free (a knot strictly inside the manipulation phase)
+    n_sp = N_PHASES + 3
     P.add("stage", n_sp * (N + 1))
 
     R = list(wts.effort)
@@ -306,6 +307,13 @@ def template(structure: Structure) -> Template:
     pg = ca.vertcat(*P.syms[:-1])  # the scene's parameters
     ps = ca.SX.sym("p_stage", n_sp)  # this stage's parameters
     onehot, moving, reach_on = ps[:N_PHASES], ps[N_PHASES], ps[N_PHASES + 1]
+    door_free = ps[N_PHASES + 2]
+    # Phased, sigma has no variable bounds: where the door is held the dynamics pin it to 0 or
+    # 1, and a bound that can only hold with equality leaves an interior-point method no
+    # interior (its multipliers blow up, every step needs refinement and regularisation: ~20 %
+    # more time per iteration). Instead sigma = 0 at the start and 1 at the end are equality
+    # rows and 0 <= sigma <= 1 is a row of the knots where the door moves ("door_range").
+    sigma_rows = phased
 
     def stage(kind: str) -> tuple[StageRows, ca.SX]:
         """Rows and cost of a "first", "middle" or "last" stage."""
@@ -326,6 +334,8 @@ def template(structure: Structure) -> Template:
         # ---- path constraints: depend on (x_k, u_k) only -------------------------------------
         if kind == "first":
             rows.add("start", x[:3] - start, 0.0, 0.0)
+            if sigma_rows:
+                rows.add("door_closed", x[3], 0.0, 0.0)
             if free_phases:  # duration <= T, costed
                 total = ca.dot(counts, x[model.nx :])  # duration / (T / N)
                 rows.add("duration", total, 0.0, float(N))
@@ -337,12 +347,16 @@ def template(structure: Structure) -> Template:
                 rows.add("bounds", ca.vertcat(x[1] - box[2], box[3] - x[1]), 0.0, inf)
         if phased:
             rows.add("reach", reach_on * (handle_d_sq(xp) - reach_mid) * reach_inv_half, -1, 1)
+        if sigma_rows and kind == "middle":  # held, the row is 0: the middle of its range
+            rows.add("door_range", door_free * (x[3] - 0.5), -0.5, 0.5)
         if kind == "last":
             if form.terminal == "quadratic":
                 err = xp - goal
                 cost += ca.dot(ca.DM(wts.terminal) * err, err)
             else:
                 rows.add("goal", xp[:2] - goal[:2], -GOAL_BOX, GOAL_BOX)
+                if sigma_rows:
+                    rows.add("door_open", x[3] - 1.0, 0.0, 0.0)
                 cost += wts.terminal_heading * (1.0 - ca.cos(xp[2] - goal[2]))
                 miss = xp[:2] - goal[:2]
                 cost += wts.terminal_position * ca.dot(miss, miss)
@@ -397,7 +411,9 @@ def template(structure: Structure) -> Template:
     lbw, ubw = [], []
     for k in range(N + 1):
         lo, hi = list(x_lb), list(x_ub)
-        if k == 0:
+        if sigma_rows and (k < N or form.terminal == "constrained"):
+            lo[3], hi[3] = -inf, inf  # rows instead (see sigma_rows)
+        elif k == 0:
             lo[3] = hi[3] = 0.0  # the door starts closed
         elif k == N and form.terminal == "constrained":
             lo[3] = hi[3] = 1.0  # and ends open
@@ -508,6 +524,7 @@ def build_nlp(scene: Scene, guess: Guess, form: Formulation) -> NLP:
         stage[:N, :N_PHASES] = onehot
         stage[:N, N_PHASES] = moving
         stage[:, N_PHASES + 1] = manip
+        stage[1:N, N_PHASES + 2] = moving[:-1] & moving[1:]  # both steps around the knot move
         values["stage"] = stage
         margin = min(REACH_MARGIN, 0.25 * (robot.r_max - robot.r_min))
         lo2, hi2 = (robot.r_min + margin) ** 2, (robot.r_max - margin) ** 2
