@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import os
 from dataclasses import replace
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
@@ -103,7 +105,7 @@ def test_the_library_is_cached_on_disk(examples_dir, tmp_path, monkeypatch):
     try:
         first = compiled.compiled_problem(nlp.template, "ipopt")
         assert first is not None and first.startswith(str(tmp_path))
-        stamp = (tmp_path / first.rsplit("/", 1)[1]).stat().st_mtime_ns
+        stamp = os.stat(first).st_ino, Path(first).read_bytes()  # rebuilt: a new file
         compiled._BUILT.clear()
 
         def no_derivation(*args):
@@ -113,8 +115,27 @@ def test_the_library_is_cached_on_disk(examples_dir, tmp_path, monkeypatch):
         assert compiled.compiled_problem(nlp.template, "ipopt") == first  # not rebuilt
         with pytest.raises(AssertionError, match="cached library"):  # not on disk: derives
             compiled.compiled_problem(nlp.template, "fatrop")
-        assert (tmp_path / first.rsplit("/", 1)[1]).stat().st_mtime_ns == stamp
+        assert (os.stat(first).st_ino, Path(first).read_bytes()) == stamp
         assert not list(tmp_path.glob("*.part"))
+    finally:
+        compiled._BUILT.clear()
+
+
+def test_the_cache_keeps_the_most_recently_used_libraries(examples_dir, tmp_path, monkeypatch):
+    _, nlp = _nlp(examples_dir, "push-left", ROBUST, {})
+    monkeypatch.setenv(compiled.CACHE_ENV, str(tmp_path))
+    monkeypatch.setattr(compiled, "MAX_LIBRARIES", 3)
+    compiled._BUILT.clear()
+    old = []
+    for i in range(4):  # libraries of earlier versions, the first the least recently used
+        f = tmp_path / f"doorway_nlp_old{i}.so"
+        f.write_bytes(b"")
+        os.utime(f, (1000.0 + i, 1000.0 + i))
+        old.append(f)
+    try:
+        path = compiled.compiled_problem(nlp.template, "ipopt")
+        left = sorted(f.name for f in tmp_path.glob("*.so"))
+        assert left == sorted([Path(path).name, old[2].name, old[3].name])
     finally:
         compiled._BUILT.clear()
 

@@ -40,6 +40,7 @@ from .transcription import Structure, Template
 CACHE_ENV = "DOORWAY_CACHE"  # directory of compiled problems (default ~/.cache/doorway/nlp)
 COMPILE_ENV = "DOORWAY_COMPILE"  # "0" disables compilation
 COMPILER_FLAGS = ("-O1", "-shared", "-fPIC")
+MAX_LIBRARIES = 256  # the cache keeps this many libraries (~0.3 MB each), the least used go
 
 
 def cache_dir() -> Path:
@@ -235,7 +236,7 @@ def forget(tp: Template, backend: str) -> None:
 def compiled_problem(tp: Template, backend: str) -> str | None:
     """Path of the compiled shared library of ``tp``'s NLP for ``backend``, or None.
 
-    Built once per machine (cached on disk by a hash of the source) and looked up once per
+    Built once per machine (cached on disk, see :func:`library_path`) and looked up once per
     process; None when no C compiler is available or compilation is switched off.
     """
     cc = compiler()
@@ -271,6 +272,7 @@ def library_path(tp: Template, backend: str, cc: str) -> Path:
 def _build(tp: Template, backend: str, cc: str) -> str | None:
     out = library_path(tp, backend, cc)
     if out.exists():
+        os.utime(out)  # recently used: kept when the cache is pruned
         return str(out)
     name = "doorway_nlp"
     gen = ca.CodeGenerator(f"{name}.c", {"with_header": False})
@@ -292,4 +294,14 @@ def _build(tp: Template, backend: str, cc: str) -> str | None:
             return None
         part.chmod(0o755)
         part.replace(out)  # atomic: parallel workers never load a half-written file
+    _prune(out.parent, keep=out)
     return str(out)
+
+
+def _prune(directory: Path, keep: Path) -> None:
+    """Remove the least recently used libraries beyond :data:`MAX_LIBRARIES` (every upgrade or
+    edit of the package compiles new ones; the old ones would pile up)."""
+    libraries = sorted(directory.glob("doorway_nlp_*.so"), key=lambda f: f.stat().st_mtime)
+    for old in libraries[: max(0, len(libraries) - MAX_LIBRARIES)]:
+        if old != keep:
+            old.unlink(missing_ok=True)
