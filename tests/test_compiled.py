@@ -112,13 +112,25 @@ def test_the_library_is_cached_on_disk(examples_dir, tmp_path, monkeypatch):
             raise AssertionError("a cached library must load without deriving the problem")
 
         monkeypatch.setattr(compiled, "oracle_functions", no_derivation)
+        os.utime(first, (1000.0, 1000.0))
         assert compiled.compiled_problem(nlp.template, "ipopt") == first  # not rebuilt
+        assert os.stat(first).st_mtime > 1000.0  # the load marked it as used (kept by pruning)
         with pytest.raises(AssertionError, match="cached library"):  # not on disk: derives
             compiled.compiled_problem(nlp.template, "fatrop")
         assert (os.stat(first).st_ino, Path(first).read_bytes()) == stamp
         assert not list(tmp_path.glob("*.part"))
     finally:
         compiled._BUILT.clear()
+
+
+def test_the_library_name_follows_the_package_source(examples_dir, monkeypatch):
+    # an edited or upgraded package must not load a library generated from other code
+    _, nlp = _nlp(examples_dir, "push-left", ROBUST, {})
+    cc = compiled.compiler()
+    now = compiled.library_path(nlp.template, "ipopt", cc)
+    assert compiled.library_path(nlp.template, "fatrop", cc) != now
+    monkeypatch.setattr(compiled, "_package_source", lambda: b"other source")
+    assert compiled.library_path(nlp.template, "ipopt", cc) != now
 
 
 def test_the_cache_keeps_the_most_recently_used_libraries(examples_dir, tmp_path, monkeypatch):

@@ -179,6 +179,10 @@ def test_no_door_angle_constraint_can_only_hold_with_equality(examples_dir):
     stage = nlp.p[tp.n_global_params :].reshape(tp.n_steps + 1, tp.n_stage_params)
     np.testing.assert_array_equal(stage[:, -1].astype(bool), free)
     rows = g[names == "door_range"]  # one per middle knot, k = 1 .. N-1
+    assert np.all(nlp.lbg[names == "door_range"] == -0.5)
+    assert np.all(nlp.ubg[names == "door_range"] == 0.5)
+    for row in ("door_closed", "door_open"):
+        assert nlp.lbg[names == row] == nlp.ubg[names == row] == 0.0
     np.testing.assert_allclose(rows[~free[1:-1]], 0.0, atol=1e-12)
     np.testing.assert_allclose(rows[free[1:-1]], opening[1:-1][free[1:-1]] - 0.5, atol=1e-9)
 

@@ -23,6 +23,7 @@ the solvers use CasADi's SX problem as before.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import os
 import platform
@@ -40,7 +41,7 @@ from .transcription import Structure, Template
 CACHE_ENV = "DOORWAY_CACHE"  # directory of compiled problems (default ~/.cache/doorway/nlp)
 COMPILE_ENV = "DOORWAY_COMPILE"  # "0" disables compilation
 COMPILER_FLAGS = ("-O1", "-shared", "-fPIC")
-MAX_LIBRARIES = 256  # the cache keeps this many libraries (~0.3 MB each), the least used go
+MAX_LIBRARIES = 256  # the cache keeps this many libraries (~0.5 MB each), the least used go
 
 
 def cache_dir() -> Path:
@@ -253,7 +254,8 @@ def _package_source() -> bytes:
     """The source of every module of this package (the template and its derivatives follow
     from it and the structure alone)."""
     root = Path(__file__).parent
-    return b"".join(f.name.encode() + f.read_bytes() for f in sorted(root.glob("*.py")))
+    modules = [f for f in sorted(root.glob("*.py")) if f.is_file() and not f.name.startswith(".")]
+    return b"".join(f.name.encode() + f.read_bytes() for f in modules)  # (editors' lock files out)
 
 
 def library_path(tp: Template, backend: str, cc: str) -> Path:
@@ -272,7 +274,10 @@ def library_path(tp: Template, backend: str, cc: str) -> Path:
 def _build(tp: Template, backend: str, cc: str) -> str | None:
     out = library_path(tp, backend, cc)
     if out.exists():
-        os.utime(out)  # recently used: kept when the cache is pruned
+        # recently used: kept when the cache is pruned (not on a read-only cache, or when another
+        # process pruned it meanwhile)
+        with contextlib.suppress(OSError):
+            os.utime(out)
         return str(out)
     name = "doorway_nlp"
     gen = ca.CodeGenerator(f"{name}.c", {"with_header": False})
@@ -301,7 +306,14 @@ def _build(tp: Template, backend: str, cc: str) -> str | None:
 def _prune(directory: Path, keep: Path) -> None:
     """Remove the least recently used libraries beyond :data:`MAX_LIBRARIES` (every upgrade or
     edit of the package compiles new ones; the old ones would pile up)."""
-    libraries = sorted(directory.glob("doorway_nlp_*.so"), key=lambda f: f.stat().st_mtime)
-    for old in libraries[: max(0, len(libraries) - MAX_LIBRARIES)]:
+    stamped = []
+    for f in directory.glob("doorway_nlp_*.so"):
+        try:
+            stamped.append((f.stat().st_mtime, f))
+        except OSError:  # removed by another process meanwhile
+            continue
+    stamped.sort()
+    for _, old in stamped[: max(0, len(stamped) - MAX_LIBRARIES)]:
         if old != keep:
-            old.unlink(missing_ok=True)
+            with contextlib.suppress(OSError):  # best effort: one we cannot remove stays
+                old.unlink(missing_ok=True)

@@ -161,11 +161,12 @@ _BOUNDS_DM: dict[bytes, tuple[ca.DM, ...]] = {}
 def _bounds_dm(key: bytes, bounds: tuple[np.ndarray, ...]) -> tuple[ca.DM, ...]:
     """The bounds as CasADi matrices, converted once per distinct bounds (``key`` hashes them):
     they are constants of a structure, and converting ~2000 numbers costs ~0.2 ms a call."""
-    if key not in _BOUNDS_DM:
+    dm = _BOUNDS_DM.get(key)
+    if dm is None:
         if len(_BOUNDS_DM) >= 64:
             _BOUNDS_DM.clear()
-        _BOUNDS_DM[key] = tuple(ca.DM(b) for b in bounds)
-    return _BOUNDS_DM[key]
+        dm = _BOUNDS_DM[key] = tuple(ca.DM(b) for b in bounds)
+    return dm
 
 
 def clear_cache() -> None:
@@ -188,7 +189,8 @@ def solve_nlp(
         )
     options = SolverOptions(max_iterations, verbose, tolerance, warm)
     bounds = (nlp.lbw, nlp.ubw, nlp.lbg, nlp.ubg)
-    bounds_key = hashlib.sha1(b"".join(b.tobytes() for b in bounds)).digest()
+    sizes = np.array([b.size for b in bounds], dtype=np.int64).tobytes()
+    bounds_key = hashlib.sha1(sizes + b"".join(b.tobytes() for b in bounds)).digest()
     solver, build = solver_for(nlp.template, backend, options, bounds_key)
     t1 = time.perf_counter()
     lbx, ubx, lbg, ubg = _bounds_dm(bounds_key, bounds)

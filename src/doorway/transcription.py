@@ -235,8 +235,8 @@ def template(structure: Structure) -> Template:
     The NLP is laid out stage by stage: three CasADi functions (the first stage, any middle
     stage, the last knot) give each stage's rows of g and its share of the cost from
     ``(x_k, u_k, x_{k+1})``, the scene's parameters and that stage's own parameters. They are
-    composed symbolically into one SX NLP here, and mapped over the stages by
-    :mod:`doorway.compiled`. Every bound is a constant of the structure (see the module
+    mapped over the stages by :mod:`doorway.compiled`, and composed into one flat SX NLP on
+    first use (``Template.w/f/g``). Every bound is a constant of the structure (see the module
     docstring), so scenes differ only in ``p`` and the initial guess.
     """
     form, N = structure.formulation, structure.steps
@@ -308,8 +308,9 @@ def template(structure: Structure) -> Template:
     ps = ca.SX.sym("p_stage", n_sp)  # this stage's parameters
     onehot, moving, reach_on = ps[:N_PHASES], ps[N_PHASES], ps[N_PHASES + 1]
     door_free = ps[N_PHASES + 2]
-    # Phased, sigma has no variable bounds: where the door is held the dynamics pin it to 0 or
-    # 1, and a bound that can only hold with equality leaves an interior-point method no
+    # Phased, sigma has no variable bounds (except at the last knot under a quadratic terminal
+    # cost, where it may end anywhere in [0, 1]): where the door is held the dynamics pin it to
+    # 0 or 1, and a bound that can only hold with equality leaves an interior-point method no
     # interior (its multipliers blow up, every step needs refinement and regularisation: ~20 %
     # more time per iteration). Instead sigma = 0 at the start and 1 at the end are equality
     # rows and 0 <= sigma <= 1 is a row of the knots where the door moves ("door_range").
