@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -30,12 +31,17 @@ def points_segments_distance(p: ArrayLike, a: ArrayLike, b: ArrayLike) -> NDArra
     """Vectorised point-to-segment distance; ``p``, ``a``, ``b`` (..., 2) broadcast together."""
     p, a, b = (np.asarray(v, dtype=float) for v in (p, a, b))
     ax, ay = a[..., 0], a[..., 1]
-    dx, dy = b[..., 0] - ax, b[..., 1] - ay
-    wx, wy = p[..., 0] - ax, p[..., 1] - ay
+    return segment_distance_xy(p[..., 0], p[..., 1], ax, ay, b[..., 0] - ax, b[..., 1] - ay)
+
+
+def segment_distance_xy(
+    x: NDArray, y: NDArray, ax: Any, ay: Any, dx: Any, dy: Any
+) -> NDArray[np.float64]:
+    """Distance from points (x, y) to the segments [a, a + d], by components (arrays or floats,
+    broadcast); a zero-length segment is its point."""
+    wx, wy = x - ax, y - ay
     den = dx * dx + dy * dy
-    degenerate = den <= 0.0
-    t = (wx * dx + wy * dy) / np.where(degenerate, 1.0, den)
-    t = np.where(degenerate, 0.0, np.minimum(np.maximum(t, 0.0), 1.0))
+    t = np.minimum(np.maximum((wx * dx + wy * dy) / np.maximum(den, 1e-300), 0.0), 1.0)
     ex, ey = wx - t * dx, wy - t * dy
     return np.sqrt(ex * ex + ey * ey)
 

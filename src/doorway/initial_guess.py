@@ -23,7 +23,7 @@ import numpy as np
 import numpy.random  # imported here, not lazily inside the first plan
 
 from .exceptions import PlanningError
-from .geometry import points_segments_distance, rotate, segments_distance
+from .geometry import points_segments_distance, rotate, segment_distance_xy, segments_distance
 from .scene import Scene
 
 GUESS_BUFFER = 0.04  # [m] extra clearance the guess keeps beyond R_base + d_s (at most)
@@ -354,11 +354,7 @@ class _ArcScorer:
         d = np.sqrt((x - self.handle[0]) ** 2 + (y - self.handle[1]) ** 2)
         margin = np.minimum(d - self.reach[0], self.reach[1] - d)
         for ax, ay, dx, dy in self.segments:  # point to segment [a, a + d]
-            wx, wy = x - ax, y - ay
-            den = np.maximum(dx * dx + dy * dy, 1e-300)  # a zero-length segment: t = 0
-            t = np.clip((wx * dx + wy * dy) / den, 0.0, 1.0)
-            ex, ey = wx - t * dx, wy - t * dy
-            margin = np.minimum(margin, np.sqrt(ex * ex + ey * ey) - self.infl)
+            margin = np.minimum(margin, segment_distance_xy(x, y, ax, ay, dx, dy) - self.infl)
         for cx, cy, r in self.discs:
             margin = np.minimum(margin, np.sqrt((x - cx) ** 2 + (y - cy) ** 2) - r)
         if self.inside is not None:
