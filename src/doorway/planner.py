@@ -105,11 +105,11 @@ def plan(
             error = guess
             continue
         name = backend_for(attempt, backend)
-        key = (guess.phases, guess.states.tobytes(), attempt.warm, attempt.max_iterations, name)
         form_k = form
         if form.midpoint_clearance and not attempt.midpoint_clearance:
             form_k = replace(form, midpoint_clearance=False)
-        key += (attempt.tolerance, form_k)
+        start = (guess.phases, guess.states.tobytes(), attempt.warm, attempt.max_iterations)
+        key = (*start, name, attempt.tolerance, form_k)
         if key in seen:  # the same start as an earlier attempt: nothing new to learn
             continue
         seen.add(key)
