@@ -173,6 +173,7 @@ EXPECTED_CHECKS = (
     "door_range",
     "clearance",
     "reach",
+    "arm",
     "speed",
     "turn_rate",
     "door_rate",

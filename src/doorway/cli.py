@@ -15,7 +15,7 @@ from pathlib import Path
 from . import __version__
 from .exceptions import DoorwayError
 from .formulation import FORMULATIONS
-from .plan import Plan, PlanFileError, load_plan, save_plan
+from .plan import Plan, PlanFileError, load_plan, robot_mismatch, save_plan
 from .scene import OBJECTIVES, SOLVERS, Scene, load_scene
 
 
@@ -90,6 +90,15 @@ def cmd_plan(args: argparse.Namespace) -> int:
     return 0
 
 
+def _refuse_other_robot(path: str, plan: Plan, scene) -> None:
+    """Exit 2 (PlanFileError) when the plan carries a robot other than the scene's."""
+    why = robot_mismatch(plan, scene.robot.to_dict())
+    if why:
+        raise PlanFileError(
+            f"{path}: made for another robot ({why}); plan the scene again with this robot"
+        )
+
+
 def cmd_verify(args: argparse.Namespace) -> int:
     from .verify import verify
 
@@ -100,6 +109,7 @@ def cmd_verify(args: argparse.Namespace) -> int:
             f"{args.plan}: drive = {plan.drive!r} but the scene's [robot] drive = "
             f"{scene.robot.drive!r}; is this the plan of another scene?"
         )
+    _refuse_other_robot(args.plan, plan, scene)
     if plan.scene and plan.scene != scene.name:
         print(
             f"note: the plan was made for scene {plan.scene!r}, checking it against {scene.name!r}",
@@ -192,6 +202,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     scene = load_scene(args.scene)
     if args.plan is not None:
         plan = load_plan(args.plan)
+        _refuse_other_robot(args.plan, plan, scene)
         if plan.status != "solved":
             print(f"note: the plan file says status {plan.status!r}", file=sys.stderr)
     else:

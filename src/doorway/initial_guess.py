@@ -77,15 +77,15 @@ def three_phase_guess(scene: Scene, effort: float = 1.0, seed: int = 0) -> Guess
     # the guess keeps a buffer beyond R_base + d_s, smaller on doors with little slack (the
     # narrower of the doorway and the gap the open panel leaves to the far jamb)
     gap = door.width * min(1.0, math.sin(min(abs(door.swing), 0.5 * math.pi)))
-    slack = 0.5 * gap - (robot.radius + robot.safety_margin)
-    infl = robot.radius + robot.safety_margin + min(GUESS_BUFFER, 0.3 * slack)
+    slack = 0.5 * gap - (robot.clearance_radius)
+    infl = robot.clearance_radius + min(GUESS_BUFFER, 0.3 * slack)
     reach_pad = min(0.03, 0.25 * (robot.r_max - robot.r_min))
     start = np.array([scene.start.x, scene.start.y])
     goal = np.array([scene.goal.x, scene.goal.y])
     error: PlanningError | None = None
     found = None
     # with the guess's buffer first; a tight door: again with the bare planner margins
-    for margins in ((infl, reach_pad), (robot.radius + robot.safety_margin, 0.0)):
+    for margins in ((infl, reach_pad), (robot.clearance_radius, 0.0)):
         try:
             # the arcs are searched lazily: the alternatives only when the first is blocked
             for arc in _manipulation_arcs(scene, *margins, inside, effort=effort, seed=seed):
@@ -328,7 +328,12 @@ class _ArcScorer:
         self.w2 = 1.0 - self.w1 - self.w3
         c, sn = np.cos(theta), np.sin(theta)
         self.handle = (self.hx + door.handle_distance * c, self.hy + door.handle_distance * sn)
-        self.reach = (robot.r_min + reach_pad, robot.r_max - reach_pad)
+        # the reach is the arm mount's; the guess measures it from the base centre, so it keeps
+        # the mount's offset inside the annulus on both sides (when that leaves an annulus)
+        off = math.hypot(*robot.arm_mount)
+        if robot.r_max - robot.r_min - 2.0 * (reach_pad + off) < 0.05:
+            off = 0.0
+        self.reach = (robot.r_min + reach_pad + off, robot.r_max - reach_pad - off)
         # segments the base keeps infl from: the panel (moving with theta), then the walls
         self.segments = [(self.hx, self.hy, door.width * c, door.width * sn)]
         for a, b in scene.wall_segments:

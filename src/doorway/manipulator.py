@@ -160,12 +160,13 @@ class UR10:
 
 @dataclass(frozen=True)
 class Manipulator:
-    """Husky base + UR10 on its top plate + gripper. The arm's base axis is the base centre."""
+    """Husky base + UR10 on its top plate + gripper; the arm's base axis at ``mount_xy``."""
 
     base: BaseBody = field(default_factory=BaseBody)
     arm: UR10 = field(default_factory=UR10)
     gripper: Gripper = field(default_factory=Gripper)
     mount_height: float = 0.390  # [m] UR10 base flange above the floor (Husky top plate)
+    mount_xy: tuple[float, float] = (0.0, 0.0)  # [m] UR10 base axis in the base frame
     mount_yaw: float = math.pi  # [rad] so that shoulder_pan = 0 reaches forward (+x of the base)
 
     @property
@@ -199,7 +200,8 @@ class Manipulator:
         parents = (BASE_FRAME, *names[:-1])
         out = []
         for i in range(6):
-            origin, rot = ((0.0, 0.0, self.mount_height), 0.0) if i == 0 else fixed[i - 1]
+            mount = (self.mount_xy[0], self.mount_xy[1], self.mount_height)
+            origin, rot = (mount, 0.0) if i == 0 else fixed[i - 1]
             cap = caps[i][0]
             length = float(np.linalg.norm(np.subtract(cap.end, cap.start)))
             mass = a.masses[i]

@@ -44,6 +44,7 @@ class Plan:
     solver: dict[str, Any] = field(default_factory=dict)  # name, return_status, iterations, ...
     verification: dict[str, Any] | None = None
     message: str = ""  # why a failed plan failed
+    robot: dict[str, Any] | None = None  # the resolved robot it was planned for (Robot.to_dict)
 
     def __post_init__(self) -> None:
         for name in ("t", *STATE_NAMES):
@@ -108,6 +109,7 @@ class Plan:
             "solve_time_s": float(self.solve_time_s),
             "solver": _jsonable(self.solver),
             "verification": _jsonable(self.verification),
+            **({"robot": _jsonable(self.robot)} if self.robot is not None else {}),
         }
 
     @classmethod
@@ -154,7 +156,11 @@ class Plan:
         solver = data.get("solver") or {}
         if not isinstance(solver, dict):
             raise PlanFileError(f"{source}: solver = {solver!r} must be an object")
+        robot = data.get("robot")
+        if robot is not None and not isinstance(robot, dict):
+            raise PlanFileError(f"{source}: robot = {robot!r} must be an object")
         return cls(
+            robot=robot,
             scene=str(data.get("scene", "")),
             status=str(need("status")),
             drive=drive,
@@ -167,6 +173,28 @@ class Plan:
             message=str(data.get("message", "")),
             **arrays,
         )
+
+
+def robot_mismatch(plan: Plan, robot: dict[str, Any]) -> str:
+    """Why ``plan`` was made for another robot than ``robot`` (a ``Robot.to_dict()``), or "".
+
+    A plan without a ``robot`` record (written before plans carried one) matches any robot.
+    """
+    if plan.robot is None:
+        return ""
+    for key in sorted(set(plan.robot) | set(robot)):
+        a, b = plan.robot.get(key), robot.get(key)
+        if not _same(a, b):
+            return f"the plan's robot has {key} = {a!r}, the scene's {key} = {b!r}"
+    return ""
+
+
+def _same(a: Any, b: Any) -> bool:
+    if isinstance(a, list | tuple) and isinstance(b, list | tuple):
+        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b, strict=True))
+    if isinstance(a, int | float) and isinstance(b, int | float):
+        return math.isclose(float(a), float(b), rel_tol=1e-9, abs_tol=1e-9)
+    return a == b
 
 
 def _float_array(value: Any, key: str, source: str) -> np.ndarray:

@@ -162,6 +162,7 @@ def _plan_record(scene, form, t, states, controls, result: SolverResult) -> Plan
         controls={k: controls[:, i] for i, k in enumerate(names)},
         formulation=form.name,
         solver=result.as_dict(),
+        robot=scene.robot.to_dict(),
     )
 
 
@@ -215,6 +216,7 @@ def _failed_plan(scene: Scene, form: Formulation, backend: str, message: str) ->
         formulation=form.name,
         solver={"name": backend, "return_status": "not_run", "iterations": 0},
         message=message,
+        robot=scene.robot.to_dict(),
     )
 
 

@@ -11,11 +11,13 @@ import math
 import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
 from .exceptions import SceneError
 from .files import read_text
+from .footprint import Footprint, FootprintError
 from .formulation import FORMULATIONS as _FORMULATIONS
 
 Point = tuple[float, float]
@@ -25,6 +27,9 @@ FORMULATIONS = tuple(_FORMULATIONS)
 SOLVERS = ("auto", "ipopt", "fatrop")  # auto: Fatrop first, IPOPT as the fallback
 OBJECTIVES = ("effort", "time")
 MAX_STEPS = 5000  # [-] largest horizon N accepted
+DEFAULT_HANDLE_HEIGHT = 0.95  # [m] lever height; ADA 2010 sec. 404.2.7 allows 0.865-1.22 m
+HANDLE_HEIGHT_RANGE = (0.865, 1.22)  # [m] ADA 2010 sec. 404.2.7 operable parts
+DEFAULT_HANDLE_OFFSET = 0.09  # [m] a lever's grip axis off the panel's mid-plane
 
 
 @dataclass(frozen=True)
@@ -32,12 +37,16 @@ class Robot:
     """Planar model of the mobile manipulator (paper Sec. 2.1)."""
 
     drive: str  # "unicycle" (v, omega) or "omni" (body-frame vx, vy, omega)
-    radius: float  # [m] base collision circle R_base
+    radius: float | None  # [m] base collision circle R_base (None: a footprint polygon)
     safety_margin: float  # [m] d_s, added to R_base in the planner's clearance constraint
-    reach: tuple[float, float]  # [m] (r_min, r_max) base-centre-to-handle distances for a grasp
+    reach: tuple[float, float]  # [m] (r_min, r_max) arm-mount-to-handle distances for a grasp
     max_speed: float  # [m/s] |v| (unicycle) or |(vx, vy)| (omni)
     max_turn_rate: float  # [rad/s] |omega_base|
     max_door_rate: float  # [rad/s] |omega_door|
+    footprint: tuple[Point, ...] | None = None  # [m] convex polygon, base frame, CCW
+    arm_mount: Point = (0.0, 0.0)  # [m] the arm's base axis in the base frame
+    arm_radius: float = 0.0  # [m] the arm's link radius in the planar arm model (0: no model)
+    preset: str | None = None  # the robot preset this robot came from (see doorway.robots)
 
     @property
     def r_min(self) -> float:
@@ -46,6 +55,37 @@ class Robot:
     @property
     def r_max(self) -> float:
         return self.reach[1]
+
+    @cached_property
+    def shape(self) -> Footprint:
+        """The base's outline: a disc of ``radius`` or the ``footprint`` polygon."""
+        if self.footprint is not None:
+            return Footprint.polygon(self.footprint)
+        assert self.radius is not None
+        return Footprint.disc(self.radius)
+
+    @property
+    def clearance_radius(self) -> float:
+        """Radius of each of the planner's covering discs plus the safety margin [m]."""
+        return self.shape.cover.radius + self.safety_margin
+
+    def to_dict(self) -> dict[str, Any]:
+        """The resolved robot, as the plan file and ``[robot]`` keys carry it."""
+        out: dict[str, Any] = {"drive": self.drive}
+        if self.footprint is not None:
+            out["footprint"] = [list(v) for v in self.footprint]
+        else:
+            out["radius"] = self.radius
+        out.update(
+            safety_margin=self.safety_margin,
+            reach=list(self.reach),
+            max_speed=self.max_speed,
+            max_turn_rate=self.max_turn_rate,
+            max_door_rate=self.max_door_rate,
+            arm_mount=list(self.arm_mount),
+            arm_radius=self.arm_radius,
+        )
+        return out
 
 
 @dataclass(frozen=True)
@@ -57,6 +97,8 @@ class Door:
     swing: float  # [rad] signed rotation from closed to fully open
     width: float  # [m] panel length = clear doorway width
     handle_distance: float  # [m] hinge to handle along the panel
+    handle_height: float = DEFAULT_HANDLE_HEIGHT  # [m] above the floor (simulator, presets)
+    handle_offset: float = DEFAULT_HANDLE_OFFSET  # [m] grip point off the panel's mid-plane
 
     @property
     def open_angle(self) -> float:
@@ -184,21 +226,15 @@ class Scene:
         r, d = self.robot, self.door
         out: dict[str, Any] = {
             "name": self.name,
-            "robot": {
-                "drive": r.drive,
-                "radius": r.radius,
-                "safety_margin": r.safety_margin,
-                "reach": list(r.reach),
-                "max_speed": r.max_speed,
-                "max_turn_rate": r.max_turn_rate,
-                "max_door_rate": r.max_door_rate,
-            },
+            "robot": r.to_dict(),
             "door": {
                 "hinge": list(d.hinge),
                 "closed_angle_deg": math.degrees(d.closed_angle),
                 "open_angle_deg": math.degrees(d.swing),
                 "width": d.width,
                 "handle_distance": d.handle_distance,
+                "handle_height": d.handle_height,
+                "handle_offset": d.handle_offset,
             },
             "wall": {"extent": self.wall_extent},
             "start": {"pose": [self.start.x, self.start.y, math.degrees(self.start.heading)]},
@@ -228,15 +264,27 @@ _MISSING = object()
 _SCHEMA: dict[str, tuple[str, ...]] = {
     "": ("name", "robot", "door", "wall", "start", "goal", "bounds", "obstacles", "planner"),
     "robot": (
+        "preset",
         "drive",
         "radius",
+        "footprint",
+        "arm_mount",
+        "arm_radius",
         "safety_margin",
         "reach",
         "max_speed",
         "max_turn_rate",
         "max_door_rate",
     ),
-    "door": ("hinge", "closed_angle_deg", "open_angle_deg", "width", "handle_distance"),
+    "door": (
+        "hinge",
+        "closed_angle_deg",
+        "open_angle_deg",
+        "width",
+        "handle_distance",
+        "handle_height",
+        "handle_offset",
+    ),
     "wall": ("extent",),
     "start": ("pose",),
     "goal": ("pose",),
@@ -378,34 +426,25 @@ def parse_scene(
         top.fail("name", name, "must be a non-empty string")
 
     rt = top.table("robot")
-    radius = rt.number("radius", low=0.0, low_open=True, unit="m")
-    margin = rt.number("safety_margin", 0.05, low=0.0, unit="m")
-    reach = rt.vector("reach", 2, unit="m")
-    if reach[0] < 0 or reach[0] >= reach[1]:
-        rt.fail("reach", reach, "must be [r_min, r_max] with 0 <= r_min < r_max [m]")
-    robot = Robot(
-        drive=rt.choice("drive", DRIVES),
-        radius=radius,
-        safety_margin=margin,
-        reach=(reach[0], reach[1]),
-        max_speed=rt.number("max_speed", low=0.0, low_open=True, unit="m/s"),
-        max_turn_rate=rt.number("max_turn_rate", low=0.0, low_open=True, unit="rad/s"),
-        max_door_rate=rt.number("max_door_rate", low=0.0, low_open=True, unit="rad/s"),
-    )
-
     dt_ = top.table("door")
+    lo_h, hi_h = HANDLE_HEIGHT_RANGE
+    handle_height = dt_.number(
+        "handle_height", DEFAULT_HANDLE_HEIGHT, low=lo_h, high=hi_h, unit="m"
+    )
+    robot = _parse_robot(rt, dt_, handle_height)
+    shape = robot.shape
+
     hinge = dt_.vector("hinge", 2, unit="m")
     closed = dt_.number("closed_angle_deg", unit="deg")
     swing = dt_.number("open_angle_deg", unit="deg")
     if swing == 0.0 or abs(swing) > 180.0:
         dt_.fail("open_angle_deg", swing, "must be non-zero and within [-180, 180] deg")
     width = dt_.number("width", low=0.0, low_open=True, unit="m")
-    min_width = 2.0 * (robot.radius + robot.safety_margin)
+    min_width = shape.width + 2.0 * robot.safety_margin
+    needs = "2*(radius + safety_margin)" if shape.is_disc else "footprint width + 2*safety_margin"
     if width < min_width:
         dt_.fail(
-            "width",
-            width,
-            f"is narrower than 2*(radius + safety_margin) = {min_width:g} m: the base cannot pass",
+            "width", width, f"is narrower than {needs} = {min_width:g} m: the base cannot pass"
         )
     handle = dt_.number("handle_distance", low=0.0, low_open=True, high=width, unit="m")
     # a door opened by less than 90 deg leaves the gap between its panel and the far jamb
@@ -415,7 +454,7 @@ def parse_scene(
             "open_angle_deg",
             swing,
             f"opens a gap of only {gap:.3f} m between the panel and "
-            f"the far jamb, narrower than 2*(radius + safety_margin) = {min_width:g} m: "
+            f"the far jamb, narrower than {needs} = {min_width:g} m: "
             "the base cannot pass; open the door further",
         )
     door = Door(
@@ -424,13 +463,18 @@ def parse_scene(
         swing=math.radians(swing),
         width=width,
         handle_distance=handle,
+        handle_height=handle_height,
+        handle_offset=dt_.number(
+            "handle_offset", DEFAULT_HANDLE_OFFSET, low=0.0, high=0.3, unit="m"
+        ),
     )
-    if robot.r_max < robot.radius + robot.safety_margin:
+    closest = shape.inradius_at(robot.arm_mount) + robot.safety_margin
+    if robot.r_max < closest:
+        what = "radius + safety_margin" if shape.is_disc else "arm mount to outline + safety_margin"
         rt.fail(
             "reach",
-            reach,
-            f"r_max is less than radius + safety_margin = "
-            f"{robot.radius + robot.safety_margin:g} m: the base can never come close "
+            list(robot.reach),
+            f"r_max is less than {what} = {closest:g} m: the base can never come close "
             "enough to the handle",
         )
 
@@ -505,6 +549,91 @@ def parse_scene(
     return scene
 
 
+def _parse_robot(rt: _Table, dt_: _Table, handle_height: float) -> Robot:
+    """The [robot] section: a preset's values, then the keys given, which override them."""
+    from . import robots  # local: robots imports this module's records
+
+    defaults: dict[str, Any] = {}
+    name = rt.raw("preset", None)
+    if name is not None:
+        if not isinstance(name, str) or name not in robots.PRESETS:
+            known = tuple(robots.PRESETS)
+            hint = difflib.get_close_matches(str(name), known, n=1)
+            extra = f"did you mean {hint[0]!r}? " if hint else ""
+            rt.fail(
+                "preset", name, f"is not a known robot preset; {extra}known: {', '.join(known)}"
+            )
+        preset = robots.PRESETS[name]
+        try:
+            defaults = preset.robot_keys(handle_height)
+        except ValueError as exc:
+            dt_.fail("handle_height", handle_height, f"is out of the {name} arm's range: {exc}")
+    given = [k for k in ("radius", "footprint") if k in rt.data]
+    if len(given) == 2:
+        rt.fail("footprint", rt.data["footprint"], "and radius are both given; give exactly one")
+    if given:  # an explicit shape replaces the preset's
+        defaults = {k: v for k, v in defaults.items() if k not in ("radius", "footprint")}
+    elif not any(k in defaults for k in ("radius", "footprint")):
+        rt.fail("radius", _MISSING, "is missing: give exactly one of radius and footprint")
+
+    def get(key: str, fallback: Any = _MISSING) -> Any:
+        return defaults.get(key, fallback)
+
+    radius = footprint = None
+    if "footprint" in rt.data or "footprint" in defaults:
+        footprint = _footprint(rt, get("footprint"))
+    else:
+        radius = rt.number("radius", get("radius"), low=0.0, low_open=True, unit="m")
+    margin = rt.number("safety_margin", get("safety_margin", 0.05), low=0.0, unit="m")
+    reach = rt.vector("reach", 2, get("reach"), unit="m")
+    if reach[0] < 0 or reach[0] >= reach[1]:
+        rt.fail("reach", reach, "must be [r_min, r_max] with 0 <= r_min < r_max [m]")
+    mount = rt.vector("arm_mount", 2, get("arm_mount", [0.0, 0.0]), unit="m")
+    shape = Footprint.polygon(footprint) if footprint else Footprint.disc(radius or 0.0)
+    if not shape.contains(mount):
+        rt.fail("arm_mount", mount, "lies outside the base footprint; put the arm on the base")
+    return Robot(
+        drive=rt.choice("drive", DRIVES, get("drive")),
+        radius=radius,
+        safety_margin=margin,
+        reach=(reach[0], reach[1]),
+        max_speed=rt.number("max_speed", get("max_speed"), low=0.0, low_open=True, unit="m/s"),
+        max_turn_rate=rt.number(
+            "max_turn_rate", get("max_turn_rate"), low=0.0, low_open=True, unit="rad/s"
+        ),
+        max_door_rate=rt.number(
+            "max_door_rate", get("max_door_rate"), low=0.0, low_open=True, unit="rad/s"
+        ),
+        footprint=footprint,
+        arm_mount=(mount[0], mount[1]),
+        arm_radius=rt.number("arm_radius", get("arm_radius", 0.0), low=0.0, high=0.5, unit="m"),
+        preset=name,
+    )
+
+
+def _footprint(rt: _Table, default: Any) -> tuple[Point, ...]:
+    value = rt.raw("footprint", default)
+    ok = (
+        isinstance(value, list)
+        and len(value) >= 3
+        and all(
+            isinstance(v, list)
+            and len(v) == 2
+            and all(isinstance(c, int | float) and not isinstance(c, bool) for c in v)
+            and all(math.isfinite(c) for c in v)
+            for v in value
+        )
+    )
+    if not ok:
+        rt.fail("footprint", value, "must be a list of at least 3 [x, y] vertices [m]")
+    pts = tuple((float(x), float(y)) for x, y in value)
+    try:
+        Footprint.polygon(pts)
+    except FootprintError as exc:
+        rt.fail("footprint", value, f"{exc} (base frame: x forward, y left)")
+    return pts
+
+
 def _distance_to_swing(door: Door, p: Point) -> float:
     """Distance from ``p`` to the region the panel sweeps between closed and open [m]."""
     hx, hy = door.hinge
@@ -526,26 +655,43 @@ def _distance_to_swing(door: Door, p: Point) -> float:
 def _check_poses(scene: Scene, top: _Table) -> None:
     """Refuse start/goal poses that collide, lie outside the bounds, or do not cross the wall.
 
-    The start is refused closer than the radius to a wall, the closed panel or an obstacle (the
-    plan moves out of the margin from there). The goal is refused closer than radius +
+    The start is refused where the base outline overlaps a wall, the closed panel or an
+    obstacle (the plan moves out of the margin from there). The goal is refused where the
+    planner's covering discs (the base disc itself, for a disc base) come closer than
     safety_margin to a wall, the open panel or an obstacle: the planner keeps that clearance at
     every knot after the first, so a plan cannot end there.
     """
     from .geometry import point_segment_distance  # local: geometry is numpy-only and light
 
-    door, radius = scene.door, scene.robot.radius
-    r = radius + scene.robot.safety_margin
+    door, robot = scene.door, scene.robot
+    shape, margin = robot.shape, robot.safety_margin
+    cover = shape.cover
+    disc = "radius" if shape.is_disc else "covering-disc radius"
 
-    def too_close(d: float, extra: float = 0.0) -> str:
-        if d < radius + extra:
-            return (
-                f"base centre {d:.3f} m from it < radius{' + obstacle radius' * bool(extra)}"
-                f" = {radius + extra:g} m; move the pose"
-            )
+    def goal_gap(q: Pose, a: Point, b: Point) -> float:
+        """Smallest covering-disc clearance to segment [a, b] at pose q [m]."""
+        c, sn = math.cos(q.heading), math.sin(q.heading)
         return (
-            f"base centre {d:.3f} m from it, inside radius + safety_margin"
-            f"{' + obstacle radius' * bool(extra)} = {r + extra:g} m that the planner keeps; "
-            "move the pose or lower [robot] safety_margin"
+            min(
+                point_segment_distance((q.x + c * ox - sn * oy, q.y + sn * ox + c * oy), a, b)
+                for ox, oy in cover.centers
+            )
+            - cover.radius
+        )
+
+    def too_close(section: str, q: Pose, a: Point, b: Point, extra: float = 0.0) -> str | None:
+        if section == "start":
+            d = shape.distance_to_segment((q.x, q.y, q.heading), a, b) - extra
+            if d > 0.0:
+                return None
+            return f"the base outline overlaps it (clearance {d:.3f} m); move the pose"
+        d = goal_gap(q, a, b) - extra
+        if d >= margin:
+            return None
+        return (
+            f"base clearance {d:.3f} m to it (centre distance minus {disc}"
+            f"{' and obstacle radius' * bool(extra)}), less than safety_margin = {margin:g} m "
+            "that the planner keeps; move the pose or lower [robot] safety_margin"
         )
 
     for section, q, panel_angle in (
@@ -562,14 +708,14 @@ def _check_poses(scene: Scene, top: _Table) -> None:
         segments = [*scene.wall_segments, (door.hinge, door.free_edge(panel_angle))]
         names = ["wall", "wall", "door panel"]
         for (a, b), what in zip(segments, names, strict=True):
-            d = point_segment_distance(p, a, b)
-            if d < (r if section == "goal" else radius):
+            why = too_close(section, q, a, b)
+            if why:
                 opened = " (open)" if what == "door panel" and section == "goal" else ""
-                fail(key, shown, f"is in collision with the {what}{opened}: {too_close(d)}")
+                fail(key, shown, f"is in collision with the {what}{opened}: {why}")
         for i, o in enumerate(scene.obstacles):
-            d = math.dist(p, o.center)
-            if d < (r if section == "goal" else radius) + o.radius:
-                fail(key, shown, f"is in collision with obstacles[{i}]: {too_close(d, o.radius)}")
+            why = too_close(section, q, o.center, o.center, o.radius)
+            if why:
+                fail(key, shown, f"is in collision with obstacles[{i}]: {why}")
         if scene.bounds is not None:
             (x0, x1), (y0, y1) = scene.bounds
             if not (x0 <= q.x <= x1 and y0 <= q.y <= y1):

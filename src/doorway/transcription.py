@@ -47,6 +47,9 @@ from .model import CoupledModel
 from .scene import Scene
 
 N_PHASES = 3  # approach, manipulate, exit
+ARM_FACE_ANGLE = math.radians(70.0)  # [rad] largest angle of the arm to the grasped face's
+# normal (push doors): a shallower arm lays the forearm and fingers on the panel
+ARM_MARGIN = 0.02  # [m] the arm model's clearance to the jambs beyond its link radius
 
 
 @dataclass(frozen=True)
@@ -59,6 +62,8 @@ class Structure:
     obstacles: int  # number of disc obstacles
     objective: str = "effort"  # "effort" (duration fixed to T) or "time" (duration <= T, costed)
     bounded: bool = False  # the scene has a [bounds] box (four linear rows per knot)
+    cover: int = 1  # covering discs of the base footprint (1: a disc base)
+    arm: bool = False  # the planar arm model (mount -> handle with the link radius) while grasping
 
     @property
     def phased(self) -> bool:
@@ -73,6 +78,8 @@ def structure_of(scene: Scene, form: Formulation) -> Structure:
         len(scene.obstacles),
         scene.planner.objective,
         scene.bounds is not None,
+        len(scene.robot.shape.cover),
+        scene.robot.arm_radius > 0.0,
     )
 
 
@@ -258,7 +265,14 @@ def template(structure: Structure) -> Template:
     hinge = P.add("hinge", 2)
     seg_len = P.add("segment_length", 1)  # hinge -> handle (paper) or hinge -> free edge
     handle_d = P.add("handle_distance", 1)
-    clear_r = P.add("clearance_radius", 1)  # R_base + d_s
+    clear_r = P.add("clearance_radius", 1)  # R_base + d_s (of each covering disc)
+    cover = [P.add(f"cover{i}", 2) for i in range(structure.cover)]  # disc centres, base frame
+    mount = P.add("arm_mount", 2)  # the arm's base axis, base frame; reach is measured from it
+    if structure.arm:
+        arm_clear = P.add("arm_clearance", 1)  # arm link radius + d_s [m]
+        arm_side = P.add("arm_side", 2)  # (on, cos of the largest arm-to-face-normal angle)
+        face = P.add("face_sign", 1)  # +1/-1: the grasped face looks along +/- the panel normal
+        grip_off = P.add("handle_offset", 1)  # grip point off the panel's mid-plane [m]
     walls = [(P.add(f"wall{i}_a", 2), P.add(f"wall{i}_b", 2)) for i in range(2)]
     discs = [(P.add(f"disc{i}_c", 2), P.add(f"disc{i}_r", 1)) for i in range(structure.obstacles)]
     goal = P.add("goal", 4)  # x, y, heading (unwrapped), open door angle
@@ -287,20 +301,43 @@ def template(structure: Structure) -> Template:
         """[x, y, theta_base, theta_door] of a stage state."""
         return ca.vertcat(xk[:3], closed + swing * xk[3])
 
+    def body_point(xp: ca.SX, offset: ca.SX) -> ca.SX:
+        """A base-frame point at the base pose of ``xp``, in the world [m]."""
+        c, sn = ca.cos(xp[2]), ca.sin(xp[2])
+        return xp[:2] + ca.vertcat(c * offset[0] - sn * offset[1], sn * offset[0] + c * offset[1])
+
+    def handle_of(xp: ca.SX) -> ca.SX:
+        return hinge + handle_d * ca.vertcat(ca.cos(xp[3]), ca.sin(xp[3]))
+
     def handle_d_sq(xp: ca.SX) -> ca.SX:
-        diff = xp[:2] - (hinge + handle_d * ca.vertcat(ca.cos(xp[3]), ca.sin(xp[3])))
+        """Arm mount to handle, squared (paper eq. 4 with the mount for the base centre)."""
+        diff = body_point(xp, mount) - handle_of(xp)
         return ca.dot(diff, diff)
 
     def clearance(xp: ca.SX) -> ca.SX:
-        p = xp[:2]
+        """Paper eq. 12 for each covering disc of the footprint: panel, walls, disc obstacles."""
         edge = hinge + seg_len * ca.vertcat(ca.cos(xp[3]), ca.sin(xp[3]))
-        terms = [door_clearance(p, hinge, edge, clear_r, paper=paper_clear)]
-        for a, b in walls:
-            terms.append(door_clearance(p, a, b, clear_r, paper=paper_clear))
-        for c, r in discs:
-            diff = p - c
-            terms.append(ca.dot(diff, diff) - r**2)
+        terms = []
+        for offset in cover:
+            p = body_point(xp, offset)
+            terms.append(door_clearance(p, hinge, edge, clear_r, paper=paper_clear))
+            for a, b in walls:
+                terms.append(door_clearance(p, a, b, clear_r, paper=paper_clear))
+            for c, r in discs:
+                diff = p - c
+                terms.append(ca.dot(diff, diff) - r**2)
         return ca.vertcat(*terms)
+
+    def arm_terms(xp: ca.SX) -> tuple[ca.SX, ca.SX]:
+        """The planar arm model while grasping: (clearance of the segment mount -> handle to the
+        jambs [m^2], its angle to the grasped face's normal, as on * (n.d - cos_max |d|) [m])."""
+        normal = face * ca.vertcat(-ca.sin(xp[3]), ca.cos(xp[3]))
+        m, h = body_point(xp, mount), handle_of(xp) + grip_off * normal  # the grip point
+        jambs = [walls[0][1], walls[1][0]]  # the hinge-side and the far jamb
+        gaps = [door_clearance(j, m, h, arm_clear) for j in jambs]
+        d = m - h
+        side = arm_side[0] * (ca.dot(normal, d) - arm_side[1] * ca.sqrt(ca.dot(d, d) + 1e-6))
+        return ca.vertcat(*gaps), side
 
     x, xn = ca.SX.sym("x", nx), ca.SX.sym("x_next", nx)
     u = ca.SX.sym("u", nu)
@@ -348,6 +385,10 @@ def template(structure: Structure) -> Template:
                 rows.add("bounds", ca.vertcat(x[1] - box[2], box[3] - x[1]), 0.0, inf)
         if phased:
             rows.add("reach", reach_on * (handle_d_sq(xp) - reach_mid) * reach_inv_half, -1, 1)
+        if structure.arm and kind != "first":
+            gaps, side = arm_terms(xp)
+            rows.add("arm_clearance", reach_on * gaps, 0.0, inf)
+            rows.add("arm_side", reach_on * side, 0.0, inf)
         if sigma_rows and kind == "middle":  # held, the row is 0: the middle of its range
             rows.add("door_range", door_free * (x[3] - 0.5), -0.5, 0.5)
         if kind == "last":
@@ -487,7 +528,7 @@ def build_nlp(scene: Scene, guess: Guess, form: Formulation) -> NLP:
         scene.goal.heading,
         float(guess.states[-1, 2]) if form.guess != "straight" else scene.start.heading,
     )
-    clear_r = robot.radius + robot.safety_margin
+    clear_r = robot.clearance_radius
     vmax, wmax, wdmax = robot.max_speed, robot.max_turn_rate, robot.max_door_rate
     limits = [vmax, wmax, wdmax] if robot.drive == "unicycle" else [vmax, vmax, wmax, wdmax]
     values: dict[str, object] = {
@@ -501,11 +542,20 @@ def build_nlp(scene: Scene, guess: Guess, form: Formulation) -> NLP:
         "segment_length": door.handle_distance if form.door_segment == "handle" else door.width,
         "handle_distance": door.handle_distance,
         "clearance_radius": clear_r,
+        "arm_mount": robot.arm_mount,
         "goal": [scene.goal.x, scene.goal.y, goal_heading, door.open_angle],
     }
     if st.bounded:
         (xlo, xhi), (ylo, yhi) = scene.bounds
         values["bounds"] = [xlo, xhi, ylo, yhi]
+    for i, c in enumerate(robot.shape.cover.centers):
+        values[f"cover{i}"] = c
+    if st.arm:
+        values["arm_clearance"] = robot.arm_radius + ARM_MARGIN
+        values["handle_offset"] = door.handle_offset
+        push = scene.door_type == "push"
+        values["arm_side"] = [1.0 if push else 0.0, math.cos(ARM_FACE_ANGLE)]
+        values["face_sign"] = float(scene.start_side)
     for i, (a, b) in enumerate(scene.wall_segments):
         values[f"wall{i}_a"], values[f"wall{i}_b"] = a, b
     for i, o in enumerate(scene.obstacles):

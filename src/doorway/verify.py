@@ -45,6 +45,8 @@ HEADING_DEFECT_TOL = 1e-3  # [rad] knot k+1 heading vs theta_base[k] + omega_bas
 DOOR_DEFECT_TOL = 1e-3  # [rad] knot k+1 door angle vs theta_door[k] + omega_door * dt
 SIDE_SLIP_TOL = 0.005  # [m] unicycle chord offset sideways from the interval's mean heading
 BOUNDS_TOL = 1e-3  # [m] allowed excursion of the base centre outside scene.bounds
+ARM_FACE_MAX_ANGLE_DEG = 75.0  # [deg] push doors: largest angle of the arm (mount -> handle)
+# to the grasped face's normal while the door moves (the planner keeps 70 deg at its knots)
 
 
 @dataclass(frozen=True)
@@ -144,6 +146,64 @@ def _handle(scene: Scene, angle: Array) -> Array:
     )
 
 
+def _outline(scene: Scene, x: Array, y: Array, heading: Array) -> Array | None:
+    """World vertices (S, n, 2) of the footprint polygon at each sample; None for a disc base."""
+    fp = scene.robot.footprint
+    if fp is None:
+        return None
+    local = np.asarray(fp, dtype=float)  # (n, 2), base frame, counter-clockwise
+    c, s = np.cos(heading)[:, None], np.sin(heading)[:, None]
+    wx = x[:, None] + c * local[None, :, 0] - s * local[None, :, 1]
+    wy = y[:, None] + s * local[None, :, 0] + c * local[None, :, 1]
+    return np.stack([wx, wy], axis=-1)
+
+
+def _body_point(scene_point: tuple[float, float], x: Array, y: Array, heading: Array) -> Array:
+    """World positions (S, 2) of a base-frame point at each sample [m]."""
+    px, py = scene_point
+    c, s = np.cos(heading), np.sin(heading)
+    return np.column_stack([x + c * px - s * py, y + s * px + c * py])
+
+
+def _polygon_segment_signed(poly: Array, a: Array, b: Array) -> Array:
+    """Signed distance (S,) from convex CCW polygons (S, n, 2) to segments [a, b] ((S|1, 2)):
+    the distance when apart, minus the penetration depth (separating axes) when they overlap."""
+    a = np.broadcast_to(a, (poly.shape[0], 2))[:, None, :]
+    b = np.broadcast_to(b, (poly.shape[0], 2))[:, None, :]
+    nxt = np.roll(poly, -1, axis=1)
+    e = nxt - poly
+    normal = np.stack([e[..., 1], -e[..., 0]], axis=-1)
+    normal /= np.maximum(np.linalg.norm(normal, axis=-1, keepdims=True), 1e-300)
+    d = b - a
+    seg_n = np.stack([-d[..., 1], d[..., 0]], axis=-1)
+    seg_n /= np.maximum(np.linalg.norm(seg_n, axis=-1, keepdims=True), 1e-300)
+    axes = np.concatenate([normal, seg_n, -seg_n], axis=1)  # (S, n + 2, 2)
+    proj_p = np.einsum("sad,svd->sav", axes, poly)  # (S, axes, n)
+    proj_a = np.einsum("sad,sd->sa", axes, a[:, 0])
+    proj_b = np.einsum("sad,sd->sa", axes, b[:, 0])
+    gap = np.maximum(
+        np.minimum(proj_a, proj_b) - proj_p.max(axis=-1),
+        proj_p.min(axis=-1) - np.maximum(proj_a, proj_b),
+    )
+    sep = gap.max(axis=1)  # > 0: apart (a lower bound of the distance), else minus the depth
+    apart = np.minimum(
+        _segment_distance(poly, a, b).min(axis=1),
+        np.minimum(
+            _segment_distance(a, poly, nxt).min(axis=1), _segment_distance(b, poly, nxt).min(axis=1)
+        ),
+    )
+    return np.where(sep > 0.0, apart, sep)
+
+
+def _base_clearance(scene: Scene, pose: tuple[Array, Array, Array], a: Array, b: Array) -> Array:
+    """Signed clearance (S,) of the base (disc or polygon, no margin) to segments [a, b] [m]."""
+    x, y, heading = pose
+    poly = _outline(scene, x, y, heading)
+    if poly is None:
+        return _segment_distance(np.column_stack([x, y]), a, b) - float(scene.robot.radius or 0.0)
+    return _polygon_segment_signed(poly, np.asarray(a, dtype=float), np.asarray(b, dtype=float))
+
+
 # ---- motion between knots --------------------------------------------------------------------
 
 
@@ -229,6 +289,7 @@ def verify(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> Verificati
         check_door_range(scene, plan),
         check_clearance(scene, plan, max(int(substeps), MIN_SUBSTEPS)),
         check_reach(scene, plan, max(int(substeps), MIN_SUBSTEPS)),
+        check_arm(scene, plan, max(int(substeps), MIN_SUBSTEPS)),
         *check_rate_limits(scene, plan),
         check_kinematics(scene, plan),
         check_side_slip(scene, plan),
@@ -352,27 +413,28 @@ def check_door_range(scene: Scene, plan: Plan) -> Result:
 
 
 def check_clearance(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> Result:
-    """Base disc (no safety margin) vs door panel, walls and obstacles on the fine grid [m].
+    """Base disc or footprint polygon (no safety margin) vs door panel, walls and obstacles on
+    the fine grid [m] (signed: the distance, or minus the overlap depth).
 
     The grid is :func:`interpolate` plus each interval's own end point (which differs from the
     next knot by the kinematic defect).
     """
-    t, x, y, door_angle = _sample_points(plan, substeps)
-    p = np.column_stack([x, y])
-    r = scene.robot.radius
+    t, x, y, heading, door_angle = _sample_points(plan, substeps)
+    pose = (x, y, heading)
     door = scene.door
     hinge = np.asarray(door.hinge, dtype=float)
     edge = hinge + door.width * np.column_stack([np.cos(door_angle), np.sin(door_angle)])
     names = ["door panel", "wall"]
     clear = [
-        _segment_distance(p, hinge, edge) - r,
+        _base_clearance(scene, pose, hinge, edge),
         np.minimum.reduce(
-            [_segment_distance(p, a, b) - r for a, b in _door_geometry(scene)["walls"]]
+            [_base_clearance(scene, pose, a, b) for a, b in _door_geometry(scene)["walls"]]
         ),
     ]
     for i, o in enumerate(scene.obstacles):
         names.append(f"obstacles[{i}]")
-        clear.append(np.hypot(x - o.center[0], y - o.center[1]) - r - o.radius)
+        c = np.asarray(o.center, dtype=float)
+        clear.append(_base_clearance(scene, pose, c, c) - o.radius)
     table = np.vstack(clear)  # (kinds, points)
     flat = _worst_index(table.ravel(), largest=False)
     kind, i = divmod(flat, table.shape[1])
@@ -402,24 +464,24 @@ def check_clearance(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> R
 
 
 def check_reach(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> Result:
-    """While the door moves, the handle is within [r_min, r_max] of the base centre.
+    """While the door moves, the handle is within [r_min, r_max] of the arm mount.
 
     Checked on the fine grid of every interval in which the door moves (both ends included), and
     the door's total motion over intervals with an end out of reach, however slow, is bounded.
     worst = largest distance outside the annulus [m].
     """
     robot = scene.robot
-    n = plan.n_steps
     step = np.abs(np.diff(plan.theta_door))
-    rate = np.abs(plan.controls["omega_door"])
-    moving = ~((step <= DOOR_MOVING_TOL) & (rate <= DOOR_MOVING_TOL))  # NaN counts as moving
+    moving = _door_moving(plan)
 
     def outside(dist: Array) -> Array:
         """Distance outside the annulus [m] (0 inside, NaN stays NaN)."""
         return np.maximum(np.maximum(robot.r_min - dist, dist - robot.r_max), 0.0)
 
+    mount = robot.arm_mount
     knot_handles = _handle(scene, plan.theta_door)
-    knot_out = outside(np.hypot(plan.x - knot_handles[:, 0], plan.y - knot_handles[:, 1]))
+    knot_mounts = _body_point(mount, plan.x, plan.y, plan.theta_base)
+    knot_out = outside(np.linalg.norm(knot_mounts - knot_handles, axis=-1))
     away = ~(knot_out <= REACH_TOL)
     unreached = float(np.sum(step[away[:-1] | away[1:]]))
     creep_ok = unreached <= UNREACHED_DOOR_MOTION_TOL
@@ -436,20 +498,16 @@ def check_reach(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> Resul
         metrics["max_reach_violation_m"] = 0.0
         return Check("reach", bool(creep_ok), 0.0, REACH_TOL, "m", None, detail), metrics
 
-    t, x, y, _, door = interpolate(plan, substeps)
-    i = np.arange(len(t))
-    here = moving[np.minimum(i // substeps, n - 1)]  # points inside (or starting) interval k
-    ends = (i % substeps == 0) & (i > 0) & moving[np.clip(i // substeps - 1, 0, n - 1)]
-    sel = np.flatnonzero(here | ends)
+    t, x, y, heading, door = interpolate(plan, substeps)
+    sel = _moving_samples(moving, len(t), substeps)
     handles = _handle(scene, door[sel])
-    dist = np.hypot(x[sel] - handles[:, 0], y[sel] - handles[:, 1])
+    dist = np.linalg.norm(_body_point(mount, x[sel], y[sel], heading[sel]) - handles, axis=-1)
     off = outside(dist)
     j = _worst_index(off, largest=True)
     worst, tj = float(off[j]), float(t[sel[j]])
     ok = worst <= REACH_TOL and creep_ok
-    where = (
-        f"the base centre is {dist[j]:.3f} m from the handle at t = {tj:.2f} s while the door moves"
-    )
+    who = "the base centre" if mount == (0.0, 0.0) else "the arm mount"
+    where = f"{who} is {dist[j]:.3f} m from the handle at t = {tj:.2f} s while the door moves"
     if ok:
         detail = f"within reach [{robot.r_min:g}, {robot.r_max:g}] m; closest to its edge: {where}"
     elif worst <= REACH_TOL:
@@ -463,6 +521,83 @@ def check_reach(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> Resul
         detail += "; and " + creep
     metrics["max_reach_violation_m"] = worst
     return Check("reach", bool(ok), worst, REACH_TOL, "m", _time(tj), detail), metrics
+
+
+def _moving_samples(moving: Array, n_samples: int, substeps: int) -> Array:
+    """Indices of the fine-grid samples inside, or ending, an interval in which the door moves."""
+    n = moving.size
+    i = np.arange(n_samples)
+    here = moving[np.minimum(i // substeps, n - 1)]  # points inside (or starting) interval k
+    ends = (i % substeps == 0) & (i > 0) & moving[np.clip(i // substeps - 1, 0, n - 1)]
+    return np.flatnonzero(here | ends)
+
+
+def _door_moving(plan: Plan) -> Array:
+    """(N,) intervals in which the door moves (NaN counts as moving)."""
+    step = np.abs(np.diff(plan.theta_door))
+    rate = np.abs(plan.controls["omega_door"])
+    return ~((step <= DOOR_MOVING_TOL) & (rate <= DOOR_MOVING_TOL))
+
+
+def check_arm(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> Result:
+    """The planar arm (segment arm mount -> handle, ``arm_radius`` thick) while the door moves:
+    clear of both jambs, and on a push door within ARM_FACE_MAX_ANGLE of the grasped face's
+    normal (on that face's side: a shallower arm lays the forearm on the panel).
+
+    worst = smallest jamb clearance [m]; the angle is reported in the detail and metrics.
+    """
+    robot = scene.robot
+    if robot.arm_radius <= 0.0:
+        detail = "no arm model ([robot] arm_radius = 0)"
+        return Check("arm", True, math.inf, -CLEARANCE_TOL, "m", None, detail), {}
+    moving = _door_moving(plan)
+    if not np.any(moving):
+        detail = "the door never moves, so the arm never holds it"
+        return Check("arm", True, math.inf, -CLEARANCE_TOL, "m", None, detail), {}
+    t, x, y, heading, door = interpolate(plan, substeps)
+    sel = _moving_samples(moving, len(t), substeps)
+    geo = _door_geometry(scene)
+    start = np.array([scene.start.x, scene.start.y])
+    side = 1.0 if np.dot(start - geo["hinge"], geo["n"]) > 0 else -1.0
+    normal = side * np.column_stack([-np.sin(door[sel]), np.cos(door[sel])])  # grasped face
+    m = _body_point(robot.arm_mount, x[sel], y[sel], heading[sel])
+    h = _handle(scene, door[sel]) + scene.door.handle_offset * normal  # the grip point
+    jambs = [geo["hinge"], geo["walls"][1][0]]
+    gaps = np.minimum.reduce([_segment_distance(j, m, h) for j in jambs]) - robot.arm_radius
+    j = _worst_index(gaps, largest=False)
+    worst_gap = float(gaps[j])
+    ok = worst_gap >= -CLEARANCE_TOL
+    detail = f"the arm keeps {worst_gap:.3f} m from the jambs (closest at t = {t[sel[j]]:.2f} s)"
+    if not ok:
+        detail = f"the arm passes {-worst_gap:.3f} m into a jamb at t = {t[sel[j]]:.2f} s"
+    metrics: dict[str, Metric] = {"min_arm_jamb_clearance_m": worst_gap}
+    t_worst = float(t[sel[j]])
+    if _door_kind(scene) == "push":
+        d = m - h
+        cosang = np.sum(normal * d, axis=-1) / np.maximum(np.linalg.norm(d, axis=-1), 1e-12)
+        angle = np.degrees(np.arccos(np.clip(cosang, -1.0, 1.0)))
+        k = _worst_index(angle, largest=True)
+        metrics["max_arm_face_angle_deg"] = float(angle[k])
+        if angle[k] > ARM_FACE_MAX_ANGLE_DEG and ok:
+            ok = False
+            t_worst = float(t[sel[k]])
+            detail = (
+                f"the arm is {angle[k]:.1f} deg from the grasped face's normal at "
+                f"t = {t_worst:.2f} s (allowed {ARM_FACE_MAX_ANGLE_DEG:g} deg): it would lie "
+                "along the panel"
+            )
+        elif ok:
+            detail += f"; at most {angle[k]:.1f} deg from the grasped face's normal"
+    check = Check("arm", bool(ok), worst_gap, -CLEARANCE_TOL, "m", _time(t_worst), detail)
+    return check, metrics
+
+
+def _door_kind(scene: Scene) -> str:
+    """ "push" or "pull", from the raw door fields (the panel sweeps away from or toward the
+    start)."""
+    geo = _door_geometry(scene)
+    start_side = np.dot(np.array([scene.start.x, scene.start.y]) - geo["hinge"], geo["n"]) > 0
+    return "pull" if (scene.door.swing > 0) == bool(start_side) else "push"
 
 
 def check_rate_limits(scene: Scene, plan: Plan) -> list[Result]:
@@ -601,7 +736,7 @@ def check_bounds(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> Resu
         check = Check("bounds", True, 0.0, BOUNDS_TOL, "m", None, "the scene sets no bounds")
         return check, {"max_bounds_violation_m": 0.0}
     (x0, x1), (y0, y1) = scene.bounds
-    t, x, y, _ = _sample_points(plan, substeps)
+    t, x, y, _, _ = _sample_points(plan, substeps)
     excursion = np.maximum.reduce([x0 - x, x - x1, y0 - y, y - y1, np.zeros_like(x)])
     i = _worst_index(excursion, largest=True)
     worst = float(excursion[i])
@@ -670,7 +805,7 @@ def check_panel_sweep(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) ->
             "no obstacles for the panel to hit",
         )
         return check, {"min_panel_obstacle_clearance_m": None}
-    t, _, _, angle = _sample_points(plan, substeps)
+    t, _, _, _, angle = _sample_points(plan, substeps)
     hinge = np.asarray(scene.door.hinge, dtype=float)
     edge = hinge + scene.door.width * np.column_stack([np.cos(angle), np.sin(angle)])
     table = np.vstack(
@@ -692,14 +827,16 @@ def check_panel_sweep(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) ->
     return check, {"min_panel_obstacle_clearance_m": worst}
 
 
-def _sample_points(plan: Plan, substeps: int) -> tuple[Array, Array, Array, Array]:
-    """(t, x, y, theta_door) of the fine grid plus every interval's integrated end point."""
-    t, x, y, _, door = interpolate(plan, substeps)
-    ex, ey, _, _ = predicted_knots(plan)
+def _sample_points(plan: Plan, substeps: int) -> tuple[Array, Array, Array, Array, Array]:
+    """(t, x, y, theta_base, theta_door) of the fine grid plus every interval's integrated end
+    point."""
+    t, x, y, heading, door = interpolate(plan, substeps)
+    ex, ey, eh, _ = predicted_knots(plan)
     return (
         np.concatenate([t, plan.t[1:]]),
         np.concatenate([x, ex]),
         np.concatenate([y, ey]),
+        np.concatenate([heading, eh]),
         np.concatenate([door, plan.theta_door[1:]]),
     )
 

@@ -1,0 +1,213 @@
+"""Robot presets: real mobile manipulators as ``[robot] preset = "NAME"``.
+
+A preset fills every ``[robot]`` key (footprint, arm mount, limits) from the robot description
+that ``doorway simulate`` builds (:mod:`doorway.manipulator`), and its ``reach`` is computed from
+the arm's kinematics at the door's ``handle_height`` (:func:`arm_reach`), not typed in. Any key
+the scene gives explicitly overrides the preset's value.
+
+Sources of the numbers are listed with each preset (``doorway robots`` prints them).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from functools import lru_cache
+from typing import Any
+
+import numpy as np
+
+from .manipulator import HUSKY_UR10, READY, Manipulator
+
+REACH_INSET = 0.05  # [m] the preset's reach is this much inside what the arm reaches
+ELBOW_MARGIN = 0.6  # [rad] a grasp must keep the elbow this far from straight (singular)
+WRIST_CLEARANCE = 0.25  # [m] least horizontal distance of the wrist from the arm's base axis
+
+
+@dataclass(frozen=True)
+class Preset:
+    """A robot as ``[robot]`` keys, with the model the simulator builds and the sources."""
+
+    name: str
+    summary: str
+    manipulator: Manipulator
+    drive: str
+    max_speed: float  # [m/s]
+    max_turn_rate: float  # [rad/s]
+    max_door_rate: float  # [rad/s]
+    safety_margin: float  # [m]
+    arm_radius: float  # [m] link radius of the planar arm model
+    sources: dict[str, str] = field(default_factory=dict)
+
+    @property
+    def footprint(self) -> list[list[float]]:
+        """The base's outline, base frame, counter-clockwise [m]."""
+        hx, hy = self.manipulator.base.length / 2, self.manipulator.base.width / 2
+        return [[hx, hy], [-hx, hy], [-hx, -hy], [hx, -hy]]
+
+    @property
+    def arm_mount(self) -> list[float]:
+        return list(self.manipulator.mount_xy)
+
+    def reach(self, handle_height: float) -> tuple[float, float]:
+        """(r_min, r_max) arm-mount-to-handle distances for a grasp at this height [m]."""
+        lo, hi = arm_reach(self.manipulator, round(float(handle_height), 4))
+        return (round(lo + REACH_INSET, 3), round(hi - REACH_INSET, 3))
+
+    def robot_keys(self, handle_height: float) -> dict[str, Any]:
+        """Every ``[robot]`` key of this preset for a handle at ``handle_height`` [m]."""
+        return {
+            "drive": self.drive,
+            "footprint": self.footprint,
+            "arm_mount": self.arm_mount,
+            "arm_radius": self.arm_radius,
+            "reach": list(self.reach(handle_height)),
+            "safety_margin": self.safety_margin,
+            "max_speed": self.max_speed,
+            "max_turn_rate": self.max_turn_rate,
+            "max_door_rate": self.max_door_rate,
+        }
+
+
+HUSKY = (
+    "Clearpath Robotics, Husky A200 spec sheet: 990 x 670 x 390 mm, 50 kg, max speed 1.0 m/s "
+    "(planned at 0.6 m/s, headroom for the tracker)"
+)
+UR10_DH = (
+    "Universal Robots, UR10 (CB3) DH parameters: d1 0.1273, a2 -0.612, a3 -0.5723, d4 0.163941, "
+    "d5 0.1157, d6 0.0922 m"
+)
+
+PRESETS: dict[str, Preset] = {
+    p.name: p
+    for p in (
+        Preset(
+            name="husky-ur10",
+            summary="Clearpath Husky A200 with a UR10 on its top plate, centre axis",
+            manipulator=HUSKY_UR10,
+            drive="unicycle",
+            max_speed=0.6,
+            max_turn_rate=1.0,
+            max_door_rate=0.6,
+            safety_margin=0.04,
+            arm_radius=0.06,
+            sources={
+                "footprint": HUSKY,
+                "arm": UR10_DH,
+                "arm_radius": "forearm capsule 0.055 m of the simulator's UR10 model, rounded up",
+                "reach": f"UR10 kinematics at the handle height, {REACH_INSET} m inside, "
+                f"elbow at least {ELBOW_MARGIN} rad from straight",
+                "mount": "UR10 flange on the top plate, 0.39 m above the floor, base centre",
+            },
+        ),
+    )
+}
+
+
+# ---- the arm's reach at a handle height -------------------------------------------------------
+
+
+def _rx(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[1.0, 0, 0], [0, c, -s], [0, s, c]])
+
+
+def _rz(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
+
+
+def grip_pose(m: Manipulator, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(grip point, grip rotation, wrist_1 origin) in the base frame for arm joints ``q``."""
+    R, p = np.eye(3), np.zeros(3)
+    wrist = p
+    for i, (origin, fixed, revolute, is_wrist) in enumerate(_chain(m)):
+        p = p + R @ origin
+        R = R @ fixed
+        if revolute:
+            R = R @ _rz(float(q[i]))
+        if is_wrist:
+            wrist = p
+    return p + R @ np.asarray(m.grip_offset), R, wrist
+
+
+@lru_cache(maxsize=8)
+def _chain(m: Manipulator) -> tuple[tuple[np.ndarray, np.ndarray, bool, bool], ...]:
+    """(origin, fixed rotation, revolute?, is wrist_1?) of each link below the base."""
+    return tuple(
+        (
+            np.asarray(link.origin, dtype=float),
+            _rz(m.mount_yaw) if i == 0 else _rx(link.rotation_x),
+            link.joint is not None,
+            link.name == "wrist_1_link",
+        )
+        for i, link in enumerate(m.links())
+    )
+
+
+def _target_rotation() -> np.ndarray:
+    """Grip frame of a horizontal grasp looking along +x: z (approach) +x, x (fingers) down."""
+    z, x = np.array([1.0, 0, 0]), np.array([0, 0, -1.0])
+    return np.column_stack([x, np.cross(z, x), z])
+
+
+def _solve(m: Manipulator, q: np.ndarray, target: np.ndarray, R_t: np.ndarray) -> np.ndarray:
+    """Damped least-squares IK (numerical Jacobian) on position and orientation from ``q``."""
+    for _ in range(60):
+        p, R, _ = grip_pose(m, q)
+        err = np.concatenate([target - p, 0.5 * _vee(R_t @ R.T - R @ R_t.T)])
+        if np.linalg.norm(err) < 1e-7:
+            break
+        J = np.zeros((6, 6))
+        for j in range(6):
+            dq = np.zeros(6)
+            dq[j] = 1e-6
+            p2, R2, _ = grip_pose(m, q + dq)
+            e2 = np.concatenate([target - p2, 0.5 * _vee(R_t @ R2.T - R2 @ R_t.T)])
+            J[:, j] = (err - e2) / 1e-6
+        q = q + J.T @ np.linalg.solve(J @ J.T + 1e-6 * np.eye(6), err)
+    return q
+
+
+def _vee(S: np.ndarray) -> np.ndarray:
+    return np.array([S[2, 1], S[0, 2], S[1, 0]])
+
+
+@lru_cache(maxsize=32)
+def arm_reach(m: Manipulator, handle_height: float) -> tuple[float, float]:
+    """Horizontal distances [m] from the arm's base axis at which the grip point can hold a
+    handle at ``handle_height`` [m] with the gripper level and looking along the line of sight.
+
+    Continuation in 1 cm steps outward and inward from 0.7 m, each IK warm-started from the last
+    solution; a distance counts when the IK meets the pose to 1 mm / 10 mrad with the elbow at
+    least ``ELBOW_MARGIN`` from straight and the wrist ``WRIST_CLEARANCE`` from the base axis.
+    Raises ``ValueError`` when no distance is reachable at that height.
+    """
+    mx, my = m.mount_xy
+    R_t = _target_rotation()
+
+    def ok(r: float, q: np.ndarray) -> tuple[bool, np.ndarray]:
+        target = np.array([mx + r, my, handle_height])
+        q = _solve(m, q, target, R_t)
+        p, R, wrist = grip_pose(m, q)
+        good = (
+            np.linalg.norm(p - target) < 1e-3
+            and np.linalg.norm(_vee(R_t @ R.T - R @ R_t.T)) < 2e-2
+            and abs(math.sin(q[2])) >= math.sin(ELBOW_MARGIN)
+            and math.hypot(wrist[0] - mx, wrist[1] - my) >= WRIST_CLEARANCE
+        )
+        return bool(good), q
+
+    good, q0 = ok(0.7, np.array(READY, dtype=float))
+    if not good:
+        raise ValueError(f"the arm cannot hold a handle at {handle_height:g} m from 0.7 m away")
+    bounds = []
+    for step in (0.01, -0.01):
+        r, q = 0.7, q0
+        while 0.05 < r < 3.0:
+            good, q_next = ok(r + step, q)
+            if not good:
+                break
+            r, q = r + step, q_next
+        bounds.append(r)
+    return (bounds[1], bounds[0])
