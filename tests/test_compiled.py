@@ -185,3 +185,31 @@ def test_knots_only_first_attempt_falls_back_to_midpoint_clearance(examples_dir)
     assert first["return_status"] in solvers.SUCCESS_STATUSES  # converged, rejected by verify
     assert second["midpoint_clearance"] is True and second["verified"]
     assert result.status == "solved"
+
+
+def test_the_library_name_ignores_modules_outside_the_nlp():
+    # editing the plot, verifier or simulator must not recompile every NLP; the modules that do
+    # decide the generated code are all hashed
+    compiled._package_source.cache_clear()
+    source = compiled._package_source()
+    root = Path(compiled.__file__).parent
+    for name in compiled.PLANNING_SOURCES:
+        assert (root / name).is_file()
+        assert (root / name).read_bytes() in source
+    for name in ("plot.py", "verify.py", "simulation.py", "cli.py"):
+        assert (root / name).read_bytes() not in source
+    # the NLP modules import nothing else from the package that could change the code
+    import ast
+
+    for name in compiled.PLANNING_SOURCES:
+        tree = ast.parse((root / name).read_text())
+        for node in ast.walk(tree):
+            if isinstance(node, ast.ImportFrom) and node.level == 1 and node.module:
+                assert f"{node.module}.py" in (
+                    *compiled.PLANNING_SOURCES,
+                    "initial_guess.py",  # Guess and unwrap_near: numbers, not code
+                    "scene.py",  # records: their values are parameters
+                    "plan.py",  # control names
+                    "solvers.py",
+                    "exceptions.py",
+                ), f"{name} imports {node.module}"

@@ -249,13 +249,24 @@ def compiled_problem(tp: Template, backend: str) -> str | None:
     return _BUILT[key]
 
 
+# The modules the generated NLP code follows from (with the structure): editing any other
+# module (the plot, the verifier, the simulator) must not recompile every NLP.
+PLANNING_SOURCES = (
+    "compiled.py",
+    "constraints.py",
+    "formulation.py",
+    "model.py",
+    "transcription.py",
+)
+
+
 @lru_cache(maxsize=1)
 def _package_source() -> bytes:
-    """The source of every module of this package (the template and its derivatives follow
-    from it and the structure alone)."""
+    """The source of the modules that decide the template and its derivatives (with the
+    structure): :data:`PLANNING_SOURCES`."""
     root = Path(__file__).parent
-    modules = [f for f in sorted(root.glob("*.py")) if f.is_file() and not f.name.startswith(".")]
-    return b"".join(f.name.encode() + f.read_bytes() for f in modules)  # (editors' lock files out)
+    modules = [root / name for name in PLANNING_SOURCES]
+    return b"".join(f.name.encode() + f.read_bytes() for f in modules if f.is_file())
 
 
 def library_path(tp: Template, backend: str, cc: str) -> Path:

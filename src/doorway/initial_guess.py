@@ -341,6 +341,11 @@ class _ArcScorer:
         self.discs = [(o.center[0], o.center[1], o.radius + infl) for o in scene.obstacles]
         self.infl = infl
         self.normal = (-math.sin(door.closed_angle), math.cos(door.closed_angle))
+        # a footprint's covering discs (off-centre ones only: the centre is scored as a point),
+        # placed along the path's tangent, the heading the guess then drives with
+        cover = robot.shape.cover
+        self.offsets = [c for c in cover.centers if math.hypot(*c) > 1e-9]
+        self.centred = len(self.offsets) < len(cover.centers)
 
     def points(self, params: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Base positions (x, y), each (C, S), of the candidates."""
@@ -356,15 +361,35 @@ class _ArcScorer:
 
     def margins(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Worst margin (C,) of each candidate to reach, panel, walls, discs and bounds [m]."""
+        return self.pointwise(x, y).min(axis=1)
+
+    def pointwise(self, x: np.ndarray, y: np.ndarray, heading: float | None = None) -> np.ndarray:
+        """Margin (C, S) of every sample to reach, panel, walls, discs and bounds [m]; the
+        footprint's heading is the path's tangent unless ``heading`` [rad] is given."""
         d = np.sqrt((x - self.handle[0]) ** 2 + (y - self.handle[1]) ** 2)
         margin = np.minimum(d - self.reach[0], self.reach[1] - d)
+        margin = np.minimum(margin, self._clearance(x, y) if self.centred else np.inf)
+        if self.offsets:
+            if heading is None:
+                psi = np.arctan2(np.gradient(y, axis=1), np.gradient(x, axis=1))
+            else:
+                psi = np.full(x.shape, heading)
+            c, sn = np.cos(psi), np.sin(psi)
+            for ox, oy in self.offsets:
+                xo, yo = x + c * ox - sn * oy, y + sn * ox + c * oy
+                margin = np.minimum(margin, self._clearance(xo, yo))
+        if self.inside is not None:
+            margin = np.where(self.inside(np.stack([x, y], axis=-1), 0.02), margin, -1.0)
+        return margin
+
+    def _clearance(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Margin of disc centres (x, y) to the panel, walls and obstacles [m]."""
+        margin = np.full(x.shape, np.inf)
         for ax, ay, dx, dy in self.segments:  # point to segment [a, a + d]
             margin = np.minimum(margin, segment_distance_xy(x, y, ax, ay, dx, dy) - self.infl)
         for cx, cy, r in self.discs:
             margin = np.minimum(margin, np.sqrt((x - cx) ** 2 + (y - cy) ** 2) - r)
-        if self.inside is not None:
-            margin = np.where(self.inside(np.stack([x, y], axis=-1), 0.02), margin, -1.0)
-        return margin.min(axis=1)
+        return margin
 
     def score(self, params: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(score, worst margin, end point) of each candidate: feasible ones rank by margin
@@ -376,6 +401,51 @@ class _ArcScorer:
         length = np.sqrt(np.diff(x, axis=1) ** 2 + np.diff(y, axis=1) ** 2).sum(axis=1)
         s = np.where(worst >= 0.0, 1.0 + 10.0 * np.minimum(worst, 0.08) - 0.1 * length, worst)
         return s, worst, np.column_stack([x[:, -1], y[:, -1]])
+
+
+def _straight_push(scene: Scene, scorer: _ArcScorer) -> np.ndarray | None:
+    """A push along the doorway's axis (canonical frame: the closed panel along +x from the
+    hinge), for a long footprint: at each door angle the base stands where its margin to reach,
+    panel and walls is largest, heading straight through; None if some door angle has no
+    feasible place. How one pushes a door with a long base (and what the arc search, which
+    turns the base with its path, rarely finds)."""
+    side = scene.start_side
+    w = scene.door.width
+    advance = np.linspace(-1.6, 1.6, 97)  # [m] along the axis, toward the goal side
+    heading = -side * 0.5 * math.pi
+    best, best_worst = None, 0.0
+    for off in (0.0, -0.05, 0.05):
+        x = np.full((advance.size, scorer.theta.size), 0.5 * w + off)
+        y = np.broadcast_to(-side * advance[:, None], x.shape)
+        m = scorer.pointwise(x, y, heading)  # (positions, door angles)
+        # behind the panel: on the side its pushed (start-side) face looks at
+        face = side * (-np.sin(scorer.theta) * x + np.cos(scorer.theta) * y)
+        m = np.where(face > 0.0, m, -1.0)
+        pick = _continuous_picks(m)
+        if pick is None:
+            continue
+        worst = float(m[pick, np.arange(m.shape[1])].min())
+        if worst >= 0.0 and (best is None or worst > best_worst):
+            best = np.column_stack([x[0], -side * advance[pick]])
+            best_worst = worst
+    return best
+
+
+def _continuous_picks(m: np.ndarray, wanted: float = 0.03) -> np.ndarray | None:
+    """Row per column of margins ``m`` (positions along a line, door angles): the best place at
+    the first door angle, then at each next angle the place nearest the last one (not going
+    back when it can go on) whose margin is at least ``wanted`` [m] (or half the column's best);
+    None when a column has no place with a positive margin."""
+    if np.any(m.max(axis=0) <= 0.0):
+        return None
+    rows = np.arange(m.shape[0])
+    pick = [int(np.argmax(m[:, 0]))]
+    for k in range(1, m.shape[1]):
+        ok = m[:, k] >= min(wanted, 0.5 * float(m[:, k].max()))
+        ahead = ok & (rows >= pick[-1])
+        cands = rows[ahead] if ahead.any() else rows[ok]
+        pick.append(int(cands[np.argmin(np.abs(cands - pick[-1]))]))
+    return np.array(pick)
 
 
 def _manipulation_arcs(
@@ -401,6 +471,10 @@ def _manipulation_arcs(
     rho_lo, rho_hi = infl, door.handle_distance + robot.r_max
     rng = np.random.default_rng(seed)
     scorer = _ArcScorer(scene, theta, infl, reach_pad, inside)
+    if scene.door_type == "push" and scorer.offsets:
+        straight = _straight_push(scene, scorer)
+        if straight is not None:
+            yield straight
     score = scorer.score
 
     def search(

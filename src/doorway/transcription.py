@@ -50,6 +50,8 @@ N_PHASES = 3  # approach, manipulate, exit
 ARM_FACE_ANGLE = math.radians(70.0)  # [rad] largest angle of the arm to the grasped face's
 # normal (push doors): a shallower arm lays the forearm and fingers on the panel
 ARM_MARGIN = 0.02  # [m] the arm model's clearance to the jambs beyond its link radius
+ARM_HAND_LENGTH = 0.2  # [m] grip point to wrist: the arm segment kept off the jambs ends at the
+# wrist (a handle 6 cm from the panel's edge takes the hand itself past the latch-side jamb)
 
 
 @dataclass(frozen=True)
@@ -329,13 +331,15 @@ def template(structure: Structure) -> Template:
         return ca.vertcat(*terms)
 
     def arm_terms(xp: ca.SX) -> tuple[ca.SX, ca.SX]:
-        """The planar arm model while grasping: (clearance of the segment mount -> handle to the
-        jambs [m^2], its angle to the grasped face's normal, as on * (n.d - cos_max |d|) [m])."""
+        """The planar arm model while grasping: (clearance of the segment mount -> wrist to the
+        jambs [m^2], the angle of mount -> grip point to the grasped face's normal, as
+        on * (n.d - cos_max |d|) [m])."""
         normal = face * ca.vertcat(-ca.sin(xp[3]), ca.cos(xp[3]))
         m, h = body_point(xp, mount), handle_of(xp) + grip_off * normal  # the grip point
-        jambs = [walls[0][1], walls[1][0]]  # the hinge-side and the far jamb
-        gaps = [door_clearance(j, m, h, arm_clear) for j in jambs]
         d = m - h
+        wrist = h + ARM_HAND_LENGTH * d / ca.sqrt(ca.dot(d, d) + 1e-6)
+        jambs = [walls[0][1], walls[1][0]]  # the hinge-side and the far jamb
+        gaps = [door_clearance(j, m, wrist, arm_clear) for j in jambs]
         side = arm_side[0] * (ca.dot(normal, d) - arm_side[1] * ca.sqrt(ca.dot(d, d) + 1e-6))
         return ca.vertcat(*gaps), side
 

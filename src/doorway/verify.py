@@ -45,6 +45,7 @@ HEADING_DEFECT_TOL = 1e-3  # [rad] knot k+1 heading vs theta_base[k] + omega_bas
 DOOR_DEFECT_TOL = 1e-3  # [rad] knot k+1 door angle vs theta_door[k] + omega_door * dt
 SIDE_SLIP_TOL = 0.005  # [m] unicycle chord offset sideways from the interval's mean heading
 BOUNDS_TOL = 1e-3  # [m] allowed excursion of the base centre outside scene.bounds
+ARM_HAND_LENGTH = 0.2  # [m] the arm checked against the jambs ends this far before the grip
 ARM_FACE_MAX_ANGLE_DEG = 75.0  # [deg] push doors: largest angle of the arm (mount -> handle)
 # to the grasped face's normal while the door moves (the planner keeps 70 deg at its knots)
 
@@ -540,8 +541,9 @@ def _door_moving(plan: Plan) -> Array:
 
 
 def check_arm(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> Result:
-    """The planar arm (segment arm mount -> handle, ``arm_radius`` thick) while the door moves:
-    clear of both jambs, and on a push door within ARM_FACE_MAX_ANGLE of the grasped face's
+    """The planar arm (segment arm mount -> grip point, ``arm_radius`` thick) while the door
+    moves: clear of both jambs up to the wrist (ARM_HAND_LENGTH before the grip point), and on a
+    push door within ARM_FACE_MAX_ANGLE of the grasped face's
     normal (on that face's side: a shallower arm lays the forearm on the panel).
 
     worst = smallest jamb clearance [m]; the angle is reported in the detail and metrics.
@@ -562,8 +564,10 @@ def check_arm(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> Result:
     normal = side * np.column_stack([-np.sin(door[sel]), np.cos(door[sel])])  # grasped face
     m = _body_point(robot.arm_mount, x[sel], y[sel], heading[sel])
     h = _handle(scene, door[sel]) + scene.door.handle_offset * normal  # the grip point
+    d = m - h
+    wrist = h + ARM_HAND_LENGTH * d / np.maximum(np.linalg.norm(d, axis=-1, keepdims=True), 1e-12)
     jambs = [geo["hinge"], geo["walls"][1][0]]
-    gaps = np.minimum.reduce([_segment_distance(j, m, h) for j in jambs]) - robot.arm_radius
+    gaps = np.minimum.reduce([_segment_distance(j, m, wrist) for j in jambs]) - robot.arm_radius
     j = _worst_index(gaps, largest=False)
     worst_gap = float(gaps[j])
     ok = worst_gap >= -CLEARANCE_TOL
