@@ -6,6 +6,7 @@ Exit codes: 0 success; 1 planning or verification failed; 2 bad input (scene or 
 from __future__ import annotations
 
 import argparse
+import difflib
 import math
 import os
 import sys
@@ -13,7 +14,7 @@ from importlib import resources
 from pathlib import Path
 
 from . import __version__
-from .exceptions import DoorwayError
+from .exceptions import DoorwayError, SceneError
 from .formulation import FORMULATIONS
 from .plan import Plan, PlanFileError, load_plan, robot_mismatch, save_plan
 from .scene import OBJECTIVES, SOLVERS, Scene, load_scene
@@ -97,6 +98,22 @@ def _refuse_other_robot(path: str, plan: Plan, scene) -> None:
         raise PlanFileError(
             f"{path}: made for another robot ({why}); plan the scene again with this robot"
         )
+
+
+def cmd_robots(args: argparse.Namespace) -> int:
+    from .robots import PRESETS, describe
+
+    names = list(PRESETS)
+    if args.name is not None:
+        if args.name not in PRESETS:
+            hint = difflib.get_close_matches(args.name, names, n=1)
+            extra = f"; did you mean {hint[0]!r}?" if hint else ""
+            raise SceneError(
+                f"robot preset {args.name!r} is unknown{extra} (known: {', '.join(names)})"
+            )
+        names = [args.name]
+    print("\n\n".join(describe(PRESETS[n]) for n in names))
+    return 0
 
 
 def cmd_verify(args: argparse.Namespace) -> int:
@@ -315,6 +332,10 @@ def build_parser() -> argparse.ArgumentParser:
         help="fine-grid sub-steps per interval (default and minimum 10)",
     )
     pv.set_defaults(func=cmd_verify)
+
+    pr = sub.add_parser("robots", help="list the robot presets ([robot] preset = NAME)")
+    pr.add_argument("name", nargs="?", help="show only this preset")
+    pr.set_defaults(func=cmd_robots)
 
     pd = sub.add_parser("demo", help="plan the built-in example scenes, write JSONs and PNGs")
     pd.add_argument(

@@ -211,3 +211,25 @@ def arm_reach(m: Manipulator, handle_height: float) -> tuple[float, float]:
             r, q = r + step, q_next
         bounds.append(r)
     return (bounds[1], bounds[0])
+
+
+def describe(preset: Preset, heights: tuple[float, ...] = (0.865, 0.95, 1.22)) -> str:
+    """Every number of ``preset`` with its source, as ``doorway robots`` prints it."""
+    m = preset.manipulator
+    fp = ", ".join(f"[{x:g}, {y:g}]" for x, y in preset.footprint)
+    reach = "; ".join(f"{h:g} m: [{lo:g}, {hi:g}]" for h in heights for lo, hi in [preset.reach(h)])
+    lines = [
+        f"{preset.name}: {preset.summary}",
+        f"  drive          {preset.drive}",
+        f"  footprint      {fp} m (base frame, x forward, y left)",
+        f"  arm_mount      {preset.arm_mount} m, flange {m.mount_height:g} m above the floor",
+        f"  arm_radius     {preset.arm_radius:g} m",
+        f"  reach          by handle height {reach} m",
+        f"  max_speed      {preset.max_speed:g} m/s",
+        f"  max_turn_rate  {preset.max_turn_rate:g} rad/s",
+        f"  max_door_rate  {preset.max_door_rate:g} rad/s",
+        f"  safety_margin  {preset.safety_margin:g} m",
+        "  sources:",
+        *(f"    {k}: {v}" for k, v in preset.sources.items()),
+    ]
+    return "\n".join(lines)
