@@ -146,3 +146,49 @@ def test_paper_formulation_is_the_papers_nlp_and_is_judged_by_the_verifier(examp
     assert result.status == "failed"
     assert "did not converge" in result.message
     assert result.verification is not None and not result.verification["ok"]
+
+
+@pytest.fixture(scope="module")
+def husky_plans(examples_dir):
+    out = {}
+    for name in ("husky-push", "husky-push-right"):
+        scene = load_scene(examples_dir / "husky" / f"{name}.toml")
+        out[name] = scene, plan(scene)
+    return out
+
+
+def test_husky_preset_pushes_through_a_standard_door(husky_plans):
+    # a Husky A200 (990 x 670 mm) through a 36 in (0.915 m) door: its bounding disc (0.6 m
+    # radius) could not pass; the footprint and the arm model can, both hinge sides
+    for name, (scene, result) in husky_plans.items():
+        assert scene.door.width == pytest.approx(0.915)
+        assert scene.robot.shape.circumradius + scene.robot.safety_margin > scene.door.width / 2
+        assert result.status == "solved", (name, result.message)
+        report = verify(scene, result)
+        assert report.ok
+        assert report.check("arm").ok and report.metrics["max_arm_face_angle_deg"] <= 75.0
+        assert result.robot == scene.robot.to_dict()
+
+
+def test_husky_hinge_sides_are_mirror_images(husky_plans):
+    _, left = husky_plans["husky-push"]
+    _, right = husky_plans["husky-push-right"]
+    np.testing.assert_allclose(right.x, left.x, atol=5e-3)
+    np.testing.assert_allclose(right.y, -left.y, atol=5e-3)
+    np.testing.assert_allclose(right.theta_base, -left.theta_base, atol=5e-3)
+
+
+def test_covering_discs_of_a_disc_robot_give_the_old_nlp(examples_dir):
+    # a disc base without an arm model keeps one covering disc at the centre and no arm rows
+    from doorway.formulation import ROBUST
+    from doorway.transcription import structure_of, template
+
+    scene = load_scene(examples_dir / "push-left.toml")
+    st = structure_of(scene, ROBUST)
+    assert st.cover == 1 and not st.arm
+    names = set(template(st).g_names)
+    assert "arm_clearance" not in names and "arm_side" not in names
+    assert scene.robot.shape.cover.centers == ((0.0, 0.0),)
+    assert scene.robot.clearance_radius == pytest.approx(
+        scene.robot.radius + scene.robot.safety_margin
+    )
