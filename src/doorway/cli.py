@@ -13,6 +13,7 @@ from importlib import resources
 from pathlib import Path
 
 from . import __version__
+from . import toolchain_cli as toolchain
 from .exceptions import DoorwayError
 from .formulation import FORMULATIONS
 from .plan import Plan, PlanFileError, load_plan, save_plan
@@ -74,6 +75,21 @@ def _plan_one(
 def cmd_plan(args: argparse.Namespace) -> int:
     scene = load_scene(args.scene)
     result = _plan_one(scene, args.output, args.plot, args.formulation, args.solver, args.verbose)
+    # ---- toolchain (issue 13): --animate GIF, --json result ----
+    written = toolchain.animate(args, scene, result)
+    toolchain.report(
+        args,
+        {
+            "scene": scene.name,
+            "status": result.status,
+            "message": result.message,
+            "solve_time_s": result.solve_time_s,
+            "duration_s": result.duration,
+            "verification": result.verification,
+            "files": toolchain.files(written),
+        },
+    )
+    # ---- end toolchain ----
     if result.status != "solved":
         print(f"doorway plan: FAILED: {result.message}", file=sys.stderr)
         if args.output:
@@ -224,6 +240,14 @@ def cmd_simulate(args: argparse.Namespace) -> int:
             if ahead > 0:
                 _time.sleep(ahead)
 
+    # ---- toolchain (issue 13): record the run (replay.json, --mcap), show progress ----
+    from .export.replay import SimRecorder
+
+    toolchain.check_simulate_options(args)
+    recorder = SimRecorder()
+    progress = toolchain.progress_printer(plan.duration + settings.settle_time, args.quiet)
+    callback = toolchain.chain(callback, recorder, progress)
+    # ---- end toolchain ----
     video = None
     if not args.no_video and args.output is not None and not args.viewer:
         video = args.output / "video.mp4"
@@ -252,6 +276,12 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     if args.output is not None:
         for path in write_outputs(result, scene, args.output):
             print(f"  wrote {path}")
+    # ---- toolchain (issue 13) ----
+    extras = toolchain.write_simulate_extras(args, scene, plan, result, recorder)
+    for path in extras:
+        print(f"  wrote {path}")
+    toolchain.report(args, {"metrics": m, "files": toolchain.files(extras)} if args.json else {})
+    # ---- end toolchain ----
     if not m["success"]:
         reasons = []
         if not m["door_opened"]:
@@ -292,6 +322,8 @@ def build_parser() -> argparse.ArgumentParser:
         help="NLP backend (default auto: Fatrop, IPOPT as the fallback)",
     )
     pp.add_argument("-v", "--verbose", action="store_true", help="show the solver's log")
+    toolchain.add_plan_options(pp)  # issue 13: --animate, --frames
+    toolchain.add_output_options(pp)  # issue 13: --quiet, --json
     pp.set_defaults(func=cmd_plan)
 
     pv = sub.add_parser("verify", help="check a plan against its scene; exit 0 only if it holds")
@@ -370,7 +402,13 @@ def build_parser() -> argparse.ArgumentParser:
     ps.add_argument(
         "--noise", type=float, default=0.0, help="localisation noise std [m and rad] (default 0)"
     )
+    toolchain.add_simulate_options(ps)  # issue 13: --mcap, --export-world, --quiet, --json
     ps.set_defaults(func=cmd_simulate)
+    # ---- toolchain (issue 13): export, robots, view ----
+    toolchain.add_export_parser(sub)
+    toolchain.add_robots_parser(sub)
+    toolchain.add_view_parser(sub)
+    # ---- end toolchain ----
     return p
 
 
@@ -424,7 +462,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
-        return int(args.func(args))
+        with toolchain.output_mode(args):  # issue 13: --quiet, --json
+            return int(args.func(args))
     except DoorwayError as exc:
         print(f"doorway {args.command}: error: {exc}", file=sys.stderr)
         return exc.exit_code

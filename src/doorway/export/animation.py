@@ -62,8 +62,14 @@ def animate_replay(
         ax.plot([a[0], b[0]], [a[1], b[1]], color="0.15", lw=3, solid_capstyle="butt")
     for o in scene.obstacles:
         ax.add_patch(Circle(o.center, o.radius, color="0.55"))
-    ax.plot(replay.plan_path[:, 1], replay.plan_path[:, 2], "--", color="#d95f02", lw=1,
-            label="planned base path")  # fmt: skip
+    ax.plot(
+        replay.plan_path[:, 1],
+        replay.plan_path[:, 2],
+        "--",
+        color="#d95f02",
+        lw=1,
+        label="planned base path",
+    )
     ax.plot(scene.goal.x, scene.goal.y, "k*", ms=10)
     (ax.set_xlim(*_view(scene, replay)[0]), ax.set_ylim(*_view(scene, replay)[1]))
     ax.set_aspect("equal")
@@ -112,6 +118,12 @@ def animate_replay(
         images.append(Image.fromarray(rgba[..., :3]).quantize(colors=64))
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    images[0].save(path, save_all=True, append_images=images[1:], duration=round(1000 / fps),
-                   loop=0, optimize=True)  # fmt: skip
+    images[0].save(
+        path,
+        save_all=True,
+        append_images=images[1:],
+        duration=round(1000 / fps),
+        loop=0,
+        optimize=True,
+    )
     return path

@@ -108,7 +108,8 @@ def base_transform(x: float, y: float, theta: float) -> Transform:
 
 def hinge_transform(scene: Scene) -> Transform:
     hx, hy = scene.door.hinge
-    return Transform(MAP_FRAME, HINGE_FRAME, np.array([hx, hy, 0.0]), rot_z(scene.door.closed_angle))
+    yaw = scene.door.closed_angle
+    return Transform(MAP_FRAME, HINGE_FRAME, np.array([hx, hy, 0.0]), rot_z(yaw))
 
 
 def panel_transform(scene: Scene, door_angle: float) -> Transform:

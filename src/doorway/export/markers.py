@@ -1,4 +1,4 @@
-"""Markers: the scene as ``visualization_msgs/Marker`` dicts (walls, door, obstacles, robot outline).
+"""Markers: the scene as ``visualization_msgs/Marker`` dicts (walls, door, obstacles, footprint).
 
 :func:`footprint_outline` is the one place that says what the base's footprint is; the MCAP
 markers, the GIF and the HTML replay all draw it from there.
@@ -26,7 +26,8 @@ def footprint_outline(scene: Scene, robot: Manipulator = HUSKY_UR10) -> np.ndarr
     b = robot.base_box()
     hx, hy = b.half_size[0], b.half_size[1]
     cx, cy = b.center[0], b.center[1]
-    return np.array([[cx + hx, cy + hy], [cx - hx, cy + hy], [cx - hx, cy - hy], [cx + hx, cy - hy]])
+    corners = [(1, 1), (-1, 1), (-1, -1), (1, -1)]
+    return np.array([[cx + sx * hx, cy + sy * hy] for sx, sy in corners])
 
 
 def _colour(r: float, g: float, b: float, a: float = 1.0) -> dict[str, float]:
@@ -40,12 +41,14 @@ def _marker(ns: str, mid: int, kind: int, frame: str, **kw: Any) -> dict[str, An
         "id": mid,
         "type": kind,
         "action": ADD,
-        "pose": {"position": {"x": 0.0, "y": 0.0, "z": 0.0},
-                 "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}},
+        "pose": {
+            "position": {"x": 0.0, "y": 0.0, "z": 0.0},
+            "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0},
+        },
         "scale": {"x": 1.0, "y": 1.0, "z": 1.0},
         "color": _colour(1, 1, 1),
         "frame_locked": frame != fr.MAP_FRAME,
-    }  # fmt: skip
+    }
     m.update(kw)
     return m
 
@@ -65,7 +68,7 @@ def _points(xy: np.ndarray, z: float, close: bool = True) -> list[dict[str, floa
 def scene_markers(
     scene: Scene, robot: Manipulator = HUSKY_UR10, world: WorldSettings | None = None
 ) -> list[dict[str, Any]]:
-    """Walls, door panel and handle (on the moving panel frame), obstacles, start, goal, footprint."""
+    """Walls, door panel and handle (on the panel frame), obstacles, start, goal, footprint."""
     w = world or WorldSettings()
     out = []
     for i, (a, b) in enumerate(scene.wall_segments):
@@ -73,34 +76,76 @@ def scene_markers(
         yaw = math.atan2(b[1] - a[1], b[0] - a[0])
         pose = _pose((a[0] + b[0]) / 2, (a[1] + b[1]) / 2, w.wall_height / 2, yaw)
         scale = {"x": length, "y": w.wall_thickness, "z": w.wall_height}
-        out.append(_marker("walls", i, CUBE, fr.MAP_FRAME, pose=pose, scale=scale,
-                           color=_colour(0.82, 0.8, 0.76)))  # fmt: skip
+        out.append(
+            _marker(
+                "walls",
+                i,
+                CUBE,
+                fr.MAP_FRAME,
+                pose=pose,
+                scale=scale,
+                color=_colour(0.82, 0.8, 0.76),
+            )
+        )
     door = scene.door
-    out.append(_marker(
-        "door", 0, CUBE, fr.PANEL_FRAME, pose=_pose(door.width / 2, 0.0, w.door_height / 2 + 0.01),
-        scale={"x": door.width - 0.02, "y": w.door_thickness, "z": w.door_height},
-        color=_colour(0.62, 0.44, 0.27),
-    ))  # fmt: skip
-    out.append(_marker(
-        "door", 1, CYLINDER, fr.PANEL_FRAME,
-        pose=_pose(door.handle_distance, 0.0, w.handle_height),
-        scale={"x": 0.03, "y": 2 * w.handle_offset + 0.03, "z": 0.12},
-        color=_colour(0.8, 0.8, 0.85),
-    ))  # fmt: skip
+    out.append(
+        _marker(
+            "door",
+            0,
+            CUBE,
+            fr.PANEL_FRAME,
+            pose=_pose(door.width / 2, 0.0, w.door_height / 2 + 0.01),
+            scale={"x": door.width - 0.02, "y": w.door_thickness, "z": w.door_height},
+            color=_colour(0.62, 0.44, 0.27),
+        )
+    )
+    out.append(
+        _marker(
+            "door",
+            1,
+            CYLINDER,
+            fr.PANEL_FRAME,
+            pose=_pose(door.handle_distance, 0.0, w.handle_height),
+            scale={"x": 0.03, "y": 2 * w.handle_offset + 0.03, "z": 0.12},
+            color=_colour(0.8, 0.8, 0.85),
+        )
+    )
     for i, o in enumerate(scene.obstacles):
-        out.append(_marker(
-            "obstacles", i, CYLINDER, fr.MAP_FRAME,
-            pose=_pose(o.center[0], o.center[1], w.obstacle_height / 2),
-            scale={"x": 2 * o.radius, "y": 2 * o.radius, "z": w.obstacle_height},
-            color=_colour(0.55, 0.3, 0.3),
-        ))  # fmt: skip
-    for i, (p, col) in enumerate(((scene.start, _colour(0.2, 0.6, 1)), (scene.goal, _colour(0, 0.7, 0.2)))):  # fmt: skip
-        out.append(_marker("poses", i, ARROW, fr.MAP_FRAME, pose=_pose(p.x, p.y, 0.02, p.heading),
-                           scale={"x": 0.5, "y": 0.06, "z": 0.06}, color=col))  # fmt: skip
-    out.append(_marker(
-        "footprint", 0, LINE_STRIP, BASE_FRAME, scale={"x": 0.02, "y": 0.0, "z": 0.0},
-        points=_points(footprint_outline(scene, robot), 0.01), color=_colour(0.9, 0.6, 0.0),
-    ))  # fmt: skip
+        out.append(
+            _marker(
+                "obstacles",
+                i,
+                CYLINDER,
+                fr.MAP_FRAME,
+                pose=_pose(o.center[0], o.center[1], w.obstacle_height / 2),
+                scale={"x": 2 * o.radius, "y": 2 * o.radius, "z": w.obstacle_height},
+                color=_colour(0.55, 0.3, 0.3),
+            )
+        )
+    poses = ((scene.start, _colour(0.2, 0.6, 1)), (scene.goal, _colour(0, 0.7, 0.2)))
+    for i, (p, col) in enumerate(poses):
+        out.append(
+            _marker(
+                "poses",
+                i,
+                ARROW,
+                fr.MAP_FRAME,
+                pose=_pose(p.x, p.y, 0.02, p.heading),
+                scale={"x": 0.5, "y": 0.06, "z": 0.06},
+                color=col,
+            )
+        )
+    out.append(
+        _marker(
+            "footprint",
+            0,
+            LINE_STRIP,
+            BASE_FRAME,
+            scale={"x": 0.02, "y": 0.0, "z": 0.0},
+            points=_points(footprint_outline(scene, robot), 0.01),
+            color=_colour(0.9, 0.6, 0.0),
+        )
+    )
     return out
 
 
@@ -115,6 +160,15 @@ def state_markers(scene: Scene, t_s: float, grasped: bool, first: bool) -> list[
             continue
         a = np.linspace(0.0, 2 * math.pi, 65)[:-1]
         ring = np.column_stack([r * np.cos(a), r * np.sin(a)])
-        out.append(_marker("reach", i, LINE_STRIP, BASE_FRAME, scale={"x": 0.015, "y": 0, "z": 0},
-                           points=_points(ring, 0.02), color=_colour(0.2, 0.7, 0.3, 0.8)))  # fmt: skip
+        out.append(
+            _marker(
+                "reach",
+                i,
+                LINE_STRIP,
+                BASE_FRAME,
+                scale={"x": 0.015, "y": 0, "z": 0},
+                points=_points(ring, 0.02),
+                color=_colour(0.2, 0.7, 0.3, 0.8),
+            )
+        )
     return out

@@ -122,25 +122,36 @@ def dynamic_transforms(
 
 def _plan_messages(scene: Scene, replay: Replay) -> Iterator[tuple[float, str, dict]]:
     path = replay.plan_path
-    yield 0.0, "/plan/path", {
-        "header": _header(0.0, fr.MAP_FRAME),
-        "poses": [
-            {"header": _header(float(t), fr.MAP_FRAME), "pose": _pose(float(x), float(y), float(h))}
-            for t, x, y, h in path
-        ],
-    }
+    yield (
+        0.0,
+        "/plan/path",
+        {
+            "header": _header(0.0, fr.MAP_FRAME),
+            "poses": [
+                {
+                    "header": _header(float(t), fr.MAP_FRAME),
+                    "pose": _pose(float(x), float(y), float(h)),
+                }
+                for t, x, y, h in path
+            ],
+        },
+    )
     closed = scene.door.closed_angle
-    yield 0.0, "/plan/trajectory", {
-        "header": _header(0.0, fr.MAP_FRAME),
-        "joint_names": ["base_x", "base_y", "base_yaw", fr.HINGE_JOINT],
-        "points": [
-            {
-                "positions": [float(x), float(y), float(h), float(d - closed)],
-                "time_from_start": {"sec": int(t // 1), "nanosec": int(round((t % 1) * 1e9))},
-            }
-            for (t, x, y, h), d in zip(path, replay.plan_door, strict=True)
-        ],
-    }
+    yield (
+        0.0,
+        "/plan/trajectory",
+        {
+            "header": _header(0.0, fr.MAP_FRAME),
+            "joint_names": ["base_x", "base_y", "base_yaw", fr.HINGE_JOINT],
+            "points": [
+                {
+                    "positions": [float(x), float(y), float(h), float(d - closed)],
+                    "time_from_start": {"sec": int(t // 1), "nanosec": round((t % 1) * 1e9)},
+                }
+                for (t, x, y, h), d in zip(path, replay.plan_door, strict=True)
+            ],
+        },
+    )
 
 
 def _contact_messages(replay: Replay) -> Iterator[tuple[float, str, dict]]:
@@ -168,12 +179,22 @@ def messages(
     closed = scene.door.closed_angle
     for k, t in enumerate(replay.t):
         t = float(t)
-        out.append((t, "/tf", {"transforms": [_tf(t, x) for x in dynamic_transforms(scene, replay, k, robot)]}))  # fmt: skip
-        out.append((t, "/joint_states", {
-            "header": _header(t, ""),
-            "name": names,
-            "position": [*(float(q) for q in replay.arm[k]), float(replay.door[k]) - closed],
-        }))  # fmt: skip
+        moving = dynamic_transforms(scene, replay, k, robot)
+        out.append((t, "/tf", {"transforms": [_tf(t, x) for x in moving]}))
+        out.append(
+            (
+                t,
+                "/joint_states",
+                {
+                    "header": _header(t, ""),
+                    "name": names,
+                    "position": [
+                        *(float(q) for q in replay.arm[k]),
+                        float(replay.door[k]) - closed,
+                    ],
+                },
+            )
+        )
         grasped = bool(replay.grasped[k])
         if grasped != was_grasped:
             out.append((t, "/scene/markers", {"markers": state_markers(scene, t, grasped, k == 0)}))

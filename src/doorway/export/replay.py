@@ -187,7 +187,7 @@ def replay_from_plan(plan: Plan, rate_hz: float = 20.0) -> Replay:
         raise DoorwayError(f"replay rate {rate_hz:g} Hz must be in [1, 1000]")
     ref = Reference(plan)
     t0, t1 = float(plan.t[0]), float(plan.t[-1])
-    n = max(2, int(math.ceil((t1 - t0) * rate_hz)) + 1)
+    n = max(2, math.ceil((t1 - t0) * rate_hz) + 1)
     t = np.linspace(t0, t1, n)
     points = [ref.at(float(ti)) for ti in t]
     base = np.array([(p.x, p.y, p.theta) for p in points])

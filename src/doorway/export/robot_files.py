@@ -125,7 +125,7 @@ def robot_mjcf_file(m: Manipulator = HUSKY_UR10) -> str:
 
 
 def export_robot(directory: str | Path, manipulator: Manipulator = HUSKY_UR10) -> list[Path]:
-    """Write ``husky_ur10.urdf`` (with geometry) and ``husky_ur10.xml`` (MJCF) into ``directory``."""
+    """Write ``husky_ur10.urdf`` (with geometry) and ``husky_ur10.xml`` (MJCF) to ``directory``."""
     out = Path(directory)
     out.mkdir(parents=True, exist_ok=True)
     urdf = out / "husky_ur10.urdf"
@@ -146,9 +146,15 @@ def scene_mjcf(scene: Scene, settings=None, manipulator: Manipulator = HUSKY_UR1
 
     xml = world_mjcf(scene, settings, manipulator)
     s = scene.start
-    q = quaternion_xyzw(np.array([[math.cos(s.heading), -math.sin(s.heading), 0.0],
-                                  [math.sin(s.heading), math.cos(s.heading), 0.0],
-                                  [0.0, 0.0, 1.0]]))  # fmt: skip
+    q = quaternion_xyzw(
+        np.array(
+            [
+                [math.cos(s.heading), -math.sin(s.heading), 0.0],
+                [math.sin(s.heading), math.cos(s.heading), 0.0],
+                [0.0, 0.0, 1.0],
+            ]
+        )
+    )
     old = f'<body name="{BASE_FRAME}" pos="0 0 0">'
     new = (
         f'<body name="{BASE_FRAME}" pos="{_fmt((s.x, s.y, 0.0))}" '
