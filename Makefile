@@ -3,11 +3,11 @@ PYTHON ?= python3
 VENV   ?= .venv
 BIN    := $(VENV)/bin
 
-.PHONY: demo test lint clean
+.PHONY: demo test test-slow lint clean
 
 $(BIN)/doorway: pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e '.[dev,sim]'
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e '.[dev,sim,ros,view]'
 	touch $(BIN)/doorway
 
 demo: $(BIN)/doorway
@@ -19,6 +19,10 @@ test: $(BIN)/doorway
 	$(BIN)/ruff check src tests benchmarks
 	$(BIN)/ruff format --check src tests benchmarks
 	MPLBACKEND=Agg $(BIN)/python -m pytest -q
+
+# the headless-browser check of the HTML replay (needs Debian's chromium)
+test-slow: $(BIN)/doorway
+	MPLBACKEND=Agg $(BIN)/python -m pytest -q -m slow
 
 lint: $(BIN)/doorway
 	$(BIN)/ruff check src tests benchmarks
