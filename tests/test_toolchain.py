@@ -311,3 +311,32 @@ def test_the_core_works_without_the_ros_extra(husky_plan, tmp_path, monkeypatch)
         monkeypatch.setitem(__import__("sys").modules, name, None)
     with pytest.raises(DoorwayError, match=r"doorway\[ros\]"):
         write_mcap(tmp_path / "x.mcap", scene, replay_from_plan(plan))
+
+
+def test_live_viewer_serves_the_viser_client_on_loopback(sim_run):
+    pytest.importorskip("viser")
+    import socket
+    import threading
+    import time
+    import urllib.request
+
+    from doorway.export.viewer import serve
+    from doorway.toolchain_cli import load_view_source
+
+    scene, replay = load_view_source(sim_run[0], None)
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    thread = threading.Thread(target=serve, args=(scene, replay, port, 6.0))
+    thread.start()
+    body = b""
+    try:
+        for _ in range(40):
+            try:
+                body = urllib.request.urlopen(f"http://127.0.0.1:{port}/", timeout=2).read()
+                break
+            except OSError:
+                time.sleep(0.25)
+    finally:
+        thread.join(timeout=30)
+    assert b"<html" in body.lower() and b"viser" in body.lower()
