@@ -327,7 +327,7 @@ def test_live_viewer_serves_the_viser_client_on_loopback(sim_run):
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
-    thread = threading.Thread(target=serve, args=(scene, replay, port, 6.0))
+    thread = threading.Thread(target=serve, args=(scene, replay, port, 3.0))
     thread.start()
     body = b""
     try:
