@@ -106,7 +106,10 @@ def files(paths: list[Path]) -> list[dict[str, Any]]:
 def report(args: argparse.Namespace, result: dict[str, Any]) -> None:
     """The command's result: ``--json`` one object on stdout, else a line per file written."""
     if getattr(args, "json", False):
-        print(json.dumps(result, sort_keys=True), file=args.stdout, flush=True)
+        from .export.replay import jsonable
+
+        text = json.dumps(jsonable(result), sort_keys=True, allow_nan=False)
+        print(text, file=args.stdout, flush=True)
         return
     if getattr(args, "quiet", False):
         return

@@ -126,7 +126,7 @@ def planned_contacts(plan: Plan) -> list[dict[str, Any]]:
         for c in given:
             d = dict(c) if isinstance(c, dict) else dict(vars(c))
             d.setdefault("source", "plan")
-            out.append(_jsonable(d))
+            out.append(jsonable(d))
         return out
     moving = np.abs(plan.controls["omega_door"]) > DOOR_RATE_TOL
     out = []
@@ -150,13 +150,16 @@ def planned_contacts(plan: Plan) -> list[dict[str, Any]]:
     return out
 
 
-def _jsonable(v: Any) -> Any:
+def jsonable(v: Any) -> Any:
+    """``v`` with numpy values as Python ones and non-finite floats as None (strict JSON)."""
     if isinstance(v, dict):
-        return {str(k): _jsonable(x) for k, x in v.items()}
+        return {str(k): jsonable(x) for k, x in v.items()}
     if isinstance(v, list | tuple | np.ndarray):
-        return [_jsonable(x) for x in v]
+        return [jsonable(x) for x in v]
     if isinstance(v, np.generic):
-        return v.item()
+        v = v.item()
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
     return v
 
 
@@ -274,6 +277,6 @@ class SimRecorder:
                 "executed": executed,
                 "forbidden": forbidden,
             },
-            metrics=_jsonable(metrics),
+            metrics=jsonable(metrics),
             scene_file=scene_file,
         )
