@@ -289,6 +289,15 @@ def test_html_replay_is_self_contained_and_holds_every_frame(sim_run):
     assert math.hypot(end[3] - start[3], end[7] - start[7]) > 3.0  # the base drove through
 
 
+def test_view_of_a_scene_and_a_plan_writes_the_plan_replay(husky_plan, tmp_path):
+    _, plan, plan_file = husky_plan
+    out = tmp_path / "plan.html"
+    assert main(["view", str(HUSKY / "husky-push.toml"), str(plan_file), "--export", str(out)]) == 0
+    data = json.loads(out.read_text().split('type="application/json">', 1)[1].split("</script>")[0])
+    assert data["source"] == "plan" and data["t"][-1] == pytest.approx(plan.duration)
+    assert data["contacts"]["planned"] == planned_contacts(plan)
+
+
 def test_bad_toolchain_input_exits_2_naming_the_option(husky_plan, tmp_path, capsys):
     plan_file = husky_plan[2]
     assert main(["export", str(plan_file), "--mcap", str(tmp_path / "a.mcap"), "--rate", "0"]) == 2

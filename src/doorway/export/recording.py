@@ -231,10 +231,9 @@ def write_mcap(
                 text, _ = store.generate_msgdef(msgtype, ros_version=2)
                 schemas[msgtype] = writer.register_schema(msgtype, "ros2msg", text.encode())
                 encoders[msgtype] = serialize_dynamic(msgtype, text)[msgtype]
-            qos = _LATCHED_QOS if topic in LATCHED else ""
-            cid = writer.register_channel(
-                topic, "cdr", schemas[msgtype], metadata={"offered_qos_profiles": qos}
-            )
+            # rosbag2 reads the publisher's QoS from this key; the others get its defaults
+            meta = {"offered_qos_profiles": _LATCHED_QOS} if topic in LATCHED else {}
+            cid = writer.register_channel(topic, "cdr", schemas[msgtype], metadata=meta)
             channels[topic] = (cid, encoders[msgtype])
         sequence: dict[str, int] = {}
         for t, topic, msg in messages(scene, replay, robot):
