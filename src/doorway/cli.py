@@ -257,6 +257,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         flush=True,
     )
     result = simulate(scene, plan, settings, video=video, callback=callback)
+    toolchain.finish_progress(progress)  # issue 13
     if viewer is not None:
         viewer.close()
     m = result.metrics

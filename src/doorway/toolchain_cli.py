@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
+import math
 import os
 import sys
 from collections.abc import Callable, Iterator
@@ -135,25 +136,41 @@ def add_simulate_options(ps: argparse.ArgumentParser) -> None:
     add_output_options(ps)
 
 
-def progress_printer(total_s: float, quiet: bool) -> Callable[[float, Any], None] | None:
-    """A simulate callback that shows the simulated time on stderr (as ``bench`` does)."""
-    if quiet:
-        return None
-    tty = sys.stderr.isatty()
-    step = 5.0 if not tty else 0.5  # [s] of simulated time between lines
-    state = {"next": 0.0}
+class _Progress:
+    """A simulate callback that shows the simulated time on stderr (as ``bench`` does): a bar
+    redrawn in place on a terminal, a line every 5 s of simulated time otherwise."""
 
-    def show(t: float, world: Any) -> None:
-        if t + 1e-9 < state["next"]:
+    def __init__(self, total_s: float) -> None:
+        self.total = max(total_s, 1e-3)
+        self.tty = sys.stderr.isatty()
+        self.step = 0.5 if self.tty else 5.0  # [s] of simulated time between updates
+        self.next = 0.0
+        self.shown = False
+
+    def __call__(self, t: float, world: Any) -> None:
+        if t + 1e-9 < self.next:
             return
-        state["next"] = t + step
-        done = min(1.0, t / total_s)
-        bar = "#" * int(30 * done)
-        line = f"simulate [{bar:<30}] t = {t:5.1f} s of {total_s:.1f} s, door "
-        line += f"{world.data.qpos[world.door_qpos] * 57.29578:+.0f} deg"
-        print(("\r" if tty else "") + line, end="" if tty else "\n", file=sys.stderr, flush=True)
+        self.next = t + self.step
+        bar = "#" * int(30 * min(1.0, t / self.total))
+        door = math.degrees(world.door_angle() - world.scene.door.closed_angle)
+        line = f"simulate [{bar:<30}] t = {t:5.1f} s of {self.total:.1f} s, door {door:+.0f} deg"
+        end = "" if self.tty else "\n"
+        print(("\r" if self.tty else "") + line, end=end, file=sys.stderr, flush=True)
+        self.shown = True
 
-    return show
+    def finish(self) -> None:
+        if self.tty and self.shown:
+            print(file=sys.stderr, flush=True)
+
+
+def progress_printer(total_s: float, quiet: bool) -> _Progress | None:
+    """The progress callback of ``doorway simulate`` (None with ``--quiet``)."""
+    return None if quiet else _Progress(total_s)
+
+
+def finish_progress(progress: _Progress | None) -> None:
+    if progress is not None:
+        progress.finish()
 
 
 def chain(*callbacks: Callable[[float, Any], None] | None) -> Callable[[float, Any], None] | None:
