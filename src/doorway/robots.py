@@ -155,7 +155,7 @@ def _solve(m: Manipulator, q: np.ndarray, target: np.ndarray, R_t: np.ndarray) -
     """Damped least-squares IK (numerical Jacobian) on position and orientation from ``q``."""
     for _ in range(60):
         p, R, _ = grip_pose(m, q)
-        err = np.concatenate([target - p, 0.5 * _vee(R_t @ R.T - R @ R_t.T)])
+        err = np.concatenate([target - p, _rotation_error(R_t, R)])
         if np.linalg.norm(err) < 1e-7:
             break
         J = np.zeros((6, 6))
@@ -163,7 +163,7 @@ def _solve(m: Manipulator, q: np.ndarray, target: np.ndarray, R_t: np.ndarray) -
             dq = np.zeros(6)
             dq[j] = 1e-6
             p2, R2, _ = grip_pose(m, q + dq)
-            e2 = np.concatenate([target - p2, 0.5 * _vee(R_t @ R2.T - R2 @ R_t.T)])
+            e2 = np.concatenate([target - p2, _rotation_error(R_t, R2)])
             J[:, j] = (err - e2) / 1e-6
         q = q + J.T @ np.linalg.solve(J @ J.T + 1e-6 * np.eye(6), err)
     return q
@@ -171,6 +171,25 @@ def _solve(m: Manipulator, q: np.ndarray, target: np.ndarray, R_t: np.ndarray) -
 
 def _vee(S: np.ndarray) -> np.ndarray:
     return np.array([S[2, 1], S[0, 2], S[1, 0]])
+
+
+def _rotation_error(R_t: np.ndarray, R: np.ndarray) -> np.ndarray:
+    """Rotation vector [rad] (axis times angle) that turns ``R`` into ``R_t``: log of R_t R^T.
+
+    (Not the skew part vee(R_t R^T - R R_t^T) / 2 = sin(angle) axis, which is zero again at
+    180 degrees: an IK driven by it settles with the gripper turned half a turn.)
+    """
+    E = R_t @ R.T
+    cos = float(np.clip((np.trace(E) - 1.0) / 2.0, -1.0, 1.0))
+    angle = math.acos(cos)
+    skew = 0.5 * _vee(E - E.T)  # sin(angle) * axis
+    if angle < 1e-6:
+        return skew
+    if math.pi - angle < 1e-6:  # half a turn: the axis from E + I = 2 axis axis^T
+        B = 0.5 * (E + np.eye(3))
+        axis = B[:, int(np.argmax(np.diag(B)))]
+        return angle * axis / np.linalg.norm(axis)
+    return angle / math.sin(angle) * skew
 
 
 @lru_cache(maxsize=32)
@@ -192,7 +211,7 @@ def arm_reach(m: Manipulator, handle_height: float) -> tuple[float, float]:
         p, R, wrist = grip_pose(m, q)
         good = (
             np.linalg.norm(p - target) < 1e-3
-            and np.linalg.norm(_vee(R_t @ R.T - R @ R_t.T)) < 2e-2
+            and np.linalg.norm(_rotation_error(R_t, R)) < 2e-2
             and abs(math.sin(q[2])) >= math.sin(ELBOW_MARGIN)
             and math.hypot(wrist[0] - mx, wrist[1] - my) >= WRIST_CLEARANCE
         )
