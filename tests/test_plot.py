@@ -164,3 +164,64 @@ def test_base_path_between_knots_follows_the_constant_control_arc(drive: str) ->
     np.testing.assert_allclose(radius, np.hypot(*centre), atol=1e-12)
     np.testing.assert_allclose(fine.theta_base, omega * fine.t, atol=1e-12)
     np.testing.assert_allclose(fine.x[::7], x, atol=1e-12)
+
+
+def _footprint_robot(scene: Scene) -> Scene:
+    """push-left with a 0.5 x 0.36 m footprint, the arm mount ahead of the centre, an arm model."""
+    robot = replace(
+        scene.robot,
+        radius=None,
+        footprint=((0.25, 0.18), (-0.25, 0.18), (-0.25, -0.18), (0.25, -0.18)),
+        arm_mount=(0.1, 0.0),
+        arm_radius=0.05,
+    )
+    return replace(scene, robot=robot)
+
+
+@pytest.mark.parametrize("door_moves", [True, False], ids=["door-moves", "door-still"])
+def test_drawn_footprints_are_the_polygon_at_the_plans_poses(scene: Scene, door_moves: bool):
+    from doorway.plot import N_BASE_SNAPSHOTS, N_REACH_SNAPSHOTS, _figure
+
+    scene = _footprint_robot(scene)
+    plan = synthetic_plan(scene, door_moves=door_moves)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        fig = _figure(scene, plan, title=None, substeps=10)
+    ax = fig.axes[0]
+    fine = _resample(plan, 10)
+    shape = scene.robot.shape
+    at_poses = [
+        shape.world_vertices(x, y, th)
+        for x, y, th in zip(fine.x, fine.y, fine.theta_base, strict=True)
+    ]
+    drawn = [p for p in ax.patches if p.get_gid() == "footprint"]
+    assert len(drawn) == N_BASE_SNAPSHOTS
+    used = []
+    for patch in drawn:
+        xy = patch.get_xy()
+        xy = xy[:-1] if np.allclose(xy[0], xy[-1]) else xy  # closed: first vertex repeated
+        errors = [np.max(np.abs(xy - v)) for v in at_poses]
+        j = int(np.argmin(errors))
+        assert errors[j] < 1e-9, "a drawn footprint is not the polygon at a pose of the plan"
+        used.append(j)
+    assert used[0] == 0 and used[-1] == len(fine.t) - 1  # the start and the final pose
+    assert len(set(used)) == len(used)
+    # the planar arm: a band of the link's width from the arm mount, only while the door moves
+    arms = [p for p in ax.patches if p.get_gid() == "arm"]
+    assert len(arms) == (N_REACH_SNAPSHOTS if door_moves else 0)
+    for band in arms:
+        corners = band.get_xy()[:4]
+        assert np.linalg.norm(corners[0] - corners[3]) == pytest.approx(0.1)  # 2 * arm_radius
+        mount = 0.5 * (corners[0] + corners[3])
+        # the band starts at the arm mount of some knot of the plan
+        c, s = np.cos(plan.theta_base), np.sin(plan.theta_base)
+        mounts = np.column_stack([plan.x + 0.1 * c, plan.y + 0.1 * s])
+        assert np.min(np.linalg.norm(mounts - mount, axis=1)) < 1e-9
+
+
+def test_disc_footprints_are_circles_of_the_radius(scene: Scene):
+    from doorway.plot import _figure
+
+    fig = _figure(scene, synthetic_plan(scene), title=None, substeps=10)
+    drawn = [p for p in fig.axes[0].patches if p.get_gid() == "footprint"]
+    assert drawn and all(p.get_radius() == scene.robot.radius for p in drawn)

@@ -19,7 +19,7 @@ from matplotlib.cm import ScalarMappable
 from matplotlib.colors import Colormap, ListedColormap, Normalize, to_rgb
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
-from matplotlib.patches import Circle, Rectangle, Wedge
+from matplotlib.patches import Circle, Polygon, Rectangle, Wedge
 
 from .plan import Plan
 from .scene import Scene
@@ -66,15 +66,26 @@ def plot_plan(
 ) -> Path:
     """Draw ``plan`` in ``scene`` and write the figure as a PNG to ``path``.
 
-    Left: top-down view (walls, door panel snapshots coloured by time, handle and base paths, base
-    footprints, reach annulus, start/goal, obstacles, bounds). Right: velocity, base turn rate,
-    door rate, door opening angle and base-to-handle distance against time, with their limits.
+    Left: top-down view (walls, door panel snapshots coloured by time, handle and base paths, the
+    base's footprint (disc or polygon) with its arm mount, the planar arm and the reach annulus
+    about the mount while the door moves, start/goal, obstacles, bounds). Right: velocity, base
+    turn rate, door rate, door opening angle and arm-mount-to-handle distance against time, with
+    their limits.
 
     ``substeps`` is the number of points per knot interval used to draw the base path (the exact
     arc under constant controls); 1 draws straight lines between knots.
     Returns the path written.
     """
     path = Path(path)
+    fig = _figure(scene, plan, title=title, substeps=substeps)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fmt = path.suffix.lower().lstrip(".")
+    fig.savefig(path, dpi=DPI, format=fmt if fmt in ("png", "pdf", "svg") else "png")
+    return path
+
+
+def _figure(scene: Scene, plan: Plan, *, title: str | None, substeps: int) -> Figure:
+    """The figure of :func:`plot_plan`, not yet written."""
     fine = _resample(plan, max(1, int(substeps)))
     moving = _moving_intervals(plan)
     cmap = _time_colormap()
@@ -114,10 +125,7 @@ def plot_plan(
     if title is None:
         title = f"{plan.scene}: {plan.door_type} door, {plan.drive}, status {plan.status}"
     fig.suptitle(title, fontsize=14)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fmt = path.suffix.lower().lstrip(".")
-    fig.savefig(path, dpi=DPI, format=fmt if fmt in ("png", "pdf", "svg") else "png")
-    return path
+    return fig
 
 
 # ---- data preparation ------------------------------------------------------------------------
@@ -165,6 +173,32 @@ def _handle_xy(scene: Scene, theta_door: np.ndarray) -> tuple[np.ndarray, np.nda
     hx, hy = scene.door.hinge
     d = scene.door.handle_distance
     return hx + d * np.cos(theta_door), hy + d * np.sin(theta_door)
+
+
+def _body_point(p: tuple[float, float], pose: tuple[float, float, float]) -> tuple[float, float]:
+    """A base-frame point at base pose (x, y, heading), in the world [m]."""
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    return (pose[0] + c * p[0] - s * p[1], pose[1] + s * p[0] + c * p[1])
+
+
+def _grip_point(scene: Scene, theta_door: float) -> tuple[float, float]:
+    """The handle pushed ``handle_offset`` off the panel on the start side: where the arm holds
+    it (the verifier's planar arm model) [m]."""
+    hx, hy = scene.door.handle(theta_door)
+    off = scene.start_side * scene.door.handle_offset
+    return (hx - off * math.sin(theta_door), hy + off * math.cos(theta_door))
+
+
+def _band(a: tuple[float, float], b: tuple[float, float], half_width: float) -> np.ndarray:
+    """(4, 2) corners of the rectangle of ``half_width`` [m] about segment a -> b."""
+    d = np.subtract(b, a)
+    n = np.array([-d[1], d[0]]) / max(float(np.hypot(*d)), 1e-12) * half_width
+    return np.array([np.add(a, n), np.add(b, n), np.subtract(b, n), np.subtract(a, n)])
+
+
+def _front_extent(shape) -> float:
+    """How far the footprint reaches ahead of the base origin [m] (a disc: its radius)."""
+    return shape.radius if shape.is_disc else float(np.max(shape.array[:, 0]))
 
 
 def _snapshot_knots(first: int, last: int, count: int) -> list[int]:
@@ -297,14 +331,16 @@ def _draw_map(
     ax.plot(hx, hy, ls="--", lw=1.6, color=C_HANDLE, zorder=6, label="handle path")
     view += list(zip(hx.tolist(), hy.tolist(), strict=True))
 
-    # reach annulus and arm at a few instants while the door moves
-    reach_knots = _snapshot_knots(k_first, k_last, N_REACH_SNAPSHOTS)
+    # reach annulus about the arm mount, and the planar arm (mount -> grip point, link width),
+    # at a few instants while the door moves
+    reach_knots = _snapshot_knots(k_first, k_last, N_REACH_SNAPSHOTS) if moving else []
     r_min, r_max = robot.reach
     for i, k in enumerate(reach_knots):
-        c = (float(plan.x[k]), float(plan.y[k]))
+        pose = (float(plan.x[k]), float(plan.y[k]), float(plan.theta_base[k]))
+        m = _body_point(robot.arm_mount, pose)
         ax.add_patch(
             Wedge(
-                c,
+                m,
                 r_max,
                 0.0,
                 360.0,
@@ -317,19 +353,32 @@ def _draw_map(
                 label=f"reach [{r_min:g}, {r_max:g}] m" if i == 0 else None,
             )
         )
-        h = door.handle(float(plan.theta_door[k]))
+        g = _grip_point(scene, float(plan.theta_door[k]))
+        if robot.arm_radius > 0.0:
+            ax.add_patch(
+                Polygon(
+                    _band(m, g, robot.arm_radius),
+                    closed=True,
+                    fc=(*to_rgb(C_REACH), 0.35),
+                    ec=C_REACH,
+                    lw=0.8,
+                    zorder=6,
+                    gid="arm",
+                    label=f"arm, {2 * robot.arm_radius:g} m wide" if i == 0 else None,
+                )
+            )
         ax.plot(
-            [c[0], h[0]],
-            [c[1], h[1]],
+            [m[0], g[0]],
+            [m[1], g[1]],
             color=C_REACH,
             lw=1.4,
-            zorder=6,
+            zorder=6.1,
             marker="o",
             ms=3.5,
             markevery=[1],
-            label="arm (base to handle)" if i == 0 else None,
+            label="arm (mount to grip)" if i == 0 and robot.arm_radius <= 0.0 else None,
         )
-        view += [(c[0] - r_max, c[1] - r_max), (c[0] + r_max, c[1] + r_max)]
+        view += [(m[0] - r_max, m[1] - r_max), (m[0] + r_max, m[1] + r_max)]
 
     # base path and footprints
     ax.plot(fine.x, fine.y, color=C_BASE_PATH, lw=1.8, zorder=5, label="base path")
@@ -348,23 +397,38 @@ def _draw_map(
             label="base path, reversing" if first else None,
         )
         first = False
-    r = robot.radius
-    # footprints evenly spaced in time (knots need not be)
+    shape = robot.shape
+    show_mount = robot.arm_mount != (0.0, 0.0) or robot.arm_radius > 0.0
+    r = shape.circumradius  # [m] (the disc's radius)
+    # footprints evenly spaced in time (knots need not be), with the arm mount
     times = np.linspace(float(fine.t[0]), float(fine.t[-1]), N_BASE_SNAPSHOTS)
     for j in np.unique(np.clip(np.searchsorted(fine.t, times), 0, len(fine.t) - 1)):
-        c = (float(fine.x[j]), float(fine.y[j]))
+        pose = (float(fine.x[j]), float(fine.y[j]), float(fine.theta_base[j]))
+        c = pose[:2]
         color = cmap(norm(fine.t[j]))
-        ax.add_patch(Circle(c, r, fc=color, alpha=0.10, ec="none", zorder=2))
-        ax.add_patch(Circle(c, r, fill=False, ec=color, lw=0.9, zorder=2.2))
-        th = float(fine.theta_base[j])
+        for fill in (True, False):
+            style = {"fc": color, "alpha": 0.10, "ec": "none", "zorder": 2}
+            if not fill:
+                style = {"fill": False, "ec": color, "lw": 0.9, "zorder": 2.2}
+            if shape.is_disc:
+                patch = Circle(c, shape.radius, **style)
+            else:
+                patch = Polygon(shape.world_vertices(*pose), closed=True, **style)
+            patch.set_gid("footprint" if fill else "footprint-outline")
+            ax.add_patch(patch)
+        th = pose[2]
+        nose = _front_extent(shape)
         ax.plot(
-            [c[0], c[0] + 0.8 * r * math.cos(th)],
-            [c[1], c[1] + 0.8 * r * math.sin(th)],
+            [c[0], c[0] + 0.8 * nose * math.cos(th)],
+            [c[1], c[1] + 0.8 * nose * math.sin(th)],
             color=color,
             lw=1.6,
             solid_capstyle="round",
             zorder=2.2,
         )
+        if show_mount:
+            m = _body_point(robot.arm_mount, pose)
+            ax.plot([m[0]], [m[1]], marker="+", ms=7, mew=1.4, color=color, ls="none", zorder=2.3)
     view += [(float(np.min(fine.x)) - r, float(np.min(fine.y)) - r)]
     view += [(float(np.max(fine.x)) + r, float(np.max(fine.y)) + r)]
 
@@ -373,7 +437,8 @@ def _draw_map(
         ax.plot(
             [pose.x], [pose.y], marker="o", ms=8, mfc=face, mec="0.1", mew=1.3, ls="none", zorder=8
         )
-        tip = (pose.x + 1.3 * r * math.cos(pose.heading), pose.y + 1.3 * r * math.sin(pose.heading))
+        arrow = 1.3 * _front_extent(shape)  # [m]
+        tip = (pose.x + arrow * math.cos(pose.heading), pose.y + arrow * math.sin(pose.heading))
         ax.annotate(
             "",
             xy=tip,
@@ -424,7 +489,7 @@ def _draw_map(
             Line2D(
                 [],
                 [],
-                marker="o",
+                marker="o" if shape.is_disc else "s",
                 ms=13,
                 mfc=(*cmap(0.55)[:3], 0.12),
                 mec=cmap(0.55),
@@ -437,6 +502,10 @@ def _draw_map(
             "start / goal heading",
         ),
     ]
+    if show_mount:
+        extra.append(
+            (Line2D([], [], marker="+", ms=7, mew=1.4, color=cmap(0.55), ls="none"), "arm mount")
+        )
     if moving:  # the door-snapshot entry goes next to the other door entries
         order = labels.index("hinge") if "hinge" in labels else len(labels)
         handles[order:order] = [extra[0][0]]
@@ -529,12 +598,15 @@ def _draw_time_plots(
         color=C_LIMIT,
     )
 
-    # (5) base-to-handle distance
+    # (5) arm-mount-to-handle distance (what the reach bounds)
     hx, hy = _handle_xy(scene, fine.theta_door)
-    ax_d.plot(fine.t, np.hypot(fine.x - hx, fine.y - hy), color="#1f77b4", lw=1.5)
+    mx, my = robot.arm_mount
+    c, s = np.cos(fine.theta_base), np.sin(fine.theta_base)
+    px, py = fine.x + c * mx - s * my, fine.y + s * mx + c * my
+    ax_d.plot(fine.t, np.hypot(px - hx, py - hy), color="#1f77b4", lw=1.5)
     ax_d.axhline(robot.r_min, color=C_LIMIT, ls="--", lw=0.9)
     ax_d.axhline(robot.r_max, color=C_LIMIT, ls="--", lw=0.9, label="$r_\\min$, $r_\\max$")
-    ax_d.set_ylabel("base–handle [m]")
+    ax_d.set_ylabel("base–handle [m]" if robot.arm_mount == (0.0, 0.0) else "mount–handle [m]")
     ax_d.set_xlabel("t [s]")
 
     for ax in axes:
