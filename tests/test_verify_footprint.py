@@ -355,3 +355,21 @@ def test_cli_simulate_exits_2_on_a_plan_for_another_robot(other_robot_files, cap
     assert code == 2
     assert "another robot" in err and "footprint" in err
     assert not out_dir.exists()  # refused before anything ran
+
+
+@pytest.mark.parametrize("offset", [0.0, 0.2], ids=["under-centre", "under-side"])
+def test_a_small_obstacle_under_the_footprint_is_refused_with_its_depth(offset):
+    """A disc obstacle whose centre lies inside the polygon overlaps it by the centre's depth in
+    the polygon plus the radius; a zero-length segment has no normal to separate along (the
+    verifier used to read its zero axis as a separating one, depth 0, and passed a 1 mm post
+    under the base)."""
+    from doorway.scene import Obstacle
+
+    radius = 0.001  # [m] thinner than CLEARANCE_TOL
+    scene = replace(rect_scene(), obstacles=(Obstacle((-1.5, -1.0), radius),))
+    plan = held_plan(scene, [(-1.5, -1.0 + offset, 0.0)] * 4, [scene.door.closed_angle] * 4)
+    check, metrics = check_clearance(scene, plan)
+    depth = 0.25 - offset  # [m] centre to the long side
+    assert not check.ok and "obstacles[0]" in check.detail
+    assert check.worst == pytest.approx(-(depth + radius), abs=1e-9)
+    assert metrics["min_clearance_obstacle_m"] == pytest.approx(-(depth + radius), abs=1e-9)

@@ -176,7 +176,8 @@ def _polygon_segment_signed(poly: Array, a: Array, b: Array) -> Array:
     normal /= np.maximum(np.linalg.norm(normal, axis=-1, keepdims=True), 1e-300)
     d = b - a
     seg_n = np.stack([-d[..., 1], d[..., 0]], axis=-1)
-    seg_n /= np.maximum(np.linalg.norm(seg_n, axis=-1, keepdims=True), 1e-300)
+    seg_len = np.linalg.norm(seg_n, axis=-1, keepdims=True)
+    seg_n /= np.maximum(seg_len, 1e-300)
     axes = np.concatenate([normal, seg_n, -seg_n], axis=1)  # (S, n + 2, 2)
     proj_p = np.einsum("sad,svd->sav", axes, poly)  # (S, axes, n)
     proj_a = np.einsum("sad,sd->sa", axes, a[:, 0])
@@ -185,6 +186,9 @@ def _polygon_segment_signed(poly: Array, a: Array, b: Array) -> Array:
         np.minimum(proj_a, proj_b) - proj_p.max(axis=-1),
         proj_p.min(axis=-1) - np.maximum(proj_a, proj_b),
     )
+    # a point (zero-length segment, a disc obstacle's centre) has no normal: its zero "axis"
+    # would read as a gap of 0 and hide the depth of a point inside the polygon
+    gap[:, -2:] = np.where(seg_len[:, 0] > 0.0, gap[:, -2:], -np.inf)
     sep = gap.max(axis=1)  # > 0: apart (a lower bound of the distance), else minus the depth
     apart = np.minimum(
         _segment_distance(poly, a, b).min(axis=1),
