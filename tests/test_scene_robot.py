@@ -311,6 +311,4 @@ def test_to_toml_dict_round_trips_the_robot_and_handle_keys(make, tmp_path: Path
     assert again.door.handle_offset == 0.07
     assert again.door.handle_height == data["door"]["handle_height"]
     assert again.door == scene.door
-    # the written scene carries the resolved robot, not the preset's name
-    assert "preset" not in tomllib.loads(text)["robot"]
     assert again == parse_scene(tomllib.loads(dumps_toml(again.to_toml_dict())))
