@@ -178,3 +178,29 @@ def test_preset_robot_keys_give_a_scene_that_loads():
     assert explicit.robot.to_dict() == by_name.robot.to_dict()
     assert explicit.robot.reach == PRESET.reach(height)
     assert explicit.robot.shape.width == pytest.approx(ARM.base.width)
+
+
+def test_the_preset_reach_accounts_for_the_handle_standing_off_the_panel():
+    # the arm's band is to the grip point; the planner measures to the handle on the panel,
+    # up to handle_offset farther: the preset's r_min is raised by it
+    lo0, hi0 = PRESET.reach(0.95, 0.0)
+    lo, hi = PRESET.reach(0.95, 0.09)
+    assert lo == pytest.approx(lo0 + 0.09) and hi == hi0
+
+
+def test_a_preset_scene_round_trips_with_its_preset_name():
+    from doorway.scene import parse_scene
+
+    rest = {
+        "door": {
+            "hinge": [0.0, -0.4575],
+            "closed_angle_deg": 90.0,
+            "open_angle_deg": -90.0,
+            "width": 0.915,
+            "handle_distance": 0.845,
+        },
+        "start": {"pose": [-2.4, 0.0, 0.0]},
+        "goal": {"pose": [2.4, 0.0, 0.0]},
+    }
+    scene = parse_scene({"robot": {"preset": "husky-ur10"}, **rest})
+    assert parse_scene(scene.to_toml_dict()) == scene

@@ -19,6 +19,8 @@ import numpy as np
 
 from .manipulator import HUSKY_UR10, READY, Manipulator
 
+DEFAULT_HANDLE_OFFSET = 0.09  # [m] as scene.DEFAULT_HANDLE_OFFSET (scene imports this module)
+
 REACH_INSET = 0.05  # [m] the preset's reach is this much inside what the arm reaches
 ELBOW_MARGIN = 0.6  # [rad] a grasp must keep the elbow this far from straight (singular)
 WRIST_CLEARANCE = 0.25  # [m] least horizontal distance of the wrist from the arm's base axis
@@ -49,19 +51,29 @@ class Preset:
     def arm_mount(self) -> list[float]:
         return list(self.manipulator.mount_xy)
 
-    def reach(self, handle_height: float) -> tuple[float, float]:
-        """(r_min, r_max) arm-mount-to-handle distances for a grasp at this height [m]."""
-        lo, hi = arm_reach(self.manipulator, round(float(handle_height), 4))
-        return (round(lo + REACH_INSET, 3), round(hi - REACH_INSET, 3))
+    def reach(
+        self, handle_height: float, handle_offset: float = DEFAULT_HANDLE_OFFSET
+    ) -> tuple[float, float]:
+        """(r_min, r_max) arm-mount-to-handle distances for a grasp at this height [m].
 
-    def robot_keys(self, handle_height: float) -> dict[str, Any]:
-        """Every ``[robot]`` key of this preset for a handle at ``handle_height`` [m]."""
+        :func:`arm_reach` is the arm's band to the grip point, which stands ``handle_offset``
+        [m] off the panel on the robot's side; the planner measures to the handle on the panel,
+        up to that much farther: r_min is raised by it (r_max is then conservative).
+        """
+        lo, hi = arm_reach(self.manipulator, round(float(handle_height), 4))
+        return (round(lo + REACH_INSET + handle_offset, 3), round(hi - REACH_INSET, 3))
+
+    def robot_keys(
+        self, handle_height: float, handle_offset: float = DEFAULT_HANDLE_OFFSET
+    ) -> dict[str, Any]:
+        """Every ``[robot]`` key of this preset for a handle at ``handle_height`` [m] standing
+        ``handle_offset`` [m] off the panel."""
         return {
             "drive": self.drive,
             "footprint": self.footprint,
             "arm_mount": self.arm_mount,
             "arm_radius": self.arm_radius,
-            "reach": list(self.reach(handle_height)),
+            "reach": list(self.reach(handle_height, handle_offset)),
             "safety_margin": self.safety_margin,
             "max_speed": self.max_speed,
             "max_turn_rate": self.max_turn_rate,

@@ -226,7 +226,7 @@ class Scene:
         r, d = self.robot, self.door
         out: dict[str, Any] = {
             "name": self.name,
-            "robot": r.to_dict(),
+            "robot": r.to_dict() | ({"preset": r.preset} if r.preset else {}),
             "door": {
                 "hinge": list(d.hinge),
                 "closed_angle_deg": math.degrees(d.closed_angle),
@@ -431,7 +431,8 @@ def parse_scene(
     handle_height = dt_.number(
         "handle_height", DEFAULT_HANDLE_HEIGHT, low=lo_h, high=hi_h, unit="m"
     )
-    robot = _parse_robot(rt, dt_, handle_height)
+    handle_offset = dt_.number("handle_offset", DEFAULT_HANDLE_OFFSET, low=0.0, high=0.3, unit="m")
+    robot = _parse_robot(rt, dt_, handle_height, handle_offset)
     shape = robot.shape
 
     hinge = dt_.vector("hinge", 2, unit="m")
@@ -464,9 +465,7 @@ def parse_scene(
         width=width,
         handle_distance=handle,
         handle_height=handle_height,
-        handle_offset=dt_.number(
-            "handle_offset", DEFAULT_HANDLE_OFFSET, low=0.0, high=0.3, unit="m"
-        ),
+        handle_offset=handle_offset,
     )
     closest = shape.inradius_at(robot.arm_mount) + robot.safety_margin
     if robot.r_max < closest:
@@ -549,7 +548,7 @@ def parse_scene(
     return scene
 
 
-def _parse_robot(rt: _Table, dt_: _Table, handle_height: float) -> Robot:
+def _parse_robot(rt: _Table, dt_: _Table, handle_height: float, handle_offset: float) -> Robot:
     """The [robot] section: a preset's values, then the keys given, which override them."""
     from . import robots  # local: robots imports this module's records
 
@@ -565,7 +564,7 @@ def _parse_robot(rt: _Table, dt_: _Table, handle_height: float) -> Robot:
             )
         preset = robots.PRESETS[name]
         try:
-            defaults = preset.robot_keys(handle_height)
+            defaults = preset.robot_keys(handle_height, handle_offset)
         except ValueError as exc:
             dt_.fail("handle_height", handle_height, f"is out of the {name} arm's range: {exc}")
     given = [k for k in ("radius", "footprint") if k in rt.data]
