@@ -207,7 +207,8 @@ def test_the_library_name_ignores_modules_outside_the_nlp():
             if isinstance(node, ast.ImportFrom) and node.level == 1 and node.module:
                 assert f"{node.module}.py" in (
                     *compiled.PLANNING_SOURCES,
-                    "initial_guess.py",  # Guess and unwrap_near: numbers, not code
+                    "initial_guess.py",  # Guess: numbers, not code
+                    "kinematics.py",  # unwrap_near: numbers, not code
                     "scene.py",  # records: their values are parameters
                     "plan.py",  # control names
                     "solvers.py",

@@ -225,3 +225,37 @@ def test_disc_footprints_are_circles_of_the_radius(scene: Scene):
     fig = _figure(scene, synthetic_plan(scene), title=None, substeps=10)
     drawn = [p for p in fig.axes[0].patches if p.get_gid() == "footprint"]
     assert drawn and all(p.get_radius() == scene.robot.radius for p in drawn)
+
+
+def test_one_kinematics_for_everything_but_the_verifier(examples_dir):
+    # the reference, the plot and the replays sample a plan with doorway.kinematics; the
+    # verifier keeps its own copy, and the two agree
+    import importlib
+
+    from doorway import kinematics
+
+    verifier = importlib.import_module("doorway.verify")
+    from doorway.planner import plan as make_plan
+    from doorway.reference import Reference
+
+    scene = load_scene(examples_dir / "pull-left.toml")
+    p = make_plan(scene)
+    ours = kinematics.sample(p, 7)
+    theirs = verifier.interpolate(p, 7)
+    for a, b in zip(ours, theirs, strict=True):
+        np.testing.assert_allclose(a, b, atol=1e-12)
+    ref = Reference(p)
+    for i in range(0, len(ours[0]) - 1, 37):
+        r = ref.at(float(ours[0][i]))
+        assert (r.x, r.y, r.theta, r.door) == pytest.approx(
+            (ours[1][i], ours[2][i], ours[3][i], ours[4][i]), abs=1e-9
+        )
+    moving = kinematics.door_moving(p)
+    assert moving.any()
+    a, b = kinematics.moving_runs(moving)[0]
+    assert ref.door_motion_window() == (pytest.approx(p.t[a]), pytest.approx(p.t[b]))
+    src = {
+        m: (Path(kinematics.__file__).parent / m).read_text()
+        for m in ("reference.py", "plot.py", "base_tracker.py")
+    }
+    assert all("from .verify import" not in text for text in src.values())

@@ -32,10 +32,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .exceptions import DoorwayError
+from .kinematics import arc_displacement
 from .model import CoupledModel
 from .plan import Plan
 from .scene import Scene
-from .verify import arc_displacement
 
 Array = NDArray[np.float64]
 

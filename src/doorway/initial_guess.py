@@ -24,6 +24,7 @@ import numpy.random  # imported here, not lazily inside the first plan
 
 from .exceptions import PlanningError
 from .geometry import points_segments_distance, rotate, segment_distance_xy, segments_distance
+from .kinematics import unwrap_near
 from .scene import Scene
 
 GUESS_BUFFER = 0.04  # [m] extra clearance the guess keeps beyond R_base + d_s (at most)
@@ -644,12 +645,6 @@ def _resample(poly: np.ndarray, count: int) -> np.ndarray:
     s = 0.5 - 0.5 * np.cos(np.linspace(0.0, np.pi, count))
     target = s * cum[-1]
     return np.column_stack([np.interp(target, cum, poly[:, 0]), np.interp(target, cum, poly[:, 1])])
-
-
-def unwrap_near(angle: float, reference: float) -> float:
-    """``angle`` shifted by a multiple of 2*pi to lie within pi of ``reference``."""
-    a = float(angle) - float(reference)
-    return reference + -((-a + math.pi) % (2.0 * math.pi) - math.pi)  # wrap_angle, on floats
 
 
 def _controls_from_states(scene: Scene, states: np.ndarray, t: np.ndarray) -> np.ndarray:

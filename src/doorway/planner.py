@@ -26,7 +26,8 @@ from dataclasses import dataclass, replace
 
 from .exceptions import DoorwayError, PlanningError
 from .formulation import FORMULATIONS, Formulation
-from .initial_guess import Guess, straight_line_guess, three_phase_guess, unwrap_near
+from .initial_guess import Guess, straight_line_guess, three_phase_guess
+from .kinematics import unwrap_near
 from .plan import CONTROL_NAMES, Plan
 from .scene import Scene
 from .solvers import BACKENDS, SolverResult, solve_nlp

@@ -21,9 +21,9 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, Polygon, Rectangle, Wedge
 
+from .kinematics import door_moving, moving_runs, sample
 from .plan import Plan
 from .scene import Scene
-from .verify import DOOR_MOVING_TOL, interpolate
 
 __all__ = ["plot_plan"]
 
@@ -144,24 +144,12 @@ def _resample(plan: Plan, substeps: int) -> _Fine:
             plan.theta_base.copy(),
             plan.theta_door.copy(),
         )
-    return _Fine(*interpolate(plan, substeps))
+    return _Fine(*sample(plan, substeps))
 
 
 def _moving_intervals(plan: Plan) -> list[tuple[int, int]]:
     """Runs of knot intervals in which the door moves, as (first knot, last knot) pairs."""
-    step = np.abs(np.diff(plan.theta_door)) > DOOR_MOVING_TOL  # as the verifier
-    runs: list[tuple[int, int]] = []
-    k = 0
-    while k < len(step):
-        if step[k]:
-            j = k
-            while j + 1 < len(step) and step[j + 1]:
-                j += 1
-            runs.append((k, j + 1))
-            k = j + 1
-        else:
-            k += 1
-    return runs
+    return moving_runs(door_moving(plan))
 
 
 def _time_colormap() -> Colormap:

@@ -11,8 +11,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import kinematics
+from .kinematics import arc_displacement
 from .plan import Plan
-from .verify import DOOR_MOVING_TOL, arc_displacement
 
 
 @dataclass(frozen=True)
@@ -68,9 +69,4 @@ class Reference:
 
     def door_motion_window(self) -> tuple[float, float] | None:
         """(first, last) time the plan moves the door, or None if it never does [s]."""
-        p = self.plan
-        moving = np.abs(np.diff(p.theta_door)) > DOOR_MOVING_TOL
-        if not np.any(moving):
-            return None
-        idx = np.flatnonzero(moving)
-        return float(p.t[idx[0]]), float(p.t[idx[-1] + 1])
+        return kinematics.door_motion_window(self.plan)

@@ -42,7 +42,8 @@ from .formulation import (
     REACH_MARGIN,
     Formulation,
 )
-from .initial_guess import Guess, unwrap_near
+from .initial_guess import Guess
+from .kinematics import unwrap_near
 from .model import CoupledModel
 from .scene import Scene
 

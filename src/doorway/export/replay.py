@@ -22,12 +22,12 @@ from typing import Any
 import numpy as np
 
 from ..exceptions import DoorwayError
+from ..kinematics import door_moving, moving_runs
 from ..manipulator import READY
 from ..plan import Plan
 from ..reference import Reference
 
 REPLAY_FILE = "replay.json"
-DOOR_RATE_TOL = 1e-6  # [rad/s] a planned |omega_door| above this moves the door (gripper holds)
 
 
 @dataclass
@@ -128,26 +128,15 @@ def planned_contacts(plan: Plan) -> list[dict[str, Any]]:
             d.setdefault("source", "plan")
             out.append(jsonable(d))
         return out
-    moving = np.abs(plan.controls["omega_door"]) > DOOR_RATE_TOL
-    out = []
-    k = 0
-    while k < len(moving):
-        if moving[k]:
-            j = k
-            while j + 1 < len(moving) and moving[j + 1]:
-                j += 1
-            out.append(
-                {
-                    "kind": "grasp",
-                    "start_s": round(float(plan.t[k]), 4),
-                    "end_s": round(float(plan.t[j + 1]), 4),
-                    "source": "plan",
-                }
-            )
-            k = j + 1
-        else:
-            k += 1
-    return out
+    return [
+        {
+            "kind": "grasp",
+            "start_s": round(float(plan.t[a]), 4),
+            "end_s": round(float(plan.t[b]), 4),
+            "source": "plan",
+        }
+        for a, b in moving_runs(door_moving(plan))
+    ]
 
 
 def jsonable(v: Any) -> Any:
