@@ -219,12 +219,12 @@ def test_jit_build_is_cached_and_matches(solved, tmp_path, monkeypatch):
     pose, t = (plan.x[30] + 0.03, plan.y[30], plan.theta_base[30]), float(plan.t[30])
     u_plain, _ = BaseTracker(plan, settings_for(scene, solver="rti")).step(t, pose)
     first = BaseTracker(plan, settings_for(scene, solver="rti", jit=True))
-    libs = sorted((tmp_path / "jit").glob("*.so"))
+    libs = sorted(tmp_path.glob("rti_*.so"))  # the one cache, beside the planner's libraries
     assert len(libs) == 1
-    mtime = libs[0].stat().st_mtime_ns
+    inode = libs[0].stat().st_ino
     second = BaseTracker(plan, settings_for(scene, solver="rti", jit=True))
-    assert sorted((tmp_path / "jit").glob("*.so")) == libs
-    assert libs[0].stat().st_mtime_ns == mtime  # loaded, not compiled again
+    assert sorted(tmp_path.glob("rti_*.so")) == libs
+    assert libs[0].stat().st_ino == inode  # loaded, not compiled again
     for tracker in (first, second):
         u, info = tracker.step(t, pose)
         assert info.success

@@ -20,7 +20,6 @@ import hashlib
 import math
 import os
 import shutil
-import subprocess
 import tempfile
 import time
 from dataclasses import dataclass
@@ -31,6 +30,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
+from . import cache
 from .exceptions import DoorwayError
 from .model import CoupledModel
 from .plan import Plan
@@ -166,38 +166,37 @@ def base_step_function(drive: str) -> ca.Function:
 
 
 def jit_cache_dir() -> Path:
-    """Where compiled tracker functions live: $DOORWAY_CACHE or ~/.cache/doorway."""
-    root = os.environ.get("DOORWAY_CACHE") or Path.home() / ".cache" / "doorway"
-    return Path(root) / "jit"
+    """Where compiled tracker functions live: the one cache of :mod:`doorway.cache`."""
+    return cache.cache_dir()
 
 
 def compiled(fn: ca.Function) -> ca.Function:
     """``fn`` as C compiled by the system compiler, once per distinct generated source.
 
     The shared library is named by the SHA-256 of the generated C file, so a second tracker with
-    the same problem (same horizon, rate, weights, drive) loads it without compiling again.
+    the same problem (same horizon, rate, weights, drive) loads it without compiling again; it
+    is checked before it is loaded and kept as :mod:`doorway.cache` keeps the planner's.
     """
     cc = shutil.which(os.environ.get("CC", "cc"))
     if cc is None:
         raise TrackerError("TrackerSettings.jit = True needs a C compiler; set CC or jit = False")
-    cache = jit_cache_dir()
-    cache.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory() as tmp:
+    with tempfile.TemporaryDirectory(prefix="doorway-build-") as tmp:
         gen = ca.CodeGenerator(f"{fn.name()}.c", {"with_header": False})
         gen.add(fn)
         source = Path(gen.generate(tmp + os.sep))
         digest = hashlib.sha256(source.read_bytes() + _CFLAGS.encode()).hexdigest()[:16]
-        lib = cache / f"{fn.name()}_{digest}.so"
-        if not lib.exists():
-            part = cache / f"{lib.name}.{os.getpid()}.part"
-            cmd = [cc, _CFLAGS, "-shared", "-fPIC", str(source), "-o", str(part), "-lm"]
-            done = subprocess.run(cmd, capture_output=True, text=True, check=False)
-            if done.returncode != 0:
+        name = f"{fn.name()}_{digest}.so"
+        lib = cache.lookup(name)
+        if lib is None:
+            cache.notice(f"compiling the tracker's {fn.name()} (once per machine, ~10 s) ...")
+            built = Path(tmp, name)
+            error = cache.compile_library(cc, (_CFLAGS, "-shared", "-fPIC"), source, built)
+            if error:
                 raise TrackerError(
-                    f"compiling {fn.name()} with {cc} failed ({done.stderr.strip()[:300]}); "
+                    f"compiling {fn.name()} with {cc} failed ({error[:300]}); "
                     "set TrackerSettings.jit = False"
                 )
-            part.replace(lib)  # atomic: a concurrent build sees the whole file or none
+            lib = cache.store(built, name)
     return ca.external(fn.name(), str(lib))
 
 

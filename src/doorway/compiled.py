@@ -23,7 +23,6 @@ the solvers use CasADi's SX problem as before.
 
 from __future__ import annotations
 
-import contextlib
 import hashlib
 import os
 import platform
@@ -36,17 +35,16 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from . import cache
+from .cache import cache_dir
 from .transcription import Structure, Template
 
-CACHE_ENV = "DOORWAY_CACHE"  # directory of compiled problems (default ~/.cache/doorway/nlp)
-COMPILE_ENV = "DOORWAY_COMPILE"  # "0" disables compilation
+CACHE_ENV = cache.CACHE_ENV  # the cache directory (default ~/.cache/doorway), see doorway.cache
+COMPILE_ENV = cache.COMPILE_ENV  # "0" disables compilation
+
 COMPILER_FLAGS = ("-O1", "-shared", "-fPIC")
 MAX_LIBRARIES = 256  # the cache keeps this many libraries (~0.5 MB each), the least used go
-
-
-def cache_dir() -> Path:
-    root = os.environ.get(CACHE_ENV)
-    return Path(root) if root else Path.home() / ".cache" / "doorway" / "nlp"
+COMPILE_SECONDS = 5  # [s] about what one structure's derivation and compile takes (2 cores)
 
 
 def compiler() -> str | None:
@@ -230,7 +228,7 @@ def forget(tp: Template, backend: str) -> None:
     """Drop ``tp``'s library for ``backend`` (unloadable, e.g. a damaged cache file)."""
     path = _BUILT.pop((tp.structure, backend), None)
     if path:
-        Path(path).unlink(missing_ok=True)
+        cache.forget(Path(path))
     _BUILT[(tp.structure, backend)] = None  # this process uses CasADi's SX problem from now on
 
 
@@ -273,34 +271,26 @@ def library_path(tp: Template, backend: str, cc: str) -> Path:
 
 def _build(tp: Template, backend: str, cc: str) -> str | None:
     out = library_path(tp, backend, cc)
-    if out.exists():
-        # recently used: kept when the cache is pruned (not on a read-only cache, or when another
-        # process pruned it meanwhile)
-        with contextlib.suppress(OSError):
-            os.utime(out)
-        return str(out)
+    found = cache.lookup(out.name)  # checked against its size and checksum before any load
+    if found is not None:
+        return str(found)
+    cache.notice(
+        f"compiling the NLP for a new structure ({tp.n_steps} steps, {backend}; once per "
+        f"machine, ~{COMPILE_SECONDS} s) into {out.parent} ..."
+    )
     name = "doorway_nlp"
     gen = ca.CodeGenerator(f"{name}.c", {"with_header": False})
     for fn in oracle_functions(tp, backend):
         gen.add(fn)
-    with tempfile.TemporaryDirectory() as tmp:
+    with tempfile.TemporaryDirectory(prefix="doorway-build-") as tmp:  # removed on Ctrl-C too
         gen.generate(tmp + os.sep)
-        out.parent.mkdir(parents=True, exist_ok=True)
-        fd, part_name = tempfile.mkstemp(suffix=".part", dir=out.parent)  # unique name
-        os.close(fd)
-        part = Path(part_name)
-        result = subprocess.run(
-            [cc, *COMPILER_FLAGS, str(Path(tmp, f"{name}.c")), "-o", str(part), "-lm"],
-            capture_output=True,
-            text=True,
-        )
-        if result.returncode != 0:
-            part.unlink(missing_ok=True)
-            return None
-        part.chmod(0o755)
-        part.replace(out)  # atomic: parallel workers never load a half-written file
-    _prune(out.parent, keep=out)
-    return str(out)
+        built = Path(tmp, out.name)
+        if cache.compile_library(cc, COMPILER_FLAGS, Path(tmp, f"{name}.c"), built):
+            return None  # the compiler failed: CasADi's virtual machine instead
+        stored = cache.store(built, out.name)
+    if stored.parent == out.parent:
+        _prune(out.parent, keep=stored)
+    return str(stored)
 
 
 def _prune(directory: Path, keep: Path) -> None:
@@ -315,5 +305,5 @@ def _prune(directory: Path, keep: Path) -> None:
     stamped.sort()
     for _, old in stamped[: max(0, len(stamped) - MAX_LIBRARIES)]:
         if old != keep:
-            with contextlib.suppress(OSError):  # best effort: one we cannot remove stays
-                old.unlink(missing_ok=True)
+            cache.forget(old)  # best effort: one we cannot remove stays
+    cache.remove_debris(directory)  # .part files of killed processes, orphaned checksums
