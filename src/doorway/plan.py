@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import reprlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -18,6 +19,8 @@ CONTROL_NAMES: dict[str, tuple[str, ...]] = {
     "omni": ("vx", "vy", "omega_base", "omega_door"),
 }
 STATE_NAMES = ("x", "y", "theta_base", "theta_door")
+STATUSES = ("solved", "failed")
+MAX_MAGNITUDE = 1e6  # largest |value| in a plan's arrays [s, m, rad, m/s, rad/s]: beyond, a typo
 
 
 @dataclass
@@ -149,14 +152,23 @@ class Plan:
                     f"expected N = {n1 - 1}"
                 )
         solve_time = data.get("solve_time_s", 0.0)
-        if isinstance(solve_time, bool) or not isinstance(solve_time, int | float):
+        if (
+            isinstance(solve_time, bool)
+            or not isinstance(solve_time, int | float)
+            or not -1e9 < solve_time < 1e9
+        ):
             raise PlanFileError(f"{source}: solve_time_s = {solve_time!r} must be a number")
+        status = need("status")
+        if status not in STATUSES:
+            raise PlanFileError(
+                f"{source}: status = {reprlib.repr(status)} must be 'solved' or 'failed'"
+            )
         solver = data.get("solver") or {}
         if not isinstance(solver, dict):
             raise PlanFileError(f"{source}: solver = {solver!r} must be an object")
         return cls(
             scene=str(data.get("scene", "")),
-            status=str(need("status")),
+            status=status,
             drive=drive,
             door_type=str(data.get("door_type", "")),
             controls=controls,
@@ -175,9 +187,18 @@ def _float_array(value: Any, key: str, source: str) -> np.ndarray:
     for i, v in enumerate(value):
         if not isinstance(v, int | float) or isinstance(v, bool):
             raise PlanFileError(f"{source}: '{key}' must be a list of numbers; {key}[{i}] = {v!r}")
-    a = np.asarray(value, dtype=float)
+    try:
+        a = np.asarray(value, dtype=float)
+    except OverflowError:  # an integer beyond a float's range
+        a = np.full(len(value), np.inf)
     if not np.all(np.isfinite(a)):
         raise PlanFileError(f"{source}: '{key}' holds non-finite values")
+    if np.any(np.abs(a) > MAX_MAGNITUDE):
+        i = int(np.argmax(np.abs(a) > MAX_MAGNITUDE))
+        raise PlanFileError(
+            f"{source}: {key}[{i}] = {a[i]:g} is beyond {MAX_MAGNITUDE:g}; no doorway plan holds "
+            "such a number (a damaged file?)"
+        )
     return a
 
 
@@ -206,4 +227,8 @@ def load_plan(path: str | Path) -> Plan:
         data = json.loads(text)
     except json.JSONDecodeError as exc:
         raise PlanFileError(f"{path}: invalid JSON: {exc}") from exc
+    except ValueError as exc:  # an integer of more than 4300 digits
+        raise PlanFileError(f"{path}: invalid JSON: a number is too long") from exc
+    except RecursionError:
+        raise PlanFileError(f"{path}: invalid JSON: arrays or objects nested too deep") from None
     return Plan.from_json_dict(data, source=str(path))

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import difflib
 import math
+import reprlib
 import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
@@ -25,6 +26,19 @@ FORMULATIONS = tuple(_FORMULATIONS)
 SOLVERS = ("auto", "ipopt", "fatrop")  # auto: Fatrop first, IPOPT as the fallback
 OBJECTIVES = ("effort", "time")
 MAX_STEPS = 5000  # [-] largest horizon N accepted
+MAX_ITERATIONS = 10000  # [-] largest [planner] max_iterations accepted (IPOPT's default: 3000)
+MAX_OBSTACLES = 20  # [-] most [[obstacles]] accepted (each count is its own compiled NLP)
+MAX_LENGTH = 1000.0  # [m] largest |number| of a length or coordinate (1 km)
+# largest |value| of the keys that are not lengths: beyond these a number is a typo or a unit
+# mix-up (m/s vs mm/s, deg vs rad), and the solvers stall or overflow on it
+PHYSICAL_LIMITS: dict[str, tuple[float, str]] = {
+    "max_speed": (10.0, "m/s"),
+    "max_turn_rate": (20.0, "rad/s"),
+    "max_door_rate": (20.0, "rad/s"),
+    "closed_angle_deg": (3600.0, "deg"),
+    "duration": (3600.0, "s"),
+}
+MAX_HEADING_DEG = 3600.0  # [deg] largest |heading| of [start] and [goal] pose
 
 
 @dataclass(frozen=True)
@@ -283,7 +297,7 @@ class _Table:
         return f"[{self.section}] {key}" if self.section else key
 
     def fail(self, key: str | None, value: Any, why: str) -> None:
-        shown = "" if value is _MISSING else f" = {value!r}"
+        shown = "" if value is _MISSING else f" = {_SHORT.repr(value)}"
         raise SceneError(f"{self.source}: {self.where(key)}{shown} {why}")
 
     def raw(self, key: str, default: Any = _MISSING) -> Any:
@@ -306,9 +320,10 @@ class _Table:
         value = self.raw(key, default)
         if isinstance(value, bool) or not isinstance(value, int | float):
             self.fail(key, value, f"must be a number{unit and ' [' + unit + ']'}")
-        value = float(value)
+        value = _as_float(value)
         if not math.isfinite(value):
             self.fail(key, value, "must be finite")
+        self.physical(key, [value])
         if low is not None and (value <= low if low_open else value < low):
             self.fail(
                 key, value, f"must be {'>' if low_open else '>='} {low:g}{unit and ' ' + unit}"
@@ -335,7 +350,9 @@ class _Table:
             isinstance(value, list)
             and len(value) == length
             and all(
-                isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+                isinstance(v, int | float)
+                and not isinstance(v, bool)
+                and math.isfinite(_as_float(v))
                 for v in value
             )
         )
@@ -343,7 +360,23 @@ class _Table:
             self.fail(
                 key, value, f"must be a list of {length} finite numbers{unit and ' [' + unit + ']'}"
             )
+        self.physical(key, [float(v) for v in value])
         return [float(v) for v in value]
+
+    def physical(self, key: str, values: list[float]) -> None:
+        """Refuse a number beyond the physical range of ``key`` (see :data:`PHYSICAL_LIMITS`)."""
+        for i, v in enumerate(values):
+            limit, unit = PHYSICAL_LIMITS.get(key, (MAX_LENGTH, "m"))
+            if key == "pose" and i == 2:
+                limit, unit = MAX_HEADING_DEG, "deg"
+            if abs(v) > limit:
+                what = f"has {key}[{i}] = {v:g}" if len(values) > 1 else "is"
+                self.fail(
+                    key,
+                    values if len(values) > 1 else v,
+                    f"{what} outside the physical range [-{limit:g}, {limit:g}] {unit}; "
+                    "is it a typo or in other units?",
+                )
 
     def choice(self, key: str, options: tuple[str, ...], default: Any = _MISSING) -> str:
         value = self.raw(key, default)
@@ -357,14 +390,29 @@ class _Table:
         return _Table(self.raw(key, default), key, self.source)
 
 
+_SHORT = reprlib.Repr()  # values shown in messages: long lists, numbers and strings cut short
+_SHORT.maxlevel, _SHORT.maxlist, _SHORT.maxlong, _SHORT.maxstring = 3, 8, 24, 60
+
+
+def _as_float(value: int | float) -> float:
+    """``value`` as a float; an integer too large for one is infinite (not an OverflowError)."""
+    try:
+        return float(value)
+    except OverflowError:
+        return math.inf
+
+
 def load_scene(path: str | Path) -> Scene:
     """Read and validate a scene TOML file."""
     path = Path(path)
     text = read_text(path, "scene file", SceneError)
     try:
         data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise SceneError(f"{path}: invalid TOML: {exc}") from exc
+    except ValueError as exc:  # TOMLDecodeError, or an integer of more than 4300 digits
+        why = str(exc) if isinstance(exc, tomllib.TOMLDecodeError) else "a number is too long"
+        raise SceneError(f"{path}: invalid TOML: {why}") from exc
+    except RecursionError:
+        raise SceneError(f"{path}: invalid TOML: arrays or tables nested too deep") from None
     return parse_scene(data, source=str(path), default_name=path.stem)
 
 
@@ -457,6 +505,12 @@ def parse_scene(
     raw_obs = top.raw("obstacles", [])
     if not isinstance(raw_obs, list):
         top.fail("obstacles", raw_obs, "must be an array of tables [[obstacles]]")
+    if len(raw_obs) > MAX_OBSTACLES:
+        raise SceneError(
+            f"{source}: [[obstacles]] has {len(raw_obs)} entries, more than the limit of "
+            f"{MAX_OBSTACLES} (each count compiles its own NLP); merge nearby discs into larger"
+            " ones"
+        )
     for i, item in enumerate(raw_obs):
         ot = _Table(item, f"obstacles[{i}]", source)
         c = ot.vector("center", 2, unit="m")
@@ -470,7 +524,7 @@ def parse_scene(
         steps=pt.integer("steps", 100, low=10, high=MAX_STEPS),
         formulation=pt.choice("formulation", FORMULATIONS, "robust"),
         solver=pt.choice("solver", SOLVERS, "auto"),
-        max_iterations=pt.integer("max_iterations", 3000, low=1),
+        max_iterations=pt.integer("max_iterations", 3000, low=1, high=MAX_ITERATIONS),
         objective=pt.choice("objective", OBJECTIVES, "effort"),
     )
     if settings.objective == "time" and settings.formulation != "robust":
