@@ -1,6 +1,8 @@
 """Command line: a thin skin over the planner, the verifier, the plotter and the simulation.
 
-Exit codes: 0 success; 1 planning or verification failed; 2 bad input (scene or plan file).
+Exit codes: 0 success; 1 planning, verification or simulation failed (the work failed); 2 bad
+input (a scene or plan file, an option's value, an unwritable output), named in one line;
+130 interrupted (Ctrl-C), 143 terminated (SIGTERM), with temporary files removed.
 """
 
 from __future__ import annotations
@@ -8,12 +10,15 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import signal
 import sys
+import time
+import warnings
 from importlib import resources
 from pathlib import Path
 
 from . import __version__
-from .exceptions import DoorwayError
+from .exceptions import DoorwayError, UsageError
 from .formulation import FORMULATIONS
 from .plan import Plan, PlanFileError, load_plan, save_plan
 from .scene import OBJECTIVES, SOLVERS, Scene, load_scene
@@ -71,7 +76,33 @@ def _plan_one(
     return result
 
 
+PLOT_FORMATS = (".png", ".pdf", ".svg")
+
+
+def _check_output(path: Path | None, option: str, suffixes: tuple[str, ...] = ()) -> None:
+    """Refuse an output ``path`` that cannot be written (before any solving)."""
+    if path is None:
+        return
+    if suffixes and path.suffix.lower() not in suffixes:
+        raise UsageError(
+            f"{option} {path}: the format is chosen by the suffix; use one of {', '.join(suffixes)}"
+        )
+    folder = path.parent
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UsageError(f"{option} {path}: cannot create {folder} ({exc.strerror})") from exc
+    if (
+        path.is_dir()
+        or not os.access(folder, os.W_OK)
+        or (path.exists() and not os.access(path, os.W_OK))
+    ):
+        raise UsageError(f"{option} {path}: cannot be written; choose another path")
+
+
 def cmd_plan(args: argparse.Namespace) -> int:
+    _check_output(args.output, "-o")
+    _check_output(args.plot, "--plot", PLOT_FORMATS)
     scene = load_scene(args.scene)
     result = _plan_one(scene, args.output, args.plot, args.formulation, args.solver, args.verbose)
     if result.status != "solved":
@@ -112,7 +143,7 @@ def cmd_verify(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
     if not 1 <= args.substeps <= 1000:
-        raise DoorwayError(
+        raise UsageError(
             f"--substeps {args.substeps} must be between 1 and 1000 "
             "(values below 10 are raised to 10)"
         )
@@ -181,19 +212,19 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from .world import WorldSettings
 
     if args.viewer and not _has_display():
-        raise DoorwayError(
+        raise UsageError(
             "--viewer needs a display (DISPLAY or WAYLAND_DISPLAY is not set); run without "
             "--viewer to simulate headless and write the video instead"
         )
     if not 5.0 <= args.control_rate <= 1000.0:
-        raise DoorwayError(f"--control-rate {args.control_rate:g} must be in [5, 1000] Hz")
-    if args.noise < 0:
-        raise DoorwayError(f"--noise {args.noise:g} must be >= 0 m")
+        raise UsageError(f"--control-rate {args.control_rate:g} must be in [5, 1000] Hz")
+    if not 0.0 <= args.noise <= 1.0:  # (also refuses nan and inf)
+        raise UsageError(f"--noise {args.noise:g} must be in [0, 1] m and rad")
+    if args.output is not None:
+        _check_output(args.output / "metrics.json", "-o")
     scene = load_scene(args.scene)
     if args.plan is not None:
-        plan = load_plan(args.plan)
-        if plan.status != "solved":
-            print(f"note: the plan file says status {plan.status!r}", file=sys.stderr)
+        plan = _plan_for(scene, args.plan)
     else:
         plan = _plan_one(scene, None, None, None, None, False)
         if plan.status != "solved":
@@ -232,6 +263,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         f"{settings.settle_time:g} s ({'with' if video is not None else 'no'} video)",
         flush=True,
     )
+    if callback is None:
+        callback = _progress(plan.duration + settings.settle_time)
     result = simulate(scene, plan, settings, video=video, callback=callback)
     if viewer is not None:
         viewer.close()
@@ -265,6 +298,46 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         print(f"doorway simulate: FAILED: {'; '.join(reasons)}", file=sys.stderr)
         return 1
     return 0
+
+
+def _plan_for(scene: Scene, path: Path) -> Plan:
+    """The plan file ``path``, refused (exit 2) unless it holds in ``scene`` (as verify checks)."""
+    from .verify import verify
+
+    plan = load_plan(path)
+    made_for = f"the plan was made for scene {plan.scene!r}" if plan.scene else "the plan"
+    if plan.drive != scene.robot.drive:
+        raise PlanFileError(
+            f"{path}: {made_for} with drive = {plan.drive!r}, but [robot] drive = "
+            f"{scene.robot.drive!r} in {scene.name!r}; pass the plan of this scene"
+        )
+    report = verify(scene, plan)
+    if not report.ok:
+        raise PlanFileError(
+            f"{path}: {made_for} and does not hold in scene {scene.name!r} "
+            f"({report.failure_reason()}); plan this scene first (doorway plan -o)"
+        )
+    if plan.status != "solved":
+        print(f"note: the plan file says status {plan.status!r}", file=sys.stderr)
+    return plan
+
+
+def _progress(total: float):
+    """A simulation callback that shows progress on stderr about every 5 s of wall time."""
+    start = last = time.perf_counter()
+    tty = sys.stderr.isatty()
+
+    def show(t: float, world) -> None:
+        nonlocal last
+        now = time.perf_counter()
+        if now - last < (0.5 if tty else 5.0) and t < total - 1e-9:
+            return
+        last = now
+        line = f"  simulated {t:.1f} of {total:.1f} s ({now - start:.0f} s elapsed)"
+        end = "" if tty and t < total - 1e-9 else "\n"
+        print(("\r" if tty else "") + line, end=end, file=sys.stderr, flush=True)
+
+    return show
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -421,19 +494,57 @@ def cmd_bench(args: argparse.Namespace) -> int:
     return 0 if result.all_verified else 1
 
 
+class _Terminated(BaseException):
+    """SIGTERM, raised in the main thread so that temporary files are removed on the way out."""
+
+
+_MAIN_PID = os.getpid()
+
+
+def _terminate(signum: int, frame: object) -> None:
+    if os.getpid() != _MAIN_PID:  # a forked worker (bench) stopped by its pool: just go
+        os._exit(128 + signum)
+    raise _Terminated
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    where = f"doorway {args.command}"
+
+    def one_line(message, category, filename, lineno, file=None, line=None) -> None:
+        print(f"{where}: warning: {message}", file=sys.stderr, flush=True)
+
+    global _MAIN_PID
+    _MAIN_PID = os.getpid()
+    previous = signal.getsignal(signal.SIGTERM)
+    with warnings.catch_warnings():
+        warnings.showwarning = one_line
+        try:
+            signal.signal(signal.SIGTERM, _terminate)
+        except ValueError:  # not the main thread: leave SIGTERM alone
+            previous = None
+        try:
+            return _run(args, where)
+        finally:
+            if previous is not None:
+                signal.signal(signal.SIGTERM, previous)
+
+
+def _run(args: argparse.Namespace, where: str) -> int:
     try:
         return int(args.func(args))
     except DoorwayError as exc:
-        print(f"doorway {args.command}: error: {exc}", file=sys.stderr)
+        print(f"{where}: error: {exc}", file=sys.stderr)
         return exc.exit_code
     except OSError as exc:  # writing an output file
-        print(
-            f"doorway {args.command}: error: cannot write {exc.filename}: {exc.strerror}",
-            file=sys.stderr,
-        )
+        print(f"{where}: error: cannot write {exc.filename}: {exc.strerror}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print(f"\n{where}: interrupted", file=sys.stderr)
+        return 130
+    except _Terminated:
+        print(f"{where}: terminated", file=sys.stderr)
+        return 143
 
 
 if __name__ == "__main__":

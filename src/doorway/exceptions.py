@@ -26,3 +26,12 @@ class PlanningError(DoorwayError):
     """The planner could not produce a plan that passes verification. The CLI exits with code 1."""
 
     exit_code = 1
+
+
+class UsageError(DoorwayError):
+    """A command-line option has a bad value (out of range, not finite, an unwritable output).
+
+    Raised before any work. The CLI exits with code 2, as for a bad file.
+    """
+
+    exit_code = 2

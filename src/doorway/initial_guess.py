@@ -361,6 +361,24 @@ class _ArcScorer:
             margin = np.where(self.inside(np.stack([x, y], axis=-1), 0.02), margin, -1.0)
         return margin.min(axis=1)
 
+    def binding(self, path: np.ndarray) -> str:
+        """The constraint that limits the worst margin of the base path ``path`` (S, 2), named by
+        the scene keys that move it (for the failure message)."""
+        x, y = path[None, :, 0], path[None, :, 1]
+        d = np.hypot(x - self.handle[0], y - self.handle[1])
+        reach = "the reach to the handle: [robot] reach and [door] handle_distance"
+        named = [(float(np.minimum(d - self.reach[0], self.reach[1] - d).min()), reach)]
+        for i, (ax, ay, dx, dy) in enumerate(self.segments):
+            what = "the door panel: [door] width" if i == 0 else "the wall"
+            gap = float((segment_distance_xy(x, y, ax, ay, dx, dy) - self.infl).min())
+            named.append((gap, f"{what} and [robot] radius and safety_margin"))
+        for i, (cx, cy, r) in enumerate(self.discs):
+            gap = float((np.hypot(x - cx, y - cy) - r).min())
+            named.append((gap, f"obstacles[{i}]: move or shrink it ([[obstacles]] center, radius)"))
+        if self.inside is not None and not self.inside(np.stack([x, y], axis=-1), 0.02).all():
+            named.append((-1.0, "[bounds]: the box is too tight for the base; widen x or y"))
+        return min(named, key=lambda m: m[0])[1]
+
     def score(self, params: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(score, worst margin, end point) of each candidate: feasible ones rank by margin
         (capped) and length; the grasp must be taken from the start's side of the closed door."""
@@ -456,11 +474,11 @@ def _manipulation_arcs(
             yielded = True
             yield arc
     if not yielded:
-        best_w = max(w for _, w, _ in one_side + others)
+        best_w, best_path = max(((w, arc) for _, w, arc in one_side + others), key=lambda c: c[0])
         raise PlanningError(
             "no collision-free way to hold the handle while the door swings was found for the "
-            f"initial guess (best margin {best_w:+.3f} m to reach, panel, walls, obstacles or "
-            "bounds); check [robot] reach and radius, [door] handle_distance and width"
+            f"initial guess (best margin {best_w:+.3f} m); it is blocked by "
+            f"{scorer.binding(best_path)}"
         )
 
 
