@@ -219,6 +219,7 @@ COLUMNS = (
     "verified",
     "solve_time_s",
     "verify_time_s",
+    "build_time_s",
     "iterations",
     "cost",
     "attempts",
@@ -265,6 +266,10 @@ def run_one(path: str, solver: str = "auto") -> dict[str, Any]:
         "verified": p.status == "solved",
         "solve_time_s": p.solve_time_s,
         "verify_time_s": p.solver.get("verify_time_s", 0.0),
+        # [s] of solve_time_s spent building solvers (compiling a new structure, or loading it)
+        "build_time_s": float(
+            sum(a.get("build_time_s", 0.0) for a in p.solver.get("attempts", []))
+        ),
         "iterations": sum(a.get("iterations", 0) for a in p.solver.get("attempts", [])),
         "attempts": len(p.solver.get("attempts", [])),
         "cost": p.solver.get("cost", float("nan")),  # the returned plan's NLP cost
@@ -439,6 +444,7 @@ def summary_markdown(result: BenchmarkResult) -> str:
                 f"median speed-up over the baseline: {np.median(tb) / np.median(t):.1f}x "
                 f"(median {1e3 * np.median(tb):.0f} ms vs {1e3 * np.median(t):.0f} ms)",
             ]
+    lines += build_lines(rows)
     dur = np.array([r["plan_duration_s"] for r in rows if r.get("verified")], dtype=float)
     lb = np.array([r["duration_lower_bound_s"] for r in rows if r.get("verified")], dtype=float)
     if dur.size:
@@ -455,12 +461,38 @@ def summary_markdown(result: BenchmarkResult) -> str:
     return "\n".join(lines) + "\n"
 
 
+BUILD_PAID_S = 0.2  # [s] a run whose solver builds took longer than this compiled (or loaded)
+
+
+def build_lines(rows: list[dict[str, Any]]) -> list[str]:
+    """How much of the planning time was solver builds (compiles on a cold cache), and which
+    runs paid it; the percentiles without it."""
+    build = np.array([float(r.get("build_time_s") or 0.0) for r in rows], dtype=float)
+    solve = np.array([float(r.get("solve_time_s") or 0.0) for r in rows], dtype=float)
+    paid = [r["scene"] for r, b in zip(rows, build, strict=True) if b > BUILD_PAID_S]
+    lines = [
+        "",
+        f"solver builds (compiling a new NLP structure, once per machine and worker; loading it "
+        f"from the cache): {build.sum():.1f} s in all, inside the times above; "
+        f"{len(paid)} of {len(rows)} runs paid more than {1e3 * BUILD_PAID_S:.0f} ms"
+        + (f" ({', '.join(paid[:8])}{', ...' if len(paid) > 8 else ''})" if paid else ""),
+    ]
+    if build.size and build.sum() > 0:
+        net = solve - build
+        p50, p95 = np.percentile(net, [50, 95])
+        lines.append(
+            f"planning time without solver builds: p50 {1e3 * p50:.0f} ms, p95 {1e3 * p95:.0f} ms"
+        )
+    return lines
+
+
 def plot_benchmark(rows: list[dict[str, Any]], path: Path, baseline: bool) -> Path:
     """Planning-time histogram (default vs baseline) and verified success by category."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import MaxNLocator
 
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4))
     t = _times(rows, "solve_time_s")
@@ -473,10 +505,12 @@ def plot_benchmark(rows: list[dict[str, Any]], path: Path, baseline: bool) -> Pa
         if ts.size:
             ax1.hist(ts, bins=bins, alpha=0.6, label=label, color=color)
     ax1.set_xscale("log")
-    ax1.set_xlabel("planning time per scene [s]")
+    ax1.set_xlabel("planning time per scene [s] (solver builds included)")
     ax1.set_ylabel("scenes")
+    ax1.yaxis.set_major_locator(MaxNLocator(integer=True))  # counts are whole scenes
     ax1.legend()
-    ax1.set_title(f"{len(rows)} scenes")
+    built = sum(float(r.get("build_time_s") or 0.0) for r in rows)
+    ax1.set_title(f"{len(rows)} scenes; {built:.1f} s of solver builds (compiles) inside")
     cats = [
         ("push", lambda r: r.get("door_type") == "push"),
         ("pull", lambda r: r.get("door_type") == "pull"),
