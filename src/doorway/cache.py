@@ -19,6 +19,7 @@ import errno
 import hashlib
 import os
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
@@ -138,13 +139,26 @@ def _fallback_dir() -> Path:
 
 def compile_library(cc: str, flags: tuple[str, ...], source: Path, out: Path) -> str:
     """Compile C ``source`` into the shared library ``out``; the compiler's error text or ""."""
+    env = {**os.environ, "TMPDIR": str(out.parent)}  # the compiler's own temporary files too
     try:
-        result = subprocess.run(
-            [cc, *flags, str(source), "-o", str(out), "-lm"], capture_output=True, text=True
+        proc = subprocess.Popen(
+            [cc, *flags, str(source), "-o", str(out), "-lm"],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            env=env,
+            start_new_session=True,  # its own process group: stopped as a whole below
         )
     except OSError as exc:
         return str(exc)
-    return "" if result.returncode == 0 else (result.stderr.strip() or f"exit {result.returncode}")
+    try:
+        _, err = proc.communicate()
+    except BaseException:  # Ctrl-C, SIGTERM: stop the compiler and its children, then go
+        with contextlib.suppress(OSError):
+            os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+        raise
+    return "" if proc.returncode == 0 else (err.strip() or f"exit {proc.returncode}")
 
 
 def _pid_alive(pid: int) -> bool:

@@ -125,7 +125,9 @@ class Plan:
 
         drive = need("drive")
         if not isinstance(drive, str) or drive not in CONTROL_NAMES:
-            raise PlanFileError(f"{source}: drive = {drive!r} must be 'unicycle' or 'omni'")
+            raise PlanFileError(
+                f"{source}: drive = {reprlib.repr(drive)} must be 'unicycle' or 'omni'"
+            )
         arrays = {}
         for key in ("t", *STATE_NAMES):
             arrays[key] = _float_array(need(key), key, source)
@@ -157,7 +159,9 @@ class Plan:
             or not isinstance(solve_time, int | float)
             or not -1e9 < solve_time < 1e9
         ):
-            raise PlanFileError(f"{source}: solve_time_s = {solve_time!r} must be a number")
+            raise PlanFileError(
+                f"{source}: solve_time_s = {reprlib.repr(solve_time)} must be a number"
+            )
         status = need("status")
         if status not in STATUSES:
             raise PlanFileError(
@@ -165,7 +169,7 @@ class Plan:
             )
         solver = data.get("solver") or {}
         if not isinstance(solver, dict):
-            raise PlanFileError(f"{source}: solver = {solver!r} must be an object")
+            raise PlanFileError(f"{source}: solver = {reprlib.repr(solver)} must be an object")
         return cls(
             scene=str(data.get("scene", "")),
             status=status,
@@ -186,7 +190,9 @@ def _float_array(value: Any, key: str, source: str) -> np.ndarray:
         raise PlanFileError(f"{source}: '{key}' must be a list of numbers")
     for i, v in enumerate(value):
         if not isinstance(v, int | float) or isinstance(v, bool):
-            raise PlanFileError(f"{source}: '{key}' must be a list of numbers; {key}[{i}] = {v!r}")
+            raise PlanFileError(
+                f"{source}: '{key}' must be a list of numbers; {key}[{i}] = {reprlib.repr(v)}"
+            )
     try:
         a = np.asarray(value, dtype=float)
     except OverflowError:  # an integer beyond a float's range

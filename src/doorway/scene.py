@@ -374,7 +374,7 @@ class _Table:
                 self.fail(
                     key,
                     values if len(values) > 1 else v,
-                    f"{what} outside the physical range [-{limit:g}, {limit:g}] {unit}; "
+                    f"{what} outside the physical range (at most {limit:g} {unit} in magnitude); "
                     "is it a typo or in other units?",
                 )
 
