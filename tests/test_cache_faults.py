@@ -21,18 +21,19 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from doorway import cache, compiled, load_scene, solvers
+from doorway import compiled, load_scene, solvers
 from doorway.planner import plan
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 SCENE = EXAMPLES / "push-left.toml"
+CACHE_ENV = "DOORWAY_CACHE"
 
 
 def _env(cache_dir: Path | None, tmpdir: Path | None = None, **extra: str) -> dict[str, str]:
-    env = {k: v for k, v in os.environ.items() if k != cache.CACHE_ENV}
+    env = {k: v for k, v in os.environ.items() if k != CACHE_ENV}
     env["MPLBACKEND"] = "Agg"
     if cache_dir is not None:
-        env[cache.CACHE_ENV] = str(cache_dir)
+        env[CACHE_ENV] = str(cache_dir)
     if tmpdir is not None:
         tmpdir.mkdir(parents=True, exist_ok=True)
         env["TMPDIR"] = str(tmpdir)
@@ -90,8 +91,10 @@ def _read_only_dir(tmp_path: Path) -> Path:
 @pytest.fixture
 def fresh_process_cache(monkeypatch, tmp_path):
     """This process's caches emptied, DOORWAY_CACHE a new folder; restored afterwards."""
+    from doorway import cache
+
     folder = tmp_path / "cache"
-    monkeypatch.setenv(cache.CACHE_ENV, str(folder))
+    monkeypatch.setenv(CACHE_ENV, str(folder))
     monkeypatch.setattr(cache, "_fallback", None)
     compiled._BUILT.clear()
     solvers.clear_cache()
@@ -123,6 +126,8 @@ def test_bench_with_a_read_only_cache_verifies_every_scene(tmp_path):
 
 
 def test_a_full_disk_falls_back_and_leaves_no_debris(fresh_process_cache, monkeypatch):
+    from doorway import cache
+
     real_open = open
 
     class Full:  # a file on a full disk: half the bytes land, then ENOSPC
@@ -260,7 +265,7 @@ def test_pruning_removes_the_debris_of_dead_processes(tmp_path):
 def test_the_tracker_and_the_planner_share_one_cache(monkeypatch, tmp_path):
     from doorway.base_tracker import jit_cache_dir
 
-    monkeypatch.setenv(cache.CACHE_ENV, str(tmp_path))
+    monkeypatch.setenv(CACHE_ENV, str(tmp_path))
     assert jit_cache_dir() == compiled.cache_dir() == tmp_path
-    monkeypatch.delenv(cache.CACHE_ENV)
+    monkeypatch.delenv(CACHE_ENV)
     assert jit_cache_dir() == compiled.cache_dir() == Path.home() / ".cache" / "doorway"

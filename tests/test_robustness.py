@@ -14,11 +14,12 @@ import numpy as np
 import pytest
 
 from doorway import cli, load_scene
+from doorway import scene as scene_module
 from doorway.benchmark import plot_benchmark, summary_markdown
 from doorway.exceptions import PlanFileError, SceneError
 from doorway.plan import load_plan, save_plan
 from doorway.planner import plan as make_plan
-from doorway.scene import MAX_OBSTACLES, PHYSICAL_LIMITS, parse_scene
+from doorway.scene import parse_scene
 from fuzzing import run_cli
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -66,7 +67,9 @@ def test_values_that_cannot_be_physical_are_refused(tmp_path, edit, after, key, 
 def test_the_physical_limits_admit_every_example():
     for f in sorted(EXAMPLES.rglob("*.toml")):
         load_scene(f)
-    assert PHYSICAL_LIMITS["max_speed"][0] >= 2.0  # a fast real base (~2 m/s) still passes
+    assert (
+        scene_module.PHYSICAL_LIMITS["max_speed"][0] >= 2.0
+    )  # a fast real base (~2 m/s) still passes
 
 
 def test_too_many_obstacles_are_refused_at_once(tmp_path):
@@ -81,7 +84,11 @@ def test_too_many_obstacles_are_refused_at_once(tmp_path):
     rc, _, err, seconds = run_cli(["plan", str(path)])
     assert rc == 2 and seconds < 5.0  # was: > 400 s of silent compiling
     message = _one_message(err)
-    assert "[[obstacles]]" in message and str(MAX_OBSTACLES) in message and "2000" in message
+    assert (
+        "[[obstacles]]" in message
+        and str(scene_module.MAX_OBSTACLES) in message
+        and "2000" in message
+    )
 
 
 # ---- item 5: pathological numbers and nesting in scene and plan files -----------------------
@@ -301,9 +308,14 @@ def test_a_plan_status_must_be_solved_or_failed(solved, tmp_path, status):
 
 def test_the_readme_documents_the_cache_and_the_limits():
     readme = (ROOT / "README.md").read_text()
-    for needle in ("DOORWAY_CACHE", "DOORWAY_COMPILE", "~/.cache/doorway", str(MAX_OBSTACLES)):
+    for needle in (
+        "DOORWAY_CACHE",
+        "DOORWAY_COMPILE",
+        "~/.cache/doorway",
+        str(scene_module.MAX_OBSTACLES),
+    ):
         assert needle in readme, needle
-    for limit, unit in PHYSICAL_LIMITS.values():
+    for limit, unit in scene_module.PHYSICAL_LIMITS.values():
         assert f"{limit:g} {unit}" in readme, (limit, unit)
 
 

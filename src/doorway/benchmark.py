@@ -16,6 +16,7 @@ import itertools
 import math
 import multiprocessing
 import os
+import signal
 import sys
 import time
 from collections.abc import Callable, Iterable
@@ -368,9 +369,14 @@ def _map(passes: list[list[tuple[str, str, str]]], workers: int) -> Iterable[dic
             yield from map(_worker, jobs)
         return
     method = "fork" if sys.platform.startswith("linux") else "spawn"
-    with multiprocessing.get_context(method).Pool(workers) as pool:
+    with multiprocessing.get_context(method).Pool(workers, initializer=_ignore_ctrl_c) as pool:
         for jobs in passes:
             yield from pool.imap_unordered(_worker, jobs, chunksize=1)
+
+
+def _ignore_ctrl_c() -> None:
+    """Workers leave Ctrl-C to the parent, which stops the pool (no traceback per worker)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def write_csv(rows: list[dict[str, Any]], path: Path, baseline: bool) -> Path:

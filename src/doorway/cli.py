@@ -502,8 +502,8 @@ _MAIN_PID = os.getpid()
 
 
 def _terminate(signum: int, frame: object) -> None:
-    if os.getpid() != _MAIN_PID:  # a forked worker (bench) stopped by its pool: just go
-        os._exit(128 + signum)
+    if os.getpid() != _MAIN_PID:  # a forked worker (bench) stopped by its pool: quietly, with
+        raise SystemExit(128 + signum)  # its temporary files removed on the way out
     raise _Terminated
 
 
