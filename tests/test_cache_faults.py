@@ -269,3 +269,12 @@ def test_the_tracker_and_the_planner_share_one_cache(monkeypatch, tmp_path):
     assert jit_cache_dir() == compiled.cache_dir() == tmp_path
     monkeypatch.delenv(CACHE_ENV)
     assert jit_cache_dir() == compiled.cache_dir() == Path.home() / ".cache" / "doorway"
+
+
+def test_a_broken_compiler_falls_back_to_the_virtual_machine(fresh_process_cache, monkeypatch):
+    monkeypatch.setenv("CC", "false")  # exits 1 without writing anything
+    monkeypatch.setattr(compiled.shutil, "which", lambda name: f"/bin/{name}")
+    with pytest.warns(RuntimeWarning, match="could not compile the NLP"):
+        result = plan(load_scene(SCENE))
+    assert result.status == "solved", result.message
+    assert not fresh_process_cache.exists() or not list(fresh_process_cache.iterdir())

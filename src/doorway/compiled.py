@@ -29,6 +29,7 @@ import platform
 import shutil
 import subprocess
 import tempfile
+import warnings
 from functools import lru_cache
 from pathlib import Path
 
@@ -282,12 +283,21 @@ def _build(tp: Template, backend: str, cc: str) -> str | None:
     gen = ca.CodeGenerator(f"{name}.c", {"with_header": False})
     for fn in oracle_functions(tp, backend):
         gen.add(fn)
-    with tempfile.TemporaryDirectory(prefix="doorway-build-") as tmp:  # removed on Ctrl-C too
-        gen.generate(tmp + os.sep)
-        built = Path(tmp, out.name)
-        if cache.compile_library(cc, COMPILER_FLAGS, Path(tmp, f"{name}.c"), built):
-            return None  # the compiler failed: CasADi's virtual machine instead
-        stored = cache.store(built, out.name)
+    try:
+        with tempfile.TemporaryDirectory(prefix="doorway-build-") as tmp:  # removed on Ctrl-C too
+            gen.generate(tmp + os.sep)
+            built = Path(tmp, out.name)
+            error = cache.compile_library(cc, COMPILER_FLAGS, Path(tmp, f"{name}.c"), built)
+            if error:
+                raise OSError(error[:300])
+            stored = cache.store(built, out.name)
+    except (OSError, RuntimeError) as exc:  # no room even in the temporary directory, ...
+        warnings.warn(
+            f"could not compile the NLP ({exc}); using CasADi's virtual machine (slower)",
+            RuntimeWarning,
+            stacklevel=3,
+        )
+        return None
     if stored.parent == out.parent:
         _prune(out.parent, keep=stored)
     return str(stored)
