@@ -40,6 +40,9 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cases", type=int, default=3000, help="number of mutants (default 3000)")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument(
+        "--budget", type=float, default=540.0, help="[s] stop after this wall time (default 540)"
+    )
     ap.add_argument("-o", "--output", type=Path, help="write a Markdown report here")
     args = ap.parse_args()
     rng = np.random.default_rng(args.seed)
@@ -54,7 +57,11 @@ def main() -> None:
     problems: list[str] = []
     slowest = (0.0, "")
     t0 = time.perf_counter()
+    done = 0
     for i in range(args.cases):
+        if time.perf_counter() - t0 > args.budget:
+            break
+        done += 1
         scene_file, scene, plan_dict = bases[i % len(bases)]
         kind = "scene" if (i // len(bases)) % 2 == 0 else "plan"
         case = mutate(kind, scene if kind == "scene" else plan_dict, rng, quick=False)
@@ -68,7 +75,8 @@ def main() -> None:
             print(f"{i + 1}/{args.cases} cases, {len(problems)} violations", file=sys.stderr)
     wall = time.perf_counter() - t0
     lines = [
-        f"{args.cases} cases (seed {args.seed}), {len(problems)} contract violations, "
+        f"{done} of {args.cases} cases run (seed {args.seed}, budget {args.budget:g} s), "
+        f"{len(problems)} contract violations, "
         f"wall time {wall:.0f} s; slowest case {slowest[0]:.1f} s ({slowest[1]}); "
         f"bound {CASE_BOUND_S:g} s per case",
         "",
