@@ -6,8 +6,10 @@ that escapes ``doorway.cli.main`` and fails the test.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import re
+import signal
 from pathlib import Path
 
 import numpy as np
@@ -325,3 +327,18 @@ def test_scene_errors_stay_one_line_for_huge_values():
     with pytest.raises(SceneError) as info:
         parse_scene(data)
     assert "\n" not in str(info.value) and len(str(info.value)) < 400
+
+
+# ---- item 3: Ctrl-C during a solve is not swallowed -----------------------------------------
+
+
+def test_ctrl_c_during_a_solve_stops_the_planner():
+    from doorway import solvers
+
+    # CasADi catches the KeyboardInterrupt a signal handler raises inside a solve and reports a
+    # failed solve (NonIpopt_Exception_Thrown); the planner's cascade would carry on. Here a
+    # handler's exception is swallowed the same way, inside the solve's guard:
+    swallowed = contextlib.suppress(KeyboardInterrupt)  # what CasADi does
+    with pytest.raises(KeyboardInterrupt), solvers._signals_kept(), swallowed:
+        signal.raise_signal(signal.SIGINT)
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored

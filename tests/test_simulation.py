@@ -78,7 +78,7 @@ def test_without_a_grasp_the_door_stays_shut_and_the_run_fails():
 def test_viewer_without_a_display_is_a_clear_error(monkeypatch, capsys):
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
-    assert main(["simulate", str(HUSKY / "husky-push.toml"), "--viewer"]) == 1
+    assert main(["simulate", str(HUSKY / "husky-push.toml"), "--viewer"]) == 2  # a bad option
     assert "needs a display" in capsys.readouterr().err
 
 

@@ -11,10 +11,13 @@ when CasADi has the plugin: ``ipopt`` (always, it ships with the casadi wheel) a
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
+import signal
+import threading
 import time
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -169,6 +172,43 @@ def _bounds_dm(key: bytes, bounds: tuple[np.ndarray, ...]) -> tuple[ca.DM, ...]:
     return dm
 
 
+@contextlib.contextmanager
+def _signals_kept() -> Iterator[None]:
+    """Re-raise a Ctrl-C (or the CLI's SIGTERM) that arrived during a solve.
+
+    CasADi turns the exception a signal handler raises inside a solve into a failed solve
+    (IPOPT: ``NonIpopt_Exception_Thrown``), and the planner's cascade would carry on with the
+    next attempt as if nothing had happened. The handlers are wrapped to remember it.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    caught: list[BaseException] = []
+    previous = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+
+    def wrap(handler: Callable) -> Callable:
+        def remembered(signum: int, frame: Any) -> None:
+            try:
+                handler(signum, frame)
+            except BaseException as exc:
+                caught.append(exc)
+                raise
+
+        return remembered
+
+    for sig, handler in previous.items():
+        if callable(handler):
+            signal.signal(sig, wrap(handler))
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            if callable(handler):
+                signal.signal(sig, handler)
+    if caught:
+        raise caught[0]
+
+
 def clear_cache() -> None:
     """Forget every built solver (the next scene of each structure builds again)."""
     _CACHE.clear()
@@ -194,7 +234,8 @@ def solve_nlp(
     solver, build = solver_for(nlp.template, backend, options, bounds_key)
     t1 = time.perf_counter()
     lbx, ubx, lbg, ubg = _bounds_dm(bounds_key, bounds)
-    sol = solver(x0=nlp.w0, p=nlp.p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+    with _signals_kept():
+        sol = solver(x0=nlp.w0, p=nlp.p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
     t2 = time.perf_counter()
     stats = solver.stats()
     g = np.asarray(sol["g"]).ravel()
