@@ -101,7 +101,10 @@ def _new_value(old: Any, rng: np.random.Generator, structural: bool) -> Any:
     if isinstance(old, bool) or not isinstance(old, int | float):
         return copy.deepcopy(PATHOLOGICAL[rng.integers(len(PATHOLOGICAL))])
     factor = float(rng.choice([-1.0, 0.0, 0.5, 0.9, 1.1, 2.0, 10.0, 1e3, 1e6]))
-    return type(old)(old * factor) if isinstance(old, float) else int(old * factor)
+    try:
+        return type(old)(old * factor) if isinstance(old, float) else int(old * factor)
+    except OverflowError:  # an earlier mutation made it a 400-digit integer
+        return old
 
 
 def _text_mutation(text: str, rng: np.random.Generator) -> tuple[bytes, str]:

@@ -202,6 +202,12 @@ def test_two_processes_compiling_the_same_structure(tmp_path):
     _plans_and_verifies(tmp_path, env)  # and the result loads
 
 
+def _default_ctrl_c() -> None:
+    # a job started in the background by a shell inherits SIGINT ignored (and so would Python
+    # and the doorway under test): the test wants the interactive default
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _start_and_wait_for_compile(env: dict[str, str]) -> subprocess.Popen:
     proc = subprocess.Popen(
         [sys.executable, "-m", "doorway.cli", "plan", str(SCENE)],
@@ -209,6 +215,7 @@ def _start_and_wait_for_compile(env: dict[str, str]) -> subprocess.Popen:
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,
         text=True,
+        preexec_fn=_default_ctrl_c,
     )
     deadline = time.monotonic() + 60.0
     assert proc.stderr is not None

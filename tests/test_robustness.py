@@ -335,10 +335,15 @@ def test_scene_errors_stay_one_line_for_huge_values():
 def test_ctrl_c_during_a_solve_stops_the_planner():
     from doorway import solvers
 
-    # CasADi catches the KeyboardInterrupt a signal handler raises inside a solve and reports a
-    # failed solve (NonIpopt_Exception_Thrown); the planner's cascade would carry on. Here a
-    # handler's exception is swallowed the same way, inside the solve's guard:
-    swallowed = contextlib.suppress(KeyboardInterrupt)  # what CasADi does
-    with pytest.raises(KeyboardInterrupt), solvers._signals_kept(), swallowed:
-        signal.raise_signal(signal.SIGINT)
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
+    # as in an interactive shell (a background job starts with SIGINT ignored)
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        # CasADi catches the KeyboardInterrupt a signal handler raises inside a solve and
+        # reports a failed solve (NonIpopt_Exception_Thrown); the planner's cascade would carry
+        # on. Here a handler's exception is swallowed the same way, inside the solve's guard:
+        swallowed = contextlib.suppress(KeyboardInterrupt)  # what CasADi does
+        with pytest.raises(KeyboardInterrupt), solvers._signals_kept(), swallowed:
+            signal.raise_signal(signal.SIGINT)
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
+    finally:
+        signal.signal(signal.SIGINT, previous)
