@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import reprlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -18,6 +19,8 @@ CONTROL_NAMES: dict[str, tuple[str, ...]] = {
     "omni": ("vx", "vy", "omega_base", "omega_door"),
 }
 STATE_NAMES = ("x", "y", "theta_base", "theta_door")
+STATUSES = ("solved", "failed")
+MAX_MAGNITUDE = 1e6  # largest |value| in a plan's arrays [s, m, rad, m/s, rad/s]: beyond, a typo
 
 
 @dataclass
@@ -124,7 +127,9 @@ class Plan:
 
         drive = need("drive")
         if not isinstance(drive, str) or drive not in CONTROL_NAMES:
-            raise PlanFileError(f"{source}: drive = {drive!r} must be 'unicycle' or 'omni'")
+            raise PlanFileError(
+                f"{source}: drive = {reprlib.repr(drive)} must be 'unicycle' or 'omni'"
+            )
         arrays = {}
         for key in ("t", *STATE_NAMES):
             arrays[key] = _float_array(need(key), key, source)
@@ -151,18 +156,29 @@ class Plan:
                     f"expected N = {n1 - 1}"
                 )
         solve_time = data.get("solve_time_s", 0.0)
-        if isinstance(solve_time, bool) or not isinstance(solve_time, int | float):
-            raise PlanFileError(f"{source}: solve_time_s = {solve_time!r} must be a number")
+        if (
+            isinstance(solve_time, bool)
+            or not isinstance(solve_time, int | float)
+            or not -1e9 < solve_time < 1e9
+        ):
+            raise PlanFileError(
+                f"{source}: solve_time_s = {reprlib.repr(solve_time)} must be a number"
+            )
+        status = need("status")
+        if status not in STATUSES:
+            raise PlanFileError(
+                f"{source}: status = {reprlib.repr(status)} must be 'solved' or 'failed'"
+            )
         solver = data.get("solver") or {}
         if not isinstance(solver, dict):
-            raise PlanFileError(f"{source}: solver = {solver!r} must be an object")
+            raise PlanFileError(f"{source}: solver = {reprlib.repr(solver)} must be an object")
         robot = data.get("robot")
         if robot is not None and not isinstance(robot, dict):
-            raise PlanFileError(f"{source}: robot = {robot!r} must be an object")
+            raise PlanFileError(f"{source}: robot = {reprlib.repr(robot)} must be an object")
         return cls(
             robot=robot,
             scene=str(data.get("scene", "")),
-            status=str(need("status")),
+            status=status,
             drive=drive,
             door_type=str(data.get("door_type", "")),
             controls=controls,
@@ -202,10 +218,21 @@ def _float_array(value: Any, key: str, source: str) -> np.ndarray:
         raise PlanFileError(f"{source}: '{key}' must be a list of numbers")
     for i, v in enumerate(value):
         if not isinstance(v, int | float) or isinstance(v, bool):
-            raise PlanFileError(f"{source}: '{key}' must be a list of numbers; {key}[{i}] = {v!r}")
-    a = np.asarray(value, dtype=float)
+            raise PlanFileError(
+                f"{source}: '{key}' must be a list of numbers; {key}[{i}] = {reprlib.repr(v)}"
+            )
+    try:
+        a = np.asarray(value, dtype=float)
+    except OverflowError:  # an integer beyond a float's range
+        a = np.full(len(value), np.inf)
     if not np.all(np.isfinite(a)):
         raise PlanFileError(f"{source}: '{key}' holds non-finite values")
+    if np.any(np.abs(a) > MAX_MAGNITUDE):
+        i = int(np.argmax(np.abs(a) > MAX_MAGNITUDE))
+        raise PlanFileError(
+            f"{source}: {key}[{i}] = {a[i]:g} is beyond {MAX_MAGNITUDE:g}; no doorway plan holds "
+            "such a number (a damaged file?)"
+        )
     return a
 
 
@@ -234,4 +261,8 @@ def load_plan(path: str | Path) -> Plan:
         data = json.loads(text)
     except json.JSONDecodeError as exc:
         raise PlanFileError(f"{path}: invalid JSON: {exc}") from exc
+    except ValueError as exc:  # an integer of more than 4300 digits
+        raise PlanFileError(f"{path}: invalid JSON: a number is too long") from exc
+    except RecursionError:
+        raise PlanFileError(f"{path}: invalid JSON: arrays or objects nested too deep") from None
     return Plan.from_json_dict(data, source=str(path))
