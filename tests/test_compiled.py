@@ -209,6 +209,7 @@ def test_the_library_name_ignores_modules_outside_the_nlp():
                     *compiled.PLANNING_SOURCES,
                     "initial_guess.py",  # Guess: numbers, not code
                     "kinematics.py",  # unwrap_near: numbers, not code
+                    "cache.py",  # where libraries live, not what they hold
                     "scene.py",  # records: their values are parameters
                     "plan.py",  # control names
                     "solvers.py",
