@@ -354,7 +354,8 @@ def test_cli_simulate_exits_2_on_a_plan_for_another_robot(other_robot_files, cap
     _, err = capsys.readouterr()
     assert code == 2
     assert "another robot" in err and "footprint" in err
-    assert not out_dir.exists()  # refused before anything ran
+    # refused before anything ran (the output folder may exist: it is checked for writing first)
+    assert not out_dir.exists() or not any(out_dir.iterdir())
 
 
 @pytest.mark.parametrize("offset", [0.0, 0.2], ids=["under-centre", "under-side"])
