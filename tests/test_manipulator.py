@@ -19,11 +19,33 @@ from doorway.manipulator import (  # noqa: E402
 from doorway.world import World  # noqa: E402
 
 
-def test_mujoco_and_pinocchio_forward_kinematics_agree():
+def _mounted_scene():
+    """A rectangle footprint with the UR10 off the base centre (forward and to the left)."""
+    from doorway.scene import parse_scene
+
+    return parse_scene(
+        {
+            "robot": {"drive": "unicycle", "footprint": [[0.45, 0.3], [-0.35, 0.3], [-0.35, -0.3],
+                      [0.45, -0.3]], "arm_mount": [0.18, 0.07], "safety_margin": 0.04,
+                      "reach": [0.4, 1.0], "max_speed": 0.6, "max_turn_rate": 1.0,
+                      "max_door_rate": 0.6},
+            "door": {"hinge": [0.0, -0.5], "closed_angle_deg": 90.0, "open_angle_deg": -90.0,
+                     "width": 1.0, "handle_distance": 0.85},
+            "start": {"pose": [-2.0, 0.0, 0.0]},
+            "goal": {"pose": [2.0, 0.0, 0.0]},
+        },
+        source="test",
+    )  # fmt: skip
+
+
+@pytest.mark.parametrize("mounted", [False, True], ids=["centre", "mount-off-centre"])
+def test_mujoco_and_pinocchio_forward_kinematics_agree(mounted):
     from doorway.scene import load_scene
 
-    world = World(load_scene("examples/push-left.toml"))
-    model, _ = pinocchio_models()
+    scene = _mounted_scene() if mounted else load_scene("examples/push-left.toml")
+    world = World(scene)
+    assert world.robot.mount_xy == tuple(scene.robot.arm_mount)
+    model, _ = pinocchio_models(world.robot)
     data = model.createData()
     names = [model.names[i] for i in range(1, model.njoints)]
     assert names == [*BASE_JOINTS, *ARM_JOINTS]

@@ -188,7 +188,6 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         ) from exc
 
     from .simulation import SimSettings, simulate, write_outputs
-    from .world import WorldSettings
 
     if args.viewer and not _has_display():
         raise DoorwayError(
@@ -215,7 +214,6 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         tracker=args.tracker,
         pose_noise=args.noise,
         heading_noise=args.noise,
-        world=WorldSettings(base_shape=args.base_shape),
     )
     callback = None
     viewer = None
@@ -354,7 +352,8 @@ def build_parser() -> argparse.ArgumentParser:
     pb.set_defaults(func=cmd_bench)
     ps = sub.add_parser(
         "simulate",
-        help="execute a plan with the Husky + UR10 in MuJoCo; exit 0 only on success",
+        help="execute a plan in MuJoCo with the scene's robot (its [robot] outline, a UR10 at "
+        "its arm_mount); exit 0 only on success",
     )
     ps.add_argument("scene", type=Path, help="scene TOML file")
     ps.add_argument("--plan", type=Path, help="execute this plan JSON instead of planning")
@@ -368,12 +367,6 @@ def build_parser() -> argparse.ArgumentParser:
         choices=["auto", "mpc", "feedforward"],
         default="auto",
         help="base tracker: the NMPC (mpc), feed-forward + P, or auto (mpc if available)",
-    )
-    ps.add_argument(
-        "--base-shape",
-        choices=["husky", "disc"],
-        default="husky",
-        help="base collision shape: the Husky's box (default) or the planner's disc",
     )
     ps.add_argument(
         "--control-rate", type=float, default=25.0, help="IK and tracker rate [Hz] (default 25)"

@@ -28,6 +28,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .footprint import Footprint
+
 Vec3 = tuple[float, float, float]
 Quat = tuple[float, float, float, float]  # (w, x, y, z)
 
@@ -160,7 +162,13 @@ class UR10:
 
 @dataclass(frozen=True)
 class Manipulator:
-    """Husky base + UR10 on its top plate + gripper; the arm's base axis at ``mount_xy``."""
+    """Husky base + UR10 on its top plate + gripper; the arm's base axis at ``mount_xy``.
+
+    ``footprint`` replaces the Husky's box as the base's collision outline (a scene's
+    ``[robot]`` disc or polygon, between the base's ground clearance and its top plate); None:
+    the Husky's 990 x 670 mm box. The Husky's body and wheels are drawn only where they lie
+    inside that outline (:attr:`draws_husky`).
+    """
 
     base: BaseBody = field(default_factory=BaseBody)
     arm: UR10 = field(default_factory=UR10)
@@ -168,6 +176,7 @@ class Manipulator:
     mount_height: float = 0.390  # [m] UR10 base flange above the floor (Husky top plate)
     mount_xy: tuple[float, float] = (0.0, 0.0)  # [m] UR10 base axis in the base frame
     mount_yaw: float = math.pi  # [rad] so that shoulder_pan = 0 reaches forward (+x of the base)
+    footprint: Footprint | None = None  # base collision outline, base frame; None: Husky box
 
     @property
     def shoulder_height(self) -> float:
@@ -248,10 +257,49 @@ class Manipulator:
         """Grip point in the gripper link frame [m]."""
         return (0.0, 0.0, self.gripper.grip_depth)
 
-    def base_box(self) -> Box:
+    def husky_box(self) -> Box:
+        """The Husky chassis between ground clearance and top plate [m]."""
         b = self.base
         h = (b.height - b.clearance) / 2
         return Box((0.0, 0.0, b.clearance + h), (b.length / 2, b.width / 2, h))
+
+    def base_box(self) -> Box:
+        """The box that holds the base's collision outline (the Husky box without a footprint);
+        Pinocchio's self-collision model and the base's inertia use it [m]."""
+        hb = self.husky_box()
+        fp = self.footprint
+        if fp is None:
+            return hb
+        v = fp.array if not fp.is_disc else fp.radius * np.array([[-1.0, -1.0], [1.0, 1.0]])
+        lo, hi = v.min(axis=0), v.max(axis=0)
+        c, h = 0.5 * (lo + hi), 0.5 * (hi - lo)
+        return Box(
+            (float(c[0]), float(c[1]), hb.center[2]), (float(h[0]), float(h[1]), hb.half_size[2])
+        )
+
+    @property
+    def base_inertia(self) -> Vec3:
+        """Solid-box principal moments of the base's mass about the centre of :meth:`base_box`."""
+        m = self.base.mass
+        a, b, c = (2.0 * h for h in self.base_box().half_size)
+        return (m * (b * b + c * c) / 12, m * (a * a + c * c) / 12, m * (a * a + b * b) / 12)
+
+    @property
+    def draws_husky(self) -> bool:
+        """Whether the Husky's body and wheels lie inside the collision outline (so are drawn)."""
+        if self.footprint is None:
+            return True
+        hx, hy = self.base.length / 2, self.base.width / 2
+        corners = np.array([[hx, hy], [-hx, hy], [-hx, -hy], [hx, -hy]])
+        fp = self.footprint
+        if fp.is_disc:
+            return bool(np.all(np.hypot(corners[:, 0], corners[:, 1]) <= fp.radius + 1e-9))
+        v = fp.array
+        e = np.roll(v, -1, axis=0) - v
+        for p in corners:
+            if np.any(e[:, 0] * (p[1] - v[:, 1]) - e[:, 1] * (p[0] - v[:, 0]) < -1e-9):
+                return False
+        return True
 
     @property
     def footprint_radius(self) -> float:
@@ -295,19 +343,15 @@ def _capsule_pose(c: Capsule) -> tuple[np.ndarray, np.ndarray, float]:
     return (p0 + p1) / 2, np.column_stack([x, y, z]), half
 
 
-def robot_mjcf(
-    m: Manipulator = HUSKY_UR10,
-    *,
-    gravity_compensation: bool = True,
-    disc_radius: float | None = None,
-) -> str:
+def robot_mjcf(m: Manipulator = HUSKY_UR10, *, gravity_compensation: bool = True) -> str:
     """The robot's ``<body>`` tree for a MuJoCo ``<worldbody>`` (base joints at the floor origin).
 
-    ``disc_radius`` [m] replaces the base's box collision shape by a vertical cylinder of that
-    radius (the planner's disc model); the box is then drawn only.
-
-    Geoms of the base and arm get class ``robot``, the gripper's class ``gripper``; the caller's
-    ``<default>`` section (see :mod:`doorway.world`) gives those classes their contact bits.
+    The base's collision geom is its outline between ground clearance and top plate: the Husky
+    box without a footprint, a box for an axis-aligned rectangle, a cylinder for a disc, else the
+    convex prism ``base_prism`` of :func:`robot_assets_mjcf` (which the caller puts into
+    ``<asset>``). Geoms of the base and arm get class ``robot``, the gripper's class
+    ``gripper``; the caller's ``<default>`` section (see :mod:`doorway.world`) gives those
+    classes their contact bits.
     """
     b = m.base
     bx = m.base_box()
@@ -318,20 +362,11 @@ def robot_mjcf(
         '  <joint name="base_y" type="slide" axis="0 1 0" damping="0"/>',
         '  <joint name="base_yaw" type="hinge" axis="0 0 1" damping="0"/>',
         f'  <inertial pos="{_vec(bx.center)}" mass="{_f(b.mass)}" '
-        f'diaginertia="{_vec(b.inertia)}"/>',
-        f'  <geom name="base_box" class="{"visual" if disc_radius else "robot"}" type="box" '
-        f'pos="{_vec(bx.center)}" size="{_vec(bx.half_size)}" rgba="0.85 0.7 0.1 1"/>',
-        *(
-            [
-                f'  <geom name="base_disc" class="robot" type="cylinder" pos="{_vec(bx.center)}" '
-                f'size="{_f(disc_radius)} {_f(bx.half_size[2])}" rgba="0.85 0.7 0.1 0.3"/>'
-            ]
-            if disc_radius
-            else []
-        ),
+        f'diaginertia="{_vec(m.base_inertia)}"/>',
+        "  " + _base_collision_geom(m),
         f'  <site name="base_center" pos="0 0 {_f(m.mount_height)}" size="0.02"/>',
     ]
-    for sx in (-1, 1):
+    for sx in (-1, 1) if m.draws_husky else ():
         for sy in (-1, 1):
             pos = (sx * b.wheelbase / 2, sy * (b.width / 2 - b.wheel_width / 2), b.wheel_radius)
             lines.append(
@@ -384,6 +419,48 @@ def robot_mjcf(
     for d in range(depth - 1, -1, -1):
         lines.append("  " * d + "</body>")
     return "\n".join(lines)
+
+
+def _rectangle(fp: Footprint) -> bool:
+    """An axis-aligned rectangle (drawn and simulated as a box)."""
+    if fp.is_disc or len(fp.vertices) != 4:
+        return False
+    v = fp.array
+    return all(np.unique(np.round(v[:, k], 9)).size == 2 for k in (0, 1))
+
+
+def _prism_vertices(m: Manipulator) -> np.ndarray:
+    """(2n, 3) corners of the footprint's prism between ground clearance and top plate [m]."""
+    assert m.footprint is not None
+    v = m.footprint.array
+    lo, hi = m.base.clearance, m.base.height
+    return np.vstack([np.column_stack([v, np.full(len(v), z)]) for z in (lo, hi)])
+
+
+def robot_assets_mjcf(m: Manipulator = HUSKY_UR10) -> str:
+    """``<asset>`` entries of the robot: the base's convex prism for a general polygon outline."""
+    fp = m.footprint
+    if fp is None or fp.is_disc or _rectangle(fp):
+        return ""
+    return f'<mesh name="base_prism" vertex="{_vec(_prism_vertices(m).ravel())}"/>'
+
+
+def _base_collision_geom(m: Manipulator) -> str:
+    fp = m.footprint
+    color = 'rgba="0.85 0.7 0.1 1"'
+    if fp is None or _rectangle(fp):
+        bx = m.base_box()
+        return (
+            f'<geom name="base_box" class="robot" type="box" pos="{_vec(bx.center)}" '
+            f'size="{_vec(bx.half_size)}" {color}/>'
+        )
+    hb = m.husky_box()
+    if fp.is_disc:
+        return (
+            f'<geom name="base_disc" class="robot" type="cylinder" pos="{_vec(hb.center)}" '
+            f'size="{_f(fp.radius)} {_f(hb.half_size[2])}" {color}/>'
+        )
+    return f'<geom name="base_prism" class="robot" type="mesh" mesh="base_prism" {color}/>'
 
 
 def robot_actuators_mjcf(m: Manipulator = HUSKY_UR10) -> str:
@@ -446,7 +523,7 @@ def robot_urdf(m: Manipulator = HUSKY_UR10) -> str:
         '<link name="world"/>',
         f'<link name="base_x_link">{tiny}</link>',
         f'<link name="base_y_link">{tiny}</link>',
-        f'<link name="{BASE_FRAME}">{inertial(b.mass, m.base_box().center, b.inertia)}</link>',
+        f'<link name="{BASE_FRAME}">{inertial(b.mass, m.base_box().center, m.base_inertia)}</link>',
     ]
     for name, parent, child, jtype, axis in (
         ("base_x", "world", "base_x_link", "prismatic", "1 0 0"),

@@ -16,16 +16,45 @@ start-side bar; ``grasp_back`` for the bar on the other face), switched on with
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from .exceptions import DoorwayError
-from .manipulator import ARM_JOINTS, GRIP_FRAME, HUSKY_UR10, Manipulator, robot_actuators_mjcf
+from .manipulator import (
+    ARM_JOINTS,
+    GRIP_FRAME,
+    HUSKY_UR10,
+    Manipulator,
+    robot_actuators_mjcf,
+    robot_assets_mjcf,
+)
 from .manipulator import robot_mjcf as _robot_mjcf
 from .scene import Scene
 
-BASE_SHAPES = ("husky", "disc")
+
+def scene_manipulator(scene: Scene) -> Manipulator:
+    """The robot ``doorway simulate`` builds for ``scene``: the scene's base outline (its
+    ``[robot]`` disc or footprint) with the UR10 at its ``arm_mount``.
+
+    A preset's own model is the starting point (its Husky box stays the collision shape when the
+    footprint is the preset's); any other robot gets the Husky's mass, drive and top-plate
+    height with the scene's outline.
+    """
+    from .robots import PRESETS
+
+    robot = scene.robot
+    base = PRESETS[robot.preset].manipulator if robot.preset in PRESETS else HUSKY_UR10
+    mount = (float(robot.arm_mount[0]), float(robot.arm_mount[1]))
+    shape = robot.shape
+    if not shape.is_disc and base.footprint is None:
+        hx, hy = base.base.length / 2, base.base.width / 2
+        husky = {(hx, hy), (-hx, hy), (-hx, -hy), (hx, -hy)}
+        if {(round(x, 9), round(y, 9)) for x, y in shape.vertices} == {
+            (round(x, 9), round(y, 9)) for x, y in husky
+        }:
+            return replace(base, mount_xy=mount)  # the preset's own box
+    return replace(base, mount_xy=mount, footprint=shape)
 
 
 @dataclass(frozen=True)
@@ -41,18 +70,9 @@ class WorldSettings:
     hinge_damping: float = 2.0  # [N m s/rad]
     hinge_friction: float = 1.0  # [N m] dry friction (MuJoCo frictionloss)
     closer_stiffness: float = 0.0  # [N m/rad] door-closer spring towards closed; 0: none
-    handle_height: float = 1.0  # [m] above the floor
-    handle_offset: float = 0.09  # [m] bar axis to the panel's mid-plane
     obstacle_height: float = 1.0  # [m]
-    base_shape: str = "husky"  # base collision shape: "husky" (990 x 670 mm box) or "disc"
-    # ("disc": the planner's disc of the scene's [robot] radius, to run a plan on the robot the
-    # planner assumed)
-
-    def __post_init__(self) -> None:
-        if self.base_shape not in BASE_SHAPES:
-            raise DoorwayError(
-                f"base shape {self.base_shape!r} is unknown; use one of {', '.join(BASE_SHAPES)}"
-            )
+    # the handle's height and its grip axis off the panel are the scene's [door] handle_height
+    # and handle_offset; the base's outline and the arm's mount its [robot] (scene_manipulator)
 
 
 class World:
@@ -65,13 +85,13 @@ class World:
         self,
         scene: Scene,
         settings: WorldSettings | None = None,
-        robot: Manipulator = HUSKY_UR10,
+        robot: Manipulator | None = None,
     ) -> None:
         import mujoco
 
         self.scene = scene
         self.settings = settings or WorldSettings()
-        self.robot = robot
+        self.robot = robot = robot or scene_manipulator(scene)
         self.xml = world_mjcf(scene, self.settings, robot)
         try:
             self.model = mujoco.MjModel.from_xml_string(self.xml)
@@ -173,15 +193,15 @@ class World:
         Computed from the scene geometry, not from the simulator, so the IK can aim at the
         handle of any (measured or planned) door angle.
         """
-        s = self.settings
+        door = self.scene.door
         side = float(self.scene.start_side)
         c, sn = math.cos(door_angle), math.sin(door_angle)
         along = np.array([c, sn, 0.0])
         normal = np.array([-sn, c, 0.0])  # the panel's +y (the wall normal when closed)
-        hinge = np.array([*self.scene.door.hinge, 0.0])
+        hinge = np.array([*door.hinge, 0.0])
         out = face * side * normal  # the face's outward normal
-        p = hinge + self.scene.door.handle_distance * along + s.handle_offset * out
-        p[2] = s.handle_height
+        p = hinge + door.handle_distance * along + door.handle_offset * out
+        p[2] = door.handle_height
         z = -math.cos(approach) * out - math.sin(approach) * along
         x = np.array([0.0, 0.0, -1.0])
         R = np.column_stack([x, np.cross(z, x), z])
@@ -234,11 +254,19 @@ def _segment_box(
     )
 
 
+def door_inertia(mass: float, width: float, height: float, thickness: float) -> tuple[float, ...]:
+    """Principal moments of a solid slab about its centre [kg m^2]: x along the width, y through
+    the thickness, z up (each pair sums to more than the third, as MuJoCo requires)."""
+    m, w, h, t = mass, width, height, thickness
+    return (m * (t * t + h * h) / 12, m * (w * w + h * h) / 12, m * (w * w + t * t) / 12)
+
+
 def world_mjcf(
-    scene: Scene, settings: WorldSettings | None = None, robot: Manipulator = HUSKY_UR10
+    scene: Scene, settings: WorldSettings | None = None, robot: Manipulator | None = None
 ) -> str:
     """The MJCF text of ``scene`` with the robot at the origin (the simulation places it)."""
     s = settings or WorldSettings()
+    robot = robot or scene_manipulator(scene)
     door = scene.door
     hx, hy = door.hinge
     swing_lo, swing_hi = min(0.0, door.swing), max(0.0, door.swing)
@@ -284,8 +312,9 @@ def world_mjcf(
         f' stiffness="{_f(s.closer_stiffness)}" springref="0"' if s.closer_stiffness > 0 else ""
     )
     m, hh = s.door_mass, s.door_height
-    door_inertia = _v(m * hh * hh / 12, m * (w * w + hh * hh) / 12, m * w * w / 12)
-    hoff = s.handle_offset
+    panel_inertia = _v(*door_inertia(m, w, hh, t))
+    hoff = door.handle_offset
+    handle_z = door.handle_height
     door_xml = "\n    ".join(
         [
             f'<body name="door" pos="{_v(hx, hy, 0.0)}" quat="{_yaw_quat(door.closed_angle)}">',
@@ -293,10 +322,10 @@ def world_mjcf(
             f'range="{_v(swing_lo - pad, swing_hi + pad)}" damping="{_f(s.hinge_damping)}" '
             f'frictionloss="{_f(s.hinge_friction)}"{closer}/>',
             f'  <inertial pos="{_v(w / 2, 0, panel_z)}" mass="{_f(m)}" '
-            f'diaginertia="{door_inertia}"/>',
+            f'diaginertia="{panel_inertia}"/>',
             f'  <geom name="door_panel" class="env" type="box" pos="{_v(w / 2, 0, panel_z)}" '
             f'size="{_v(w / 2 - 0.01, t / 2, hh / 2)}" rgba="0.62 0.44 0.27 1"/>',
-            f'  <body name="door_handle" pos="{_v(door.handle_distance, 0, s.handle_height)}">',
+            f'  <body name="door_handle" pos="{_v(door.handle_distance, 0, handle_z)}">',
             f'    <geom class="env" type="cylinder" pos="{_v(0, hoff, 0)}" '
             f'size="{_v(0.013, bar_half)}" rgba="0.8 0.8 0.85 1"/>',
             f'    <geom class="env" type="cylinder" pos="{_v(0, -hoff, 0)}" '
@@ -313,8 +342,7 @@ def world_mjcf(
             "</body>",
         ]
     )
-    disc = scene.robot.radius if s.base_shape == "disc" else None
-    robot_xml = _robot_mjcf(robot, disc_radius=disc)
+    robot_xml = _robot_mjcf(robot)
     light = _v(center[0], center[1], 6.0)
     light2 = _v(center[0] - 3, center[1] - 3, 4.0)
     return f"""<mujoco model="doorway-{scene.name}">
@@ -336,6 +364,7 @@ def world_mjcf(
     <material name="floor" texture="grid" texrepeat="8 8"/>
     <texture name="sky" type="skybox" builtin="gradient" rgb1="0.9 0.92 0.95" rgb2="0.6 0.65 0.7"
              width="256" height="256"/>
+    {robot_assets_mjcf(robot)}
   </asset>
   <worldbody>
     <light pos="{light}" dir="0 0 -1" directional="true" diffuse="0.6 0.6 0.6" castshadow="false"/>
