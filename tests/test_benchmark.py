@@ -14,9 +14,12 @@ from doorway.benchmark import (
     duration_lower_bound,
     generate_scenes,
     random_scene,
+    robot_kind,
+    scene_data,
+    write_family_scene,
 )
 from doorway.cli import main
-from doorway.scene import load_scene, parse_scene, write_scene
+from doorway.scene import load_scene, parse_scene
 
 
 @pytest.fixture(scope="module")
@@ -40,9 +43,9 @@ def _numbers(scene) -> np.ndarray:
 
 def test_generated_scenes_pass_validation_and_round_trip(family, tmp_path):
     for scene in family[:25]:
-        again = parse_scene(scene.to_toml_dict(), source=scene.name)  # validation runs again
+        again = parse_scene(scene_data(scene), source=scene.name)  # validation runs again
         path = tmp_path / f"{scene.name}.toml"
-        write_scene(scene, path)
+        write_family_scene(scene, path)
         back = load_scene(path)
         for other in (again, back):  # equal up to the degree <-> radian round trip
             assert other.door_type == scene.door_type and other.robot == scene.robot
@@ -72,14 +75,26 @@ def test_family_covers_the_categories_the_issue_names(family):
         along = np.array([math.cos(d.closed_angle), math.sin(d.closed_angle)])
         sides.add(np.sign(along[0] * to_start[1] - along[1] * to_start[0]))
     assert sides == {-1.0, 1.0}
+    assert {robot_kind(s) for s in family} == {"disc", "polygon", "husky-ur10"}
     for s in family:
         r = s.robot
-        assert f.width[0] - 1e-9 <= s.door.width <= f.width[1] + 1e-9
-        assert s.door.width >= 2 * (r.radius + r.safety_margin) + f.width_slack - 1e-9
+        widths = f.width if r.footprint is None else f.footprint_door_width
+        assert widths[0] - 1e-9 <= s.door.width <= widths[1] + 1e-9
+        assert s.door.width >= r.shape.width + 2 * r.safety_margin + f.width_slack - 1e-9
         frac = s.door.handle_distance / s.door.width
         assert f.handle_fraction[0] - 1e-9 <= frac <= f.handle_fraction[1] + 1e-9
-        assert f.radius[0] <= r.radius <= f.radius[1]
-        assert f.r_min[0] <= r.r_min <= f.r_min[1] and f.r_max[0] <= r.r_max <= f.r_max[1]
+        if robot_kind(s) == "disc":
+            assert f.radius[0] <= r.radius <= f.radius[1]
+            assert f.r_min[0] <= r.r_min <= f.r_min[1] and f.r_max[0] <= r.r_max <= f.r_max[1]
+        else:  # rectangles of the family's sizes with the UR10 on them, or the preset
+            v = np.array(r.footprint)
+            length, width = np.ptp(v[:, 0]), np.ptp(v[:, 1])
+            if robot_kind(s) == "polygon":
+                assert f.footprint_length[0] <= length <= f.footprint_length[1]
+                assert f.footprint_width[0] <= width <= f.footprint_width[1]
+            assert r.shape.contains(r.arm_mount, margin=f.mount_inset - 1e-9) or (
+                robot_kind(s) != "polygon"
+            )
         assert s.planner.steps == 100
         d_start = abs(s.side_of_wall((s.start.x, s.start.y)))
         d_goal = abs(s.side_of_wall((s.goal.x, s.goal.y)))
@@ -92,13 +107,19 @@ def test_discs_leave_the_straight_lane_through_the_doorway_free(family):
         mid = np.array(s.door.hinge) + 0.5 * s.door.width * np.array(
             [math.cos(s.door.closed_angle), math.sin(s.door.closed_angle)]
         )
-        clear = s.robot.radius + s.robot.safety_margin
+        clear = s.robot.shape.circumradius + s.robot.safety_margin
         for o in s.obstacles:
             assert np.linalg.norm(np.array(o.center) - mid) > s.door.width + clear + o.radius
 
 
 def test_a_family_that_cannot_be_valid_is_reported():
-    impossible = FamilySettings(width=(0.5, 0.5), width_slack=-10.0, radius=(0.4, 0.4))
+    impossible = FamilySettings(
+        width=(0.5, 0.5),
+        width_slack=-10.0,
+        radius=(0.4, 0.4),
+        polygon_probability=0.0,
+        preset_probability=0.0,
+    )
     with pytest.raises(Exception, match="rejected 100 draws"):
         random_scene(np.random.default_rng(0), "x", impossible)
 
@@ -138,3 +159,34 @@ def test_hinge_side_is_seen_from_the_start_facing_the_door(examples_dir):
     assert _hinge_side(load_scene(examples_dir / "push-right.toml")) == "left"
     moved = load_scene(examples_dir / "push-left.toml").transformed(2.0, (1.0, 3.0))
     assert _hinge_side(moved) == "right"
+
+
+def test_simulate_and_baseline_together_is_a_usage_error(tmp_path, capsys):
+    assert main(["bench", "--simulate", "--baseline", "--n", "1", "-o", str(tmp_path)]) == 2
+    assert "--simulate and --baseline" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_simulated_benchmark_executes_every_verified_plan(tmp_path, capsys):
+    pytest.importorskip("mujoco")
+    pytest.importorskip("pink")
+    from doorway.benchmark import SIM_COLUMNS
+
+    out = tmp_path / "sim"
+    code = main(["bench", "--simulate", "--n", "2", "--seed", "0", "-o", str(out),
+                 "--workers", "2"])  # fmt: skip
+    capsys.readouterr()
+    with (out / "results.csv").open() as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == 2 and set(SIM_COLUMNS) <= set(rows[0])
+    assert code == (0 if all(r["success"] == "true" for r in rows) else 1)
+    for r in rows:
+        assert r["robot"] in {"disc", "polygon", "husky-ur10"}
+        if r["verified"] == "true":  # executed: its outcome is measured
+            assert r["door_angle_deg"] != "" and r["goal_error_m"] != ""
+            assert float(r["real_time_factor"]) > 0
+        if r["success"] == "true":
+            assert r["first_contact"] == "-"
+            assert float(r["door_angle_deg"]) >= 0.8 * float(r["door_swing_deg"])
+    summary = (out / "summary.md").read_text()
+    assert "| door type | robot | drive |" in summary and "doorway bench --simulate" in summary

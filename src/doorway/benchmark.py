@@ -28,7 +28,7 @@ import numpy as np
 from .exceptions import DoorwayError, SceneError
 from .planner import plan as make_plan
 from .planner import with_planner
-from .scene import Scene, load_scene, parse_scene, write_scene
+from .scene import Scene, dumps_toml, load_scene, parse_scene
 from .solvers import SUCCESS_STATUSES
 
 STEPS = 100  # [-] horizon N of every generated scene
@@ -59,6 +59,28 @@ class FamilySettings:
     max_speed: float = 0.6  # [m/s]
     max_turn_rate: float = 1.0  # [rad/s]
     max_door_rate: float = 0.6  # [rad/s]
+    # robot kinds: a disc of ``radius``, a rectangle footprint with the arm somewhere on it, the
+    # husky-ur10 preset (the rest of the unit interval: discs)
+    polygon_probability: float = 1.0 / 6.0  # [-]
+    preset_probability: float = 1.0 / 6.0  # [-]
+    preset: str = "husky-ur10"
+    footprint_length: tuple[float, float] = (0.5, 1.0)  # [m] rectangle along the base's x
+    footprint_width: tuple[float, float] = (0.4, 0.7)  # [m] rectangle across
+    mount_inset: float = 0.12  # [m] arm mount at least this far inside the rectangle's edges
+    footprint_door_width: tuple[float, float] = (0.80, 1.00)  # [m] doors of footprint robots
+    footprint_safety_margin: float = 0.04  # [m] d_s of footprint robots (the preset's)
+    arm_reach: bool = False  # every robot's reach is the UR10's at the handle height (simulate)
+
+
+ROBOT_KINDS = ("disc", "polygon", "preset")
+
+
+def robot_kind(scene: Scene) -> str:
+    """ "disc", "polygon" or the preset's name: the robot column of the results."""
+    r = scene.robot
+    if r.preset is not None:
+        return r.preset
+    return "disc" if r.footprint is None else "polygon"
 
 
 def random_scene(
@@ -74,6 +96,20 @@ def random_scene(
     raise DoorwayError(f"the scene family rejected 100 draws in a row for {name}; widen it")
 
 
+def scene_data(scene: Scene) -> dict[str, Any]:
+    """The scene's TOML tables, with the robot's ``preset`` name kept (``Scene.to_toml_dict``
+    writes the resolved keys only; with the name, a replayed scene is the preset's again)."""
+    data = scene.to_toml_dict()
+    if scene.robot.preset is not None:
+        data["robot"] = {"preset": scene.robot.preset, **data["robot"]}
+    return data
+
+
+def write_family_scene(scene: Scene, path: Path) -> None:
+    """Write a generated scene as an ordinary scene file (:func:`scene_data`)."""
+    path.write_text(dumps_toml(scene_data(scene)), encoding="utf-8")
+
+
 def generate_scenes(n: int, seed: int, family: FamilySettings = FamilySettings()) -> list[Scene]:
     """``n`` scenes named ``scene-0000`` ...; the same ``(n, seed)`` gives the same scenes."""
     rng = np.random.default_rng(seed)
@@ -83,12 +119,13 @@ def generate_scenes(n: int, seed: int, family: FamilySettings = FamilySettings()
 def _draw(rng: np.random.Generator, name: str, f: FamilySettings) -> dict[str, Any]:
     """Draw in the doorway's frame (wall on the y axis, start at x < 0), then move rigidly."""
     u = rng.uniform
-    radius = u(*f.radius)
-    clear = radius + f.safety_margin
-    w_lo = max(f.width[0], 2.0 * clear + f.width_slack)
-    width = u(w_lo, max(w_lo, f.width[1]))
-    r_max = u(*f.r_max)
-    r_min = u(*f.r_min)
+    robot, shape, reach_out = _draw_robot(rng, f)
+    margin = robot.get("safety_margin", 0.0) or _preset_margin(f)
+    clear = shape.circumradius + margin  # obstacles and lanes keep the whole outline's room
+    widths = f.width if shape.is_disc else f.footprint_door_width
+    w_lo = max(widths[0], shape.width + 2.0 * margin + f.width_slack)
+    width = u(w_lo, max(w_lo, widths[1]))
+    r_max = reach_out
     handle = width * u(*f.handle_fraction)
     hinge_low = rng.random() < 0.5  # hinge at -y (panel closed along +y) or at +y
     hinge = np.array([0.0, -0.5 * width if hinge_low else 0.5 * width])
@@ -126,15 +163,7 @@ def _draw(rng: np.random.Generator, name: str, f: FamilySettings) -> dict[str, A
 
     data: dict[str, Any] = {
         "name": name,
-        "robot": {
-            "drive": "omni" if rng.random() < f.omni_probability else "unicycle",
-            "radius": radius,
-            "safety_margin": f.safety_margin,
-            "reach": [r_min, r_max],
-            "max_speed": f.max_speed,
-            "max_turn_rate": f.max_turn_rate,
-            "max_door_rate": f.max_door_rate,
-        },
+        "robot": robot,
         "door": {
             "hinge": move(hinge),
             "closed_angle_deg": math.degrees(closed + phi),
@@ -155,6 +184,51 @@ def _draw(rng: np.random.Generator, name: str, f: FamilySettings) -> dict[str, A
         lo, hi = pts.min(axis=0) - pad, pts.max(axis=0) + pad
         data["bounds"] = {"x": [float(lo[0]), float(hi[0])], "y": [float(lo[1]), float(hi[1])]}
     return data
+
+
+def _preset_margin(f: FamilySettings) -> float:
+    from .robots import PRESETS
+
+    return PRESETS[f.preset].safety_margin
+
+
+def _draw_robot(rng: np.random.Generator, f: FamilySettings) -> tuple[dict[str, Any], Any, float]:
+    """``[robot]`` keys of one robot of the family, its outline (a ``Footprint``) and its outer
+    reach from the base centre (the arm mount's offset added) [m]."""
+    from .footprint import Footprint
+    from .robots import PRESETS
+
+    u = rng.uniform
+    kind = rng.random()
+    drive = "omni" if rng.random() < f.omni_probability else "unicycle"
+    limits = {"max_speed": f.max_speed, "max_turn_rate": f.max_turn_rate,
+              "max_door_rate": f.max_door_rate}  # fmt: skip
+    arm = PRESETS[f.preset].reach(0.95) if f.arm_reach else None
+    if kind < f.preset_probability:
+        preset = PRESETS[f.preset]
+        shape = Footprint.polygon(preset.footprint)
+        return {"preset": f.preset}, shape, preset.reach(0.95)[1] + math.hypot(*preset.arm_mount)
+    reach = [u(*f.r_min), u(*f.r_max)] if arm is None else [u(arm[0], arm[0] + 0.1), arm[1]]
+    if kind < f.preset_probability + f.polygon_probability:
+        hx, hy = u(*f.footprint_length) / 2, u(*f.footprint_width) / 2
+        inset = f.mount_inset
+        mount = [u(-hx + inset, hx - inset), u(-hy + inset, hy - inset)]
+        preset = PRESETS[f.preset]
+        robot = {
+            "drive": drive,
+            "footprint": [[hx, hy], [-hx, hy], [-hx, -hy], [hx, -hy]],
+            "arm_mount": mount,
+            "arm_radius": preset.arm_radius,
+            "safety_margin": f.footprint_safety_margin,
+            "reach": list(preset.reach(0.95) if arm is None else arm),
+            **limits,
+        }
+        shape = Footprint.polygon(robot["footprint"])
+        return robot, shape, robot["reach"][1] + math.hypot(*mount)
+    radius = u(*f.radius)
+    robot = {"drive": drive, "radius": radius, "safety_margin": f.safety_margin,
+             "reach": reach, **limits}  # fmt: skip
+    return robot, Footprint.disc(radius), reach[1]
 
 
 def _is_free_for_disc(c, rd, route, hinge, width, clear, r_max, start, goal, discs) -> bool:
@@ -193,6 +267,7 @@ class BenchmarkSettings:
     baseline: bool = False  # also plan every scene with the paper-faithful formulation
     solver: str = "auto"
     objective: str = "effort"  # [planner] objective written into every scene
+    simulate: bool = False  # also execute every verified plan in MuJoCo (doorway simulate)
 
 
 @dataclass
@@ -230,6 +305,32 @@ COLUMNS = (
     "message",
 )
 BASELINE_COLUMNS = ("solved", "verified", "solve_time_s", "iterations", "message")
+SIM_COLUMNS = (
+    "scene",
+    "door_type",
+    "robot",
+    "drive",
+    "hinge_side",
+    "obstacles",
+    "verified",
+    "solve_time_s",
+    "success",
+    "first_contact",
+    "first_contact_t_s",
+    "collisions",
+    "door_angle_deg",
+    "door_swing_deg",
+    "goal_error_m",
+    "max_base_error_m",
+    "mean_base_error_m",
+    "max_ee_error_m",
+    "grasped",
+    "regrasps",
+    "solver_failures",
+    "sim_time_s",
+    "real_time_factor",
+    "message",
+)
 
 
 def duration_lower_bound(scene: Scene, x: np.ndarray, y: np.ndarray) -> float:
@@ -278,6 +379,49 @@ def run_one(path: str, solver: str = "auto") -> dict[str, Any]:
     return row
 
 
+def run_simulated(path: str, solver: str = "auto") -> dict[str, Any]:
+    """Plan, verify and (if verified) execute one scene file in MuJoCo headless; one row."""
+    from .simulation import SimSettings, simulate
+
+    scene = load_scene(path)
+    p = make_plan(scene, solver=solver)
+    row: dict[str, Any] = {
+        "scene": scene.name,
+        "door_type": scene.door_type,
+        "robot": robot_kind(scene),
+        "drive": scene.robot.drive,
+        "hinge_side": _hinge_side(scene),
+        "obstacles": len(scene.obstacles),
+        "verified": p.status == "solved",
+        "solve_time_s": p.solve_time_s,
+        "success": False,
+        "message": p.message,
+    }
+    if not row["verified"]:
+        row["first_contact"] = "not verified"
+        return row
+    m = simulate(scene, p, SimSettings()).metrics
+    first = m["collision_events"][0] if m["collision_events"] else None
+    row.update(
+        success=m["success"],
+        first_contact="-" if first is None else f"{first['robot']} / {first['environment']}",
+        first_contact_t_s=None if first is None else first["t_s"],
+        collisions=m["collisions"],
+        door_angle_deg=m["final_door_angle_deg"],
+        door_swing_deg=m["door_swing_deg"],
+        goal_error_m=m["goal_error_m"],
+        max_base_error_m=m["max_base_error_m"],
+        mean_base_error_m=m["mean_base_error_m"],
+        max_ee_error_m=m["max_ee_error_m"],
+        grasped=m["grasp_time_s"] is not None,
+        regrasps=m["regrasps"],
+        solver_failures=m["solver_failures"],
+        sim_time_s=m["sim_time_s"],
+        real_time_factor=m["real_time_factor"],
+    )
+    return row
+
+
 def run_baseline(path: str) -> dict[str, Any]:
     """The paper's setup on one scene file: its formulation, a straight-line guess, IPOPT."""
     scene = load_scene(path)
@@ -306,12 +450,21 @@ def _hinge_side(scene: Scene) -> str:
 def _worker(job: tuple[str, str, str]) -> dict[str, Any]:
     path, solver, kind = job
     try:
+        if kind == "simulate":
+            return run_simulated(path, solver)
         return run_baseline(path) if kind == "baseline" else run_one(path, solver)
     except Exception as exc:  # a crash is a failed row with its reason, never a lost row
         name = Path(path).stem
         if kind == "baseline":
             return {"scene": name, "baseline_verified": False, "baseline_message": repr(exc)}
-        return {"scene": name, "solved": False, "verified": False, "message": f"crash: {exc!r}"}
+        return {
+            "scene": name,
+            "solved": False,
+            "verified": False,
+            "success": False,
+            "first_contact": "crash",
+            "message": f"crash: {exc!r}",
+        }
 
 
 def run_benchmark(
@@ -319,22 +472,29 @@ def run_benchmark(
     settings: BenchmarkSettings = BenchmarkSettings(),
     progress: Callable[[int, int, int, float], None] | None = None,
 ) -> BenchmarkResult:
-    """Generate, plan and verify ``settings.n`` scenes; write the results into ``out_dir``."""
+    """Generate, plan and verify ``settings.n`` scenes; write the results into ``out_dir``.
+
+    With ``settings.simulate`` every verified plan is also executed in MuJoCo (headless); the
+    scenes then come from the family with the UR10's reach for every robot (``arm_reach``), and
+    the progress callback counts successful runs instead of verified plans.
+    """
     out = Path(out_dir)
     scene_dir = out / "scenes"
     scene_dir.mkdir(parents=True, exist_ok=True)
     paths = []
-    for scene in generate_scenes(settings.n, settings.seed):
+    family = FamilySettings(arm_reach=settings.simulate)
+    for scene in generate_scenes(settings.n, settings.seed, family):
         if settings.objective != "effort":
             scene = with_planner(scene, objective=settings.objective)
         path = scene_dir / f"{scene.name}.toml"
-        write_scene(scene, path)
+        write_family_scene(scene, path)
         paths.append(str(path))
     workers = settings.workers or os.cpu_count() or 1
     # two passes over the same worker pool: every scene with the default planner, then every
     # scene with the baseline, so neither disturbs the other's timing (interleaved, the
     # baseline's long IPOPT runs evicted the default planner from the caches: +38 % median)
-    passes = [[(p, settings.solver, "plan") for p in paths]]
+    kind = "simulate" if settings.simulate else "plan"
+    passes = [[(p, settings.solver, kind) for p in paths]]
     if settings.baseline:
         passes.append([(p, settings.solver, "baseline") for p in paths])
     total = sum(len(jobs) for jobs in passes)
@@ -343,12 +503,17 @@ def run_benchmark(
     ok = 0
     for done, row in enumerate(_map(passes, workers), start=1):
         by_scene.setdefault(row["scene"], {}).update(row)
-        ok += bool(row.get("verified", False))
+        ok += bool(row.get("success" if settings.simulate else "verified", False))
         if progress:
             progress(done, total, ok, time.perf_counter() - t0)
     wall = time.perf_counter() - t0
     rows = sorted(by_scene.values(), key=lambda r: r["scene"])
     result = BenchmarkResult(rows, settings, wall)
+    if settings.simulate:
+        result.files["results"] = write_rows(rows, out / "results.csv", SIM_COLUMNS)
+        result.files["summary"] = out / "summary.md"
+        result.files["summary"].write_text(simulation_summary(result), encoding="utf-8")
+        return result
     result.files["results"] = write_csv(rows, out / "results.csv", settings.baseline)
     result.files["summary"] = out / "summary.md"
     result.files["summary"].write_text(summary_markdown(result), encoding="utf-8")
@@ -370,6 +535,11 @@ def _map(passes: list[list[tuple[str, str, str]]], workers: int) -> Iterable[dic
 
 def write_csv(rows: list[dict[str, Any]], path: Path, baseline: bool) -> Path:
     cols = list(COLUMNS) + ([f"baseline_{c}" for c in BASELINE_COLUMNS] if baseline else [])
+    return write_rows(rows, path, cols)
+
+
+def write_rows(rows: list[dict[str, Any]], path: Path, cols: Iterable[str]) -> Path:
+    cols = list(cols)
     with path.open("w", newline="", encoding="utf-8") as fh:
         wr = csv.DictWriter(fh, fieldnames=cols, extrasaction="ignore")
         wr.writeheader()
@@ -453,6 +623,84 @@ def summary_markdown(result: BenchmarkResult) -> str:
         lines += ["", "failures (default planner):", ""]
         lines += [f"- {r['scene']}: {r.get('message', '')}" for r in failed]
     return "\n".join(lines) + "\n"
+
+
+def simulation_summary(result: BenchmarkResult, command: str | None = None) -> str:
+    """Success of the executed plans by door type, robot and drive, with the machine and the
+    command, and the first forbidden contacts of the failed runs by kind."""
+    rows, st = result.rows, result.settings
+    cmd = command or f"doorway bench --simulate --n {st.n} --seed {st.seed}" + (
+        f" --workers {st.workers}" if st.workers else ""
+    )
+    lines = [
+        f"Command: `{cmd}`. Machine: {machine()}, 1-minute load average "
+        f"{os.getloadavg()[0]:.1f} at the end. Wall time {result.wall_time_s:.0f} s. Success: "
+        "door past 80 % of its swing, base within 0.15 m of the goal, no forbidden contact "
+        "(anything but the gripper on the handle), handle grasped.",
+        "",
+        "| door type | robot | drive | scenes | verified | success | success of verified |",
+        "|---|---|---|---|---|---|---|",
+    ]
+
+    def line(label: tuple[str, str, str], rs: list[dict[str, Any]]) -> str:
+        ver = sum(bool(r.get("verified")) for r in rs)
+        ok = sum(bool(r.get("success")) for r in rs)
+        rate = f"{100 * ok / ver:.0f} %" if ver else "-"
+        return (f"| {' | '.join(label)} | {len(rs)} | {ver} | {ok} ({100 * ok / len(rs):.0f} %) "
+                f"| {rate} |")  # fmt: skip
+
+    keys = sorted({(r.get("door_type", "?"), r.get("robot", "?"), r.get("drive", "?"))
+                   for r in rows})  # fmt: skip
+    for k in keys:
+        lines.append(line(k, [r for r in rows if (r.get("door_type"), r.get("robot"),
+                                                  r.get("drive")) == k]))  # fmt: skip
+    for door in ("push", "pull"):
+        rs = [r for r in rows if r.get("door_type") == door]
+        if rs:
+            lines.append(line((f"**{door}**", "all", "all"), rs))
+    lines.append(line(("**all**", "all", "all"), rows))
+    failed = [r for r in rows if r.get("verified") and not r.get("success")]
+    kinds: dict[str, int] = {}
+    for r in failed:
+        kind = r.get("first_contact") or "-"
+        if kind == "-":
+            kind = "no contact: " + _shortfall(r)
+        kinds[f"{r.get('door_type')}: {kind}"] = kinds.get(f"{r.get('door_type')}: {kind}", 0) + 1
+    if kinds:
+        lines += ["", "Failed runs by first forbidden contact (robot geom / environment geom):", ""]
+        lines += [f"- {k}: {n}" for k, n in sorted(kinds.items(), key=lambda kv: -kv[1])]
+    unverified = [r for r in rows if not r.get("verified")]
+    if unverified:
+        lines += ["", "Plans not verified (not executed):", ""]
+        lines += [f"- {r['scene']}: {r.get('message', '')}" for r in unverified]
+    return "\n".join(lines) + "\n"
+
+
+def machine() -> str:
+    """ "N cores, <CPU model>, Python x.y.z" (the CPU from /proc/cpuinfo on Linux)."""
+    import platform
+
+    cpu = platform.processor() or "unknown CPU"
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return f"{os.cpu_count()} cores, {cpu}, Python {platform.python_version()}"
+
+
+def _shortfall(r: dict[str, Any]) -> str:
+    why = []
+    if not r.get("grasped"):
+        why.append("never grasped")
+    swing = r.get("door_swing_deg") or 0.0
+    if (r.get("door_angle_deg") or 0.0) < 0.8 * swing:
+        why.append("door short of 80 %")
+    if (r.get("goal_error_m") or 0.0) > 0.15:
+        why.append("goal missed")
+    return ", ".join(why) or "?"
 
 
 def plot_benchmark(rows: list[dict[str, Any]], path: Path, baseline: bool) -> Path:

@@ -175,17 +175,22 @@ def _has_display() -> bool:
     return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
-def cmd_simulate(args: argparse.Namespace) -> int:
-    if not _has_display():  # offscreen rendering needs a GL context without a window system
-        os.environ.setdefault("MUJOCO_GL", "egl")
+def _require_sim() -> None:
+    """Raise a DoorwayError naming the missing package unless the 'sim' extra is installed."""
     try:
-        import mujoco
+        import mujoco  # noqa: F401
         import pink  # noqa: F401
     except ImportError as exc:
         raise DoorwayError(
             f"doorway simulate needs the 'sim' extra ({exc.name} is missing); "
             "install it with: pip install 'doorway[sim]'"
         ) from exc
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    if not _has_display():  # offscreen rendering needs a GL context without a window system
+        os.environ.setdefault("MUJOCO_GL", "egl")
+    _require_sim()
 
     from .simulation import SimSettings, simulate, write_outputs
 
@@ -349,6 +354,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="backend of the default planner (the baseline is always the paper's IPOPT)",
     )
     pb.add_argument("--objective", choices=list(OBJECTIVES), default="effort")
+    pb.add_argument(
+        "--simulate",
+        action="store_true",
+        help="also execute every verified plan in MuJoCo, headless (needs the 'sim' extra; "
+        "reach annuli then from the UR10); exit 0 only if every run succeeds",
+    )
     pb.set_defaults(func=cmd_bench)
     ps = sub.add_parser(
         "simulate",
@@ -398,14 +409,22 @@ def cmd_bench(args: argparse.Namespace) -> int:
         baseline=args.baseline,
         solver=args.solver,
         objective=args.objective,
+        simulate=args.simulate,
     )
+    if args.simulate and args.baseline:
+        print("doorway bench: error: --simulate and --baseline do not go together; run them "
+              "apart", file=sys.stderr)  # fmt: skip
+        return 2
+    if args.simulate:
+        _require_sim()
     tty = sys.stderr.isatty()
+    what = "runs, {} succeeded" if args.simulate else "plans, {} verified"
 
     def progress(done: int, total: int, ok: int, elapsed: float) -> None:
         eta = elapsed / done * (total - done)
         bar = "#" * int(30 * done / total)
         line = (
-            f"bench [{bar:<30}] {done}/{total} plans, {ok} verified, "
+            f"bench [{bar:<30}] {done}/{total} {what.format(ok)}, "
             f"{elapsed:.0f} s elapsed, ~{eta:.0f} s left"
         )
         if tty:
@@ -415,13 +434,16 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
     print(
         f"doorway bench: {args.n} scenes (seed {args.seed}), solver {args.solver}"
-        f"{', with the paper baseline' if args.baseline else ''} -> {args.output}/",
+        f"{', with the paper baseline' if args.baseline else ''}"
+        f"{', executed in MuJoCo' if args.simulate else ''} -> {args.output}/",
         flush=True,
     )
     result = run_benchmark(args.output, settings, progress)
     print(result.files["summary"].read_text(encoding="utf-8"))
     for name, path in result.files.items():
         print(f"  {name}: {path}")
+    if args.simulate:
+        return 0 if all(r.get("success") for r in result.rows) else 1
     return 0 if result.all_verified else 1
 
 
