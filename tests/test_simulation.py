@@ -100,3 +100,36 @@ def test_pull_door_is_opened_through_both_handles_and_passed():
     assert m["final_door_angle_deg"] >= 0.8 * math.degrees(abs(scene.door.swing))
     assert m["max_ee_error_m"] < 0.02
     assert m["paused_s"] > 0  # the plan clock stood still while the arm went round the edge
+
+
+def _husky_915(hinge_y: float):
+    """The husky-ur10 preset pushing through a standard 0.915 m door (hinge at ``hinge_y``)."""
+    from doorway.scene import parse_scene
+
+    closed = 90.0 if hinge_y < 0 else -90.0
+    data = {
+        "name": f"husky-push-915{'-mirror' if hinge_y > 0 else ''}",
+        "robot": {"preset": "husky-ur10"},
+        "door": {"hinge": [0.0, hinge_y], "closed_angle_deg": closed, "open_angle_deg": -closed,
+                 "width": 0.915, "handle_distance": 0.84},
+        "start": {"pose": [-2.4, 0.0, 0.0]},
+        "goal": {"pose": [2.4, 0.0, 0.0]},
+        "planner": {"duration": 24.0, "steps": 120},
+    }  # fmt: skip
+    return parse_scene(data, source="test")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("hinge_y", [-0.4575, 0.4575], ids=["hinge-minus-y", "hinge-plus-y"])
+def test_the_husky_preset_pushes_through_a_standard_door(hinge_y):
+    """The real footprint (990 x 670 mm box) through a 0.915 m door: nothing but the gripper
+    touches the door or the walls."""
+    scene = _husky_915(hinge_y)
+    p = plan(scene)
+    assert p.status == "solved", p.message
+    result = simulate(scene, p, SimSettings())
+    m = result.metrics
+    assert m["success"] is True, m
+    assert m["collisions"] == 0
+    assert m["final_door_angle_deg"] >= 0.8 * math.degrees(abs(scene.door.swing))
+    assert m["goal_error_m"] <= 0.15
