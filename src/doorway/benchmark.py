@@ -504,6 +504,9 @@ def run_benchmark(
     for done, row in enumerate(_map(passes, workers), start=1):
         by_scene.setdefault(row["scene"], {}).update(row)
         ok += bool(row.get("success" if settings.simulate else "verified", False))
+        if settings.simulate:  # runs are long: the rows so far are on disk at any time
+            write_rows(sorted(by_scene.values(), key=lambda r: r["scene"]),
+                       out / "results.csv", SIM_COLUMNS)  # fmt: skip
         if progress:
             progress(done, total, ok, time.perf_counter() - t0)
     wall = time.perf_counter() - t0
