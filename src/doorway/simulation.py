@@ -1,4 +1,7 @@
-"""Simulation: execute a plan with the Husky + UR10 in MuJoCo and measure how well it went.
+"""Simulation: execute a plan with the scene's robot in MuJoCo and measure how well it went.
+
+The robot is the scene's (:func:`doorway.world.scene_manipulator`: its ``[robot]`` outline as the
+base's collision shape, a UR10 at its ``arm_mount``).
 
 The loop (paper Sec. 3), at the control rate:
 
