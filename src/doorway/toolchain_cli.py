@@ -251,7 +251,7 @@ def write_simulate_extras(
     if args.export_world is not None:
         from .world import WorldSettings
 
-        world = WorldSettings(base_shape=args.base_shape)
+        world = WorldSettings()
         written += export_world(args.export_world, scene, world)
     return written
 

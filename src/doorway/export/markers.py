@@ -102,8 +102,8 @@ def scene_markers(
             1,
             CYLINDER,
             fr.PANEL_FRAME,
-            pose=_pose(door.handle_distance, 0.0, w.handle_height),
-            scale={"x": 0.03, "y": 2 * w.handle_offset + 0.03, "z": 0.12},
+            pose=_pose(door.handle_distance, 0.0, door.handle_height),
+            scale={"x": 0.03, "y": 2 * door.handle_offset + 0.03, "z": 0.12},
             color=_colour(0.8, 0.8, 0.85),
         )
     )

@@ -205,9 +205,14 @@ def messages(
 
 
 def write_mcap(
-    path: str | Path, scene: Scene, replay: Replay, robot: Manipulator = HUSKY_UR10
+    path: str | Path, scene: Scene, replay: Replay, robot: Manipulator | None = None
 ) -> Path:
-    """Write the recording of ``replay`` to ``path`` (an ``.mcap`` file)."""
+    """Write the recording of ``replay`` to ``path`` (an ``.mcap`` file); the robot is the
+    scene's own (:func:`doorway.world.scene_manipulator`) unless given."""
+    if robot is None:
+        from ..world import scene_manipulator
+
+        robot = scene_manipulator(scene)
     try:
         from mcap.writer import Writer
         from mcap_ros2._dynamic import serialize_dynamic

@@ -135,7 +135,7 @@ def export_robot(directory: str | Path, manipulator: Manipulator = HUSKY_UR10) -
     return [urdf, mjcf]
 
 
-def scene_mjcf(scene: Scene, settings=None, manipulator: Manipulator = HUSKY_UR10) -> str:
+def scene_mjcf(scene: Scene, settings=None, manipulator: Manipulator | None = None) -> str:
     """The simulator's MuJoCo scene with the robot standing at the scene's start pose.
 
     :func:`doorway.world.world_mjcf` puts the robot at the origin (the simulation then sets the
@@ -166,7 +166,7 @@ def scene_mjcf(scene: Scene, settings=None, manipulator: Manipulator = HUSKY_UR1
 
 
 def export_world(
-    directory: str | Path, scene: Scene, settings=None, manipulator: Manipulator = HUSKY_UR10
+    directory: str | Path, scene: Scene, settings=None, manipulator: Manipulator | None = None
 ) -> list[Path]:
     """Write ``scene.xml`` (open it with ``python -m mujoco.viewer --mjcf=DIR/scene.xml``)."""
     out = Path(directory)

@@ -81,7 +81,7 @@ def door_shapes(scene: Scene, w: WorldSettings | None = None) -> list[Shape]:
     )
     out = [panel]
     for side in (-1, 1):
-        T = _pose((d.handle_distance, side * w.handle_offset, w.handle_height))
+        T = _pose((d.handle_distance, side * d.handle_offset, d.handle_height))
         out.append(Shape("cylinder", (0.015, 0.12), T, (0.8, 0.8, 0.85)))
     return out
 

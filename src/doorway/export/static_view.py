@@ -82,8 +82,12 @@ def render_html(scene: Scene, replay: Replay, robot: Manipulator = HUSKY_UR10) -
 
 
 def write_html(
-    path: str | Path, scene: Scene, replay: Replay, robot: Manipulator = HUSKY_UR10
+    path: str | Path, scene: Scene, replay: Replay, robot: Manipulator | None = None
 ) -> Path:
+    if robot is None:
+        from ..world import scene_manipulator
+
+        robot = scene_manipulator(scene)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(render_html(scene, replay, robot), encoding="utf-8")
