@@ -12,8 +12,9 @@ $(BIN)/doorway: pyproject.toml
 
 demo: $(BIN)/doorway
 	MPLBACKEND=Agg $(BIN)/doorway demo -o doorway-demo
-	MPLBACKEND=Agg $(BIN)/doorway simulate examples/husky/husky-push.toml --no-video -o doorway-demo/sim-husky-push
-	MPLBACKEND=Agg $(BIN)/doorway simulate examples/husky/husky-pull.toml --no-video -o doorway-demo/sim-husky-pull
+	for s in husky-push husky-push-right husky-pull husky-pull-right; do \
+	  MPLBACKEND=Agg $(BIN)/doorway simulate examples/husky/$$s.toml --no-video -o doorway-demo/sim-$$s || exit 1; \
+	done
 
 test: $(BIN)/doorway
 	$(BIN)/ruff check src tests benchmarks
