@@ -563,9 +563,9 @@ def check_arm(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> Result:
     t, x, y, heading, door = interpolate(plan, substeps)
     sel = _moving_samples(moving, len(t), substeps)
     geo = _door_geometry(scene)
-    start = np.array([scene.start.x, scene.start.y])
-    side = 1.0 if np.dot(start - geo["hinge"], geo["n"]) > 0 else -1.0
-    normal = side * np.column_stack([-np.sin(door[sel]), np.cos(door[sel])])  # grasped face
+    normal = _start_side(scene) * np.column_stack(
+        [-np.sin(door[sel]), np.cos(door[sel])]
+    )  # grasped face
     m = _body_point(robot.arm_mount, x[sel], y[sel], heading[sel])
     h = _handle(scene, door[sel]) + scene.door.handle_offset * normal  # the grip point
     d = m - h
@@ -600,12 +600,16 @@ def check_arm(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> Result:
     return check, metrics
 
 
-def _door_kind(scene: Scene) -> str:
-    """ "push" or "pull", from the raw door fields (the panel sweeps away from or toward the
-    start)."""
+def _start_side(scene: Scene) -> float:
+    """+1 if the start lies on the wall normal's side, else -1 (from the raw door fields)."""
     geo = _door_geometry(scene)
-    start_side = np.dot(np.array([scene.start.x, scene.start.y]) - geo["hinge"], geo["n"]) > 0
-    return "pull" if (scene.door.swing > 0) == bool(start_side) else "push"
+    start = np.array([scene.start.x, scene.start.y])
+    return 1.0 if float(np.dot(start - geo["hinge"], geo["n"])) > 0 else -1.0
+
+
+def _door_kind(scene: Scene) -> str:
+    """ "push" or "pull": the panel sweeps away from or toward the start."""
+    return "pull" if (scene.door.swing > 0) == (_start_side(scene) > 0) else "push"
 
 
 def check_rate_limits(scene: Scene, plan: Plan) -> list[Result]:
