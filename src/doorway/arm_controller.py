@@ -33,6 +33,7 @@ from pink.tasks import FrameTask, PostureTask
 from qpsolvers.exceptions import QPError
 
 from .manipulator import BASE_FRAME, GRIP_FRAME, HUSKY_UR10, READY, Manipulator, pinocchio_models
+from .robots import reach_posture
 from .scene import Scene
 
 Point2 = tuple[float, float]
@@ -47,6 +48,14 @@ class ArmSettings:
     yaw_cost: float = 0.3  # [cost/rad] end-effector yaw about the vertical (approach angle)
     base_cost: float = 50.0  # [cost/m] base task (target: measured pose)
     posture_cost: float = 0.02  # [cost/rad] posture regularisation while reaching
+    branch_cost: float = 1.0  # [cost/rad] shoulder pan, lift and elbow drawn to the reach
+    # posture of the planner's reach band while the gripper is far from its target (it fades
+    # to ``posture_cost`` over the last ``branch_fade`` so that the grasp itself is precise)
+    branch_fade: tuple[float, float] = (0.03, 0.25)  # [m] grip-to-target distances of the fade
+    shoulder_lift_range: tuple[float, float] = (-2.7, -0.4)  # [rad] the IK keeps the upper arm
+    # raised (-pi/2: vertical, -pi: level towards the gripper): the branch of the reach band,
+    # not the one that lowers the upper arm level with the shoulder and folds the elbow into
+    # the panel
     stow_cost: float = 1.0  # [cost/rad] posture task when the arm is stowed
     task_gain: float = 1.0  # [-] fraction of the task error corrected per step
     damping: float = 1e-6  # [-] Tikhonov damping of the QP
@@ -58,19 +67,24 @@ class ArmSettings:
 
 
 # Points along the arm kept off the walls: (frame, offset in the frame [m], capsule radius [m],
-# also kept off the door panel?). The gripper is kept off the walls but not off the panel it holds.
-_WALL_POINTS: tuple[tuple[str, tuple[float, float, float], float, bool], ...] = (
-    ("forearm_link", (0.0, 0.0, 0.045), 0.07, True),
-    ("forearm_link", (-0.19, 0.0, 0.045), 0.055, True),
-    ("forearm_link", (-0.38, 0.0, 0.045), 0.055, True),
-    ("upper_arm_link", (-0.1, 0.0, 0.17), 0.07, True),
-    ("upper_arm_link", (-0.3, 0.0, 0.17), 0.07, True),
-    ("upper_arm_link", (-0.5, 0.0, 0.17), 0.07, True),
-    ("wrist_1_link", (0.0, 0.0, 0.08), 0.05, True),
-    ("wrist_2_link", (0.0, 0.0, 0.043), 0.05, True),
-    ("wrist_3_link", (0.0, 0.0, 0.038), 0.045, False),
-    ("gripper", (0.0, 0.0, 0.03), 0.07, False),
+# also kept off the door panel?, with the common ``wall_distance`` margin?). The gripper is kept
+# off the walls but not off the panel it holds. The fingertips (the grip point, the fingers'
+# half-span around it) have no margin beyond their size: they hold handles a few centimetres
+# from the far jamb.
+_WALL_POINTS: tuple[tuple[str, tuple[float, float, float], float, bool, bool], ...] = (
+    ("forearm_link", (0.0, 0.0, 0.045), 0.07, True, True),
+    ("forearm_link", (-0.19, 0.0, 0.045), 0.055, True, True),
+    ("forearm_link", (-0.38, 0.0, 0.045), 0.055, True, True),
+    ("upper_arm_link", (-0.1, 0.0, 0.17), 0.07, True, True),
+    ("upper_arm_link", (-0.3, 0.0, 0.17), 0.07, True, True),
+    ("upper_arm_link", (-0.5, 0.0, 0.17), 0.07, True, True),
+    ("wrist_1_link", (0.0, 0.0, 0.08), 0.05, True, True),
+    ("wrist_2_link", (0.0, 0.0, 0.043), 0.05, True, True),
+    ("wrist_3_link", (0.0, 0.0, 0.038), 0.045, False, True),
+    ("gripper", (0.0, 0.0, 0.03), 0.07, False, True),
+    (GRIP_FRAME, (0.0, 0.0, 0.0), 0.045, False, False),
 )
+_GRIPPER_POINTS = 3  # the last points: wrist_3, gripper, fingertips (near the held panel)
 
 
 class _NoSafeDisplacement:
@@ -103,8 +117,9 @@ class ArmSelfCollisionBarrier(_NoSafeDisplacement, SelfCollisionBarrier):
 class WallBarrier(_NoSafeDisplacement, Barrier):
     """Pink barrier h_j = (planar distance of arm point j to the nearest segment) - margin >= 0.
 
-    The segments are the two wall segments (full height) and the door panel at the last angle
-    given to :meth:`set_door_angle`; walls and panel are vertical, so the distance is planar.
+    The segments are the two wall segments (full height) and the door panel at each of the
+    angles last given to :meth:`set_door_angle` (where it is and where the arm is taking it:
+    the nearer counts); walls and panel are vertical, so the distance is planar.
     """
 
     def __init__(
@@ -123,33 +138,38 @@ class WallBarrier(_NoSafeDisplacement, Barrier):
         self.margin = margin
         self.half_thickness = half_thickness
         self.panel_half_thickness = panel_half_thickness
-        self.frame_ids = [model.getFrameId(f) for f, _, _, _ in _WALL_POINTS]
-        self.offsets = [np.asarray(off, dtype=float) for _, off, _, _ in _WALL_POINTS]
+        self.frame_ids = [model.getFrameId(f) for f, *_ in _WALL_POINTS]
+        self.offsets = [np.asarray(p[1], dtype=float) for p in _WALL_POINTS]
         self.frame_groups: dict[int, np.ndarray] = {}
         for i, fid in enumerate(self.frame_ids):
             self.frame_groups.setdefault(fid, np.zeros(0, dtype=int))
             self.frame_groups[fid] = np.append(self.frame_groups[fid], i)
-        self.radii = np.array([r for _, _, r, _ in _WALL_POINTS])
-        self.use_panel = np.array([panel for _, _, _, panel in _WALL_POINTS])
-        self.door_angle = scene.door.closed_angle
+        self.radii = np.array([p[2] for p in _WALL_POINTS])
+        self.use_panel = np.array([p[3] for p in _WALL_POINTS])
+        self.margins = np.array([margin if p[4] else 0.0 for p in _WALL_POINTS])
+        self.door_angles: tuple[float, ...] = (scene.door.closed_angle,)
         self._cache_key: tuple[int, float] | None = None
         self._cache: tuple[np.ndarray, np.ndarray, np.ndarray] = (np.zeros(0),) * 3
 
-    def set_door_angle(self, angle: float) -> None:
-        self.door_angle = angle
+    def set_door_angle(self, *angles: float) -> None:
+        """The panel's angles [rad] the arm is kept off (one or more)."""
+        self.door_angles = tuple(float(a) for a in angles)
         self._Barrier__q_cache = None  # the panel moved: recompute even if q did not change
 
     def _segments(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Segment starts (S, 2), ends (S, 2) and half thicknesses (S,); the panel is last."""
-        e = np.array([math.cos(self.door_angle), math.sin(self.door_angle)])
-        starts = np.array([a for a, _ in self.walls] + [self.hinge])
-        ends = np.array([b for _, b in self.walls] + [self.hinge + self.width * e])
-        half = np.array([self.half_thickness] * len(self.walls) + [self.panel_half_thickness])
+        """Segment starts (S, 2), ends (S, 2) and half thicknesses (S,); the panels are last."""
+        panels = [self.hinge + self.width * np.array([math.cos(a), math.sin(a)])
+                  for a in self.door_angles]  # fmt: skip
+        starts = np.array([a for a, _ in self.walls] + [self.hinge] * len(panels))
+        ends = np.array([b for _, b in self.walls] + panels)
+        half = np.array(
+            [self.half_thickness] * len(self.walls) + [self.panel_half_thickness] * len(panels)
+        )
         return starts, ends, half
 
     def _closest(self, configuration) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Barrier values (P,), unit planar directions away from the segments (P, 2), points."""
-        key = (id(configuration.q), self.door_angle)
+        key = (id(configuration.q), self.door_angles)
         if self._cache_key == key:
             return self._cache
         data = configuration.data
@@ -165,7 +185,7 @@ class WallBarrier(_NoSafeDisplacement, Barrier):
         s = np.clip(np.einsum("psk,sk->ps", w, d) / np.einsum("sk,sk->s", d, d), 0.0, 1.0)
         r = w - s[..., None] * d[None]
         dist = np.linalg.norm(r, axis=-1)
-        h = dist - half[None] - self.radii[:, None] - self.margin
+        h = dist - half[None] - self.radii[:, None] - self.margins[:, None]
         h = np.where(self.use_panel[:, None] | (np.arange(len(half)) < len(self.walls)), h, np.inf)
         j = np.argmin(h, axis=1)
         rows = np.arange(len(pts))
@@ -243,6 +263,10 @@ class ArmController:
         # The base is driven by the base tracker, not by the IK: its joints get a (near) zero
         # velocity limit so that neither the tasks nor the barriers can lean on base motion.
         self.model.velocityLimit[:3] = 1e-9
+        lift = self.model.joints[self.model.getJointId("shoulder_lift")].idx_q
+        lo, hi = s.shoulder_lift_range
+        self.model.lowerPositionLimit[lift] = max(self.model.lowerPositionLimit[lift], lo)
+        self.model.upperPositionLimit[lift] = min(self.model.upperPositionLimit[lift], hi)
         self.limits = [ConfigurationLimit(self.model), VelocityLimit(self.model)]
         self.self_collision = ArmSelfCollisionBarrier(
             n_collision_pairs=min(s.self_collision_pairs, len(self.geom.collisionPairs)),
@@ -261,6 +285,10 @@ class ArmController:
         self.barriers: list[Barrier] = [self.self_collision, self.walls]
         self.reaching = False
         self.target_position: np.ndarray | None = None
+        self.robot = robot
+        self.handle_height = scene.door.handle_height
+        self.posture_costs = np.full(self.model.nv, s.posture_cost)
+        self.posture_costs[3:6] = s.branch_cost
 
     # ---- targets ---------------------------------------------------------------------------
     def set_posture(self, q_arm: np.ndarray) -> None:
@@ -279,7 +307,7 @@ class ArmController:
             return
         self.reaching = True
         self.target_position = np.asarray(position, dtype=float).copy()
-        self.posture_task.cost = self.settings.posture_cost
+        self.posture_task.cost = self.posture_costs
         R = np.eye(3) if rotation is None else rotation
         self.ee_task.set_target(pin.SE3(R, np.asarray(position, dtype=float)))
 
@@ -293,14 +321,44 @@ class ArmController:
         T = self.configuration.get_transform_frame_to_world(GRIP_FRAME)
         return T.translation.copy(), T.rotation.copy()
 
+    def _branch_cost(self) -> float:
+        """Weight of the reach posture on pan, lift and elbow: ``branch_cost`` while the grip
+        point is far from its target, ``posture_cost`` at it [cost/rad]."""
+        s = self.settings
+        T = self.configuration.get_transform_frame_to_world(GRIP_FRAME)
+        gap = float(np.linalg.norm(T.translation - self.target_position))
+        near, far = s.branch_fade
+        f = float(np.clip((gap - near) / (far - near), 0.0, 1.0))
+        return s.posture_cost + f * (s.branch_cost - s.posture_cost)
+
+    def _reach_posture(self, q: np.ndarray) -> np.ndarray:
+        """The arm's reach-band posture (:func:`doorway.robots.reach_posture`) for the current
+        target seen from the arm mount at base pose ``q[:3]``; its pan turned to the nearest
+        turn of the present one."""
+        x, y, yaw = q[:3]
+        c, s = math.cos(yaw), math.sin(yaw)
+        mx, my = self.robot.mount_xy
+        dx = self.target_position[0] - (x + c * mx - s * my)
+        dy = self.target_position[1] - (y + s * mx + c * my)
+        bearing = math.atan2(dy, dx) - yaw
+        ref = reach_posture(self.robot, self.handle_height, math.hypot(dx, dy), bearing)
+        ref[0] = q[3] + (ref[0] - q[3] + math.pi) % (2.0 * math.pi) - math.pi
+        return ref
+
     # ---- one step --------------------------------------------------------------------------
     def step(
-        self, base_pose: Sequence[float], door_angle: float, gripper_off_panel: bool = False
+        self,
+        base_pose: Sequence[float],
+        door_angle: float,
+        gripper_off_panel: bool = False,
+        measured_door: float | None = None,
     ) -> IKStep:
         """Solve one IK step from the measured base pose and door angle; integrate the arm.
 
-        ``gripper_off_panel`` keeps the wrist and gripper off the door panel too (normally
-        they may come close: they hold its handle).
+        ``door_angle`` [rad] is where the barriers see the panel (the door's target while the
+        arm moves it); ``measured_door`` [rad], if given, is where it is: the arm is kept off
+        both. ``gripper_off_panel`` keeps the wrist and gripper off the door panel too
+        (normally they may come close: they hold its handle).
         """
         t0 = time.perf_counter()
         q = self.q.copy()
@@ -311,9 +369,15 @@ class ArmController:
         if posture_target is not None:
             posture_target = posture_target.copy()
             posture_target[:3] = q[:3]
+            if self.reaching:
+                posture_target[3:] = self._reach_posture(q)
+                self.posture_costs[3:6] = self._branch_cost()
             self.posture_task.set_target(posture_target)
-        self.walls.set_door_angle(door_angle)
-        self.walls.use_panel[-2:] = gripper_off_panel
+        if measured_door is None or measured_door == door_angle:
+            self.walls.set_door_angle(door_angle)
+        else:
+            self.walls.set_door_angle(door_angle, measured_door)
+        self.walls.use_panel[-_GRIPPER_POINTS:] = gripper_off_panel
         tasks = [self.base_task, self.posture_task]
         if self.reaching:
             tasks.append(self.ee_task)

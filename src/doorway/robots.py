@@ -205,13 +205,16 @@ def _rotation_error(R_t: np.ndarray, R: np.ndarray) -> np.ndarray:
 
 
 @lru_cache(maxsize=32)
-def arm_reach(m: Manipulator, handle_height: float) -> tuple[float, float]:
-    """Horizontal distances [m] from the arm's base axis at which the grip point can hold a
-    handle at ``handle_height`` [m] with the gripper level and looking along the line of sight.
+def reach_postures(m: Manipulator, handle_height: float) -> tuple[np.ndarray, np.ndarray]:
+    """The arm's grasp postures along its reach band at ``handle_height`` [m]: distances r (K,)
+    [m] from the arm's base axis (1 cm apart, increasing) and joint angles (K, 6) [rad] that hold
+    the grip point at (r, 0, handle_height) of the arm-mount frame, gripper level and looking
+    along the line of sight.
 
     Continuation in 1 cm steps outward and inward from 0.7 m, each IK warm-started from the last
-    solution; a distance counts when the IK meets the pose to 1 mm / 10 mrad with the elbow at
-    least ``ELBOW_MARGIN`` from straight and the wrist ``WRIST_CLEARANCE`` from the base axis.
+    solution (so every posture is on the branch of ``READY``: elbow up, upper arm raised); a
+    distance counts when the IK meets the pose to 1 mm / 10 mrad with the elbow at least
+    ``ELBOW_MARGIN`` from straight and the wrist ``WRIST_CLEARANCE`` from the base axis.
     Raises ``ValueError`` when no distance is reachable at that height.
     """
     mx, my = m.mount_xy
@@ -232,16 +235,39 @@ def arm_reach(m: Manipulator, handle_height: float) -> tuple[float, float]:
     good, q0 = ok(0.7, np.array(READY, dtype=float))
     if not good:
         raise ValueError(f"the arm cannot hold a handle at {handle_height:g} m from 0.7 m away")
-    bounds = []
+    sides: list[list[tuple[float, np.ndarray]]] = []
     for step in (0.01, -0.01):
-        r, q = 0.7, q0
+        r, q, side = 0.7, q0, []
         while 0.05 < r < 3.0:
             good, q_next = ok(r + step, q)
             if not good:
                 break
             r, q = r + step, q_next
-        bounds.append(r)
-    return (bounds[1], bounds[0])
+            side.append((r, q))
+        sides.append(side)
+    rows = [*reversed(sides[1]), (0.7, q0), *sides[0]]
+    return np.array([r for r, _ in rows]), np.array([q for _, q in rows])
+
+
+def arm_reach(m: Manipulator, handle_height: float) -> tuple[float, float]:
+    """Horizontal distances [m] from the arm's base axis at which the grip point can hold a
+    handle at ``handle_height`` [m] with the gripper level and looking along the line of sight:
+    the ends of :func:`reach_postures`."""
+    r, _ = reach_postures(m, round(float(handle_height), 4))
+    return (float(r[0]), float(r[-1]))
+
+
+def reach_posture(
+    m: Manipulator, handle_height: float, distance: float, bearing: float
+) -> np.ndarray:
+    """Joint angles (6,) [rad] of :func:`reach_postures` for a grip point ``distance`` [m] from
+    the arm's base axis (clamped to the band) at ``bearing`` [rad] in the base frame: the
+    posture the arm controller is drawn to while it reaches, so that the simulated arm holds the
+    handle on the branch whose band the planner was given."""
+    r, q = reach_postures(m, round(float(handle_height), 4))
+    out = np.array([np.interp(distance, r, q[:, j]) for j in range(q.shape[1])])
+    out[0] += bearing  # the pan axis is vertical: turning it turns the whole arm
+    return out
 
 
 def describe(preset: Preset, heights: tuple[float, ...] = (0.865, 0.95, 1.22)) -> str:

@@ -31,6 +31,10 @@ MAX_STEPS = 5000  # [-] largest horizon N accepted
 DEFAULT_HANDLE_HEIGHT = 0.95  # [m] lever height; ADA 2010 sec. 404.2.7 allows 0.865-1.22 m
 HANDLE_HEIGHT_RANGE = (0.865, 1.22)  # [m] ADA 2010 sec. 404.2.7 operable parts
 DEFAULT_HANDLE_OFFSET = 0.09  # [m] a lever's grip axis off the panel's mid-plane
+DEFAULT_DOOR_THICKNESS = 0.04  # [m] between interior (1-3/8 in) and commercial (1-3/4 in) leaves
+DOOR_THICKNESS_RANGE = (0.01, 0.1)  # [m]
+DEFAULT_WALL_THICKNESS = 0.10  # [m] a stud wall with its boards (2x4 studs: 3.5 in + 2 x 1/2 in)
+MAX_WALL_THICKNESS = 0.5  # [m]
 MAX_ITERATIONS = 10000  # [-] largest [planner] max_iterations accepted (IPOPT's default: 3000)
 MAX_OBSTACLES = 20  # [-] most [[obstacles]] accepted (each count is its own compiled NLP)
 MAX_LENGTH = 1000.0  # [m] largest |number| of a length or coordinate (1 km)
@@ -113,6 +117,7 @@ class Door:
     handle_distance: float  # [m] hinge to handle along the panel
     handle_height: float = DEFAULT_HANDLE_HEIGHT  # [m] above the floor (simulator, presets)
     handle_offset: float = DEFAULT_HANDLE_OFFSET  # [m] grip point off the panel's mid-plane
+    thickness: float = DEFAULT_DOOR_THICKNESS  # [m] the panel's thickness (a slab about its line)
 
     @property
     def open_angle(self) -> float:
@@ -177,6 +182,7 @@ class Scene:
     start: Pose
     goal: Pose
     wall_extent: float = 5.0  # [m] wall length beyond each side of the doorway
+    wall_thickness: float = DEFAULT_WALL_THICKNESS  # [m] the wall is a slab about its line
     bounds: tuple[tuple[float, float], tuple[float, float]] | None = None  # [m] ((x), (y))
     obstacles: tuple[Obstacle, ...] = ()
     planner: PlannerSettings = field(default_factory=PlannerSettings)
@@ -249,8 +255,9 @@ class Scene:
                 "handle_distance": d.handle_distance,
                 "handle_height": d.handle_height,
                 "handle_offset": d.handle_offset,
+                "thickness": d.thickness,
             },
-            "wall": {"extent": self.wall_extent},
+            "wall": {"extent": self.wall_extent, "thickness": self.wall_thickness},
             "start": {"pose": [self.start.x, self.start.y, math.degrees(self.start.heading)]},
             "goal": {"pose": [self.goal.x, self.goal.y, math.degrees(self.goal.heading)]},
             "planner": {
@@ -298,8 +305,9 @@ _SCHEMA: dict[str, tuple[str, ...]] = {
         "handle_distance",
         "handle_height",
         "handle_offset",
+        "thickness",
     ),
-    "wall": ("extent",),
+    "wall": ("extent", "thickness"),
     "start": ("pose",),
     "goal": ("pose",),
     "bounds": ("x", "y"),
@@ -496,6 +504,8 @@ def parse_scene(
             "width", width, f"is narrower than {needs} = {min_width:g} m: the base cannot pass"
         )
     handle = dt_.number("handle_distance", low=0.0, low_open=True, high=width, unit="m")
+    lo_t, hi_t = DOOR_THICKNESS_RANGE
+    thickness = dt_.number("thickness", DEFAULT_DOOR_THICKNESS, low=lo_t, high=hi_t, unit="m")
     # a door opened by less than 90 deg leaves the gap between its panel and the far jamb
     gap = width * math.sin(math.radians(min(abs(swing), 90.0)))
     if gap < min_width:
@@ -514,6 +524,7 @@ def parse_scene(
         handle_distance=handle,
         handle_height=handle_height,
         handle_offset=handle_offset,
+        thickness=thickness,
     )
     closest = shape.inradius_at(robot.arm_mount) + robot.safety_margin
     if robot.r_max < closest:
@@ -527,6 +538,9 @@ def parse_scene(
 
     wt = top.table("wall", {})
     extent = wt.number("extent", 5.0, low=0.0, low_open=True, unit="m")
+    wall_thickness = wt.number(
+        "thickness", DEFAULT_WALL_THICKNESS, low=0.0, high=MAX_WALL_THICKNESS, unit="m"
+    )
 
     def pose(section: str) -> Pose:
         t = top.table(section)
@@ -593,6 +607,7 @@ def parse_scene(
         start=start,
         goal=goal,
         wall_extent=extent,
+        wall_thickness=wall_thickness,
         bounds=bounds,
         obstacles=tuple(obstacles),
         planner=settings,

@@ -297,8 +297,8 @@ def simulate(
         dt_ctrl,
         s.arm,
         world.robot,
-        wall_half_thickness=s.world.wall_thickness / 2,
-        panel_half_thickness=s.world.door_thickness / 2,
+        wall_half_thickness=scene.wall_thickness / 2,
+        panel_half_thickness=scene.door.thickness / 2,
     )
     rng = np.random.default_rng(s.seed)
     contacts = _ContactCounter(world)

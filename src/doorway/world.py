@@ -62,10 +62,8 @@ class WorldSettings:
     """Physical properties of the simulated world that the scene file does not hold."""
 
     timestep: float = 0.002  # [s] MuJoCo integration step
-    wall_thickness: float = 0.10  # [m]
     wall_height: float = 2.2  # [m]
     door_height: float = 2.0  # [m] panel height
-    door_thickness: float = 0.04  # [m]
     door_mass: float = 20.0  # [kg]
     hinge_damping: float = 2.0  # [N m s/rad]
     hinge_friction: float = 1.0  # [N m] dry friction (MuJoCo frictionloss)
@@ -241,13 +239,13 @@ def _yaw_quat(a: float) -> str:
 
 
 def _segment_box(
-    name: str, a: tuple[float, float], b: tuple[float, float], s: WorldSettings
+    name: str, a: tuple[float, float], b: tuple[float, float], thickness: float, s: WorldSettings
 ) -> str:
     (ax, ay), (bx, by) = a, b
     length = math.hypot(bx - ax, by - ay)
     yaw = math.atan2(by - ay, bx - ax)
     pos = _v((ax + bx) / 2, (ay + by) / 2, s.wall_height / 2)
-    size = _v(length / 2, s.wall_thickness / 2, s.wall_height / 2)
+    size = _v(length / 2, thickness / 2, s.wall_height / 2)
     return (
         f'<geom name="{name}" class="env" type="box" pos="{pos}" quat="{_yaw_quat(yaw)}" '
         f'size="{size}" rgba="0.82 0.8 0.76 1"/>'
@@ -274,7 +272,7 @@ def world_mjcf(
     side = float(scene.start_side)
     w = door.width
     panel_z = s.door_height / 2 + 0.01
-    t = s.door_thickness
+    t = door.thickness
     bar_half = 0.06  # [m] half length of the handle bar
     grasp_quat = _rotation_quat(
         np.column_stack([(0.0, 0.0, -1.0), (side, 0.0, 0.0), (0.0, -side, 0.0)])
@@ -284,7 +282,8 @@ def world_mjcf(
     )
     center = np.array(door.hinge) + (w / 2) * np.array(door.direction(door.closed_angle))
     walls = "\n    ".join(
-        _segment_box(f"wall_{i}", a, b, s) for i, (a, b) in enumerate(scene.wall_segments)
+        _segment_box(f"wall_{i}", a, b, scene.wall_thickness, s)
+        for i, (a, b) in enumerate(scene.wall_segments)
     )
     obstacles = "\n    ".join(
         f'<geom name="obstacle_{i}" class="env" type="cylinder" '
@@ -297,14 +296,14 @@ def world_mjcf(
     frame = (
         f'<geom name="door_header" class="env" type="box" '
         f'pos="{_v(center[0], center[1], header_z)}" quat="{_yaw_quat(door.closed_angle)}" '
-        f'size="{_v(w / 2, s.wall_thickness / 2, (s.wall_height - s.door_height) / 2)}" '
+        f'size="{_v(w / 2, scene.wall_thickness / 2, (s.wall_height - s.door_height) / 2)}" '
         'rgba="0.82 0.8 0.76 1"/>'
     )
     for i, (px, py) in enumerate(((hx, hy), (hx + w * ex, hy + w * ey))):
         frame += (
             f'\n    <geom name="jamb_{i}" class="visual" type="box" '
             f'pos="{_v(px, py, s.door_height / 2)}" quat="{_yaw_quat(door.closed_angle)}" '
-            f'size="{_v(0.02, s.wall_thickness / 2 + 0.01, s.door_height / 2)}" '
+            f'size="{_v(0.02, scene.wall_thickness / 2 + 0.01, s.door_height / 2)}" '
             'rgba="0.45 0.3 0.2 1"/>'
         )
     extent = max(8.0, 2.0 * (scene.wall_extent + w))

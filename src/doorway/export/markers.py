@@ -72,7 +72,7 @@ def scene_markers(
         length = math.hypot(b[0] - a[0], b[1] - a[1])
         yaw = math.atan2(b[1] - a[1], b[0] - a[0])
         pose = _pose((a[0] + b[0]) / 2, (a[1] + b[1]) / 2, w.wall_height / 2, yaw)
-        scale = {"x": length, "y": w.wall_thickness, "z": w.wall_height}
+        scale = {"x": length, "y": scene.wall_thickness, "z": w.wall_height}
         out.append(
             _marker(
                 "walls",
@@ -92,7 +92,7 @@ def scene_markers(
             CUBE,
             fr.PANEL_FRAME,
             pose=_pose(door.width / 2, 0.0, w.door_height / 2 + 0.01),
-            scale={"x": door.width - 0.02, "y": w.door_thickness, "z": w.door_height},
+            scale={"x": door.width - 0.02, "y": door.thickness, "z": w.door_height},
             color=_colour(0.62, 0.44, 0.27),
         )
     )

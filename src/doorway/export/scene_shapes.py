@@ -62,7 +62,9 @@ def world_shapes(scene: Scene, w: WorldSettings | None = None) -> list[Shape]:
         length = math.hypot(b[0] - a[0], b[1] - a[1])
         yaw = math.atan2(b[1] - a[1], b[0] - a[0])
         T = _pose(((a[0] + b[0]) / 2, (a[1] + b[1]) / 2, w.wall_height / 2), yaw)
-        out.append(Shape("box", (length, w.wall_thickness, w.wall_height), T, (0.82, 0.8, 0.76)))
+        out.append(
+            Shape("box", (length, scene.wall_thickness, w.wall_height), T, (0.82, 0.8, 0.76))
+        )
     for o in scene.obstacles:
         T = _pose((o.center[0], o.center[1], w.obstacle_height / 2))
         out.append(Shape("cylinder", (o.radius, w.obstacle_height), T, (0.55, 0.3, 0.3)))
@@ -75,7 +77,7 @@ def door_shapes(scene: Scene, w: WorldSettings | None = None) -> list[Shape]:
     d = scene.door
     panel = Shape(
         "box",
-        (d.width - 0.02, w.door_thickness, w.door_height),
+        (d.width - 0.02, d.thickness, w.door_height),
         _pose((d.width / 2, 0.0, w.door_height / 2 + 0.01)),
         (0.62, 0.44, 0.27),
     )
