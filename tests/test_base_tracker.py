@@ -229,3 +229,26 @@ def test_jit_build_is_cached_and_matches(solved, tmp_path, monkeypatch):
         u, info = tracker.step(t, pose)
         assert info.success
         np.testing.assert_allclose(u, u_plain, atol=1e-9)
+
+
+def test_both_trackers_are_a_tracker_with_the_same_info_record(solved):
+    """The simulator's Tracker protocol: name, rate, step -> (command, TrackerInfo)."""
+    from dataclasses import fields
+
+    from doorway.feedforward_tracker import FeedforwardSettings, FeedforwardTracker
+    from doorway.tracker import Tracker, TrackerInfo
+
+    scene, plan = solved("push-left")
+    pose = (plan.x[10] + 0.05, plan.y[10] - 0.08, plan.theta_base[10] + 0.2)
+    trackers = {
+        "mpc": BaseTracker(plan, settings_for(scene, rate_hz=25.0)),
+        "feedforward": FeedforwardTracker(plan, FeedforwardSettings(rate_hz=25.0)),
+    }
+    for name, tracker in trackers.items():
+        assert isinstance(tracker, Tracker)
+        assert tracker.name == name and tracker.rate_hz == 25.0
+        u, info = tracker.step(float(plan.t[10]), pose)
+        assert len(u) == 2 and type(info) is TrackerInfo and info.success
+        assert info.tracking_error_m == pytest.approx(math.hypot(0.05, 0.08), abs=1e-9)
+        assert info.heading_error_rad == pytest.approx(0.2, abs=1e-9)
+        assert {f.name for f in fields(info)} >= {"solve_time_s", "step_time_s", "success"}

@@ -22,6 +22,7 @@ import os
 import shutil
 import tempfile
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -36,6 +37,7 @@ from .kinematics import arc_displacement
 from .model import CoupledModel
 from .plan import Plan
 from .scene import Scene
+from .tracker import TrackerInfo
 
 Array = NDArray[np.float64]
 
@@ -116,20 +118,6 @@ class TrackerSettings:
         return cls(**{**limits, **overrides})
 
 
-@dataclass(frozen=True)
-class TrackerInfo:
-    """What one :meth:`BaseTracker.step` did."""
-
-    solve_time_s: float  # [s] wall time of the solver call(s) in this tick
-    step_time_s: float  # [s] wall time of the whole step() (reference, warm start, solve)
-    success: bool  # the backend converged; False -> u is the fallback input
-    status: str  # the backend's return status
-    iterations: int  # [-] NLP iterations (or QPs for "rti")
-    tracking_error_m: float  # [m] |measured position - plan position at t|
-    heading_error_rad: float  # [rad] measured heading - plan heading at t, wrapped to [-pi, pi)
-    failures: int  # [-] ticks without success so far, this one included
-
-
 def base_inputs(plan: Plan) -> Array:
     """(N, nu) plan base inputs: (v, omega) or (vx, vy, omega) per interval."""
     return np.column_stack([plan.controls[k] for k in BASE_INPUT_NAMES[plan.drive]])
@@ -205,7 +193,12 @@ def _wrap(a: float) -> float:
 
 
 class BaseTracker:
-    """Nonlinear MPC tracking a plan's base path; build once, then call :meth:`step` per tick."""
+    """Nonlinear MPC tracking a plan's base path; build once, then call :meth:`step` per tick.
+
+    A :class:`doorway.tracker.Tracker`.
+    """
+
+    name = "mpc"
 
     def __init__(self, plan: Plan, settings: TrackerSettings | None = None) -> None:
         self.settings = settings = settings or TrackerSettings()
@@ -237,6 +230,11 @@ class BaseTracker:
         else:
             self._build_nlp()
         self.build_time_s = time.perf_counter() - t0
+
+    @property
+    def rate_hz(self) -> float:
+        """[Hz] the re-solve rate, ``settings.rate_hz``."""
+        return self.settings.rate_hz
 
     # ---- problem pieces ------------------------------------------------------------------------
 
@@ -421,7 +419,7 @@ class BaseTracker:
 
     # ---- the tick --------------------------------------------------------------------------------
 
-    def step(self, t: float, pose: tuple[float, float, float] | Array) -> tuple[Array, TrackerInfo]:
+    def step(self, t: float, pose: Sequence[float] | Array) -> tuple[Array, TrackerInfo]:
         """Input for the measured ``pose`` (x [m], y [m], theta [rad]) at plan time ``t`` [s]."""
         t_step = time.perf_counter()
         x, y, th = (float(v) for v in pose)

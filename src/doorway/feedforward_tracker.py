@@ -1,8 +1,9 @@
 """Feedforward tracker: the plan's controls plus proportional feedback on the pose error.
 
 A genuine, simple base controller with the interface of the base-tracking NMPC
-(:mod:`doorway.base_tracker`): ``u, info = tracker.step(t, pose)``. ``doorway simulate`` uses it
-when asked (``--tracker feedforward``) or when the NMPC tracker is not installed.
+(:mod:`doorway.base_tracker`), the :class:`doorway.tracker.Tracker` protocol:
+``u, info = tracker.step(t, pose)``. ``doorway simulate`` uses it when asked
+(``--tracker feedforward``) or when the NMPC tracker is not installed.
 
 Unicycle: the classic Kanayama law on the error in the robot frame,
 ``v = v_r cos(e_theta) + k_x e_x`` and ``omega = omega_r + v_r (k_y e_y + k_theta sin e_theta)``
@@ -21,6 +22,7 @@ import numpy as np
 
 from .plan import Plan
 from .reference import Reference
+from .tracker import TrackerInfo
 
 
 @dataclass(frozen=True)
@@ -33,23 +35,27 @@ class FeedforwardSettings:
     max_turn_rate: float = 2.0  # [rad/s] command limit
 
 
-@dataclass(frozen=True)
-class TrackerInfo:
-    solve_time_s: float  # [s] wall time of this step
-    success: bool  # always True for this closed-form law
-
-
 def _wrap(a: float) -> float:
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 class FeedforwardTracker:
-    """Plan controls + proportional feedback; ``step`` returns (v, omega) or (vx, vy, omega)."""
+    """Plan controls + proportional feedback; ``step`` returns (v, omega) or (vx, vy, omega).
+
+    A :class:`doorway.tracker.Tracker`.
+    """
+
+    name = "feedforward"
 
     def __init__(self, plan: Plan, settings: FeedforwardSettings | None = None) -> None:
         self.plan = plan
         self.settings = settings or FeedforwardSettings()
         self.reference = Reference(plan)
+
+    @property
+    def rate_hz(self) -> float:
+        """[Hz] how often the command is recomputed, ``settings.rate_hz``."""
+        return self.settings.rate_hz
 
     def step(self, t: float, pose: Sequence[float]) -> tuple[tuple[float, ...], TrackerInfo]:
         t0 = time.perf_counter()
@@ -82,4 +88,15 @@ class FeedforwardTracker:
                 vx, vy = vx * v_lim / speed, vy * v_lim / speed
             omega = float(np.clip(r.omega + s.k_theta * eth, -om_lim, om_lim))
             u = (vx, vy, omega)
-        return u, TrackerInfo(time.perf_counter() - t0, True)
+        elapsed = time.perf_counter() - t0
+        info = TrackerInfo(
+            solve_time_s=elapsed,
+            step_time_s=elapsed,
+            success=True,  # a closed-form law cannot fail
+            status="closed form",
+            iterations=0,
+            tracking_error_m=math.hypot(dxw, dyw),
+            heading_error_rad=_wrap(th - r.theta),  # measured - plan, as the NMPC reports it
+            failures=0,
+        )
+        return u, info
