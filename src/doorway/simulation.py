@@ -7,28 +7,32 @@ The loop (paper Sec. 3), at the control rate:
 
 1. localisation: the base pose from the simulator (optionally with Gaussian noise);
 2. door angle measurement: the hinge joint;
-3. base tracking: ``u, info = tracker.step(t, pose)`` (the NMPC tracker of
-   :mod:`doorway.base_tracker` when installed, else :class:`FeedforwardTracker`), sent to the
-   base's velocity actuators;
-4. arm: Pink IK (:class:`~doorway.arm_controller.ArmController`) towards a target that depends
-   on the phase, integrated into joint targets for the arm's position servos;
-5. physics steps until the next control time.
+3. base tracking: ``u, info = tracker.step(t, pose)`` (a :class:`~doorway.tracker.Tracker`: the
+   NMPC tracker of :mod:`doorway.base_tracker` when installed, else
+   :class:`FeedforwardTracker`), sent to the base's velocity actuators;
+4. supervisor (:class:`~doorway.supervisor.Supervisor`): the arm's phase decides the grip
+   target, the grasp equality and whether the plan clock runs;
+5. arm: Pink IK (:class:`~doorway.arm_controller.ArmController`) towards that target,
+   integrated into joint targets for the arm's position servos;
+6. physics steps until the next control time.
 
-Phases of the arm: *stowed* (ready posture) until ``pregrasp_time`` before the plan starts moving
-the door; *reach*: the grip point goes to a pre-grasp pose ``standoff`` back from the handle and
-then onto it; the grasp equality is switched on once the grip point is within
-``grasp_distance`` of the handle (not before the door is due to move); *hold*: the IK aims at the
-handle of the door angle ``measured + clip(planned - measured, +-max_door_lead)``, so the arm
-pulls or pushes the door along the plan through the grasp, never faster than ``max_door_lead``
-ahead of where it is; *release* when the plan stops moving the door: the grasp is switched off,
-the gripper backs off and the arm tucks.
+Phases of the arm (:class:`~doorway.supervisor.Phase`): *ready* (stowed) until ``pregrasp_time``
+before the plan starts moving the door; *approach* and *grasp*: the grip point goes to a
+pre-grasp pose ``standoff`` back from the handle and then onto it; the grasp equality is
+switched on once the grip point is within ``grasp_distance`` of the handle (not before the door
+is due to move); *hold*: the IK aims at the handle of the door angle
+``measured + clip(planned - measured, +-max_door_lead)``, so the arm pulls or pushes the door
+along the plan through the grasp, never faster than ``max_door_lead`` ahead of where it is;
+*brake* and *regrasp* (pull doors): the bar change on a paused plan clock; *release* when the
+plan stops moving the door: the grasp is switched off and the gripper backs off; *exit*: the arm
+tucks.
 """
 
 from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -38,10 +42,12 @@ import numpy as np
 from .arm_controller import ArmController, ArmSettings
 from .exceptions import DoorwayError
 from .feedforward_tracker import FeedforwardSettings, FeedforwardTracker
-from .manipulator import READY, TUCKED
+from .manipulator import READY
 from .plan import Plan
-from .reference import Reference
+from .reference import Reference, ReferencePoint
 from .scene import Scene
+from .supervisor import Command, Phase, Supervisor
+from .tracker import Tracker
 from .world import World, WorldSettings
 
 TRACKERS = ("auto", "mpc", "feedforward")
@@ -99,8 +105,8 @@ class SimResult:
         return bool(self.metrics["success"])
 
 
-def make_tracker(scene: Scene, plan: Plan, settings: SimSettings) -> tuple[Any, str]:
-    """The base tracker named by ``settings.tracker`` and its name."""
+def make_tracker(scene: Scene, plan: Plan, settings: SimSettings) -> Tracker:
+    """The base tracker named by ``settings.tracker`` (its ``name`` says which one it is)."""
     kind = settings.tracker
     if kind not in TRACKERS:
         raise DoorwayError(f"tracker {kind!r} is unknown; use one of {', '.join(TRACKERS)}")
@@ -117,10 +123,8 @@ def make_tracker(scene: Scene, plan: Plan, settings: SimSettings) -> tuple[Any, 
             ts = TrackerSettings.from_scene(
                 scene, rate_hz=settings.tracker_rate_hz, horizon=settings.tracker_horizon
             )
-            return BaseTracker(plan, ts), "mpc"
-    return FeedforwardTracker(plan, FeedforwardSettings(rate_hz=settings.control_rate_hz)), (
-        "feedforward"
-    )
+            return BaseTracker(plan, ts)
+    return FeedforwardTracker(plan, FeedforwardSettings(rate_hz=settings.control_rate_hz))
 
 
 class _ContactCounter:
@@ -176,83 +180,26 @@ class _ContactCounter:
             self.last_seen[pair] = t
 
 
-class _Regrasp:
-    """The gripper's way from one handle bar to the other, around the panel's free edge.
-
-    Legs (each ``regrasp_leg_time``): back off the held bar along its approach; out past the
-    free edge on the held face's side; across to the other face's side, turning the gripper; to
-    the pre-grasp pose of the other bar; onto the other bar. The plan clock and the base stand
-    still meanwhile; the door stays where it is (hinge friction). The IK keeps the gripper off
-    the panel on all legs but the last.
-    """
-
-    def __init__(self, approach: float, back: float, t: float, door: float, s: SimSettings) -> None:
-        self.requested = t
-        self.door = door  # [rad] panel angle at the request, held while braking
-        self.start = math.inf  # set by begin() once the door stands still
-        self.braking = True
-        self.front_approach = approach
-        self.back = back
-        self.s = s
-        self.leg = s.regrasp_leg_time
-        self.standoff = s.standoff
-        self.points: list[np.ndarray] = []
-        self.rotations: list[np.ndarray] = []
-
-    def begin(self, world: World, door: float, t: float) -> None:
-        """Release done: lay out the way around the free edge from the current door angle."""
-        s = self.s
-        self.braking = False
-        self.start = t
-        p0, R0 = world.handle_pose(door, self.front_approach, 1)
-        p4, R4 = world.handle_pose(door, self.back, -1)
-        along = np.array([math.cos(door), math.sin(door), 0.0])
-        out = _face_normal(world, door)
-        edge = np.array([*world.scene.door.free_edge(door), p0[2]]) + along * s.regrasp_clearance
-        clear = s.regrasp_clearance
-        # off the held bar straight away from the face first (the fixed fingers stand for an
-        # opened gripper: they pass through the bar, the gripper never collides with it)
-        self.points = [
-            p0,
-            p0 + out * s.standoff,
-            edge + out * clear,
-            edge - out * clear,
-            p4 - R4[:, 2] * s.standoff,
-            p4,
-        ]
-        self.rotations = [R0, R0, R0, R4, R4, R4]
-
-    def target(self, t: float, world: World, door: float) -> tuple[np.ndarray, np.ndarray]:
-        """Target at time ``t``; the last two points follow the other bar at ``door``."""
-        import pinocchio as pin
-
-        p4, R4 = world.handle_pose(door, self.back, -1)
-        self.points[-2:] = [p4 - R4[:, 2] * self.standoff, p4]
-        self.rotations[-3:] = [R4, R4, R4]
-        u = (t - self.start) / self.leg
-        k = min(int(u), len(self.points) - 2)
-        f = float(np.clip(u - k, 0.0, 1.0))
-        p = (1 - f) * self.points[k] + f * self.points[k + 1]
-        Ra, Rb = self.rotations[k], self.rotations[k + 1]
-        R = Ra @ pin.exp3(f * pin.log3(Ra.T @ Rb))
-        return p, R
-
-    @property
-    def legs(self) -> int:
-        return len(self.points) - 1
-
-    def around_edge(self, t: float) -> bool:
-        """On the legs around the free edge (the gripper is then kept off the panel)."""
-        return not self.braking and 1.0 <= (t - self.start) / self.leg < self.legs - 1
-
-    def at_last_leg(self, t: float) -> bool:
-        return not self.braking and (t - self.start) / self.leg >= self.legs - 1
-
-
-def _face_normal(world: World, door: float) -> np.ndarray:
-    """Outward normal of the start-side face (bar +1) at panel angle ``door``."""
-    side = float(world.scene.start_side)
-    return side * np.array([-math.sin(door), math.cos(door), 0.0])
+# the logged time series, one value per control step (SimResult.series)
+SERIES = (
+    "t",
+    "x",
+    "y",
+    "theta",
+    "x_ref",
+    "y_ref",
+    "theta_ref",
+    "door",
+    "door_ref",
+    "ee_error",
+    "grip_gap",
+    "servo_error",
+    "ik_error",
+    "grasped",
+    "u0",
+    "u1",
+    "u2",
+)
 
 
 def simulate(
@@ -268,280 +215,232 @@ def simulate(
 
     ``callback(t, world)`` runs after every control period (the live viewer uses it).
     """
-    import mujoco
-
     s = settings or SimSettings()
     if plan.drive != scene.robot.drive:
         raise DoorwayError(
             f"the plan is for a {plan.drive} base but the scene's [robot] drive is "
             f"{scene.robot.drive!r}; is this the plan of another scene?"
         )
-    world = World(scene, s.world)
-    m, d = world.model, world.data
-    dt_ctrl = 1.0 / s.control_rate_hz
-    substeps = max(1, round(dt_ctrl / m.opt.timestep))
-    dt_ctrl = substeps * m.opt.timestep
-    reference = Reference(plan)
-    window = reference.door_motion_window()
-    if window is None:
-        raise DoorwayError("the plan never moves the door; nothing to execute")
-    t_grasp, t_release = window
-    tracker, tracker_name = make_tracker(scene, plan, s)
-    tracker_period = 1.0 / (s.tracker_rate_hz if tracker_name == "mpc" else s.control_rate_hz)
-
-    world.set_base_pose(scene.start.x, scene.start.y, scene.start.heading)
-    world.set_arm_q(np.array(READY))
-    mujoco.mj_forward(m, d)
-    arm = ArmController(
-        scene,
-        dt_ctrl,
-        s.arm,
-        world.robot,
-        wall_half_thickness=s.world.wall_thickness / 2,
-        panel_half_thickness=s.world.door_thickness / 2,
-    )
-    rng = np.random.default_rng(s.seed)
-    contacts = _ContactCounter(world)
-    renderer, camera, writer = None, None, None
-    if video is not None:
-        import imageio.v2 as imageio
-
-        renderer, camera = _make_renderer(world, s)
-        Path(video).parent.mkdir(parents=True, exist_ok=True)
-        writer = imageio.get_writer(
-            video, fps=s.video_fps, codec="libx264", quality=7, macro_block_size=8
-        )
-    next_frame = 0.0
-
-    t_end = plan.t[-1] + s.settle_time
-    log: dict[str, list[float]] = {
-        k: []
-        for k in (
-            "t",
-            "x",
-            "y",
-            "theta",
-            "x_ref",
-            "y_ref",
-            "theta_ref",
-            "door",
-            "door_ref",
-            "ee_error",
-            "grip_gap",
-            "servo_error",
-            "ik_error",
-            "grasped",
-            "u0",
-            "u1",
-            "u2",
-        )
-    }
-    ik_times: list[float] = []
-    tracker_times: list[float] = []
-    ik_failures = tracker_failures = 0
-    grasp_at = release_at = None
-    max_ee_error = 0.0
-    u: tuple[float, ...] = (0.0, 0.0) if plan.drive == "unicycle" else (0.0, 0.0, 0.0)
-    next_tracker = 0.0
-    approach = 0.0  # [rad] turn of the grasp about the handle bar (see World.handle_pose)
+    run = _Run(scene, plan, s)
+    frames = None if video is None else _Video(run.world, s, Path(video))
     wall0 = time.perf_counter()
-    t_plan = 0.0  # [s] plan clock: stands still while the arm changes bars (regrasp)
-    face = 1  # bar held or aimed at: +1 start-side face, -1 the other face
-    regrasp: _Regrasp | None = None
-    regrasps = 0
-    regrasp_log: list[dict[str, float]] = []
-    i = 0
-    lagging = False  # the door is more than max_door_lag behind the plan: the clock waits
-    while t_plan < t_end and i * dt_ctrl < t_end + s.max_pause:
-        t = i * dt_ctrl
-        i += 1
+    try:
+        i = 0
+        while run.supervisor.plan_time < run.t_end and i * run.dt < run.t_end + s.max_pause:
+            t = i * run.dt
+            i += 1
+            door = run.step(t)
+            if frames is not None:
+                frames.capture(run.world.data)
+            if callback is not None:
+                callback(float(run.world.data.time), run.world)
+            if progress and i % int(s.control_rate_hz * 5) == 0:
+                opened = math.degrees(door - scene.door.closed_angle)
+                print(f"  t = {t:5.1f} s  door {opened:+6.1f} deg")
+        wall = time.perf_counter() - wall0
+    finally:
+        if frames is not None:
+            frames.close()
+    return run.result(wall, video)
+
+
+class _Run:
+    """One execution at the control rate: measurements, base tracker, supervisor, IK, physics.
+
+    The supervisor (:mod:`doorway.supervisor`) decides the arm's target, the grasp and the plan
+    clock; this class steps everything else and logs.
+    """
+
+    def __init__(self, scene: Scene, plan: Plan, s: SimSettings) -> None:
+        import mujoco
+
+        self.scene, self.plan, self.s = scene, plan, s
+        self.world = world = World(scene, s.world)
+        m = world.model
+        self.substeps = max(1, round(1.0 / s.control_rate_hz / m.opt.timestep))
+        self.dt = self.substeps * m.opt.timestep  # [s] control period, whole physics steps
+        self.reference = Reference(plan)
+        window = self.reference.door_motion_window()
+        if window is None:
+            raise DoorwayError("the plan never moves the door; nothing to execute")
+        self.window = window
+        self.tracker = make_tracker(scene, plan, s)
+        self.tracker_period = 1.0 / self.tracker.rate_hz  # [s] of plan time
+        world.set_base_pose(scene.start.x, scene.start.y, scene.start.heading)
+        world.set_arm_q(np.array(READY))
+        mujoco.mj_forward(m, world.data)
+        self._mj_step = mujoco.mj_step
+        self.arm = ArmController(
+            scene,
+            self.dt,
+            s.arm,
+            world.robot,
+            wall_half_thickness=s.world.wall_thickness / 2,
+            panel_half_thickness=s.world.door_thickness / 2,
+        )
+        self.rng = np.random.default_rng(s.seed)
+        self.contacts = _ContactCounter(world)
+        # releasing a grasp restarts the IK's integration from the measured joints, so that the
+        # servos do not spring back by what the grasp held them off their targets
+        self.supervisor = Supervisor(
+            world, window, self.dt, s, on_release=lambda: self.arm.sync(world.arm_q())
+        )
+        self.t_end = plan.t[-1] + s.settle_time
+        self.log: dict[str, list[float]] = {k: [] for k in SERIES}
+        self.u: Sequence[float] = (0.0, 0.0) if plan.drive == "unicycle" else (0.0, 0.0, 0.0)
+        self.next_tracker = 0.0  # [s] plan time of the tracker's next step
+        self.ik_times: list[float] = []
+        self.tracker_times: list[float] = []
+        self.ik_failures = self.tracker_failures = 0
+        self.max_ee_error = 0.0
+
+    def step(self, t: float) -> float:
+        """One control period from simulated time ``t``; returns the measured door angle."""
+        s, world = self.s, self.world
         # 1-2. measurements
         pose = world.base_pose()
         if s.pose_noise > 0 or s.heading_noise > 0:
-            pose = pose + rng.normal(0.0, [s.pose_noise, s.pose_noise, s.heading_noise])
+            pose = pose + self.rng.normal(0.0, [s.pose_noise, s.pose_noise, s.heading_noise])
         door = world.door_angle()
-        # 3. base tracker (stopped while the plan clock stands still)
-        if regrasp is not None or lagging:
-            u = (0.0,) * len(u)
-        elif t_plan + 1e-9 >= next_tracker:
-            u, info = tracker.step(t_plan, tuple(float(v) for v in pose))
-            # the whole step where the tracker reports it, else its solve time
-            tracker_times.append(float(getattr(info, "step_time_s", info.solve_time_s)))
-            tracker_failures += 0 if info.success else 1
-            next_tracker = t_plan + tracker_period
-        if plan.drive == "unicycle":
-            d.ctrl[world.drive_act] = (u[0], 0.0, u[1])
-        else:
-            d.ctrl[world.drive_act] = u
-        # 4. arm: phase and target
-        ref = reference.at(t_plan)
-        panel_for_barrier = door
-        if release_at is None and (t_plan >= t_release and grasp_at is not None):
-            world.set_grasp(False)
-            arm.sync(world.arm_q())
-            release_at = t
-            regrasp = None
-        if release_at is not None:
-            if t - release_at < s.backoff_time:
-                p, R = world.handle_pose(door, approach, face)
-                p = p - R[:, 2] * s.standoff * min(1.0, (t - release_at) / s.backoff_time)
-                arm.set_ee_target(p, R)
-            else:
-                arm.set_posture(np.array(TUCKED))
-                arm.set_ee_target(None)
-        elif regrasp is not None and regrasp.braking:
-            # follow the door without lead (it slows down on the hinge friction) so that it does
-            # not coast into the gripper after the release
-            arm.set_ee_target(*world.handle_pose(door, regrasp.front_approach, 1))
-            still = abs(float(d.qvel[world.door_dof])) < s.regrasp_door_rate
-            waited = t - regrasp.requested
-            if waited >= s.regrasp_brake_time and (still or waited >= s.regrasp_brake_max):
-                world.set_grasp(False)
-                arm.sync(world.arm_q())
-                regrasp.begin(world, door, t)
-                regrasp_log.append(
-                    {"requested_s": round(regrasp.requested, 3), "released_s": round(t, 3)}
-                )
-                face = -1  # aim at (and measure against) the other bar from now on
-        elif regrasp is not None:
-            target = regrasp.target(t, world, door)
-            arm.set_ee_target(*target)
-            if regrasp.at_last_leg(t):
-                gap = float(np.linalg.norm(world.grip_position() - world.handle_position(face)))
-                if gap < s.grasp_distance:
-                    world.set_grasp(True, face)
-                    regrasp_log[-1]["grasped_s"] = round(t, 3)
-                    regrasp = None  # the plan clock runs on
-                elif t - regrasp.start > s.regrasp_timeout:
-                    regrasp_log[-1]["gave_up_s"] = round(t, 3)
-                    regrasp = None  # give up; the run will show it
-        elif grasp_at is not None:
-            lead = float(np.clip(ref.door - door, -s.max_door_lead, s.max_door_lead))
-            wanted = world.approach_angle(door + lead, pose, s.max_approach, face)
-            step_max = s.approach_rate * dt_ctrl
-            approach += float(np.clip(wanted - approach, -step_max, step_max))
-            arm.set_ee_target(*world.handle_pose(door + lead, approach, face))
-            panel_for_barrier = door + lead  # the barriers see the panel where it is going
-            if not world.grasped:  # a regrasp that timed out: close as soon as it is there
-                gap = float(np.linalg.norm(world.grip_position() - world.handle_position(face)))
-                if gap < s.grasp_distance:
-                    world.set_grasp(True, face)
-            if (
-                s.regrasp
-                and face == 1
-                and world.grasped
-                and world.face_distance(door, pose) < s.regrasp_face_distance
-            ):
-                # the base is about to pass behind the held face: stop the door, then change to
-                # the other bar
-                back = (
-                    world.approach_angle(door, pose, s.max_approach, -1)
-                    if s.regrasp_approach is None
-                    else s.regrasp_approach
-                )
-                regrasp = _Regrasp(approach, back, t, door, s)
-                regrasps += 1
-        elif t >= t_grasp - s.pregrasp_time:
-            p, R = world.handle_pose(door)
-            back = float(np.clip((t_grasp - t) / (0.5 * s.pregrasp_time), 0.0, 1.0))
-            arm.set_ee_target(p - R[:, 2] * s.standoff * back, R)
-            gap = float(np.linalg.norm(world.grip_position() - world.handle_position()))
-            if t >= t_grasp - dt_ctrl and gap < s.grasp_distance:
-                world.set_grasp(True)
-                grasp_at = t
-        # the plan clock runs unless the arm is changing bars or the door has fallen behind
-        lagging = (
-            world.grasped
-            and release_at is None
-            and abs(reference.at(t_plan).door - world.door_angle()) > s.max_door_lag
-        )
-        if regrasp is None and not lagging:
-            t_plan += dt_ctrl
-        keep_gripper_off = regrasp is not None and regrasp.around_edge(t)
-        step = arm.step(pose, panel_for_barrier, gripper_off_panel=keep_gripper_off)
+        # 3. base tracker, on the plan clock
+        self._drive(pose)
+        # 4. supervisor: phase, grasp, plan clock
+        ref = self.reference.at(self.supervisor.plan_time)
+        command = self.supervisor.step(t, pose, door, ref.door)
+        # 5. the arm's IK
+        ik_grip, ik_error = self._arm(command, pose)
+        # 6. physics until the next control time
+        m, d = world.model, world.data
+        for _ in range(self.substeps):
+            self._mj_step(m, d)
+            if d.ncon:
+                self.contacts.update(d, float(d.time))
+        self._record(ref, ik_grip, ik_error)
+        return door
+
+    def _drive(self, pose: np.ndarray) -> None:
+        """The base command: the tracker's at its rate, zero while the plan clock stands still."""
+        world, clock = self.world, self.supervisor
+        if clock.paused:
+            self.u = (0.0,) * len(self.u)
+        elif clock.plan_time + 1e-9 >= self.next_tracker:
+            self.u, info = self.tracker.step(clock.plan_time, tuple(float(v) for v in pose))
+            self.tracker_times.append(float(info.step_time_s))
+            self.tracker_failures += 0 if info.success else 1
+            self.next_tracker = clock.plan_time + self.tracker_period
+        u = self.u
+        world.data.ctrl[world.drive_act] = (u[0], 0.0, u[1]) if self.plan.drive == "unicycle" else u
+
+    def _arm(self, command: Command, pose: np.ndarray) -> tuple[np.ndarray, float]:
+        """Aim the IK as the supervisor says, step it, send the joint targets to the servos."""
+        arm = self.arm
+        if command.grip is not None:
+            arm.set_ee_target(*command.grip)
+        elif command.posture is not None:
+            arm.set_posture(command.posture)
+            arm.set_ee_target(None)
+        step = arm.step(pose, command.panel, gripper_off_panel=command.gripper_off_panel)
         ik_grip = arm.grip_pose()[0]
         target = arm.target_position if arm.reaching else None
         ik_error = float("nan") if target is None else float(np.linalg.norm(ik_grip - target))
-        ik_times.append(step.solve_time_s)
-        ik_failures += 0 if step.ok else 1
-        d.ctrl[world.arm_act] = step.q_arm
-        # 5. physics
-        for _ in range(substeps):
-            mujoco.mj_step(m, d)
-            if d.ncon:
-                contacts.update(d, float(d.time))
+        self.ik_times.append(step.solve_time_s)
+        self.ik_failures += 0 if step.ok else 1
+        self.world.data.ctrl[self.world.arm_act] = step.q_arm
+        return ik_grip, ik_error
+
+    def _record(self, ref: ReferencePoint, ik_grip: np.ndarray, ik_error: float) -> None:
+        world, u = self.world, self.u
+        face = self.supervisor.mode.face
         gap = float(np.linalg.norm(world.grip_position() - world.handle_position(face)))
         if world.grasped:
-            max_ee_error = max(max_ee_error, gap)
-        ee_err = gap if world.grasped else float("nan")
+            self.max_ee_error = max(self.max_ee_error, gap)
         true_pose = world.base_pose()
-        for k, v in (
-            ("t", float(d.time)),
-            ("x", true_pose[0]),
-            ("y", true_pose[1]),
-            ("theta", true_pose[2]),
-            ("x_ref", ref.x),
-            ("y_ref", ref.y),
-            ("theta_ref", ref.theta),
-            ("door", world.door_angle()),
-            ("door_ref", ref.door),
-            ("ee_error", ee_err),
-            ("grip_gap", gap),
-            ("servo_error", float(np.linalg.norm(world.grip_position() - ik_grip))),
-            ("ik_error", ik_error),
-            ("grasped", float(world.grasped)),
-            ("u0", u[0]),
-            ("u1", u[1]),
-            ("u2", u[2] if len(u) > 2 else 0.0),
-        ):
-            log[k].append(float(v))
-        if renderer is not None and d.time + 1e-9 >= next_frame:
-            renderer.update_scene(d, camera)
-            writer.append_data(renderer.render())
-            next_frame += 1.0 / s.video_fps
-        if callback is not None:
-            callback(float(d.time), world)
-        if progress and i % int(s.control_rate_hz * 5) == 0:
-            print(
-                f"  t = {t:5.1f} s  door {math.degrees(door - scene.door.closed_angle):+6.1f} deg"
-            )
-    wall = time.perf_counter() - wall0
-    if renderer is not None:
-        renderer.close()
-        writer.close()
+        values = (
+            float(world.data.time),
+            true_pose[0],
+            true_pose[1],
+            true_pose[2],
+            ref.x,
+            ref.y,
+            ref.theta,
+            world.door_angle(),
+            ref.door,
+            gap if world.grasped else float("nan"),
+            gap,
+            float(np.linalg.norm(world.grip_position() - ik_grip)),
+            ik_error,
+            float(world.grasped),
+            u[0],
+            u[1],
+            u[2] if len(u) > 2 else 0.0,
+        )
+        for k, v in zip(SERIES, values, strict=True):
+            self.log[k].append(float(v))
 
-    series = {k: np.asarray(v) for k, v in log.items()}
-    metrics = _metrics(scene, plan, s, world, series, contacts, max_ee_error)
-    metrics.update(
-        {
-            "solver_failures": ik_failures + tracker_failures,
-            "ik_failures": ik_failures,
-            "tracker_failures": tracker_failures,
-            "tracker": tracker_name,
-            "sim_time_s": round(float(d.time), 4),
-            "wall_time_s": round(wall, 4),
-            "real_time_factor": round(float(d.time) / wall, 2) if wall > 0 else None,
-            "video": video is not None,
-            "control_rate_hz": 1.0 / dt_ctrl,
-            "ik_time_ms_mean": round(1e3 * float(np.mean(ik_times)), 4),
-            "ik_time_ms_p95": round(1e3 * float(np.percentile(ik_times, 95)), 4),
-            "tracker_time_ms_mean": round(1e3 * float(np.mean(tracker_times)), 4),
-            "tracker_time_ms_max": round(1e3 * float(np.max(tracker_times)), 4),
-            "grasp_time_s": None if grasp_at is None else round(grasp_at, 3),
-            "release_time_s": None if release_at is None else round(release_at, 3),
-            "planned_door_window_s": [round(t_grasp, 3), round(t_release, 3)],
-            "regrasps": regrasps,
-            "regrasp_events": regrasp_log,
-            "paused_s": round(float(d.time) - t_plan, 3),
-        }
-    )
-    metrics["success"] = bool(
-        metrics["door_opened"]
-        and metrics["goal_error_m"] <= s.goal_tolerance
-        and metrics["collisions"] == 0
-        and grasp_at is not None
-    )
-    return SimResult(metrics, series, None if video is None else Path(video))
+    def result(self, wall: float, video: Path | None) -> SimResult:
+        s, sup = self.s, self.supervisor
+        sim_time = float(self.world.data.time)
+        series = {k: np.asarray(v) for k, v in self.log.items()}
+        metrics = _metrics(
+            self.scene, self.plan, s, self.world, series, self.contacts, self.max_ee_error
+        )
+        grasp_at, release_at = sup.entered(Phase.HOLD), sup.entered(Phase.RELEASE)
+        t_grasp, t_release = self.window
+        metrics.update(
+            {
+                "solver_failures": self.ik_failures + self.tracker_failures,
+                "ik_failures": self.ik_failures,
+                "tracker_failures": self.tracker_failures,
+                "tracker": self.tracker.name,
+                "sim_time_s": round(sim_time, 4),
+                "wall_time_s": round(wall, 4),
+                "real_time_factor": round(sim_time / wall, 2) if wall > 0 else None,
+                "video": video is not None,
+                "control_rate_hz": 1.0 / self.dt,
+                "ik_time_ms_mean": round(1e3 * float(np.mean(self.ik_times)), 4),
+                "ik_time_ms_p95": round(1e3 * float(np.percentile(self.ik_times, 95)), 4),
+                "tracker_time_ms_mean": round(1e3 * float(np.mean(self.tracker_times)), 4),
+                "tracker_time_ms_max": round(1e3 * float(np.max(self.tracker_times)), 4),
+                "grasp_time_s": None if grasp_at is None else round(grasp_at, 3),
+                "release_time_s": None if release_at is None else round(release_at, 3),
+                "planned_door_window_s": [round(t_grasp, 3), round(t_release, 3)],
+                "regrasps": sup.regrasps,
+                "regrasp_events": sup.regrasp_events,
+                "paused_s": round(sim_time - sup.plan_time, 3),
+            }
+        )
+        metrics["success"] = bool(
+            metrics["door_opened"]
+            and metrics["goal_error_m"] <= s.goal_tolerance
+            and metrics["collisions"] == 0
+            and grasp_at is not None
+        )
+        return SimResult(metrics, series, None if video is None else Path(video))
+
+
+class _Video:
+    """Offscreen frames of the run at ``video_fps``, written as an MP4."""
+
+    def __init__(self, world: World, s: SimSettings, path: Path) -> None:
+        import imageio.v2 as imageio
+
+        self.renderer, self.camera = _make_renderer(world, s)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        self.writer = imageio.get_writer(
+            path, fps=s.video_fps, codec="libx264", quality=7, macro_block_size=8
+        )
+        self.fps = s.video_fps
+        self.next_frame = 0.0
+
+    def capture(self, data) -> None:
+        if data.time + 1e-9 >= self.next_frame:
+            self.renderer.update_scene(data, self.camera)
+            self.writer.append_data(self.renderer.render())
+            self.next_frame += 1.0 / self.fps
+
+    def close(self) -> None:
+        self.renderer.close()
+        self.writer.close()
 
 
 def _metrics(

@@ -147,6 +147,10 @@ class World:
         """Absolute panel angle, as the planner's theta_door [rad]."""
         return self.scene.door.closed_angle + float(self.data.qpos[self.door_qpos])
 
+    def door_rate(self) -> float:
+        """Panel angular velocity [rad/s]."""
+        return float(self.data.qvel[self.door_dof])
+
     def arm_q(self) -> np.ndarray:
         return self.data.qpos[self.arm_qpos].copy()
 

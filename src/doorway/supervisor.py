@@ -1,0 +1,326 @@
+"""The execution supervisor: the arm's phase, the grasp, and the plan clock.
+
+Each control step :meth:`Supervisor.step` takes the measured base pose and door angle and the
+plan's door angle and decides three things:
+
+- the arm's :class:`Command`: a grip target (or a posture), the panel angle the IK's barriers
+  see, and whether the gripper is kept off the panel;
+- the contact: which handle bar the grasp equality holds, if any. :meth:`Supervisor._enter` is
+  the only place where a contact is made or broken;
+- the plan clock: it runs with simulated time except during the bar change and while the door
+  is more than ``max_door_lag`` behind the plan; meanwhile the base stands still.
+
+The phases, in order (docs/simulation.md, "Arm phases"): READY (stowed) until
+``pregrasp_time`` before the plan moves the door; APPROACH to a pre-grasp pose ``standoff`` back
+from the handle; GRASP onto it, closing the grasp within ``grasp_distance``; HOLD, pushing or
+pulling the door along the plan; on pull doors BRAKE (the door held still) and REGRASP (round
+the free edge onto the other face's bar), both on a paused plan clock, then HOLD again; RELEASE
+once the plan stops moving the door (grasp open, gripper backs off); EXIT (arm tucked).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from enum import Enum
+from typing import TYPE_CHECKING, ClassVar
+
+import numpy as np
+
+from .manipulator import TUCKED
+
+if TYPE_CHECKING:
+    from collections.abc import Callable
+
+    from .simulation import SimSettings
+    from .world import World
+
+Pose = tuple[np.ndarray, np.ndarray]  # position (3,), rotation (3, 3) in the world
+
+
+class Phase(Enum):
+    READY = "ready"  # arm in its ready posture
+    APPROACH = "approach"  # to the pre-grasp pose, standoff back from the handle
+    GRASP = "grasp"  # onto the handle; the grasp closes within grasp_distance
+    HOLD = "hold"  # the arm moves the door along the plan through the grasp
+    BRAKE = "brake"  # bar change, first: the door held still until it stops (clock paused)
+    REGRASP = "regrasp"  # bar change: round the free edge onto the other bar (clock paused)
+    RELEASE = "release"  # grasp open, the gripper backs off the handle
+    EXIT = "exit"  # arm tucked while the base drives on
+
+
+_HELD = frozenset({Phase.HOLD, Phase.BRAKE, Phase.REGRASP})  # the phases the release ends
+_PAUSED = frozenset({Phase.BRAKE, Phase.REGRASP})  # the plan clock stands still
+
+
+@dataclass(frozen=True, eq=False)
+class BarChange:
+    """The gripper's way from one handle bar to the other, around the panel's free edge.
+
+    Legs (each ``leg`` seconds): back off the held bar along its approach; out past the free
+    edge on the held face's side; across to the other face's side, turning the gripper; to the
+    pre-grasp pose of the other bar; onto the other bar. The first four points are laid out at
+    the release (:meth:`laid_out`); the last two follow the other bar as the door moves.
+    """
+
+    front_approach: float  # [rad] approach on the held bar (start-side face)
+    back: float  # [rad] approach on the other bar
+    leg: float  # [s] per leg
+    standoff: float  # [m] pre-grasp distance back from a bar
+    points: tuple[np.ndarray, ...] = ()  # the fixed way points, set by laid_out()
+    rotation: np.ndarray = field(default_factory=lambda: np.eye(3))  # on the held bar
+
+    LEGS: ClassVar[int] = 5  # the way's legs (six points)
+
+    def laid_out(self, world: World, door: float, clearance: float) -> BarChange:
+        """The way from the held bar at panel angle ``door``, ``clearance`` past the edge."""
+        p0, R0 = world.handle_pose(door, self.front_approach, 1)
+        along = np.array([math.cos(door), math.sin(door), 0.0])
+        out = _face_normal(world, door)
+        edge = np.array([*world.scene.door.free_edge(door), p0[2]]) + along * clearance
+        # off the held bar straight away from the face first (the fixed fingers stand for an
+        # opened gripper: they pass through the bar, the gripper never collides with it)
+        points = (p0, p0 + out * self.standoff, edge + out * clearance, edge - out * clearance)
+        return replace(self, points=points, rotation=R0)
+
+    def target(self, elapsed: float, world: World, door: float) -> Pose:
+        """Target ``elapsed`` seconds after the release; the other bar is taken at ``door``."""
+        import pinocchio as pin
+
+        p4, R4 = world.handle_pose(door, self.back, -1)
+        points = [*self.points, p4 - R4[:, 2] * self.standoff, p4]
+        R0 = self.rotation
+        rotations = [R0, R0, R0, R4, R4, R4]
+        u = elapsed / self.leg
+        k = min(int(u), len(points) - 2)
+        f = float(np.clip(u - k, 0.0, 1.0))
+        p = (1 - f) * points[k] + f * points[k + 1]
+        Ra, Rb = rotations[k], rotations[k + 1]
+        R = Ra @ pin.exp3(f * pin.log3(Ra.T @ Rb))
+        return p, R
+
+    def around_edge(self, elapsed: float) -> bool:
+        """On the legs around the free edge (the gripper is then kept off the panel)."""
+        return 1.0 <= elapsed / self.leg < self.LEGS - 1
+
+    def at_last_leg(self, elapsed: float) -> bool:
+        return elapsed / self.leg >= self.LEGS - 1
+
+
+def _face_normal(world: World, door: float) -> np.ndarray:
+    """Outward normal of the start-side face (bar +1) at panel angle ``door``."""
+    side = float(world.scene.start_side)
+    return side * np.array([-math.sin(door), math.cos(door), 0.0])
+
+
+@dataclass(frozen=True, eq=False)
+class Mode:
+    """The supervisor's state: the phase, since when, and the contact it holds."""
+
+    phase: Phase
+    since: float = 0.0  # [s] simulated time the phase began
+    face: int = 1  # bar held or aimed at: +1 on the start-side face, -1 on the other face
+    contact: bool = False  # the grasp equality holds bar ``face``
+    way: BarChange | None = None  # BRAKE, REGRASP: the bar change under way
+
+
+@dataclass(frozen=True, eq=False)
+class Command:
+    """What the arm does this control step."""
+
+    panel: float  # [rad] the panel angle the IK's barriers see
+    grip: Pose | None = None  # grip point target; None: no grip task
+    posture: np.ndarray | None = None  # without a grip target: stow into it (None: as it is)
+    gripper_off_panel: bool = False  # keep the wrist and gripper off the panel too
+
+
+class Supervisor:
+    """Phases, contact and plan clock of one execution (see the module's docstring).
+
+    ``window`` is the plan's door motion ``(t_grasp, t_release)`` in plan time; ``dt`` the
+    control period; ``on_release()`` runs whenever a grasp opens (the simulator restarts the
+    IK's integration from the measured joints there).
+    """
+
+    def __init__(
+        self,
+        world: World,
+        window: tuple[float, float],
+        dt: float,
+        settings: SimSettings,
+        on_release: Callable[[], None] = lambda: None,
+    ) -> None:
+        self.world = world
+        self.t_grasp, self.t_release = window
+        self.dt = dt
+        self.s = settings
+        self.on_release = on_release
+        self.mode = Mode(Phase.READY)
+        self.history: list[tuple[float, Phase]] = [(0.0, Phase.READY)]
+        self.plan_time = 0.0  # [s] the plan clock
+        self.paused = False  # the plan clock stood still at the last step: stop the base
+        self.approach = 0.0  # [rad] turn of the grasp about the bar (see World.handle_pose)
+        self.regrasps = 0  # bar changes started
+        self.regrasp_events: list[dict[str, float]] = []  # requested, released, grasped/gave up
+        self._act = {
+            Phase.READY: self._ready,
+            Phase.APPROACH: self._approach,
+            Phase.GRASP: self._grasp,
+            Phase.HOLD: self._hold,
+            Phase.BRAKE: self._brake,
+            Phase.REGRASP: self._regrasp,
+            Phase.RELEASE: self._release,
+            Phase.EXIT: self._exit,
+        }
+
+    # ---- the step ------------------------------------------------------------------------------
+
+    def step(self, t: float, pose: np.ndarray, door: float, planned_door: float) -> Command:
+        """Decide at simulated time ``t`` from the measured ``pose`` and ``door`` angle and the
+        plan's door angle at the plan clock; then advance the plan clock unless it waits."""
+        if self.mode.phase in _HELD and self.plan_time >= self.t_release:
+            self._enter(Mode(Phase.RELEASE, t, self.mode.face), t)
+        command = self._act[self.mode.phase](t, pose, door, planned_door)
+        lagging = self.mode.contact and abs(planned_door - door) > self.s.max_door_lag
+        self.paused = self.mode.phase in _PAUSED or lagging
+        if not self.paused:
+            self.plan_time += self.dt
+        return command
+
+    def entered(self, phase: Phase) -> float | None:
+        """Simulated time the run first entered ``phase``; None if it never did."""
+        return next((t for t, p in self.history if p is phase), None)
+
+    def _enter(self, mode: Mode, t: float) -> None:
+        """Switch to ``mode``: the one place where the grasp equality is switched."""
+        old = self.mode
+        kept = old.contact and mode.contact and mode.face == old.face
+        releasing = mode.phase is Phase.RELEASE and old.phase is not Phase.RELEASE
+        if (old.contact and not kept) or releasing:
+            # let go (the release opens the gripper even after a bar change that gave up)
+            self.world.set_grasp(False)
+            self.on_release()
+        if mode.contact and not kept:
+            self.world.set_grasp(True, mode.face)
+        if mode.phase is not old.phase:
+            self.history.append((t, mode.phase))
+        self.mode = mode
+
+    def _gap(self, face: int) -> float:
+        """[m] grip point to the grasp site of bar ``face``."""
+        w = self.world
+        return float(np.linalg.norm(w.grip_position() - w.handle_position(face)))
+
+    # ---- one method per phase: this step's command and the transitions out ---------------------
+
+    def _ready(self, t: float, pose: np.ndarray, door: float, planned: float) -> Command:
+        if t >= self.t_grasp - self.s.pregrasp_time:
+            self._enter(Mode(Phase.APPROACH, t), t)
+            return self._approach(t, pose, door, planned)
+        return Command(panel=door)  # the arm keeps the posture it started in
+
+    def _pregrasp(self, t: float, door: float) -> Pose:
+        """The standoff pose, closing in on the handle over the last half of the reach."""
+        s = self.s
+        p, R = self.world.handle_pose(door)
+        back = float(np.clip((self.t_grasp - t) / (0.5 * s.pregrasp_time), 0.0, 1.0))
+        return p - R[:, 2] * s.standoff * back, R
+
+    def _approach(self, t: float, pose: np.ndarray, door: float, planned: float) -> Command:
+        # onto the handle for the second half of the reach, and in time to close the grasp
+        onto = min(self.t_grasp - 0.5 * self.s.pregrasp_time, self.t_grasp - self.dt)
+        if t >= onto:
+            self._enter(Mode(Phase.GRASP, t), t)
+            return self._grasp(t, pose, door, planned)
+        return Command(panel=door, grip=self._pregrasp(t, door))
+
+    def _grasp(self, t: float, pose: np.ndarray, door: float, planned: float) -> Command:
+        grip = self._pregrasp(t, door)
+        if t >= self.t_grasp - self.dt and self._gap(1) < self.s.grasp_distance:
+            self._enter(Mode(Phase.HOLD, t, 1, contact=True), t)
+        return Command(panel=door, grip=grip)
+
+    def _hold(self, t: float, pose: np.ndarray, door: float, planned: float) -> Command:
+        s, w, mode = self.s, self.world, self.mode
+        face = mode.face
+        lead = float(np.clip(planned - door, -s.max_door_lead, s.max_door_lead))
+        aim = door + lead  # the IK (and its barriers) see the panel where it is going
+        wanted = w.approach_angle(aim, pose, s.max_approach, face)
+        step_max = s.approach_rate * self.dt
+        self.approach += float(np.clip(wanted - self.approach, -step_max, step_max))
+        grip = w.handle_pose(aim, self.approach, face)
+        if not mode.contact and self._gap(face) < s.grasp_distance:
+            # a bar change that gave up: close as soon as the gripper is there
+            self._enter(replace(mode, contact=True), t)
+        if (
+            s.regrasp
+            and face == 1
+            and self.mode.contact
+            and w.face_distance(door, pose) < s.regrasp_face_distance
+        ):
+            # the base is about to pass behind the held face: stop the door, then change bars
+            back = (
+                w.approach_angle(door, pose, s.max_approach, -1)
+                if s.regrasp_approach is None
+                else s.regrasp_approach
+            )
+            way = BarChange(self.approach, back, s.regrasp_leg_time, s.standoff)
+            self._enter(replace(self.mode, phase=Phase.BRAKE, since=t, way=way), t)
+            self.regrasps += 1
+        return Command(panel=aim, grip=grip)
+
+    def _brake(self, t: float, pose: np.ndarray, door: float, planned: float) -> Command:
+        # follow the door without lead (it slows down on the hinge friction) so that it does not
+        # coast into the gripper after the release
+        s, mode = self.s, self.mode
+        way = _way(mode)
+        grip = self.world.handle_pose(door, way.front_approach, 1)
+        still = abs(self.world.door_rate()) < s.regrasp_door_rate
+        waited = t - mode.since
+        if waited >= s.regrasp_brake_time and (still or waited >= s.regrasp_brake_max):
+            way = way.laid_out(self.world, door, s.regrasp_clearance)
+            # aim at (and measure against) the other bar from now on
+            self._enter(Mode(Phase.REGRASP, t, -1, contact=False, way=way), t)
+            self.regrasp_events.append(
+                {"requested_s": round(mode.since, 3), "released_s": round(t, 3)}
+            )
+        return Command(panel=door, grip=grip)
+
+    def _regrasp(self, t: float, pose: np.ndarray, door: float, planned: float) -> Command:
+        mode = self.mode
+        way, elapsed = _way(mode), t - mode.since
+        command = Command(
+            panel=door,
+            grip=way.target(elapsed, self.world, door),
+            gripper_off_panel=way.around_edge(elapsed),
+        )
+        if way.at_last_leg(elapsed):
+            if self._gap(mode.face) < self.s.grasp_distance:
+                self._enter(Mode(Phase.HOLD, t, mode.face, contact=True), t)
+                self.regrasp_events[-1]["grasped_s"] = round(t, 3)
+            elif elapsed > self.s.regrasp_timeout:
+                self._enter(Mode(Phase.HOLD, t, mode.face), t)  # give up; the run will show it
+                self.regrasp_events[-1]["gave_up_s"] = round(t, 3)
+        return command
+
+    def _release(self, t: float, pose: np.ndarray, door: float, planned: float) -> Command:
+        s, mode = self.s, self.mode
+        if t - mode.since >= s.backoff_time:
+            self._enter(Mode(Phase.EXIT, t, mode.face), t)
+            return self._exit(t, pose, door, planned)
+        p, R = self.world.handle_pose(door, self.approach, mode.face)
+        backed = min(1.0, (t - mode.since) / s.backoff_time)
+        return Command(panel=door, grip=(p - R[:, 2] * s.standoff * backed, R))
+
+    def _exit(self, t: float, pose: np.ndarray, door: float, planned: float) -> Command:
+        return Command(panel=door, posture=_TUCKED)
+
+
+_TUCKED = np.array(TUCKED)
+_TUCKED.setflags(write=False)
+
+
+def _way(mode: Mode) -> BarChange:
+    if mode.way is None:  # (BRAKE and REGRASP are always entered with one)
+        raise RuntimeError(f"phase {mode.phase.value} has no bar change")
+    return mode.way

@@ -1,0 +1,150 @@
+"""The execution supervisor on a stand-in world: phases, the grasp switch and the plan clock."""
+
+import math
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+pytest.importorskip("pinocchio")
+
+from doorway.simulation import SimSettings
+from doorway.supervisor import Phase, Supervisor
+
+DT = 0.04  # [s] control period
+WINDOW = (4.0, 10.0)  # [s] the plan moves the door between these plan times
+
+
+class StandInWorld:
+    """What the supervisor reads from and switches in a World, without physics.
+
+    ``gap`` is the grip point's distance to either bar, ``face_distance`` the base's to the held
+    face's plane; the tests set them."""
+
+    def __init__(self) -> None:
+        free_edge = lambda a: (0.9 * math.cos(a), 0.9 * math.sin(a))  # noqa: E731
+        self.scene = SimpleNamespace(start_side=1, door=SimpleNamespace(free_edge=free_edge))
+        self.gap = 0.0
+        self.face = 1.0  # [m] base centre to the held face's plane
+        self.switches: list[tuple[bool, int]] = []
+
+    def handle_pose(self, door, approach=0.0, face=1):
+        return np.array([0.8 * math.cos(door), 0.8 * math.sin(door), 1.0]), np.eye(3)
+
+    def approach_angle(self, door, xy, limit, face=1):
+        return 0.0
+
+    def face_distance(self, door, xy):
+        return self.face
+
+    def grip_position(self):
+        return np.array([self.gap, 0.0, 0.0])
+
+    def handle_position(self, face=1):
+        return np.zeros(3)
+
+    def door_rate(self):
+        return 0.0
+
+    def set_grasp(self, active, face=1):
+        self.switches.append((active, face))
+
+
+class Driver:
+    """A supervisor on a stand-in world, stepped at the control rate."""
+
+    def __init__(self, **settings) -> None:
+        self.world = StandInWorld()
+        self.released: list[float] = []
+        self.sup = Supervisor(
+            self.world, WINDOW, DT, SimSettings(**settings), on_release=self._released
+        )
+        self.i = 0
+        self.t = 0.0
+
+    def _released(self) -> None:
+        self.released.append(self.t)
+
+    def step(self, planned=0.0, door=0.0):
+        self.t = self.i * DT
+        self.i += 1
+        return self.sup.step(self.t, np.zeros(3), door, planned)
+
+    def run(self, until, planned=0.0, each=None, steps=2000):
+        """Step until ``until(supervisor)``; returns the commands."""
+        commands = []
+        for _ in range(steps):
+            if each is not None:
+                each()
+            commands.append(self.step(planned))
+            if until(self.sup):
+                return commands
+        raise AssertionError(f"stuck in {self.sup.mode.phase} at step {self.i}")
+
+
+def phases(sup):
+    return [p for _, p in sup.history]
+
+
+def test_push_goes_through_the_phases_and_switches_the_grasp_once():
+    drive = Driver(regrasp=False)
+    sup, world = drive.sup, drive.world
+    commands = drive.run(lambda s: s.mode.phase is Phase.EXIT)
+    assert phases(sup) == [Phase.READY, Phase.APPROACH, Phase.GRASP, Phase.HOLD, Phase.RELEASE,
+                           Phase.EXIT]  # fmt: skip
+    assert sup.entered(Phase.APPROACH) == pytest.approx(WINDOW[0] - 3.0)
+    assert sup.entered(Phase.HOLD) == pytest.approx(WINDOW[0] - DT)  # closes in time
+    assert sup.entered(Phase.RELEASE) == pytest.approx(WINDOW[1], abs=1.5 * DT)
+    assert sup.entered(Phase.EXIT) == pytest.approx(sup.entered(Phase.RELEASE) + 1.0)
+    assert world.switches == [(True, 1), (False, 1)]  # made once, broken once
+    assert drive.released == [pytest.approx(sup.entered(Phase.RELEASE))]
+    assert not sup.paused
+    assert commands[0].grip is None and commands[0].posture is None  # ready: as it is
+    assert commands[-1].grip is None and commands[-1].posture is not None  # exit: tucked
+
+
+def test_a_door_behind_the_plan_stops_the_plan_clock_only_while_grasped():
+    drive = Driver(regrasp=False)
+    sup = drive.sup
+    drive.run(lambda s: s.mode.phase is Phase.HOLD, planned=1.0)  # ran on until the grasp
+    frozen = sup.plan_time
+    assert sup.paused and frozen == pytest.approx(sup.entered(Phase.HOLD))
+    drive.step(planned=1.0)
+    assert sup.paused and sup.plan_time == frozen
+    drive.step(planned=0.0)  # the door caught up
+    assert not sup.paused and sup.plan_time == pytest.approx(frozen + DT)
+
+
+def test_the_bar_change_holds_the_plan_clock_and_grasps_the_other_bar():
+    drive = Driver()
+    sup, world = drive.sup, drive.world
+    world.face = 0.0  # the base is at the held face's plane as soon as it holds the door
+    commands = drive.run(lambda s: bool(s.regrasp_events) and "grasped_s" in s.regrasp_events[-1])
+    assert phases(sup)[3:] == [Phase.HOLD, Phase.BRAKE, Phase.REGRASP, Phase.HOLD]
+    assert world.switches == [(True, 1), (False, 1), (True, -1)]
+    assert sup.mode.face == -1 and sup.mode.contact
+    brake, regrasp, hold = (t for t, _ in sup.history[4:])
+    assert drive.released == [pytest.approx(regrasp)]
+    assert regrasp - brake == pytest.approx(0.4, abs=DT)  # the least brake time
+    assert hold - regrasp == pytest.approx(4 * 0.8, abs=DT)  # onto the bar on the last leg
+    event = sup.regrasp_events[-1]
+    assert (event["requested_s"], event["released_s"]) == (round(brake, 3), round(regrasp, 3))
+    assert sup.regrasps == 1
+    # the plan clock stood still from the request until the new grasp's step
+    assert sup.plan_time == pytest.approx(brake + DT)
+    off_panel = [c.gripper_off_panel for c in commands]
+    assert any(off_panel) and not off_panel[-1]
+
+
+def test_a_bar_change_that_gives_up_closes_on_the_bar_when_the_gripper_gets_there():
+    drive = Driver(regrasp_timeout=4.0)
+    sup, world = drive.sup, drive.world
+    world.face = 0.0
+    drive.run(lambda s: s.mode.phase is Phase.REGRASP)
+    world.gap = 1.0  # the gripper does not get to the other bar
+    drive.run(lambda s: s.mode.phase is Phase.HOLD)
+    assert "gave_up_s" in sup.regrasp_events[-1]
+    assert not sup.mode.contact and world.switches[-1] == (False, 1)
+    world.gap = 0.0
+    drive.step()
+    assert sup.mode.contact and world.switches[-1] == (True, -1)
