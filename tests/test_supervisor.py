@@ -100,7 +100,7 @@ def test_push_goes_through_the_phases_and_switches_the_grasp_once():
     assert drive.released == [pytest.approx(sup.entered(Phase.RELEASE))]
     assert not sup.paused
     assert commands[0].grip is None and commands[0].posture is None  # ready: as it is
-    assert commands[-1].grip is None and commands[-1].posture is not None  # exit: tucked
+    assert commands[-1].grip is None and commands[-1].posture is not None  # exit: stowed
 
 
 def test_a_door_behind_the_plan_stops_the_plan_clock_only_while_grasped():

@@ -66,25 +66,30 @@ class ArmSettings:
     solver: str = "daqp"  # qpsolvers backend
 
 
-# Points along the arm kept off the walls: (frame, offset in the frame [m], capsule radius [m],
-# also kept off the door panel?, with the common ``wall_distance`` margin?). The gripper is kept
-# off the walls but not off the panel it holds. The fingertips (the grip point, the fingers'
-# half-span around it) have no margin beyond their size: they hold handles a few centimetres
-# from the far jamb.
-_WALL_POINTS: tuple[tuple[str, tuple[float, float, float], float, bool, bool], ...] = (
-    ("forearm_link", (0.0, 0.0, 0.045), 0.07, True, True),
-    ("forearm_link", (-0.19, 0.0, 0.045), 0.055, True, True),
-    ("forearm_link", (-0.38, 0.0, 0.045), 0.055, True, True),
-    ("upper_arm_link", (-0.1, 0.0, 0.17), 0.07, True, True),
-    ("upper_arm_link", (-0.3, 0.0, 0.17), 0.07, True, True),
-    ("upper_arm_link", (-0.5, 0.0, 0.17), 0.07, True, True),
-    ("wrist_1_link", (0.0, 0.0, 0.08), 0.05, True, True),
-    ("wrist_2_link", (0.0, 0.0, 0.043), 0.05, True, True),
-    ("wrist_3_link", (0.0, 0.0, 0.038), 0.045, False, True),
-    ("gripper", (0.0, 0.0, 0.03), 0.07, False, True),
-    (GRIP_FRAME, (0.0, 0.0, 0.0), 0.045, False, False),
-)
-_GRIPPER_POINTS = 3  # the last points: wrist_3, gripper, fingertips (near the held panel)
+# Points along the arm kept off the walls: (frame, offset in the frame [m], radius [m], also kept
+# off the door panel?, with the common ``wall_distance`` margin?), from the arm's collision
+# capsules (both ends and the middle of each, :func:`wall_points`). The hand (wrist_3, palm,
+# fingertips) is kept off the walls but not off the panel it holds, and the fingertips (the grip
+# point, the fingers' half-span around it) have no margin beyond their size: they hold handles
+# a few centimetres from the far jamb.
+WallPoint = tuple[str, tuple[float, float, float], float, bool, bool]
+_HAND_LINKS = ("wrist_3_link", "gripper")
+_FINGERTIPS: WallPoint = (GRIP_FRAME, (0.0, 0.0, 0.0), 0.045, False, False)
+_PALM: WallPoint = ("gripper", (0.0, 0.0, 0.03), 0.07, False, True)
+
+
+def wall_points(robot: Manipulator) -> tuple[WallPoint, ...]:
+    """The barrier's points on ``robot``'s arm; the hand's points are last."""
+    body: list[WallPoint] = []
+    hand: list[WallPoint] = []
+    for link in robot.links():
+        for c in link.capsules:
+            ends = np.array([c.start, c.end], dtype=float)
+            for p in (ends[0], ends.mean(axis=0), ends[1]):
+                on_hand = link.name in _HAND_LINKS
+                point = (link.name, tuple(float(v) for v in p), c.radius, not on_hand, True)
+                (hand if on_hand else body).append(point)
+    return (*body, *hand, _PALM, _FINGERTIPS)
 
 
 class _NoSafeDisplacement:
@@ -126,27 +131,30 @@ class WallBarrier(_NoSafeDisplacement, Barrier):
         self,
         scene: Scene,
         model,
+        robot: Manipulator,
         margin: float,
         gain: float,
         half_thickness: float,
         panel_half_thickness: float,
     ) -> None:
-        super().__init__(dim=len(_WALL_POINTS), gain=gain, safe_displacement_gain=0.0)
+        points = wall_points(robot)
+        super().__init__(dim=len(points), gain=gain, safe_displacement_gain=0.0)
+        self.n_hand = sum(1 for p in points if not p[3])
         self.walls = [(np.array(a), np.array(b)) for a, b in scene.wall_segments]
         self.hinge = np.array(scene.door.hinge)
         self.width = scene.door.width
         self.margin = margin
         self.half_thickness = half_thickness
         self.panel_half_thickness = panel_half_thickness
-        self.frame_ids = [model.getFrameId(f) for f, *_ in _WALL_POINTS]
-        self.offsets = [np.asarray(p[1], dtype=float) for p in _WALL_POINTS]
+        self.frame_ids = [model.getFrameId(p[0]) for p in points]
+        self.offsets = [np.asarray(p[1], dtype=float) for p in points]
         self.frame_groups: dict[int, np.ndarray] = {}
         for i, fid in enumerate(self.frame_ids):
             self.frame_groups.setdefault(fid, np.zeros(0, dtype=int))
             self.frame_groups[fid] = np.append(self.frame_groups[fid], i)
-        self.radii = np.array([p[2] for p in _WALL_POINTS])
-        self.use_panel = np.array([p[3] for p in _WALL_POINTS])
-        self.margins = np.array([margin if p[4] else 0.0 for p in _WALL_POINTS])
+        self.radii = np.array([p[2] for p in points])
+        self.use_panel = np.array([p[3] for p in points])
+        self.margins = np.array([margin if p[4] else 0.0 for p in points])
         self.door_angles: tuple[float, ...] = (scene.door.closed_angle,)
         self._cache_key: tuple[int, float] | None = None
         self._cache: tuple[np.ndarray, np.ndarray, np.ndarray] = (np.zeros(0),) * 3
@@ -277,6 +285,7 @@ class ArmController:
         self.walls = WallBarrier(
             scene,
             self.model,
+            robot,
             s.wall_distance,
             s.barrier_gain,
             wall_half_thickness,
@@ -377,7 +386,7 @@ class ArmController:
             self.walls.set_door_angle(door_angle)
         else:
             self.walls.set_door_angle(door_angle, measured_door)
-        self.walls.use_panel[-_GRIPPER_POINTS:] = gripper_off_panel
+        self.walls.use_panel[-self.walls.n_hand :] = gripper_off_panel
         tasks = [self.base_task, self.posture_task]
         if self.reaching:
             tasks.append(self.ee_task)

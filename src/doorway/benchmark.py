@@ -70,7 +70,8 @@ class FamilySettings:
     mount_inset: float = 0.12  # [m] arm mount at least this far inside the rectangle's edges
     footprint_door_width: tuple[float, float] = (0.80, 1.00)  # [m] doors of footprint robots
     footprint_safety_margin: float = 0.04  # [m] d_s of footprint robots (the preset's)
-    arm_reach: bool = False  # every robot's reach is the UR10's at the handle height (simulate)
+    arm_reach: bool = False  # every robot's reach is the UR10's at the handle height and every
+    # robot has the planar arm model (bench --simulate: every simulated robot carries the UR10)
 
 
 ROBOT_KINDS = ("disc", "polygon", "preset")
@@ -229,6 +230,8 @@ def _draw_robot(rng: np.random.Generator, f: FamilySettings) -> tuple[dict[str, 
     radius = u(*f.radius)
     robot = {"drive": drive, "radius": radius, "safety_margin": f.safety_margin,
              "reach": reach, **limits}  # fmt: skip
+    if arm is not None:  # the simulated robot carries the UR10 at its centre: plan for it
+        robot["arm_radius"] = PRESETS[f.preset].arm_radius
     return robot, Footprint.disc(radius), reach[1]
 
 

@@ -309,10 +309,13 @@ class Manipulator:
 
 HUSKY_UR10 = Manipulator()
 
-# Postures of the six arm joints [rad]: "ready" carries the gripper forward at handle height,
-# "tucked" folds the arm over the base for driving.
+# Postures of the six arm joints [rad]: "ready" carries the gripper forward at handle height (the
+# seed of the reach band, doorway.robots.reach_postures); "stowed" raises the upper arm and folds
+# the forearm down along it with the hand turned in, for driving: every collision capsule within
+# 0.27 m of the arm's base axis and 1.17 m of the floor (the "ready" posture reaches 0.57 m out,
+# past most bases' outlines, and swept walls as the base turned).
 READY = (0.0, -2.0, 1.9, 0.1, 1.5708, 0.0)
-TUCKED = (0.0, -2.6, 2.5, 0.1, 1.5708, 0.0)
+STOWED = (0.0, -1.7, 2.9, 1.0, -1.5708, 0.0)
 
 
 # ---- writers ---------------------------------------------------------------------------------

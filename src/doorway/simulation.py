@@ -42,7 +42,7 @@ import numpy as np
 from .arm_controller import ArmController, ArmSettings
 from .exceptions import DoorwayError
 from .feedforward_tracker import FeedforwardSettings, FeedforwardTracker
-from .manipulator import READY
+from .manipulator import STOWED
 from .plan import Plan
 from .reference import Reference, ReferencePoint
 from .scene import Scene
@@ -267,7 +267,7 @@ class _Run:
         self.tracker = make_tracker(scene, plan, s)
         self.tracker_period = 1.0 / self.tracker.rate_hz  # [s] of plan time
         world.set_base_pose(scene.start.x, scene.start.y, scene.start.heading)
-        world.set_arm_q(np.array(READY))
+        world.set_arm_q(np.array(STOWED))
         mujoco.mj_forward(m, world.data)
         self._mj_step = mujoco.mj_step
         self.arm = ArmController(
@@ -277,6 +277,7 @@ class _Run:
             world.robot,
             wall_half_thickness=scene.wall_thickness / 2,
             panel_half_thickness=scene.door.thickness / 2,
+            q_arm=STOWED,
         )
         self.rng = np.random.default_rng(s.seed)
         self.contacts = _ContactCounter(world)

@@ -15,7 +15,7 @@ The phases, in order (docs/simulation.md, "Arm phases"): READY (stowed) until
 from the handle; GRASP onto it, closing the grasp within ``grasp_distance``; HOLD, pushing or
 pulling the door along the plan; on pull doors BRAKE (the door held still) and REGRASP (round
 the free edge onto the other face's bar), both on a paused plan clock, then HOLD again; RELEASE
-once the plan stops moving the door (grasp open, gripper backs off); EXIT (arm tucked).
+once the plan stops moving the door (grasp open, gripper backs off); EXIT (arm stowed).
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 
-from .manipulator import TUCKED
+from .manipulator import STOWED
 
 if TYPE_CHECKING:
     from collections.abc import Callable
@@ -46,7 +46,7 @@ class Phase(Enum):
     BRAKE = "brake"  # bar change, first: the door held still until it stops (clock paused)
     REGRASP = "regrasp"  # bar change: round the free edge onto the other bar (clock paused)
     RELEASE = "release"  # grasp open, the gripper backs off the handle
-    EXIT = "exit"  # arm tucked while the base drives on
+    EXIT = "exit"  # arm stowed while the base drives on
 
 
 _HELD = frozenset({Phase.HOLD, Phase.BRAKE, Phase.REGRASP})  # the phases the release ends
@@ -313,11 +313,11 @@ class Supervisor:
         return Command(panel=door, grip=(p - R[:, 2] * s.standoff * backed, R))
 
     def _exit(self, t: float, pose: np.ndarray, door: float, planned: float) -> Command:
-        return Command(panel=door, posture=_TUCKED)
+        return Command(panel=door, posture=_STOWED)
 
 
-_TUCKED = np.array(TUCKED)
-_TUCKED.setflags(write=False)
+_STOWED = np.array(STOWED)
+_STOWED.setflags(write=False)
 
 
 def _way(mode: Mode) -> BarChange:
