@@ -47,3 +47,57 @@ def test_ik_puts_the_grip_point_on_the_handle():
     assert np.linalg.norm(grip - p) < 2e-3
     assert np.linalg.norm(rot - R) < 0.05
     assert np.all(np.abs(arm.q[:3] - base) < 1e-9)  # the IK never moves the base
+
+
+# A random-family push (bench --simulate seed 0, scene 40): the Husky preset at the knot where
+# the plan starts moving the door, the handle behind its left shoulder, 0.77 m from the hinge.
+_BEHIND = """
+name = "handle-behind"
+[robot]
+preset = "husky-ur10"
+[door]
+hinge = [-0.7989906102628122, 0.3329218697678144]
+closed_angle_deg = 16.63472604990241
+open_angle_deg = -96.1494941231449
+width = 0.8508961452578192
+handle_distance = 0.7741772193609381
+[start]
+pose = [-0.7509552295723624, 3.4300188917743553, 49.78878961586398]
+[goal]
+pose = [-2.5, -1.0, 0.0]
+"""
+_BEHIND_POSE = (-0.7367, 1.4946, 1.8224)
+
+
+@pytest.mark.parametrize("held_to_branch", [True, False])
+def test_ik_reaches_on_the_branch_of_the_reach_band(tmp_path, held_to_branch):
+    """From the stowed posture to a handle behind the shoulder: held to the reach band's branch,
+    the IK grasps with the upper arm raised (as the planner's band assumes). Without it (the
+    code before: weak posture, no shoulder-lift range) it ends with the upper arm lowered level
+    with the shoulder (lift about -3.1 rad), which folded the elbow into the panel in physics."""
+    from doorway.arm_controller import ArmSettings
+    from doorway.manipulator import STOWED
+
+    path = tmp_path / "s.toml"
+    path.write_text(_BEHIND)
+    scene = load_scene(path)
+    world = World(scene)
+    settings = (
+        ArmSettings()
+        if held_to_branch
+        else ArmSettings(branch_cost=0.02, shoulder_lift_range=(-7.0, 7.0))
+    )
+    arm = ArmController(scene, 0.04, settings, world.robot, q_arm=STOWED)
+    p, R = world.handle_pose(scene.door.closed_angle)
+    arm.set_ee_target(p, R)
+    for _ in range(200):
+        arm.step(_BEHIND_POSE, scene.door.closed_angle)
+    grip, _ = arm.grip_pose()
+    lift = arm.q[4]
+    if held_to_branch:
+        assert np.linalg.norm(grip - p) < 5e-3
+        ref = arm._reach_posture(arm.q)
+        assert np.all(np.abs(arm.q[3:6] - ref[:3]) < 0.35)
+        assert lift > -2.0  # upper arm well above level
+    else:
+        assert lift < -2.9  # the other branch: the upper arm level towards the gripper

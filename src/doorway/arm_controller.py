@@ -53,9 +53,9 @@ class ArmSettings:
     # to ``posture_cost`` over the last ``branch_fade`` so that the grasp itself is precise)
     branch_fade: tuple[float, float] = (0.03, 0.25)  # [m] grip-to-target distances of the fade
     shoulder_lift_range: tuple[float, float] = (-2.7, -0.4)  # [rad] the IK keeps the upper arm
-    # raised (-pi/2: vertical, -pi: level towards the gripper): the branch of the reach band,
-    # not the one that lowers the upper arm level with the shoulder and folds the elbow into
-    # the panel
+    # raised, at least 25 deg above level (-pi/2: vertical, -pi: level towards the gripper): the
+    # branch of the reach band, not the one that lowers the upper arm level with the shoulder
+    # and folds the elbow into the panel
     stow_cost: float = 1.0  # [cost/rad] posture task when the arm is stowed
     task_gain: float = 1.0  # [-] fraction of the task error corrected per step
     damping: float = 1e-6  # [-] Tikhonov damping of the QP
