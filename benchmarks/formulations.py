@@ -18,8 +18,8 @@ from machine import machine_summary, write_report
 
 from doorway import load_scene, plan
 from doorway.cli import example_scenes
-from doorway.formulation import ABLATIONS
-from doorway.planner import Attempt, with_planner
+from doorway.planning.formulation import ABLATIONS
+from doorway.planning.planner import Attempt, with_planner
 
 # one attempt per formulation (the thorough guess, IPOPT's default start), so the table compares
 # formulations, not the planner's fallback cascade

@@ -21,8 +21,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from doorway import compiled, load_scene, solvers
-from doorway.planner import plan
+from doorway import load_scene
+from doorway.planning import codegen, solvers
+from doorway.planning.planner import plan
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 SCENE = EXAMPLES / "push-left.toml"
@@ -96,10 +97,10 @@ def fresh_process_cache(monkeypatch, tmp_path):
     folder = tmp_path / "cache"
     monkeypatch.setenv(CACHE_ENV, str(folder))
     monkeypatch.setattr(cache, "_fallback", None)
-    compiled._BUILT.clear()
+    codegen._BUILT.clear()
     solvers.clear_cache()
     yield folder
-    compiled._BUILT.clear()
+    codegen._BUILT.clear()
     solvers.clear_cache()
 
 
@@ -151,7 +152,7 @@ def test_a_full_disk_falls_back_and_leaves_no_debris(fresh_process_cache, monkey
     assert result.status == "solved", result.message
     folder = fresh_process_cache
     assert not list(folder.glob("*.part")) and not list(folder.glob("*.so"))
-    used = compiled._BUILT and next(iter(v for v in compiled._BUILT.values() if v))
+    used = codegen._BUILT and next(iter(v for v in codegen._BUILT.values() if v))
     assert used and Path(used).is_relative_to(cache._fallback)
 
 
@@ -265,7 +266,7 @@ def test_pruning_removes_the_debris_of_dead_processes(tmp_path):
     orphan = tmp_path / "doorway_nlp_gone.so.sum"
     for f in (old_style, dead, live, orphan):
         f.write_bytes(b"")
-    compiled._prune(tmp_path, keep=tmp_path / "none.so")
+    codegen._prune(tmp_path, keep=tmp_path / "none.so")
     assert sorted(f.name for f in tmp_path.iterdir()) == [live.name]
 
 
@@ -273,14 +274,14 @@ def test_the_tracker_and_the_planner_share_one_cache(monkeypatch, tmp_path):
     from doorway.base_tracker import jit_cache_dir
 
     monkeypatch.setenv(CACHE_ENV, str(tmp_path))
-    assert jit_cache_dir() == compiled.cache_dir() == tmp_path
+    assert jit_cache_dir() == codegen.cache_dir() == tmp_path
     monkeypatch.delenv(CACHE_ENV)
-    assert jit_cache_dir() == compiled.cache_dir() == Path.home() / ".cache" / "doorway"
+    assert jit_cache_dir() == codegen.cache_dir() == Path.home() / ".cache" / "doorway"
 
 
 def test_a_broken_compiler_falls_back_to_the_virtual_machine(fresh_process_cache, monkeypatch):
     monkeypatch.setenv("CC", "false")  # exits 1 without writing anything
-    monkeypatch.setattr(compiled.shutil, "which", lambda name: f"/bin/{name}")
+    monkeypatch.setattr(codegen.shutil, "which", lambda name: f"/bin/{name}")
     with pytest.warns(RuntimeWarning, match="could not compile the NLP"):
         result = plan(load_scene(SCENE))
     assert result.status == "solved", result.message

@@ -1,23 +1,23 @@
-"""The compiled, stage-mapped NLP (doorway.compiled) against CasADi's flat SX problem."""
+"""The compiled, stage-mapped NLP (doorway.planning.codegen) against the flat SX problem."""
 
 from __future__ import annotations
 
 import os
 from dataclasses import replace
-from pathlib import Path
+from pathlib import Path, PurePosixPath
 
 import casadi as ca
 import numpy as np
 import pytest
 
-from doorway import compiled, solvers
-from doorway.formulation import PAPER, ROBUST
-from doorway.initial_guess import straight_line_guess, three_phase_guess
-from doorway.planner import plan, with_planner
+from doorway.planning import codegen, solvers
+from doorway.planning.formulation import PAPER, ROBUST
+from doorway.planning.guess import straight_line_guess, three_phase_guess
+from doorway.planning.planner import plan, with_planner
+from doorway.planning.transcription import build_nlp
 from doorway.scene import load_scene
-from doorway.transcription import build_nlp
 
-pytestmark = pytest.mark.skipif(compiled.compiler() is None, reason="no C compiler")
+pytestmark = pytest.mark.skipif(codegen.compiler() is None, reason="no C compiler")
 
 CASES = [
     ("push-left", ROBUST, {}),
@@ -40,7 +40,7 @@ def _nlp(examples_dir, name, form, changes):
 def test_mapped_derivatives_equal_the_flat_ones(examples_dir, name, form, changes, backend):
     _, nlp = _nlp(examples_dir, name, form, changes)
     tp = nlp.template
-    fns = {f.name(): f for f in compiled.oracle_functions(tp, backend)}
+    fns = {f.name(): f for f in codegen.oracle_functions(tp, backend)}
     rng = np.random.default_rng(3)
     w = nlp.w0 + 0.05 * rng.standard_normal(nlp.w0.size)  # away from the guess's symmetries
     lam_g = rng.standard_normal(tp.g.numel())
@@ -85,11 +85,11 @@ def test_compiled_and_virtual_machine_solves_agree(examples_dir, backend, monkey
         pytest.skip("casadi without Fatrop")
     _, nlp = _nlp(examples_dir, "pull-left", ROBUST, {})
     fast = solvers.solve_nlp(nlp, backend, 300, warm=True)
-    assert compiled.compiled_problem(nlp.template, backend) is not None
-    monkeypatch.setenv(compiled.COMPILE_ENV, "0")
+    assert codegen.compiled_problem(nlp.template, backend) is not None
+    monkeypatch.setenv(codegen.COMPILE_ENV, "0")
     solvers.clear_cache()
     try:
-        assert compiled.compiled_problem(nlp.template, backend) is None
+        assert codegen.compiled_problem(nlp.template, backend) is None
         slow = solvers.solve_nlp(nlp, backend, 300, warm=True)
     finally:
         solvers.clear_cache()
@@ -100,44 +100,44 @@ def test_compiled_and_virtual_machine_solves_agree(examples_dir, backend, monkey
 
 def test_the_library_is_cached_on_disk(examples_dir, tmp_path, monkeypatch):
     _, nlp = _nlp(examples_dir, "push-left", ROBUST, {})
-    monkeypatch.setenv(compiled.CACHE_ENV, str(tmp_path))
-    compiled._BUILT.clear()
+    monkeypatch.setenv(codegen.CACHE_ENV, str(tmp_path))
+    codegen._BUILT.clear()
     try:
-        first = compiled.compiled_problem(nlp.template, "ipopt")
+        first = codegen.compiled_problem(nlp.template, "ipopt")
         assert first is not None and first.startswith(str(tmp_path))
         stamp = os.stat(first).st_ino, Path(first).read_bytes()  # rebuilt: a new file
-        compiled._BUILT.clear()
+        codegen._BUILT.clear()
 
         def no_derivation(*args):
             raise AssertionError("a cached library must load without deriving the problem")
 
-        monkeypatch.setattr(compiled, "oracle_functions", no_derivation)
+        monkeypatch.setattr(codegen, "oracle_functions", no_derivation)
         os.utime(first, (1000.0, 1000.0))
-        assert compiled.compiled_problem(nlp.template, "ipopt") == first  # not rebuilt
+        assert codegen.compiled_problem(nlp.template, "ipopt") == first  # not rebuilt
         assert os.stat(first).st_mtime > 1000.0  # the load marked it as used (kept by pruning)
         with pytest.raises(AssertionError, match="cached library"):  # not on disk: derives
-            compiled.compiled_problem(nlp.template, "fatrop")
+            codegen.compiled_problem(nlp.template, "fatrop")
         assert (os.stat(first).st_ino, Path(first).read_bytes()) == stamp
         assert not list(tmp_path.glob("*.part"))
     finally:
-        compiled._BUILT.clear()
+        codegen._BUILT.clear()
 
 
 def test_the_library_name_follows_the_package_source(examples_dir, monkeypatch):
     # an edited or upgraded package must not load a library generated from other code
     _, nlp = _nlp(examples_dir, "push-left", ROBUST, {})
-    cc = compiled.compiler()
-    now = compiled.library_path(nlp.template, "ipopt", cc)
-    assert compiled.library_path(nlp.template, "fatrop", cc) != now
-    monkeypatch.setattr(compiled, "_package_source", lambda: b"other source")
-    assert compiled.library_path(nlp.template, "ipopt", cc) != now
+    cc = codegen.compiler()
+    now = codegen.library_path(nlp.template, "ipopt", cc)
+    assert codegen.library_path(nlp.template, "fatrop", cc) != now
+    monkeypatch.setattr(codegen, "_package_source", lambda: b"other source")
+    assert codegen.library_path(nlp.template, "ipopt", cc) != now
 
 
 def test_the_cache_keeps_the_most_recently_used_libraries(examples_dir, tmp_path, monkeypatch):
     _, nlp = _nlp(examples_dir, "push-left", ROBUST, {})
-    monkeypatch.setenv(compiled.CACHE_ENV, str(tmp_path))
-    monkeypatch.setattr(compiled, "MAX_LIBRARIES", 3)
-    compiled._BUILT.clear()
+    monkeypatch.setenv(codegen.CACHE_ENV, str(tmp_path))
+    monkeypatch.setattr(codegen, "MAX_LIBRARIES", 3)
+    codegen._BUILT.clear()
     old = []
     for i in range(4):  # libraries of earlier versions, the first the least recently used
         f = tmp_path / f"doorway_nlp_old{i}.so"
@@ -145,20 +145,20 @@ def test_the_cache_keeps_the_most_recently_used_libraries(examples_dir, tmp_path
         os.utime(f, (1000.0 + i, 1000.0 + i))
         old.append(f)
     try:
-        path = compiled.compiled_problem(nlp.template, "ipopt")
+        path = codegen.compiled_problem(nlp.template, "ipopt")
         left = sorted(f.name for f in tmp_path.glob("*.so"))
         assert left == sorted([Path(path).name, old[2].name, old[3].name])
     finally:
-        compiled._BUILT.clear()
+        codegen._BUILT.clear()
 
 
 def test_a_damaged_library_is_dropped_and_still_solves(examples_dir, tmp_path, monkeypatch):
     _, nlp = _nlp(examples_dir, "push-right", ROBUST, {})
-    monkeypatch.setenv(compiled.CACHE_ENV, str(tmp_path))
-    compiled._BUILT.clear()
+    monkeypatch.setenv(codegen.CACHE_ENV, str(tmp_path))
+    codegen._BUILT.clear()
     solvers.clear_cache()
     try:
-        path = compiled.compiled_problem(nlp.template, "ipopt")
+        path = codegen.compiled_problem(nlp.template, "ipopt")
         assert path is not None
         open(path, "wb").close()  # truncated, as after a crash or a foreign machine's file
         with pytest.warns(RuntimeWarning, match="could not load the compiled NLP"):
@@ -166,7 +166,7 @@ def test_a_damaged_library_is_dropped_and_still_solves(examples_dir, tmp_path, m
         assert result.found
         assert not list(tmp_path.glob("*.so"))  # removed, rebuilt by a later process
     finally:
-        compiled._BUILT.clear()
+        codegen._BUILT.clear()
         solvers.clear_cache()
 
 
@@ -188,30 +188,41 @@ def test_knots_only_first_attempt_falls_back_to_midpoint_clearance(examples_dir)
 
 
 def test_the_library_name_ignores_modules_outside_the_nlp():
-    # editing the plot, verifier or simulator must not recompile every NLP; the modules that do
-    # decide the generated code are all hashed
-    compiled._package_source.cache_clear()
-    source = compiled._package_source()
-    root = Path(compiled.__file__).parent
-    for name in compiled.PLANNING_SOURCES:
-        assert (root / name).is_file()
+    # editing the plot, verifier or simulator must not recompile every NLP; the files of the
+    # planning package, which decide the generated code, are all hashed
+    codegen._package_source.cache_clear()
+    source = codegen._package_source()
+    root = codegen.PACKAGE
+    assert set(codegen.PLANNING_SOURCES) == {
+        f.relative_to(root).as_posix() for f in root.rglob("*.py")
+    }
+    assert {"transcription.py", "codegen.py", "terms/__init__.py"} <= set(codegen.PLANNING_SOURCES)
+    for name in codegen.PLANNING_SOURCES:
         assert (root / name).read_bytes() in source
     for name in ("plot.py", "verify.py", "simulation.py", "cli.py"):
-        assert (root / name).read_bytes() not in source
-    # the NLP modules import nothing else from the package that could change the code
+        assert (root.parent / name).read_bytes() not in source
+    # the planning package imports nothing else from doorway that could change the code
     import ast
 
-    for name in compiled.PLANNING_SOURCES:
-        tree = ast.parse((root / name).read_text())
-        for node in ast.walk(tree):
-            if isinstance(node, ast.ImportFrom) and node.level == 1 and node.module:
-                assert f"{node.module}.py" in (
-                    *compiled.PLANNING_SOURCES,
-                    "initial_guess.py",  # Guess: numbers, not code
-                    "kinematics.py",  # unwrap_near: numbers, not code
-                    "cache.py",  # where libraries live, not what they hold
-                    "scene.py",  # records: their values are parameters
-                    "plan.py",  # control names
-                    "solvers.py",
-                    "exceptions.py",
-                ), f"{name} imports {node.module}"
+    outside_ok = {
+        "kinematics",  # unwrap_near: numbers, not code
+        "geometry",  # the initial guess's distances: numbers, not code
+        "cache",  # where libraries live, not what they hold
+        "scene",  # records: their values are parameters
+        "plan",  # control names, the plan record
+        "verify",  # the planner verifies its plans; nothing of it enters the NLP
+        "exceptions",
+    }
+    for name in codegen.PLANNING_SOURCES:
+        package = ["doorway", "planning", *PurePosixPath(name).parent.parts]
+        for node in ast.walk(ast.parse((root / name).read_text())):
+            if not (isinstance(node, ast.ImportFrom) and node.level > 0):
+                continue
+            base = package[: len(package) - node.level + 1]
+            if node.module:
+                targets = [[*base, *node.module.split(".")]]
+            else:  # from .. import cache
+                targets = [[*base, alias.name] for alias in node.names]
+            for target in targets:
+                if target[:2] != ["doorway", "planning"]:
+                    assert ".".join(target[1:]) in outside_ok, f"{name} imports {target}"

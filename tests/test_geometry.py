@@ -5,8 +5,8 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from doorway.constraints import paper_closest_point, segment_distance_sq
 from doorway.geometry import point_segment_distance, points_segments_distance, segments_distance
+from doorway.planning.terms.equations import paper_closest_point, segment_distance_sq
 
 coord = st.floats(-3.0, 3.0, allow_nan=False)
 point = st.tuples(coord, coord)

@@ -4,8 +4,12 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from doorway.constraints import handle_distance_sq, manipulation_penalty, segment_distance_sq
-from doorway.model import CoupledModel
+from doorway.planning.model import CoupledModel
+from doorway.planning.terms.equations import (
+    handle_distance_sq,
+    manipulation_penalty,
+    segment_distance_sq,
+)
 from doorway.scene import load_scene
 
 EXAMPLES = __import__("pathlib").Path(__file__).resolve().parents[1] / "examples"

@@ -12,7 +12,7 @@ from doorway import load_scene, plan, verify
 from doorway.cli import main
 from doorway.geometry import rotate
 from doorway.plan import Plan, load_plan
-from doorway.planner import with_planner
+from doorway.planning.planner import with_planner
 
 
 @pytest.mark.parametrize(
@@ -129,9 +129,9 @@ def test_cli_plan_reports_solver_failure_and_exits_1(examples_dir, tmp_path, cap
 
 
 def test_paper_formulation_is_the_papers_nlp_and_is_judged_by_the_verifier(examples_dir):
-    from doorway.formulation import PAPER
-    from doorway.initial_guess import straight_line_guess
-    from doorway.transcription import build_nlp
+    from doorway.planning.formulation import PAPER
+    from doorway.planning.guess import straight_line_guess
+    from doorway.planning.transcription import build_nlp
 
     scene = with_planner(load_scene(examples_dir / "push-left.toml"), max_iterations=200)
     # the paper's NLP: uniform steps, no phase variables, no hard reach constraint
@@ -180,8 +180,8 @@ def test_husky_hinge_sides_are_mirror_images(husky_plans):
 
 def test_covering_discs_of_a_disc_robot_give_the_old_nlp(examples_dir):
     # a disc base without an arm model keeps one covering disc at the centre and no arm rows
-    from doorway.formulation import ROBUST
-    from doorway.transcription import structure_of, template
+    from doorway.planning.formulation import ROBUST
+    from doorway.planning.transcription import structure_of, template
 
     scene = load_scene(examples_dir / "push-left.toml")
     st = structure_of(scene, ROBUST)

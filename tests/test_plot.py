@@ -235,7 +235,7 @@ def test_one_kinematics_for_everything_but_the_verifier(examples_dir):
     from doorway import kinematics
 
     verifier = importlib.import_module("doorway.verify")
-    from doorway.planner import plan as make_plan
+    from doorway.planning.planner import plan as make_plan
     from doorway.reference import Reference
 
     scene = load_scene(examples_dir / "pull-left.toml")

@@ -20,7 +20,7 @@ from doorway import scene as scene_module
 from doorway.benchmark import plot_benchmark, summary_markdown
 from doorway.exceptions import PlanFileError, SceneError
 from doorway.plan import load_plan, save_plan
-from doorway.planner import plan as make_plan
+from doorway.planning.planner import plan as make_plan
 from doorway.scene import parse_scene
 from fuzzing import run_cli
 
@@ -289,7 +289,7 @@ def no_solving(monkeypatch):
     def refuse(*args, **kwargs):
         raise AssertionError("the output must be checked before solving")
 
-    monkeypatch.setattr("doorway.planner.plan", refuse)
+    monkeypatch.setattr("doorway.planning.planner.plan", refuse)
 
 
 def test_an_unknown_figure_suffix_is_refused_before_solving(tmp_path, no_solving):
@@ -342,7 +342,7 @@ def test_scene_errors_stay_one_line_for_huge_values():
 
 
 def test_ctrl_c_during_a_solve_stops_the_planner():
-    from doorway import solvers
+    from doorway.planning import solvers
 
     # as in an interactive shell (a background job starts with SIGINT ignored)
     previous = signal.signal(signal.SIGINT, signal.default_int_handler)

@@ -46,7 +46,7 @@ def _no_planning(monkeypatch: pytest.MonkeyPatch) -> None:
     def refuse(*args: Any, **kwargs: Any) -> None:
         raise AssertionError("the planner was called: the scene passed validation")
 
-    monkeypatch.setattr("doorway.planner.plan", refuse)
+    monkeypatch.setattr("doorway.planning.planner.plan", refuse)
 
 
 # ---- 1. the examples ---------------------------------------------------------------------------

@@ -47,7 +47,7 @@ def _no_planning(monkeypatch: pytest.MonkeyPatch) -> None:
     def refuse(*args: Any, **kwargs: Any) -> None:
         raise AssertionError("the planner was called: the scene passed validation")
 
-    monkeypatch.setattr("doorway.planner.plan", refuse)
+    monkeypatch.setattr("doorway.planning.planner.plan", refuse)
 
 
 Mutation = Callable[[dict[str, Any]], None]

@@ -8,12 +8,12 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from doorway import solvers
-from doorway.formulation import ROBUST
-from doorway.initial_guess import three_phase_guess
-from doorway.planner import plan, with_planner
+from doorway.planning import solvers
+from doorway.planning.formulation import ROBUST
+from doorway.planning.guess import three_phase_guess
+from doorway.planning.planner import plan, with_planner
+from doorway.planning.transcription import build_nlp, structure_of, template
 from doorway.scene import load_scene
-from doorway.transcription import build_nlp, structure_of, template
 
 
 @pytest.mark.skipif("fatrop" not in solvers.BACKENDS, reason="casadi without Fatrop")
@@ -97,7 +97,7 @@ def test_unknown_backend_is_refused_with_the_choices(examples_dir):
 
 
 def test_cascade_falls_back_when_the_first_attempt_fails(examples_dir):
-    from doorway.planner import Attempt
+    from doorway.planning.planner import Attempt
 
     scene = load_scene(examples_dir / "pull-left.toml")
     starved = (
@@ -116,7 +116,7 @@ def test_cascade_falls_back_when_the_first_attempt_fails(examples_dir):
 
 @pytest.mark.skipif("fatrop" not in solvers.BACKENDS, reason="casadi without Fatrop")
 def test_auto_falls_back_from_fatrop_to_ipopt(examples_dir):
-    from doorway.planner import CASCADE, Attempt
+    from doorway.planning.planner import CASCADE, Attempt
 
     scene = load_scene(examples_dir / "pull-left.toml")
     assert scene.planner.solver == "auto" and CASCADE[0].solver == "fatrop"

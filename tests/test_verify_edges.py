@@ -11,11 +11,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from doorway import solvers
-from doorway.formulation import ROBUST
-from doorway.initial_guess import three_phase_guess
+from doorway.planning import solvers
+from doorway.planning.formulation import ROBUST
+from doorway.planning.guess import three_phase_guess
+from doorway.planning.transcription import build_nlp
 from doorway.scene import Door, Obstacle, _distance_to_swing, load_scene
-from doorway.transcription import build_nlp
 from doorway.verify import verify
 from test_verify import Segment, build_plan, good_plan, push_left, straight_plan, with_states
 

@@ -7,7 +7,7 @@ Model Predictive Control": one nonlinear program over the coupled robot-door sta
 
 from .exceptions import DoorwayError, PlanFileError, PlanningError, SceneError
 from .plan import Plan, load_plan, save_plan
-from .planner import plan
+from .planning.planner import plan
 from .scene import Scene, load_scene, parse_scene
 from .verify import VerificationReport, verify
 

@@ -33,8 +33,8 @@ from numpy.typing import NDArray
 from . import cache
 from .exceptions import DoorwayError
 from .kinematics import arc_displacement
-from .model import CoupledModel
 from .plan import Plan
+from .planning.model import CoupledModel
 from .scene import Scene
 
 Array = NDArray[np.float64]
@@ -157,7 +157,8 @@ def reference(plan: Plan, times: Array) -> tuple[Array, Array]:
 
 
 def base_step_function(drive: str) -> ca.Function:
-    """``F(pose, u, dt) -> pose_next``: exact arc under constant base input (doorway.model)."""
+    """``F(pose, u, dt) -> pose_next``: exact arc under constant base input (as the planner's
+    model, :mod:`doorway.planning.model`)."""
     model = CoupledModel(drive)
     nu = len(BASE_INPUT_NAMES[drive])
     x, u, dt = ca.SX.sym("pose", NX_POSE), ca.SX.sym("u", nu), ca.SX.sym("dt")

@@ -27,10 +27,10 @@ from typing import Any
 import numpy as np
 
 from .exceptions import DoorwayError, SceneError
-from .planner import plan as make_plan
-from .planner import with_planner
+from .planning.planner import plan as make_plan
+from .planning.planner import with_planner
+from .planning.solvers import SUCCESS_STATUSES
 from .scene import Scene, dumps_toml, load_scene, parse_scene
-from .solvers import SUCCESS_STATUSES
 
 STEPS = 100  # [-] horizon N of every generated scene
 BASELINE = "paper"

@@ -19,8 +19,8 @@ from pathlib import Path
 from . import __version__
 from . import toolchain_cli as toolchain
 from .exceptions import DoorwayError, UsageError
-from .formulation import FORMULATIONS
 from .plan import Plan, PlanFileError, load_plan, robot_mismatch, save_plan
+from .planning.formulation import FORMULATIONS
 from .scene import OBJECTIVES, SOLVERS, Scene, load_scene
 
 
@@ -53,7 +53,7 @@ def _plan_one(
     solver: str | None,
     verbose: bool,
 ) -> Plan:
-    from .planner import plan as run_plan
+    from .planning.planner import plan as run_plan
 
     print(
         f"{scene.name}: {scene.door_type} door, {scene.robot.drive} base, "

@@ -1,8 +1,8 @@
 """Plain numpy geometry: distances between points, segments and discs.
 
 This module is the verifier's and the initial guess's geometry. The planner's symbolic
-(CasADi) clearance lives in :mod:`doorway.constraints`; the two are written separately on purpose
-so that the verifier does not share the planner's code path.
+(CasADi) clearance lives in :mod:`doorway.planning.terms.equations`; the two are written
+separately on purpose so that the verifier does not share the planner's code path.
 """
 
 from __future__ import annotations

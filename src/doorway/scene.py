@@ -19,7 +19,7 @@ from typing import Any
 from .exceptions import SceneError
 from .files import read_text
 from .footprint import Footprint, FootprintError
-from .formulation import FORMULATIONS as _FORMULATIONS
+from .planning.formulation import FORMULATIONS as _FORMULATIONS
 
 Point = tuple[float, float]
 

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import casadi as ca
 
-from .scene import Door
+from ...scene import Door
 
 Vec = ca.SX
 

@@ -9,7 +9,8 @@ of the structure. For that the variables are scaled: controls by their limits (`
 steps by ``T / N``; the start pose and the goal box are rows of ``g``, the reach annulus and the
 held door go through per-stage parameters. So :func:`template` builds the CasADi expressions
 once, :func:`build_nlp` only computes numbers, and a solver built from a template is reused for
-every scene (see :mod:`doorway.solvers`; CasADi's Fatrop interface needs the constant bounds).
+every scene (see :mod:`doorway.planning.solvers`; CasADi's Fatrop interface needs the constant
+bounds).
 
 Layout, stage by stage (what a structure-exploiting solver such as Fatrop expects)::
 
@@ -18,7 +19,7 @@ Layout, stage by stage (what a structure-exploiting solver such as Fatrop expect
 
 ``dyn_k = x_{k+1} - F(x_k, u_k)`` closes the gap to the next stage and ``path_k`` depends on
 ``(x_k, u_k)`` only; three stage functions (first, middle, last; ``Template.stages``) produce
-them, and :mod:`doorway.compiled` maps their derivatives over the horizon. With
+them, and :mod:`doorway.planning.codegen` maps their derivatives over the horizon. With
 ``objective = "time"`` the three phase step lengths (approach, manipulate, exit) are carried as
 constant states ``tau`` (``tau_{k+1} = tau_k``), the standard way to give a stage-wise solver a
 global variable; step k uses ``dt_k = (T / N) e_k . tau_k`` with the one-hot phase ``e_k`` a
@@ -34,7 +35,8 @@ from functools import cached_property, lru_cache
 import casadi as ca
 import numpy as np
 
-from .constraints import door_clearance, manipulation_penalty
+from ..kinematics import unwrap_near
+from ..scene import Scene
 from .formulation import (
     GOAL_BOX,
     PHASE_DT_RANGE,
@@ -42,10 +44,9 @@ from .formulation import (
     REACH_MARGIN,
     Formulation,
 )
-from .initial_guess import Guess
-from .kinematics import unwrap_near
+from .guess import Guess
 from .model import CoupledModel
-from .scene import Scene
+from .terms.equations import door_clearance, manipulation_penalty
 
 N_PHASES = 3  # approach, manipulate, exit
 ARM_FACE_ANGLE = math.radians(70.0)  # [rad] largest angle of the arm to the grasped face's
@@ -153,7 +154,7 @@ class Template:
     @property
     def w(self) -> ca.SX:
         """The decision variables of the flat SX NLP (composed on first use: the compiled
-        problem of :mod:`doorway.compiled` works from the stage functions alone)."""
+        problem of :mod:`doorway.planning.codegen` works from the stage functions alone)."""
         return self._flat[0]
 
     @property
@@ -245,7 +246,7 @@ def template(structure: Structure) -> Template:
     The NLP is laid out stage by stage: three CasADi functions (the first stage, any middle
     stage, the last knot) give each stage's rows of g and its share of the cost from
     ``(x_k, u_k, x_{k+1})``, the scene's parameters and that stage's own parameters. They are
-    mapped over the stages by :mod:`doorway.compiled`, and composed into one flat SX NLP on
+    mapped over the stages by :mod:`doorway.planning.codegen`, and composed into one flat SX NLP on
     first use (``Template.w/f/g``). Every bound is a constant of the structure (see the module
     docstring), so scenes differ only in ``p`` and the initial guess.
     """

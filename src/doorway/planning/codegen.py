@@ -3,15 +3,15 @@
 CasADi's default path evaluates the NLP's functions (cost, constraints, their Jacobian and the
 Hessian of the Lagrangian) in its SX virtual machine, as one flat expression graph over all N
 stages. That graph is too large to compile (about 18 MB of C for the Hessian alone), but every
-stage of a :class:`~doorway.transcription.Template` is the same function of its own
+stage of a :class:`~doorway.planning.transcription.Template` is the same function of its own
 ``(x_k, u_k, x_{k+1})`` and parameters. So here each stage's derivatives are derived
 symbolically once (small SX functions), *mapped* over the stages and scattered into the global
 sparse Jacobian and Hessian by constant index lists, and the whole set of functions a solver asks
 for (``nlp_f``, ``nlp_g``, ``nlp_grad_f``, ``nlp_jac_g``, ``nlp_hess_l``, ...) is generated as C,
 compiled with the system's C compiler and loaded as the solver's problem. The generated code is
 small (one body per stage kind plus loops) and compiles in seconds; the shared library is kept in
-a cache directory keyed by a hash of what decides it (this package's source, the structure, the
-backend, the toolchain), so each structure compiles once per machine and a cached library is
+a cache directory keyed by a hash of what decides it (the planning package's source, the structure,
+the backend, the toolchain), so each structure compiles once per machine and a cached library is
 loaded without deriving anything.
 
 The Hessian of the Lagrangian is block diagonal in ``(x_k, u_k)`` because the dynamics rows are
@@ -36,8 +36,8 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from . import cache
-from .cache import cache_dir
+from .. import cache
+from ..cache import cache_dir
 from .transcription import Structure, Template
 
 CACHE_ENV = cache.CACHE_ENV  # the cache directory (default ~/.cache/doorway), see doorway.cache
@@ -112,75 +112,21 @@ def oracle_functions(tp: Template, backend: str) -> list[ca.Function]:
     between backends (IPOPT: ``nlp_grad_f`` also returns f, ``nlp_hess_l`` only the upper
     triangle; Fatrop: the gradient alone, the full Hessian with the Lagrangian's gradient).
     """
-    ipopt = backend == "ipopt"
-    N, nx, nu = tp.n_steps, tp.nx, tp.nu
-    ns = nx + nu
-    nw, ng, npar = tp.n_w, tp.n_g, tp.p.numel()
-    w, p = ca.MX.sym("x", nw), ca.MX.sym("p", npar)
-    lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", ng)
-    W = ca.reshape(w[: N * ns], ns, N)
-    X = ca.horzcat(W[:nx, :], w[N * ns :])  # (nx, N + 1)
-    U = W[nx:, :]
-    pg = p[: tp.n_global_params]
-    PS = ca.reshape(p[tp.n_global_params :], tp.n_stage_params, N + 1)
-    der = {kind: _StageDerivatives(tp, kind, ipopt) for kind in ("first", "middle", "last")}
-    ng0, ngm = der["first"].ng, der["middle"].ng
-    g_off = [0] + [ng0 + ngm * (k - 1) for k in range(1, N + 1)]  # first row of stage k
-    lam = {  # each stage kind's share of lam_g, in the layout of its calls below
-        "first": lam_g[g_off[0] : g_off[1]],
-        "middle": ca.reshape(lam_g[g_off[1] : g_off[N]], ngm, N - 1),
-        "last": lam_g[g_off[N] :],
-    }
-
-    def stage_cols(k: int, last: bool, with_next: bool) -> list[int]:
-        cols = list(range(k * ns, k * ns + (nx if last else ns)))
-        if with_next:
-            cols += list(range((k + 1) * ns, (k + 1) * ns + nx))
-        return cols
-
-    def call(kind: str, f: ca.Function, *extra: ca.MX) -> ca.MX:
-        """f on every stage of ``kind`` (the middle stages through a serial map)."""
-        if kind == "first":
-            return f(X[:, 0], U[:, 0], X[:, 1], pg, PS[:, 0], *extra)
-        if kind == "last":
-            return f(X[:, N], pg, PS[:, N], *extra)
-        return f.map(N - 1, "serial")(X[:, 1:N], U[:, 1:N], X[:, 2 : N + 1], pg, PS[:, 1:N], *extra)
-
-    def stacked(fn: str, with_lam: bool = False) -> ca.MX:
-        """The stage derivative ``fn`` of every stage, stage after stage, in one column."""
-        first, middle, last = (
-            call(k, getattr(der[k], fn), *((lam_f, lam[k]) if with_lam else ()))
-            for k in ("first", "middle", "last")
-        )
-        return ca.vertcat(first, ca.vec(middle), last)
-
-    g0, c0 = call("first", tp.stages["first"])
-    gm, cm = call("middle", tp.stages["middle"])
-    gN, cN = call("last", tp.stages["last"])
+    m = _MappedStages(tp, triangular=backend == "ipopt")
+    w, p, lam_f, lam_g = m.w, m.p, m.lam_f, m.lam_g
+    g0, c0 = m.call("first", tp.stages["first"])
+    gm, cm = m.call("middle", tp.stages["middle"])
+    gN, cN = m.call("last", tp.stages["last"])
     g = ca.vertcat(g0, ca.vec(gm), gN)
     f = c0 + ca.sum2(cm) + cN
-
-    # ---- Jacobian of g: each stage's rows against its (x_k, u_k, x_{k+1}) ---------------------
-    blocks = [(der["first"].jac_sp, 0, stage_cols(0, False, True))]
-    blocks += [(der["middle"].jac_sp, g_off[k], stage_cols(k, False, True)) for k in range(1, N)]
-    blocks += [(der["last"].jac_sp, g_off[N], stage_cols(N, True, False))]
-    jac_sp, jac_order = _scatter(ng, nw, blocks)
-    jac = ca.MX(jac_sp, stacked("jac")[jac_order.tolist()])
-
-    # ---- gradient of f (stage blocks do not overlap in (x_k, u_k)) ----------------------------
-    grad = stacked("grad")
-
-    # ---- Hessian of the Lagrangian: block diagonal in (x_k, u_k) ------------------------------
-    hblocks = [(der["first"].hess_sp, 0, stage_cols(0, False, False))]
-    hblocks += [(der["middle"].hess_sp, k * ns, stage_cols(k, False, False)) for k in range(1, N)]
-    hblocks += [(der["last"].hess_sp, N * ns, stage_cols(N, True, False))]
-    hess_sp, hess_order = _scatter(nw, nw, hblocks)
-    hess = ca.MX(hess_sp, stacked("hess", with_lam=True)[hess_order.tolist()])
+    jac = m.jacobian()
+    grad = m.stacked("grad")  # gradient of f (stage blocks do not overlap in (x_k, u_k))
+    hess = m.hessian()
     grad_lag = lam_f * grad + ca.mtimes(jac.T, lam_g)  # gradient of lam_f f + lam_g' g
     lag = lam_f * f + ca.dot(lam_g, g)
 
     xp, lfg = ["x", "p"], ["x", "p", "lam_f", "lam_g"]
-    if ipopt:
+    if backend == "ipopt":
         grad_f = ca.Function("nlp_grad_f", [w, p], [f, grad], xp, ["f", "grad_f_x"])
         hess_l = ca.Function(
             "nlp_hess_l", [w, p, lam_f, lam_g], [hess], lfg, ["triu_hess_gamma_x_x"]
@@ -209,6 +155,77 @@ def oracle_functions(tp: Template, backend: str) -> list[ca.Function]:
             ["f", "g", "grad_gamma_x", "grad_gamma_p"],
         ),
     ]
+
+
+class _MappedStages:
+    """The NLP's symbols split into stages, and each stage kind's functions called on them."""
+
+    def __init__(self, tp: Template, triangular: bool) -> None:
+        N, nx, nu = tp.n_steps, tp.nx, tp.nu
+        self.N, self.nx, self.ns = N, nx, nx + nu
+        self.n_w, self.n_g = tp.n_w, tp.n_g
+        self.w, self.p = ca.MX.sym("x", tp.n_w), ca.MX.sym("p", tp.p.numel())
+        self.lam_f, self.lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", tp.n_g)
+        W = ca.reshape(self.w[: N * self.ns], self.ns, N)
+        self.X = ca.horzcat(W[:nx, :], self.w[N * self.ns :])  # (nx, N + 1)
+        self.U = W[nx:, :]
+        self.pg = self.p[: tp.n_global_params]
+        self.PS = ca.reshape(self.p[tp.n_global_params :], tp.n_stage_params, N + 1)
+        self.der = {k: _StageDerivatives(tp, k, triangular) for k in ("first", "middle", "last")}
+        ng0, ngm = self.der["first"].ng, self.der["middle"].ng
+        self.g_off = [0] + [ng0 + ngm * (k - 1) for k in range(1, N + 1)]  # first row of stage k
+        lam_g, g_off = self.lam_g, self.g_off
+        self.lam = {  # each stage kind's share of lam_g, in the layout of its calls below
+            "first": lam_g[g_off[0] : g_off[1]],
+            "middle": ca.reshape(lam_g[g_off[1] : g_off[N]], ngm, N - 1),
+            "last": lam_g[g_off[N] :],
+        }
+
+    def stage_cols(self, k: int, last: bool, with_next: bool) -> list[int]:
+        ns = self.ns
+        cols = list(range(k * ns, k * ns + (self.nx if last else ns)))
+        if with_next:
+            cols += list(range((k + 1) * ns, (k + 1) * ns + self.nx))
+        return cols
+
+    def call(self, kind: str, f: ca.Function, *extra: ca.MX) -> ca.MX:
+        """f on every stage of ``kind`` (the middle stages through a serial map)."""
+        X, U, pg, PS, N = self.X, self.U, self.pg, self.PS, self.N
+        if kind == "first":
+            return f(X[:, 0], U[:, 0], X[:, 1], pg, PS[:, 0], *extra)
+        if kind == "last":
+            return f(X[:, N], pg, PS[:, N], *extra)
+        return f.map(N - 1, "serial")(X[:, 1:N], U[:, 1:N], X[:, 2 : N + 1], pg, PS[:, 1:N], *extra)
+
+    def stacked(self, fn: str, with_lam: bool = False) -> ca.MX:
+        """The stage derivative ``fn`` of every stage, stage after stage, in one column."""
+        first, middle, last = (
+            self.call(k, getattr(self.der[k], fn), *((self.lam_f, self.lam[k]) if with_lam else ()))
+            for k in ("first", "middle", "last")
+        )
+        return ca.vertcat(first, ca.vec(middle), last)
+
+    def jacobian(self) -> ca.MX:
+        """Jacobian of g: each stage's rows against its (x_k, u_k, x_{k+1})."""
+        der, N, g_off = self.der, self.N, self.g_off
+        blocks = [(der["first"].jac_sp, 0, self.stage_cols(0, False, True))]
+        blocks += [
+            (der["middle"].jac_sp, g_off[k], self.stage_cols(k, False, True)) for k in range(1, N)
+        ]
+        blocks += [(der["last"].jac_sp, g_off[N], self.stage_cols(N, True, False))]
+        jac_sp, jac_order = _scatter(self.n_g, self.n_w, blocks)
+        return ca.MX(jac_sp, self.stacked("jac")[jac_order.tolist()])
+
+    def hessian(self) -> ca.MX:
+        """Hessian of the Lagrangian: block diagonal in (x_k, u_k)."""
+        der, N, ns = self.der, self.N, self.ns
+        hblocks = [(der["first"].hess_sp, 0, self.stage_cols(0, False, False))]
+        hblocks += [
+            (der["middle"].hess_sp, k * ns, self.stage_cols(k, False, False)) for k in range(1, N)
+        ]
+        hblocks += [(der["last"].hess_sp, N * ns, self.stage_cols(N, True, False))]
+        hess_sp, hess_order = _scatter(self.n_w, self.n_w, hblocks)
+        return ca.MX(hess_sp, self.stacked("hess", with_lam=True)[hess_order.tolist()])
 
 
 _BUILT: dict[tuple[Structure, str], str | None] = {}
@@ -248,24 +265,23 @@ def compiled_problem(tp: Template, backend: str) -> str | None:
     return _BUILT[key]
 
 
-# The modules the generated NLP code follows from (with the structure): editing any other
-# module (the plot, the verifier, the simulator) must not recompile every NLP.
-PLANNING_SOURCES = (
-    "compiled.py",
-    "constraints.py",
-    "formulation.py",
-    "model.py",
-    "transcription.py",
-)
+PACKAGE = Path(__file__).parent  # doorway/planning
+
+
+def _planning_sources() -> tuple[str, ...]:
+    return tuple(sorted(f.relative_to(PACKAGE).as_posix() for f in PACKAGE.rglob("*.py")))
+
+
+# The files the generated NLP code follows from (with the structure): the planning package.
+# Editing any other module (the plot, the verifier, the simulator) must not recompile every NLP.
+PLANNING_SOURCES = _planning_sources()
 
 
 @lru_cache(maxsize=1)
 def _package_source() -> bytes:
     """The source of the modules that decide the template and its derivatives (with the
-    structure): :data:`PLANNING_SOURCES`."""
-    root = Path(__file__).parent
-    modules = [root / name for name in PLANNING_SOURCES]
-    return b"".join(f.name.encode() + f.read_bytes() for f in modules if f.is_file())
+    structure): the files of the planning package, :data:`PLANNING_SOURCES`."""
+    return b"".join(name.encode() + (PACKAGE / name).read_bytes() for name in PLANNING_SOURCES)
 
 
 def library_path(tp: Template, backend: str, cc: str) -> Path:

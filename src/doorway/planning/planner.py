@@ -24,15 +24,15 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, replace
 
-from .exceptions import DoorwayError, PlanningError
+from ..exceptions import DoorwayError, PlanningError
+from ..kinematics import unwrap_near
+from ..plan import CONTROL_NAMES, Plan
+from ..scene import Scene
+from ..verify import VerificationReport, verify
 from .formulation import FORMULATIONS, Formulation
-from .initial_guess import Guess, straight_line_guess, three_phase_guess
-from .kinematics import unwrap_near
-from .plan import CONTROL_NAMES, Plan
-from .scene import Scene
+from .guess import Guess, straight_line_guess, three_phase_guess
 from .solvers import BACKENDS, SolverResult, solve_nlp
 from .transcription import build_nlp
-from .verify import VerificationReport, verify
 
 
 @dataclass(frozen=True)

@@ -22,10 +22,10 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.random  # imported here, not lazily inside the first plan
 
-from .exceptions import PlanningError
-from .geometry import points_segments_distance, rotate, segment_distance_xy, segments_distance
-from .kinematics import unwrap_near
-from .scene import Scene
+from ..exceptions import PlanningError
+from ..geometry import points_segments_distance, rotate, segment_distance_xy, segments_distance
+from ..kinematics import unwrap_near
+from ..scene import Scene
 
 GUESS_BUFFER = 0.04  # [m] extra clearance the guess keeps beyond R_base + d_s (at most)
 InBounds = Callable[[np.ndarray, float], np.ndarray]  # (points (..., 2), inset [m]) -> mask

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import casadi as ca
 
-from .plan import CONTROL_NAMES
+from ..plan import CONTROL_NAMES
 
 _SMALL_ANGLE = 1e-4  # [rad] below this, sinc uses its Taylor series
 

@@ -1,12 +1,12 @@
 """NLP backends behind one call; each returns a :class:`SolverResult` record.
 
-A backend turns a :class:`~doorway.transcription.Template` into a CasADi ``nlpsol`` once and keeps
-it: scenes of the same structure only pass new parameters (the bounds are constants of the
-structure). The problem is the compiled, stage-mapped library of :mod:`doorway.compiled` when a
-C compiler is available, CasADi's SX problem otherwise. Backends register in :data:`BACKENDS`
-when CasADi has the plugin: ``ipopt`` (always, it ships with the casadi wheel) and ``fatrop``
-(the structure-exploiting interior-point solver, fed the stage-wise layout of
-:mod:`doorway.transcription`).
+A backend turns a :class:`~doorway.planning.transcription.Template` into a CasADi ``nlpsol``
+once and keeps it: scenes of the same structure only pass new parameters (the bounds are
+constants of the structure). The problem is the compiled, stage-mapped library of
+:mod:`doorway.planning.codegen` when a C compiler is available, CasADi's SX problem otherwise.
+Backends register in :data:`BACKENDS` when CasADi has the plugin: ``ipopt`` (always, it ships
+with the casadi wheel) and ``fatrop`` (the structure-exploiting interior-point solver, fed the
+stage-wise layout of :mod:`doorway.planning.transcription`).
 """
 
 from __future__ import annotations
@@ -24,8 +24,8 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from .compiled import compiled_problem, forget
-from .exceptions import DoorwayError
+from ..exceptions import DoorwayError
+from .codegen import compiled_problem, forget
 from .transcription import NLP, Structure, Template
 
 SUCCESS_STATUSES = frozenset(
@@ -140,7 +140,7 @@ def solver_for(
     opts = _OPTIONS[backend](tp, options)
     library = compiled_problem(tp, backend)
     solver = None
-    if library is not None:  # the stage-mapped, compiled problem (see doorway.compiled)
+    if library is not None:  # the stage-mapped, compiled problem (see doorway.planning.codegen)
         try:
             solver = ca.nlpsol(f"doorway_{backend}", backend, library, opts)
         except RuntimeError as exc:  # a damaged or foreign cache file: drop it, use SX

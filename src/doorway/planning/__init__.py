@@ -1,0 +1,14 @@
+"""Planning: the door NLP from its model to a verified plan, one module per concept, in order.
+
+- :mod:`.model`: the coupled robot-door kinematics (paper eq. 1), Euler and exact steps;
+- :mod:`.formulation`: the paper's and the robust variants of each part of the NLP, weights;
+- :mod:`.terms`: the symbolic equations of the NLP's costs and constraints;
+- :mod:`.transcription`: the stage-wise template of a structure, the numbers of a scene;
+- :mod:`.codegen`: stage derivatives mapped over the horizon, compiled to C and cached;
+- :mod:`.solvers`: the IPOPT and Fatrop backends;
+- :mod:`.guess`: the straight-line and the three-phase initial guesses;
+- :mod:`.planner`: ``plan()`` and its cascade of attempts.
+
+The files of this package are what a compiled NLP follows from (with its structure): their
+source keys the compile cache (:data:`doorway.planning.codegen.PLANNING_SOURCES`).
+"""
