@@ -181,7 +181,8 @@ def test_husky_hinge_sides_are_mirror_images(husky_plans):
 def test_covering_discs_of_a_disc_robot_give_the_old_nlp(examples_dir):
     # a disc base without an arm model keeps one covering disc at the centre and no arm rows
     from doorway.planning.formulation import ROBUST
-    from doorway.planning.transcription import structure_of, template
+    from doorway.planning.problem import structure_of
+    from doorway.planning.transcription import template
 
     scene = load_scene(examples_dir / "push-left.toml")
     st = structure_of(scene, ROBUST)

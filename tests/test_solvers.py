@@ -12,7 +12,8 @@ from doorway.planning import solvers
 from doorway.planning.formulation import ROBUST
 from doorway.planning.guess import three_phase_guess
 from doorway.planning.planner import plan, with_planner
-from doorway.planning.transcription import build_nlp, structure_of, template
+from doorway.planning.problem import structure_of
+from doorway.planning.transcription import build_nlp, template
 from doorway.scene import load_scene
 
 

@@ -2,7 +2,8 @@
 
 - :mod:`.model`: the coupled robot-door kinematics (paper eq. 1), Euler and exact steps;
 - :mod:`.formulation`: the paper's and the robust variants of each part of the NLP, weights;
-- :mod:`.terms`: the symbolic equations of the NLP's costs and constraints;
+- :mod:`.terms`: the NLP's costs and constraints as named term records;
+- :mod:`.problem`: the structure of a scene's NLP and which terms it has;
 - :mod:`.transcription`: the stage-wise template of a structure, the numbers of a scene;
 - :mod:`.codegen`: stage derivatives mapped over the horizon, compiled to C and cached;
 - :mod:`.solvers`: the IPOPT and Fatrop backends;

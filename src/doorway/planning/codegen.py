@@ -38,7 +38,8 @@ import numpy as np
 
 from .. import cache
 from ..cache import cache_dir
-from .transcription import Structure, Template
+from .problem import Structure
+from .transcription import Template
 
 CACHE_ENV = cache.CACHE_ENV  # the cache directory (default ~/.cache/doorway), see doorway.cache
 COMPILE_ENV = cache.COMPILE_ENV  # "0" disables compilation

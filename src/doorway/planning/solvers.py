@@ -26,7 +26,8 @@ import numpy as np
 
 from ..exceptions import DoorwayError
 from .codegen import compiled_problem, forget
-from .transcription import NLP, Structure, Template
+from .problem import Structure
+from .transcription import NLP, Template
 
 SUCCESS_STATUSES = frozenset(
     {"Solve_Succeeded", "Solved_To_Acceptable_Level", "SOLVER_RET_SUCCESS"}

@@ -1,16 +1,17 @@
 """Multiple-shooting transcription of the door NLP: declared once per structure, filled per scene.
 
-The symbolic NLP depends only on a :class:`Structure` (formulation, drive, steps, number of disc
-obstacles, objective, whether there is a bounds box). Everything that differs between scenes of
-one structure — start, goal, hinge, door size and swing, walls, discs, limits, horizon, where the
-manipulation phase lies — is a *parameter* ``p``; the bounds ``lbw/ubw, lbg/ubg`` are constants
-of the structure. For that the variables are scaled: controls by their limits (``u / u_max`` in
-[-1, 1]), the door angle as the opening fraction ``sigma`` (0 closed, 1 open), the free phase
-steps by ``T / N``; the start pose and the goal box are rows of ``g``, the reach annulus and the
-held door go through per-stage parameters. So :func:`template` builds the CasADi expressions
-once, :func:`build_nlp` only computes numbers, and a solver built from a template is reused for
-every scene (see :mod:`doorway.planning.solvers`; CasADi's Fatrop interface needs the constant
-bounds).
+The symbolic NLP depends only on a :class:`~doorway.planning.problem.Structure` (formulation,
+drive, steps, number of disc obstacles, objective, whether there is a bounds box, covering discs,
+arm model), which decides its terms (:func:`~doorway.planning.problem.problem_for`). Everything
+that differs between scenes of one structure — start, goal, hinge, door size and swing, walls,
+discs, limits, horizon, where the manipulation phase lies — is a *parameter* ``p``, each declared
+by name by the terms that use it; the bounds ``lbw/ubw, lbg/ubg`` are constants of the structure.
+For that the variables are scaled: controls by their limits (``u / u_max`` in [-1, 1]), the door
+angle as the opening fraction ``sigma`` (0 closed, 1 open), the free phase steps by ``T / N``;
+the start pose and the goal box are rows of ``g``, the reach annulus and the held door go through
+per-stage parameters. So :func:`template` builds the CasADi expressions once, :func:`build_nlp`
+only computes numbers, and a solver built from a template is reused for every scene (see
+:mod:`doorway.planning.solvers`; CasADi's Fatrop interface needs the constant bounds).
 
 Layout, stage by stage (what a structure-exploiting solver such as Fatrop expects)::
 
@@ -19,11 +20,11 @@ Layout, stage by stage (what a structure-exploiting solver such as Fatrop expect
 
 ``dyn_k = x_{k+1} - F(x_k, u_k)`` closes the gap to the next stage and ``path_k`` depends on
 ``(x_k, u_k)`` only; three stage functions (first, middle, last; ``Template.stages``) produce
-them, and :mod:`doorway.planning.codegen` maps their derivatives over the horizon. With
-``objective = "time"`` the three phase step lengths (approach, manipulate, exit) are carried as
-constant states ``tau`` (``tau_{k+1} = tau_k``), the standard way to give a stage-wise solver a
-global variable; step k uses ``dt_k = (T / N) e_k . tau_k`` with the one-hot phase ``e_k`` a
-parameter. With ``objective = "effort"`` every step is ``T / N``.
+them from the terms, and :mod:`doorway.planning.codegen` maps their derivatives over the
+horizon. With ``objective = "time"`` the three phase step lengths (approach, manipulate, exit)
+are carried as constant states ``tau`` (``tau_{k+1} = tau_k``), the standard way to give a
+stage-wise solver a global variable; step k uses ``dt_k = (T / N) e_k . tau_k`` with the one-hot
+phase ``e_k`` a parameter. With ``objective = "effort"`` every step is ``T / N``.
 """
 
 from __future__ import annotations
@@ -37,80 +38,15 @@ import numpy as np
 
 from ..kinematics import unwrap_near
 from ..scene import Scene
-from .formulation import (
-    GOAL_BOX,
-    PHASE_DT_RANGE,
-    PHASE_DT_RANGE_TIME,
-    REACH_MARGIN,
-    Formulation,
-)
+from .formulation import PHASE_DT_RANGE, PHASE_DT_RANGE_TIME, Formulation
 from .guess import Guess
 from .model import CoupledModel
-from .terms.equations import door_clearance, manipulation_penalty
+from .problem import Structure, problem_for, structure_of
+from .terms.base import N_PHASES, PHASES, STAGE_KINDS, Parameters, Problem, SceneData, Stage
 
-N_PHASES = 3  # approach, manipulate, exit
-ARM_FACE_ANGLE = math.radians(70.0)  # [rad] largest angle of the arm to the grasped face's
-# normal (push doors): a shallower arm lays the forearm and fingers on the panel
-ARM_MARGIN = 0.02  # [m] the arm model's clearance to the jambs beyond its link radius
-ARM_HAND_LENGTH = 0.2  # [m] grip point to wrist: the arm segment kept off the jambs ends at the
-# wrist (a handle 6 cm from the panel's edge takes the hand itself past the latch-side jamb)
-
-
-@dataclass(frozen=True)
-class Structure:
-    """What fixes the shape of the NLP; scenes with equal structures share one solver."""
-
-    formulation: Formulation
-    drive: str  # "unicycle" or "omni"
-    steps: int  # N
-    obstacles: int  # number of disc obstacles
-    objective: str = "effort"  # "effort" (duration fixed to T) or "time" (duration <= T, costed)
-    bounded: bool = False  # the scene has a [bounds] box (four linear rows per knot)
-    cover: int = 1  # covering discs of the base footprint (1: a disc base)
-    arm: bool = False  # the planar arm model (mount -> handle with the link radius) while grasping
-
-    @property
-    def phased(self) -> bool:
-        return self.formulation.reach == "phases"
-
-
-def structure_of(scene: Scene, form: Formulation) -> Structure:
-    return Structure(
-        form,
-        scene.robot.drive,
-        scene.planner.steps,
-        len(scene.obstacles),
-        scene.planner.objective,
-        scene.bounds is not None,
-        len(scene.robot.shape.cover),
-        scene.robot.arm_radius > 0.0,
-    )
-
-
-class _Params:
-    """Named slices of the parameter vector, allocated in order."""
-
-    def __init__(self) -> None:
-        self.slots: dict[str, tuple[int, int]] = {}
-        self.syms: list[ca.SX] = []
-        self.size = 0
-
-    def add(self, name: str, n: int) -> ca.SX:
-        s = ca.SX.sym(name, n)
-        self.slots[name] = (self.size, n)
-        self.syms.append(s)
-        self.size += n
-        return s
-
-    def pack(self, values: dict[str, np.ndarray | float | list[float]]) -> np.ndarray:
-        p = np.zeros(self.size)
-        missing = set(self.slots) - set(values)
-        if missing:
-            raise KeyError(f"parameters without a value: {sorted(missing)}")
-        for name, v in values.items():
-            i, n = self.slots[name]
-            p[i : i + n] = np.ravel(np.asarray(v, dtype=float))
-        return p
+# per-stage parameters, one column per knot: one-hot phase of the step, the door moves on the
+# step, and the indicator of each of PHASES at the knot
+N_STAGE_PARAMS = N_PHASES + 1 + len(PHASES)
 
 
 @dataclass
@@ -118,8 +54,9 @@ class Template:
     """The symbolic NLP of one :class:`Structure` (built once, see :func:`template`)."""
 
     structure: Structure
+    problem: Problem  # its terms, in order, and their parameters
     p: ca.SX
-    params: _Params
+    params: Parameters
     g_names: list[str]
     equality: list[bool]  # per row of g: an equality constraint
     nx: int  # stage state size (4, plus the three phase steps when they are free: "time")
@@ -245,188 +182,26 @@ def template(structure: Structure) -> Template:
 
     The NLP is laid out stage by stage: three CasADi functions (the first stage, any middle
     stage, the last knot) give each stage's rows of g and its share of the cost from
-    ``(x_k, u_k, x_{k+1})``, the scene's parameters and that stage's own parameters. They are
-    mapped over the stages by :mod:`doorway.planning.codegen`, and composed into one flat SX NLP on
-    first use (``Template.w/f/g``). Every bound is a constant of the structure (see the module
+    ``(x_k, u_k, x_{k+1})``, the scene's parameters and that stage's own parameters, by
+    iterating the structure's terms (:func:`~doorway.planning.problem.problem_for`). They are
+    mapped over the stages by :mod:`doorway.planning.codegen`, and composed into one flat SX NLP
+    on first use (``Template.w/f/g``). Every bound is a constant of the structure (see the module
     docstring), so scenes differ only in ``p`` and the initial guess.
     """
-    form, N = structure.formulation, structure.steps
+    N = structure.steps
     model = CoupledModel(structure.drive)
     nu = model.nu
-    phased = structure.phased
-    # the phase step lengths are free (constant states tau) only when the duration is costed;
-    # with the duration fixed to T the steps are T/N, the phases sized by the guess
-    free_phases = phased and structure.objective == "time"
-    nx = model.nx + (N_PHASES if free_phases else 0)
-    wts = form.weights
-    P = _Params()
-    start = P.add("start", 3)  # x, y, heading of the base at t = 0
-    closed = P.add("closed_angle", 1)  # theta_door = closed + swing * sigma
-    swing = P.add("swing", 1)
-    inv_swing = P.add("inv_swing", 1)
-    u_max = P.add("control_limits", nu)  # u = u_max * u_scaled
-    dt_nom = P.add("dt_nominal", 1)  # T / N
-    hinge = P.add("hinge", 2)
-    seg_len = P.add("segment_length", 1)  # hinge -> handle (paper) or hinge -> free edge
-    handle_d = P.add("handle_distance", 1)
-    clear_r = P.add("clearance_radius", 1)  # R_base + d_s (of each covering disc)
-    cover = [P.add(f"cover{i}", 2) for i in range(structure.cover)]  # disc centres, base frame
-    mount = P.add("arm_mount", 2)  # the arm's base axis, base frame; reach is measured from it
-    if structure.arm:
-        arm_clear = P.add("arm_clearance", 1)  # arm link radius + d_s [m]
-        arm_side = P.add("arm_side", 2)  # (on, cos of the largest arm-to-face-normal angle)
-        face = P.add("face_sign", 1)  # +1/-1: the grasped face looks along +/- the panel normal
-        grip_off = P.add("handle_offset", 1)  # grip point off the panel's mid-plane [m]
-    walls = [(P.add(f"wall{i}_a", 2), P.add(f"wall{i}_b", 2)) for i in range(2)]
-    discs = [(P.add(f"disc{i}_c", 2), P.add(f"disc{i}_r", 1)) for i in range(structure.obstacles)]
-    goal = P.add("goal", 4)  # x, y, heading (unwrapped), open door angle
-    box = P.add("bounds", 4) if structure.bounded else None  # x_lo, x_hi, y_lo, y_hi
-    if phased:
-        counts = P.add("phase_counts", N_PHASES)
-        reach_mid = P.add("reach_mid", 1)  # (lo^2 + hi^2) / 2 of the annulus [m^2]
-        reach_inv_half = P.add("reach_inv_half", 1)  # 2 / (hi^2 - lo^2) [1 / m^2]
-    else:
-        reach_lim = P.add("reach_limits", 2)  # r_min, r_max (penalty only)
+    nx = model.nx + (N_PHASES if structure.free_phases else 0)
+    problem = problem_for(structure)
+    P = problem.params
     n_global = P.size
-    # per-stage parameters, one column per knot: one-hot phase (3), door moving, reach on,
-    # door free (a knot strictly inside the manipulation phase)
-    n_sp = N_PHASES + 3
-    P.add("stage", n_sp * (N + 1))
-
-    R = list(wts.effort)
-    if structure.drive == "omni":
-        R = [R[0], wts.effort_omni_lateral, R[1], R[2]]
-    R_dm = ca.DM(R)
-    paper_clear = form.clearance == "paper"
-    step_fn = model.exact_step if form.dynamics == "exact" else model.euler_step
-    inf = math.inf
-
-    def physical(xk: ca.SX) -> ca.SX:
-        """[x, y, theta_base, theta_door] of a stage state."""
-        return ca.vertcat(xk[:3], closed + swing * xk[3])
-
-    def body_point(xp: ca.SX, offset: ca.SX) -> ca.SX:
-        """A base-frame point at the base pose of ``xp``, in the world [m]."""
-        c, sn = ca.cos(xp[2]), ca.sin(xp[2])
-        return xp[:2] + ca.vertcat(c * offset[0] - sn * offset[1], sn * offset[0] + c * offset[1])
-
-    def handle_of(xp: ca.SX) -> ca.SX:
-        return hinge + handle_d * ca.vertcat(ca.cos(xp[3]), ca.sin(xp[3]))
-
-    def handle_d_sq(xp: ca.SX) -> ca.SX:
-        """Arm mount to handle, squared (paper eq. 4 with the mount for the base centre)."""
-        diff = body_point(xp, mount) - handle_of(xp)
-        return ca.dot(diff, diff)
-
-    def clearance(xp: ca.SX) -> ca.SX:
-        """Paper eq. 12 for each covering disc of the footprint: panel, walls, disc obstacles."""
-        edge = hinge + seg_len * ca.vertcat(ca.cos(xp[3]), ca.sin(xp[3]))
-        terms = []
-        for offset in cover:
-            p = body_point(xp, offset)
-            terms.append(door_clearance(p, hinge, edge, clear_r, paper=paper_clear))
-            for a, b in walls:
-                terms.append(door_clearance(p, a, b, clear_r, paper=paper_clear))
-            for c, r in discs:
-                diff = p - c
-                terms.append(ca.dot(diff, diff) - r**2)
-        return ca.vertcat(*terms)
-
-    def arm_terms(xp: ca.SX) -> tuple[ca.SX, ca.SX]:
-        """The planar arm model while grasping: (clearance of the segment mount -> wrist to the
-        jambs [m^2], the angle of mount -> grip point to the grasped face's normal, as
-        on * (n.d - cos_max |d|) [m])."""
-        normal = face * ca.vertcat(-ca.sin(xp[3]), ca.cos(xp[3]))
-        m, h = body_point(xp, mount), handle_of(xp) + grip_off * normal  # the grip point
-        d = m - h
-        wrist = h + ARM_HAND_LENGTH * d / ca.sqrt(ca.dot(d, d) + 1e-6)
-        jambs = [walls[0][1], walls[1][0]]  # the hinge-side and the far jamb
-        gaps = [door_clearance(j, m, wrist, arm_clear) for j in jambs]
-        side = arm_side[0] * (ca.dot(normal, d) - arm_side[1] * ca.sqrt(ca.dot(d, d) + 1e-6))
-        return ca.vertcat(*gaps), side
+    P.add("stage", N_STAGE_PARAMS * (N + 1))  # the per-stage parameters, knot after knot
 
     x, xn = ca.SX.sym("x", nx), ca.SX.sym("x_next", nx)
     u = ca.SX.sym("u", nu)
     pg = ca.vertcat(*P.syms[:-1])  # the scene's parameters
-    ps = ca.SX.sym("p_stage", n_sp)  # this stage's parameters
-    onehot, moving, reach_on = ps[:N_PHASES], ps[N_PHASES], ps[N_PHASES + 1]
-    door_free = ps[N_PHASES + 2]
-    # Phased, sigma has no variable bounds (except at the last knot under a quadratic terminal
-    # cost, where it may end anywhere in [0, 1]): where the door is held the dynamics pin it to
-    # 0 or 1, and a bound that can only hold with equality leaves an interior-point method no
-    # interior (its multipliers blow up, every step needs refinement and regularisation: ~20 %
-    # more time per iteration). Instead sigma = 0 at the start and 1 at the end are equality
-    # rows and 0 <= sigma <= 1 is a row of the knots where the door moves ("door_range").
-    sigma_rows = phased
-
-    def stage(kind: str) -> tuple[StageRows, ca.SX]:
-        """Rows and cost of a "first", "middle" or "last" stage."""
-        rows, cost = StageRows(), ca.SX(0)
-        xp = physical(x)
-        if kind != "last":
-            uk = u * u_max  # physical input
-            rel = ca.dot(onehot, x[model.nx :]) if free_phases else 1.0  # step / (T / N)
-            if phased:
-                uk = ca.vertcat(uk[: nu - 1], moving * uk[nu - 1])  # the door is held
-            dt = dt_nom * rel
-            # ---- dynamics (gap closing, first in the stage's rows) ---------------------------
-            nxt = step_fn(xp, uk, dt)
-            x_next = ca.vertcat(nxt[:3], x[3] + dt * model.door_rate(uk) * inv_swing)
-            if free_phases:
-                x_next = ca.vertcat(x_next, x[model.nx :])
-            rows.add("dynamics", xn - x_next, 0.0, 0.0)
-        # ---- path constraints: depend on (x_k, u_k) only -------------------------------------
-        if kind == "first":
-            rows.add("start", x[:3] - start, 0.0, 0.0)
-            if sigma_rows:
-                rows.add("door_closed", x[3], 0.0, 0.0)
-            if free_phases:  # duration <= T, costed
-                total = ca.dot(counts, x[model.nx :])  # duration / (T / N)
-                rows.add("duration", total, 0.0, float(N))
-                cost += wts.time * dt_nom * total
-        else:
-            rows.add("clearance", clearance(xp), 0.0, inf)
-            if box is not None:
-                rows.add("bounds", ca.vertcat(x[0] - box[0], box[1] - x[0]), 0.0, inf)
-                rows.add("bounds", ca.vertcat(x[1] - box[2], box[3] - x[1]), 0.0, inf)
-        if phased:
-            rows.add("reach", reach_on * (handle_d_sq(xp) - reach_mid) * reach_inv_half, -1, 1)
-        if structure.arm and kind != "first":
-            gaps, side = arm_terms(xp)
-            rows.add("arm_clearance", reach_on * gaps, 0.0, inf)
-            rows.add("arm_side", reach_on * side, 0.0, inf)
-        if sigma_rows and kind == "middle":  # held, the row is 0: the middle of its range
-            rows.add("door_range", door_free * (x[3] - 0.5), -0.5, 0.5)
-        if kind == "last":
-            if form.terminal == "quadratic":
-                err = xp - goal
-                cost += ca.dot(ca.DM(wts.terminal) * err, err)
-            else:
-                rows.add("goal", xp[:2] - goal[:2], -GOAL_BOX, GOAL_BOX)
-                if sigma_rows:
-                    rows.add("door_open", x[3] - 1.0, 0.0, 0.0)
-                cost += wts.terminal_heading * (1.0 - ca.cos(xp[2] - goal[2]))
-                miss = xp[:2] - goal[:2]
-                cost += wts.terminal_position * ca.dot(miss, miss)
-            return rows, cost
-        if structure.drive == "omni":
-            rows.add("speed", u[0] ** 2 + u[1] ** 2, -inf, 1.0)
-        if form.midpoint_clearance:
-            rows.add("clearance_mid", clearance(step_fn(xp, uk, 0.5 * dt)), 0.0, inf)
-        # ---- cost: effort (the door rate is costed on every step, so it is 0 when held) ----
-        u_cost = u * u_max
-        cost += rel * ca.dot(R_dm * u_cost, u_cost)
-        if form.reach == "penalty":
-            cost += wts.manipulation * manipulation_penalty(
-                handle_d_sq(xp),
-                model.door_rate(uk),
-                reach_lim[0],
-                reach_lim[1],
-                form.penalty_smoothing,
-            )
-        return rows, cost
-
-    kinds = {k: stage(k) for k in ("first", "middle", "last")}
+    ps = ca.SX.sym("p_stage", N_STAGE_PARAMS)  # this stage's parameters
+    kinds = {k: _stage(k, structure, problem, (x, u, xn, ps)) for k in STAGE_KINDS}
     functions = {}
     for kind, (rows, cost) in kinds.items():
         args = [x, pg, ps] if kind == "last" else [x, u, xn, pg, ps]
@@ -440,7 +215,6 @@ def template(structure: Structure) -> Template:
     lbg: list[float] = []
     ubg: list[float] = []
     reach_rows = np.full(N + 1, -1, dtype=int)
-    door_rate_cols = np.zeros(N, dtype=int)
     for k in range(N + 1):
         rows = kinds[_stage_kind(k, N)][0]
         if rows.index("reach") >= 0:
@@ -448,32 +222,12 @@ def template(structure: Structure) -> Template:
         g_names += rows.names
         lbg += rows.lbg
         ubg += rows.ubg
-        if k < N:
-            door_rate_cols[k] = k * (nx + nu) + nx + nu - 1
-    tau_cols = np.arange(model.nx, nx)  # empty unless the phase steps are free
-
-    # ---- bounds on w: constants of the structure -------------------------------------------
-    shortest = PHASE_DT_RANGE_TIME[0] if structure.objective == "time" else PHASE_DT_RANGE[0]
-    x_lb = [-inf, -inf, -inf, 0.0] + [shortest] * (nx - model.nx)
-    x_ub = [inf, inf, inf, 1.0] + [PHASE_DT_RANGE[1]] * (nx - model.nx)
-    lbw, ubw = [], []
-    for k in range(N + 1):
-        lo, hi = list(x_lb), list(x_ub)
-        if sigma_rows and (k < N or form.terminal == "constrained"):
-            lo[3], hi[3] = -inf, inf  # rows instead (see sigma_rows)
-        elif k == 0:
-            lo[3] = hi[3] = 0.0  # the door starts closed
-        elif k == N and form.terminal == "constrained":
-            lo[3] = hi[3] = 1.0  # and ends open
-        lbw += lo
-        ubw += hi
-        if k < N:
-            lbw += [-1.0] * nu
-            ubw += [1.0] * nu
+    lbw, ubw = _variable_bounds(structure, nx, nu)
     lbg_a, ubg_a = np.array(lbg, dtype=float), np.array(ubg, dtype=float)
 
     return Template(
         structure=structure,
+        problem=problem,
         p=ca.vertcat(*P.syms),
         params=P,
         g_names=g_names,
@@ -481,16 +235,82 @@ def template(structure: Structure) -> Template:
         nx=nx,
         nu=nu,
         reach_rows=reach_rows,
-        door_rate_cols=door_rate_cols,
-        tau_cols=tau_cols,
-        lbw=np.array(lbw),
-        ubw=np.array(ubw),
+        door_rate_cols=np.arange(N) * (nx + nu) + nx + nu - 1,
+        tau_cols=np.arange(model.nx, nx),  # empty unless the phase steps are free
+        lbw=lbw,
+        ubw=ubw,
         lbg=lbg_a,
         ubg=ubg_a,
         stages=functions,
         n_global_params=n_global,
-        n_stage_params=n_sp,
+        n_stage_params=N_STAGE_PARAMS,
     )
+
+
+def _stage(
+    kind: str, structure: Structure, problem: Problem, symbols: tuple[ca.SX, ...]
+) -> tuple[StageRows, ca.SX]:
+    """Rows and cost of a "first", "middle" or "last" stage: every term that applies to it, in
+    the order of the problem (a phase-restricted term's rows times that phase's indicator)."""
+    form = structure.formulation
+    model = CoupledModel(structure.drive)
+    core = {prm.name: problem.params.symbol(prm.name) for prm in problem.core}
+    step = model.exact_step if form.dynamics == "exact" else model.euler_step
+    s = Stage(
+        kind,
+        model,
+        step,
+        core,
+        symbols,
+        phased=structure.phased,
+        free_phases=structure.free_phases,
+    )
+    rows, cost = StageRows(), ca.SX(0)
+    for term in problem.terms:
+        if kind not in term.stages:
+            continue
+        value = term.expr(s, problem.symbols(term))
+        if term.is_cost:
+            cost += value
+            continue
+        if term.phase is not None:
+            value = s.indicator[term.phase] * value
+        rows.add(term.name, value, term.lower, term.upper)
+    return rows, cost
+
+
+def _variable_bounds(structure: Structure, nx: int, nu: int) -> tuple[np.ndarray, np.ndarray]:
+    """Bounds on w, constants of the structure: the scaled controls in [-1, 1], sigma in [0, 1]
+    (rows instead where phased, see below), the phase steps tau in their range.
+
+    Phased, sigma has no variable bounds (except at the last knot under a quadratic terminal
+    cost, where it may end anywhere in [0, 1]): where the door is held the dynamics pin it to
+    0 or 1, and a bound that can only hold with equality leaves an interior-point method no
+    interior (its multipliers blow up, every step needs refinement and regularisation: ~20 %
+    more time per iteration). Instead sigma = 0 at the start and 1 at the end are equality
+    rows and 0 <= sigma <= 1 is a row of the knots where the door moves ("door_range").
+    """
+    N, inf = structure.steps, math.inf
+    terminal = structure.formulation.terminal
+    n_tau = nx - CoupledModel.nx
+    shortest = PHASE_DT_RANGE_TIME[0] if structure.objective == "time" else PHASE_DT_RANGE[0]
+    x_lb = [-inf, -inf, -inf, 0.0] + [shortest] * n_tau
+    x_ub = [inf, inf, inf, 1.0] + [PHASE_DT_RANGE[1]] * n_tau
+    lbw, ubw = [], []
+    for k in range(N + 1):
+        lo, hi = list(x_lb), list(x_ub)
+        if structure.sigma_rows and (k < N or terminal == "constrained"):
+            lo[3], hi[3] = -inf, inf  # rows instead
+        elif k == 0:
+            lo[3] = hi[3] = 0.0  # the door starts closed
+        elif k == N and terminal == "constrained":
+            lo[3] = hi[3] = 1.0  # and ends open
+        lbw += lo
+        ubw += hi
+        if k < N:
+            lbw += [-1.0] * nu
+            ubw += [1.0] * nu
+    return np.array(lbw), np.array(ubw)
 
 
 def _stage_kind(k: int, n_steps: int) -> str:
@@ -521,87 +341,29 @@ def _compose(tp: Template) -> tuple[ca.SX, ca.SX, ca.SX]:
     return ca.vertcat(*w), f, ca.vertcat(*g)
 
 
+def control_limits(scene: Scene) -> tuple[float, ...]:
+    """u_max of each input: (v, omega, omega_door), omni (vx, vy, omega, omega_door)."""
+    r = scene.robot
+    if r.drive == "unicycle":
+        return (r.max_speed, r.max_turn_rate, r.max_door_rate)
+    return (r.max_speed, r.max_speed, r.max_turn_rate, r.max_door_rate)
+
+
 def build_nlp(scene: Scene, guess: Guess, form: Formulation) -> NLP:
     """The NLP of ``scene`` in ``form``: the cached template plus this scene's numbers."""
     st = structure_of(scene, form)
     tp = template(st)
-    robot, door = scene.robot, scene.door
     N, T = st.steps, scene.planner.duration
-    phased = st.phased
-
-    # ---- parameters ----------------------------------------------------------------------
     goal_heading = unwrap_near(
         scene.goal.heading,
         float(guess.states[-1, 2]) if form.guess != "straight" else scene.start.heading,
     )
-    clear_r = robot.clearance_radius
-    vmax, wmax, wdmax = robot.max_speed, robot.max_turn_rate, robot.max_door_rate
-    limits = [vmax, wmax, wdmax] if robot.drive == "unicycle" else [vmax, vmax, wmax, wdmax]
-    values: dict[str, object] = {
-        "start": [scene.start.x, scene.start.y, scene.start.heading],
-        "closed_angle": door.closed_angle,
-        "swing": door.swing,
-        "inv_swing": 1.0 / door.swing,
-        "control_limits": limits,
-        "dt_nominal": T / N,
-        "hinge": door.hinge,
-        "segment_length": door.handle_distance if form.door_segment == "handle" else door.width,
-        "handle_distance": door.handle_distance,
-        "clearance_radius": clear_r,
-        "arm_mount": robot.arm_mount,
-        "goal": [scene.goal.x, scene.goal.y, goal_heading, door.open_angle],
-    }
-    if st.bounded:
-        (xlo, xhi), (ylo, yhi) = scene.bounds
-        values["bounds"] = [xlo, xhi, ylo, yhi]
-    for i, c in enumerate(robot.shape.cover.centers):
-        values[f"cover{i}"] = c
-    if st.arm:
-        values["arm_clearance"] = robot.arm_radius + ARM_MARGIN
-        values["handle_offset"] = door.handle_offset
-        push = scene.door_type == "push"
-        values["arm_side"] = [1.0 if push else 0.0, math.cos(ARM_FACE_ANGLE)]
-        values["face_sign"] = float(scene.start_side)
-    for i, (a, b) in enumerate(scene.wall_segments):
-        values[f"wall{i}_a"], values[f"wall{i}_b"] = a, b
-    for i, o in enumerate(scene.obstacles):
-        values[f"disc{i}_c"], values[f"disc{i}_r"] = o.center, clear_r + o.radius
-    moving = np.ones(N, dtype=bool)
-    if phased:
-        counts = np.array(guess.phases, dtype=int)
-        phase_of_step = np.repeat(np.arange(N_PHASES), counts)
-        onehot = np.eye(N_PHASES)[phase_of_step]
-        values["phase_counts"] = counts.astype(float)
-        k0 = guess.phases[0]
-        manip_knots = np.arange(k0, k0 + guess.phases[1] + 1)
-        manip = np.zeros(N + 1, dtype=bool)
-        manip[manip_knots] = True
-        moving = manip[:-1] & manip[1:]  # the door is held outside the manipulation phase
-        stage = np.zeros((N + 1, tp.n_stage_params))  # one row per knot
-        stage[:N, :N_PHASES] = onehot
-        stage[:N, N_PHASES] = moving
-        stage[:, N_PHASES + 1] = manip
-        stage[1:N, N_PHASES + 2] = moving[:-1] & moving[1:]  # both steps around the knot move
-        values["stage"] = stage
-        margin = min(REACH_MARGIN, 0.25 * (robot.r_max - robot.r_min))
-        lo2, hi2 = (robot.r_min + margin) ** 2, (robot.r_max - margin) ** 2
-        values["reach_mid"] = 0.5 * (lo2 + hi2)
-        values["reach_inv_half"] = 2.0 / (hi2 - lo2)
-    else:
-        phase_of_step = np.zeros(N, dtype=int)
-        values["reach_limits"] = [robot.r_min, robot.r_max]
-        values["stage"] = np.zeros((N + 1, tp.n_stage_params))
-        manip_knots = np.zeros(0, dtype=int)
-    p = tp.params.pack(values)  # type: ignore[arg-type]
-
-    # ---- initial guess in the scaled variables --------------------------------------------
-    sigma = np.clip((guess.states[:, 3] - door.closed_angle) / door.swing, 0.0, 1.0)
-    states = np.ones((N + 1, tp.nx))  # the phase steps tau (if any) start at T / N
-    states[:, :3], states[:, 3] = guess.states[:, :3], sigma
-    controls = np.clip(guess.controls / limits, -1.0, 1.0)
-    w0 = np.concatenate([np.hstack([states[:N], controls]).ravel(), states[N]])
-    w0[tp.door_rate_cols[~moving]] = 0.0
-
+    limits = control_limits(scene)
+    values = tp.params.values(SceneData(scene, guess, form, goal_heading, limits))
+    stage, phase_of_step, moving, manip_knots = _stage_parameters(st, guess)
+    values["stage"] = stage
+    p = tp.params.pack(values)
+    door = scene.door
     return NLP(
         template=tp,
         p=p,
@@ -609,7 +371,7 @@ def build_nlp(scene: Scene, guess: Guess, form: Formulation) -> NLP:
         ubw=tp.ubw.copy(),
         lbg=tp.lbg.copy(),
         ubg=tp.ubg.copy(),
-        w0=w0,
+        w0=_initial_point(tp, scene, guess, limits, moving),
         phase_of_step=phase_of_step,
         fixed_dt=T / N,
         reach_knots=manip_knots,
@@ -618,3 +380,40 @@ def build_nlp(scene: Scene, guess: Guess, form: Formulation) -> NLP:
         swing=door.swing,
         control_limits=np.array(limits),
     )
+
+
+def _stage_parameters(
+    st: Structure, guess: Guess
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(per-stage parameters (N+1, N_STAGE_PARAMS), phase of each step, door moving on each step,
+    knots of the manipulation phase) from the guess's phases (all zeros when not phased)."""
+    N = st.steps
+    stage = np.zeros((N + 1, N_STAGE_PARAMS))  # one row per knot
+    if not st.phased:
+        return stage, np.zeros(N, dtype=int), np.ones(N, dtype=bool), np.zeros(0, dtype=int)
+    counts = np.array(guess.phases, dtype=int)
+    phase_of_step = np.repeat(np.arange(N_PHASES), counts)
+    k0 = guess.phases[0]
+    manip_knots = np.arange(k0, k0 + guess.phases[1] + 1)
+    manip = np.zeros(N + 1, dtype=bool)
+    manip[manip_knots] = True
+    moving = manip[:-1] & manip[1:]  # the door is held outside the manipulation phase
+    stage[:N, :N_PHASES] = np.eye(N_PHASES)[phase_of_step]
+    stage[:N, N_PHASES] = moving
+    stage[:, N_PHASES + 1] = manip  # PHASES[0]: the manipulation phase's knots
+    stage[1:N, N_PHASES + 2] = moving[:-1] & moving[1:]  # PHASES[1]: both steps around move
+    return stage, phase_of_step, moving, manip_knots
+
+
+def _initial_point(
+    tp: Template, scene: Scene, guess: Guess, limits: tuple[float, ...], moving: np.ndarray
+) -> np.ndarray:
+    """The guess in the scaled variables (sigma, u / u_max; the phase steps tau at T / N)."""
+    N, door = tp.n_steps, scene.door
+    sigma = np.clip((guess.states[:, 3] - door.closed_angle) / door.swing, 0.0, 1.0)
+    states = np.ones((N + 1, tp.nx))
+    states[:, :3], states[:, 3] = guess.states[:, :3], sigma
+    controls = np.clip(guess.controls / np.array(limits), -1.0, 1.0)
+    w0 = np.concatenate([np.hstack([states[:N], controls]).ravel(), states[N]])
+    w0[tp.door_rate_cols[~moving]] = 0.0
+    return w0

@@ -1,0 +1,99 @@
+"""Which terms an NLP has: its :class:`Structure` (from the scene) and :func:`problem_for`.
+
+The structure is everything that fixes the shape of the NLP (scenes with equal structures share
+one template, one compiled library and one solver); :func:`problem_for` is the one place that
+turns it into the list of terms: the footprint's covering discs, the arm model, the paper's or
+the robust formulation's reach, door and terminal terms, the costs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from ..scene import Scene
+from .formulation import Formulation
+from .model import CoupledModel
+from .terms import clearance, costs, grasp, motion
+from .terms.base import Problem
+
+
+@dataclass(frozen=True)
+class Structure:
+    """What fixes the shape of the NLP; scenes with equal structures share one solver."""
+
+    formulation: Formulation
+    drive: str  # "unicycle" or "omni"
+    steps: int  # N
+    obstacles: int  # number of disc obstacles
+    objective: str = "effort"  # "effort" (duration fixed to T) or "time" (duration <= T, costed)
+    bounded: bool = False  # the scene has a [bounds] box (four linear rows per knot)
+    cover: int = 1  # covering discs of the base footprint (1: a disc base)
+    arm: bool = False  # the planar arm model (mount -> handle with the link radius) while grasping
+
+    @property
+    def phased(self) -> bool:
+        return self.formulation.reach == "phases"
+
+    @property
+    def free_phases(self) -> bool:
+        """The phase step lengths are free (constant states tau) only when the duration is
+        costed; with the duration fixed to T the steps are T/N, the phases sized by the guess."""
+        return self.phased and self.objective == "time"
+
+    @property
+    def sigma_rows(self) -> bool:
+        """The door's start, end and range are rows, not bounds (phased; see template())."""
+        return self.phased
+
+
+def structure_of(scene: Scene, form: Formulation) -> Structure:
+    return Structure(
+        form,
+        scene.robot.drive,
+        scene.planner.steps,
+        len(scene.obstacles),
+        scene.planner.objective,
+        scene.bounds is not None,
+        len(scene.robot.shape.cover),
+        scene.robot.arm_radius > 0.0,
+    )
+
+
+def problem_for(st: Structure) -> Problem:
+    """The terms of ``st``'s NLP, in the order of their rows within a stage."""
+    form, wts = st.formulation, st.formulation.weights
+    problem = Problem(CoupledModel(st.drive).nu)
+    add = problem.add
+    add(motion.DYNAMICS)  # first: closes the gap to the next stage
+    add(motion.START_POSE)
+    if st.sigma_rows:
+        add(motion.DOOR_CLOSED)
+    if st.free_phases:
+        add(motion.duration(st.steps))
+        add(costs.time(wts))
+    add(clearance.clearance(form, st.cover, st.obstacles))
+    if st.bounded:
+        add(clearance.BOUNDS)
+    if st.phased:
+        add(grasp.REACH)
+    if st.arm:
+        add(grasp.ARM_CLEARANCE)
+        add(grasp.ARM_SIDE)
+    if st.sigma_rows:
+        add(motion.DOOR_RANGE)
+    if form.terminal == "quadratic":
+        add(costs.terminal_quadratic(wts))
+    else:
+        add(costs.GOAL_POSITION)
+        if st.sigma_rows:
+            add(motion.DOOR_OPEN)
+        add(costs.terminal_heading(wts))
+        add(costs.terminal_position(wts))
+    if st.drive == "omni":
+        add(motion.SPEED)
+    if form.midpoint_clearance:
+        add(clearance.midpoint_clearance(form, st.cover, st.obstacles))
+    add(costs.effort(wts, st.drive))
+    if form.reach == "penalty":
+        add(grasp.manipulation(form))
+    return problem

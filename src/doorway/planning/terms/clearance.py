@@ -1,0 +1,104 @@
+"""Clearance terms: the base's footprint against the panel, the walls and the disc obstacles
+(paper eq. 12), at the knots and at the intervals' midpoints, and the scene's bounds box.
+
+The footprint is held by covering discs (one disc for a disc base): each disc's centre
+``p + R(theta) c_i`` keeps ``R + d_s`` from every segment and disc.
+"""
+
+from __future__ import annotations
+
+import math
+
+import casadi as ca
+
+from ..formulation import Formulation
+from .base import PATH, STEPS, Param, Stage, Term, body_point, constraint
+from .equations import door_clearance
+
+HINGE = Param("hinge", 2, lambda d: d.scene.door.hinge)
+RADIUS = Param("clearance_radius", 1, lambda d: d.scene.robot.clearance_radius)  # R_base + d_s
+# hinge -> handle (paper) or hinge -> free edge: the panel segment kept clear
+SEGMENT = Param(
+    "segment_length",
+    1,
+    lambda d: (
+        d.scene.door.handle_distance if d.form.door_segment == "handle" else d.scene.door.width
+    ),
+)
+WALLS = tuple(
+    Param(f"wall{i}_{end}", 2, lambda d, i=i, j=j: d.scene.wall_segments[i][j])
+    for i in range(2)
+    for j, end in enumerate("ab")
+)
+BOX = Param("bounds", 4, lambda d: [*d.scene.bounds[0], *d.scene.bounds[1]])  # x_lo .. y_hi
+
+
+def cover_params(n: int) -> tuple[Param, ...]:
+    """The centres of ``n`` covering discs in the base frame."""
+    return tuple(
+        Param(f"cover{i}", 2, lambda d, i=i: d.scene.robot.shape.cover.centers[i]) for i in range(n)
+    )
+
+
+def disc_params(n: int) -> tuple[Param, ...]:
+    """Centre and radius (its own plus R_base + d_s) of ``n`` disc obstacles."""
+    out = []
+    for i in range(n):
+        out.append(Param(f"disc{i}_c", 2, lambda d, i=i: d.scene.obstacles[i].center))
+        out.append(
+            Param(
+                f"disc{i}_r",
+                1,
+                lambda d, i=i: d.scene.robot.clearance_radius + d.scene.obstacles[i].radius,
+            )
+        )
+    return tuple(out)
+
+
+def covering_discs(xp: ca.SX, p, covers: int, discs: int, paper: bool) -> ca.SX:
+    """Paper eq. 12 for each covering disc of the footprint: panel, walls, disc obstacles [m^2]."""
+    hinge, radius = p["hinge"], p["clearance_radius"]
+    edge = hinge + p["segment_length"] * ca.vertcat(ca.cos(xp[3]), ca.sin(xp[3]))
+    rows = []
+    for i in range(covers):
+        q = body_point(xp, p[f"cover{i}"])
+        rows.append(door_clearance(q, hinge, edge, radius, paper=paper))
+        for w in range(2):
+            rows.append(door_clearance(q, p[f"wall{w}_a"], p[f"wall{w}_b"], radius, paper=paper))
+        for j in range(discs):
+            diff = q - p[f"disc{j}_c"]
+            rows.append(ca.dot(diff, diff) - p[f"disc{j}_r"] ** 2)
+    return ca.vertcat(*rows)
+
+
+def _params(covers: int, discs: int) -> tuple[Param, ...]:
+    return (HINGE, SEGMENT, RADIUS, *cover_params(covers), *WALLS, *disc_params(discs))
+
+
+def clearance(form: Formulation, covers: int, discs: int) -> Term:
+    """The footprint's clearance at every knot after the start (the start pose is checked by the
+    scene's validation)."""
+    paper = form.clearance == "paper"
+
+    def at_knot(s: Stage, p) -> ca.SX:
+        return covering_discs(s.xp, p, covers, discs, paper)
+
+    return constraint("clearance", at_knot, 0.0, math.inf, PATH, _params(covers, discs))
+
+
+def midpoint_clearance(form: Formulation, covers: int, discs: int) -> Term:
+    """The same at every interval's midpoint (the state the model reaches after half a step)."""
+    paper = form.clearance == "paper"
+
+    def at_midpoint(s: Stage, p) -> ca.SX:
+        return covering_discs(s.step(s.xp, s.uk, 0.5 * s.dt), p, covers, discs, paper)
+
+    return constraint("clearance_mid", at_midpoint, 0.0, math.inf, STEPS, _params(covers, discs))
+
+
+def _in_box(s: Stage, p) -> ca.SX:
+    x, box = s.x, p["bounds"]
+    return ca.vertcat(x[0] - box[0], box[1] - x[0], x[1] - box[2], box[3] - x[1])
+
+
+BOUNDS = constraint("bounds", _in_box, 0.0, math.inf, PATH, [BOX])

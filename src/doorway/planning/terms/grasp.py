@@ -1,0 +1,122 @@
+"""Grasp terms: the arm mount's reach to the handle and the planar arm model.
+
+- the paper's manipulation penalty (eq. 6, a cost) or, with the phases of the robust
+  formulation, a hard reach annulus at the knots of the manipulation phase;
+- the planar arm model (``[robot] arm_radius > 0``) while the handle is held: the segment
+  mount -> wrist keeps the link radius off both jambs, and on a push door the arm stays within
+  ``ARM_FACE_ANGLE`` of the grasped face's normal.
+"""
+
+from __future__ import annotations
+
+import math
+
+import casadi as ca
+
+from ..formulation import REACH_MARGIN, Formulation
+from .base import EVERY, PATH, STEPS, Param, SceneData, Stage, Term, body_point, constraint, cost
+from .clearance import HINGE, WALLS
+from .equations import door_clearance, manipulation_penalty
+
+ARM_FACE_ANGLE = math.radians(70.0)  # [rad] largest angle of the arm to the grasped face's
+# normal (push doors): a shallower arm lays the forearm and fingers on the panel
+ARM_MARGIN = 0.02  # [m] the arm model's clearance to the jambs beyond its link radius
+ARM_HAND_LENGTH = 0.2  # [m] grip point to wrist: the arm segment kept off the jambs ends at the
+# wrist (a handle 6 cm from the panel's edge takes the hand itself past the latch-side jamb)
+
+HANDLE = (
+    HINGE,
+    Param("handle_distance", 1, lambda d: d.scene.door.handle_distance),
+    Param("arm_mount", 2, lambda d: d.scene.robot.arm_mount),  # base frame; reach is from it
+)
+
+
+def _reach_band(d: SceneData) -> tuple[float, float]:
+    """(lo^2, hi^2) of the hard annulus, REACH_MARGIN inside [r_min, r_max] [m^2]."""
+    robot = d.scene.robot
+    margin = min(REACH_MARGIN, 0.25 * (robot.r_max - robot.r_min))
+    return (robot.r_min + margin) ** 2, (robot.r_max - margin) ** 2
+
+
+REACH_BAND = (
+    Param("reach_mid", 1, lambda d: 0.5 * sum(_reach_band(d))),  # (lo^2 + hi^2) / 2 [m^2]
+    Param("reach_inv_half", 1, lambda d: 2.0 / (_reach_band(d)[1] - _reach_band(d)[0])),
+)
+REACH_LIMITS = Param("reach_limits", 2, lambda d: [d.scene.robot.r_min, d.scene.robot.r_max])
+ARM = (
+    Param("arm_clearance", 1, lambda d: d.scene.robot.arm_radius + ARM_MARGIN),  # [m]
+    # (on: a push door, cos of the largest arm-to-face-normal angle)
+    Param(
+        "arm_side",
+        2,
+        lambda d: [1.0 if d.scene.door_type == "push" else 0.0, math.cos(ARM_FACE_ANGLE)],
+    ),
+    Param("face_sign", 1, lambda d: float(d.scene.start_side)),  # the grasped face: +/- normal
+    Param("handle_offset", 1, lambda d: d.scene.door.handle_offset),  # grip point off mid-plane
+)
+
+
+def handle_of(xp: ca.SX, p) -> ca.SX:
+    """The handle at the door angle of ``xp`` (paper eq. 3) [m]."""
+    return p["hinge"] + p["handle_distance"] * ca.vertcat(ca.cos(xp[3]), ca.sin(xp[3]))
+
+
+def handle_d_sq(xp: ca.SX, p) -> ca.SX:
+    """Arm mount to handle, squared (paper eq. 4 with the mount for the base centre) [m^2]."""
+    diff = body_point(xp, p["arm_mount"]) - handle_of(xp, p)
+    return ca.dot(diff, diff)
+
+
+def _reach(s: Stage, p) -> ca.SX:
+    """The mount-to-handle distance squared, scaled so the annulus is [-1, 1]."""
+    return (handle_d_sq(s.xp, p) - p["reach_mid"]) * p["reach_inv_half"]
+
+
+REACH = constraint("reach", _reach, -1.0, 1.0, EVERY, (*HANDLE, *REACH_BAND), phase="manipulate")
+
+
+def manipulation(form: Formulation) -> Term:
+    """The paper's C_manip (eq. 6) weighted by w_m, on every step."""
+
+    def penalty(s: Stage, p) -> ca.SX:
+        lim = p["reach_limits"]
+        return form.weights.manipulation * manipulation_penalty(
+            handle_d_sq(s.xp, p), s.model.door_rate(s.uk), lim[0], lim[1], form.penalty_smoothing
+        )
+
+    return cost("manipulation", penalty, STEPS, (*HANDLE, REACH_LIMITS))
+
+
+def _arm(s: Stage, p) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
+    """(face normal, mount, mount - grip point, wrist) of the planar arm, once per stage."""
+
+    def build() -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
+        xp = s.xp
+        normal = p["face_sign"] * ca.vertcat(-ca.sin(xp[3]), ca.cos(xp[3]))
+        m, h = body_point(xp, p["arm_mount"]), handle_of(xp, p) + p["handle_offset"] * normal
+        d = m - h
+        wrist = h + ARM_HAND_LENGTH * d / ca.sqrt(ca.dot(d, d) + 1e-6)
+        return normal, m, d, wrist
+
+    return s.shared("arm", build)
+
+
+def _arm_gaps(s: Stage, p) -> ca.SX:
+    """Clearance of the segment mount -> wrist to the hinge-side and the far jamb [m^2]."""
+    _, m, _, wrist = _arm(s, p)
+    jambs = [p["wall0_b"], p["wall1_a"]]
+    return ca.vertcat(*[door_clearance(j, m, wrist, p["arm_clearance"]) for j in jambs])
+
+
+def _arm_side(s: Stage, p) -> ca.SX:
+    """The arm's angle to the grasped face's normal, as on * (n.d - cos_max |d|) [m]."""
+    normal, _, d, _ = _arm(s, p)
+    on, cos_max = p["arm_side"][0], p["arm_side"][1]
+    return on * (ca.dot(normal, d) - cos_max * ca.sqrt(ca.dot(d, d) + 1e-6))
+
+
+_ARM_PARAMS = (*HANDLE, *WALLS, *ARM)
+ARM_CLEARANCE = constraint(
+    "arm_clearance", _arm_gaps, 0.0, math.inf, PATH, _ARM_PARAMS, phase="manipulate"
+)
+ARM_SIDE = constraint("arm_side", _arm_side, 0.0, math.inf, PATH, _ARM_PARAMS, phase="manipulate")

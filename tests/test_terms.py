@@ -1,0 +1,115 @@
+"""The NLP's named terms: which a structure has, their rows' order, their parameters."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from doorway import load_scene
+from doorway.planning.formulation import PAPER, ROBUST
+from doorway.planning.guess import three_phase_guess
+from doorway.planning.problem import Structure, problem_for, structure_of
+from doorway.planning.terms.base import EVERY, Param, Problem, constraint
+from doorway.planning.transcription import build_nlp, template
+
+
+def _stage_names(tp, k: int) -> list[str]:
+    """The term names of knot k's rows, in order (each name once)."""
+    n_first, n_mid = tp.stages["first"].size1_out(0), tp.stages["middle"].size1_out(0)
+    start = 0 if k == 0 else n_first + n_mid * (k - 1)
+    size = n_first if k == 0 else n_mid
+    return list(dict.fromkeys(tp.g_names[start : start + size]))
+
+
+def test_the_structure_decides_the_terms():
+    disc = Structure(ROBUST, "unicycle", 12, obstacles=1)
+    names = problem_for(disc).names()
+    assert names[0] == "dynamics" and "reach" in names and "manipulation" not in names
+    assert not {"arm_clearance", "arm_side", "speed", "bounds", "duration", "time"} & set(names)
+    full = Structure(ROBUST, "omni", 12, 0, "time", bounded=True, cover=5, arm=True)
+    assert {"arm_clearance", "arm_side", "speed", "bounds", "duration", "time"} <= set(
+        problem_for(full).names()
+    )
+    paper = problem_for(replace(disc, formulation=PAPER)).names()
+    assert "manipulation" in paper and "terminal" in paper
+    assert not {"reach", "goal", "door_closed", "door_open", "door_range"} & set(paper)
+    assert "clearance_mid" not in paper  # the paper keeps clearance at the knots only
+
+
+def test_rows_follow_the_order_of_the_terms():
+    # the row order is part of the NLP (the solvers' pivoting follows it): a stage's rows are its
+    # terms' rows in the order problem_for adds them
+    st = Structure(ROBUST, "omni", 12, 1, bounded=True, cover=2, arm=True)
+    tp = template(st)
+    assert _stage_names(tp, 0) == [
+        "dynamics",
+        "start",
+        "door_closed",
+        "reach",
+        "speed",
+        "clearance_mid",
+    ]
+    middle = ["dynamics", "clearance", "bounds", "reach", "arm_clearance", "arm_side"]
+    assert _stage_names(tp, 5) == [*middle, "door_range", "speed", "clearance_mid"]
+    assert _stage_names(tp, 12) == [*middle[1:], "goal", "door_open"]
+    # clearance: each of 2 covering discs against the panel, 2 walls and 1 disc, per knot
+    assert tp.g_names.count("clearance") == 2 * 4 * 12
+    assert tp.g_names.count("bounds") == 4 * 12
+
+
+def test_each_term_sees_only_the_parameters_it_declares():
+    problem = problem_for(Structure(ROBUST, "unicycle", 12, 0))
+    reach = next(t for t in problem.terms if t.name == "reach")
+    visible = problem.symbols(reach)
+    assert {"hinge", "handle_distance", "arm_mount", "reach_mid", "swing"} <= set(visible)
+    assert "wall0_a" not in visible and "goal" not in visible
+
+
+def test_parameters_are_packed_by_name(examples_dir):
+    scene = load_scene(examples_dir / "pull-omni.toml")  # with a disc obstacle
+    nlp = build_nlp(scene, three_phase_guess(scene, 1 / 16), ROBUST)
+    params = nlp.template.params
+
+    def value(name: str) -> np.ndarray:
+        i, n = params.slots[name]
+        return nlp.p[i : i + n]
+
+    np.testing.assert_array_equal(value("hinge"), scene.door.hinge)
+    start = scene.start
+    np.testing.assert_array_equal(value("start"), [start.x, start.y, start.heading])
+    assert value("disc0_r")[0] == pytest.approx(
+        scene.robot.clearance_radius + scene.obstacles[0].radius
+    )
+    assert value("inv_swing")[0] == pytest.approx(1.0 / scene.door.swing)
+    assert set(params.slots) == {*params.declared, "stage"}  # every value comes from a Param
+
+
+def test_a_problem_refuses_a_term_twice_and_a_parameter_of_two_sizes():
+    problem = Problem(nu=3)
+    term = constraint("extra", lambda s, p: p["k"] * s.x[0], 0.0, math.inf, EVERY)
+    problem.add(replace(term, params=(Param("k", 1, lambda d: 1.0),)))
+    with pytest.raises(ValueError, match="added twice"):
+        problem.add(term)
+    with pytest.raises(ValueError, match="two sizes"):
+        problem.add(replace(term, name="other", params=(Param("k", 2, lambda d: [1, 2]),)))
+    with pytest.raises(ValueError, match="needs bounds"):
+        replace(term, lower=None, upper=None, phase="manipulate")
+
+
+def test_a_phase_term_is_zero_outside_its_phase(examples_dir):
+    scene = load_scene(examples_dir / "pull-left.toml")
+    guess = three_phase_guess(scene, 1 / 16)
+    nlp = build_nlp(scene, guess, ROBUST)
+    tp = nlp.template
+    g = np.asarray(ca.Function("g", [tp.w, tp.p], [tp.g])(nlp.w0, nlp.p)).ravel()
+    names = np.array(tp.g_names)
+    reach = g[tp.reach_rows]
+    manip = np.zeros(tp.n_steps + 1, dtype=bool)
+    manip[nlp.reach_knots] = True
+    assert np.all(reach[~manip] == 0.0) and np.any(reach[manip] != 0.0)
+    assert np.all(np.abs(g[names == "door_range"]) <= 0.5)
+    assert structure_of(scene, ROBUST) == tp.structure
