@@ -51,7 +51,8 @@ def test_a_different_obstacle_count_is_another_structure(examples_dir):
     other = replace(scene, obstacles=(Obstacle((-1.5, 1.2), 0.1),))
     assert structure_of(scene, ROBUST) != structure_of(other, ROBUST)
     tp = template(structure_of(other, ROBUST))
-    assert tp.g_names.count("clearance") == 4 * scene.planner.steps  # door, 2 walls, 1 disc
+    # door, 2 walls, 2 jamb faces, 1 disc
+    assert tp.g_names.count("clearance") == 6 * scene.planner.steps
 
 
 def test_parameters_carry_the_scene_so_one_template_plans_a_moved_scene(examples_dir):

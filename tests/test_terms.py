@@ -56,8 +56,8 @@ def test_rows_follow_the_order_of_the_terms():
     middle = ["dynamics", "clearance", "bounds", "reach", "arm_clearance", "arm_side"]
     assert _stage_names(tp, 5) == [*middle, "door_range", "speed", "clearance_mid"]
     assert _stage_names(tp, 12) == [*middle[1:], "goal", "door_open"]
-    # clearance: each of 2 covering discs against the panel, 2 walls and 1 disc, per knot
-    assert tp.g_names.count("clearance") == 2 * 4 * 12
+    # clearance: each of 2 covering discs against the panel, 2 walls, 2 jamb faces and 1 disc
+    assert tp.g_names.count("clearance") == 2 * 6 * 12  # 2 discs x (panel, 2 walls, 2 faces, 1)
     assert tp.g_names.count("bounds") == 4 * 12
 
 

@@ -206,13 +206,15 @@ def test_closed_door_drive_through_hits_the_panel() -> None:  # (a)
     assert "door panel" in clearance.detail
     # the base centre crosses the panel line x = 0 at t = 1.8 m / 0.18 m/s = 10 s
     assert clearance.time_s == pytest.approx(10.0, abs=0.3)
-    assert clearance.worst == pytest.approx(-scene.robot.radius, abs=1e-6)
+    # the centre crosses the panel's mid-plane: the disc is its radius plus half the panel deep
+    depth = scene.robot.radius + 0.5 * scene.door.thickness
+    assert clearance.worst == pytest.approx(-depth, abs=1e-6)
     assert clearance.limit == -CLEARANCE_TOL
     assert report.check("reach").ok and report.check("reach").worst == 0.0  # door never moves
     assert report.check("goal").ok and report.check("kinematics").ok
     assert not report.ok
     d = report.to_dict()
-    assert d["min_clearance_door_m"] == pytest.approx(-scene.robot.radius, abs=1e-6)
+    assert d["min_clearance_door_m"] == pytest.approx(-depth, abs=1e-6)
     assert d["min_clearance_wall_m"] > 0.0
     assert d["min_clearance_obstacle_m"] is None
 

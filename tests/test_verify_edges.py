@@ -39,19 +39,26 @@ def test_obstacle_clearance_counts_both_radii():
 def test_panel_clearance_uses_the_whole_panel_not_just_the_handle():
     scene = push_left()  # closed panel from (0, -0.5) to (0, 0.5), handle at y = 0.35
     report = verify(scene, parked(scene, -0.2, 0.45))
-    assert report.metrics["min_clearance_door_m"] == pytest.approx(0.2 - 0.3)
+    # to the panel's face (half its thickness off the mid-plane)
+    assert report.metrics["min_clearance_door_m"] == pytest.approx(
+        0.2 - 0.3 - 0.5 * scene.door.thickness
+    )
 
 
 def test_hinge_side_wall_is_checked():
     scene = push_left()  # hinge-side wall from (0, -5.5) up to the hinge at (0, -0.5)
     report = verify(scene, parked(scene, -0.2, -1.5))
-    assert report.metrics["min_clearance_wall_m"] == pytest.approx(0.2 - 0.3)
+    assert report.metrics["min_clearance_wall_m"] == pytest.approx(
+        0.2 - 0.3 - 0.5 * scene.wall_thickness
+    )
 
 
 def test_far_wall_is_checked():
     scene = push_left()  # far wall from (0, 0.5) up to (0, 5.5)
     report = verify(scene, parked(scene, -0.2, 1.5))
-    assert report.metrics["min_clearance_wall_m"] == pytest.approx(0.2 - 0.3)
+    assert report.metrics["min_clearance_wall_m"] == pytest.approx(
+        0.2 - 0.3 - 0.5 * scene.wall_thickness
+    )
     assert "wall" in report.check("clearance").detail
 
 

@@ -94,7 +94,9 @@ def test_a_corner_through_the_wall_or_panel_is_refused_where_the_inscribed_disc_
     inradius = shape.inradius_at((0.0, 0.0))
     assert inradius == pytest.approx(0.25)
     # the base 0.35 m from the wall line, heading along the wall normal: the front edge pokes
-    # 0.05 m through it; turned 30 deg, a corner does. The inscribed disc keeps 0.1 m.
+    # 0.05 m through it; turned 30 deg, a corner does. The inscribed disc keeps 0.1 m from the
+    # line, less half the wall's (or panel's) thickness from its face.
+    half = 0.5 * (scene.wall_thickness if what == "the wall" else scene.door.thickness)
     for heading in (0.0, math.radians(30.0)):
         poses = [(-0.35, y, heading)] * 6
         plan = held_plan(scene, poses, [scene.door.closed_angle] * 6)
@@ -102,19 +104,20 @@ def test_a_corner_through_the_wall_or_panel_is_refused_where_the_inscribed_disc_
         assert not check.ok
         assert what in check.detail and check.worst < -0.04
         disc, _ = check_clearance(as_disc(scene, inradius), plan)
-        assert disc.ok and disc.worst == pytest.approx(0.1, abs=1e-9)
+        assert disc.ok and disc.worst == pytest.approx(0.1 - half, abs=1e-9)
 
 
 def test_clearance_is_the_polygon_distance_when_apart():
     scene = rect_scene()
     poses = [(-0.6, -1.5, 0.0)] * 4  # front edge 0.2 m from the wall, side-on
     plan = held_plan(scene, poses, [scene.door.closed_angle] * 4)
+    half = 0.5 * scene.wall_thickness  # to the wall's face
     check, _ = check_clearance(scene, plan)
-    assert check.ok and check.worst == pytest.approx(0.2, abs=1e-9)
+    assert check.ok and check.worst == pytest.approx(0.2 - half, abs=1e-9)
     turned = held_plan(scene, [(-0.6, -1.5, math.radians(30))] * 4, [scene.door.closed_angle] * 4)
     corner = 0.4 * math.cos(math.radians(30)) + 0.25 * math.sin(math.radians(30))
     check, _ = check_clearance(scene, turned)
-    assert check.worst == pytest.approx(0.6 - corner, abs=1e-9)
+    assert check.worst == pytest.approx(0.6 - corner - half, abs=1e-9)
 
 
 def transformed_plan(plan: Plan, rotation: float, shift: tuple[float, float]) -> Plan:
@@ -216,9 +219,12 @@ def test_an_arm_through_a_jamb_is_refused_at_its_time(husky915):
     bad = _with_knot(plan, k, *_base_at_mount(scene, mount, float(plan.theta_base[k])))
     check, _ = check_arm(scene, bad)
     assert not check.ok
-    assert "into a jamb" in check.detail and f"t = {plan.t[k]:.2f} s" in check.detail
-    assert check.time_s == pytest.approx(plan.t[k])
-    assert check.worst == pytest.approx(-scene.robot.arm_radius, abs=1e-9)
+    assert "into a jamb" in check.detail and f"t = {check.time_s:.2f} s" in check.detail
+    # the deepest sample is next to the moved knot (the slab's depth is not largest at it)
+    dt = float(plan.t[k + 1] - plan.t[k])
+    assert plan.t[k - 1] - 1e-9 <= check.time_s <= plan.t[k] + dt + 1e-9
+    # through the wall's end: deeper than the link radius (the segment's depth in the slab)
+    assert check.worst < -scene.robot.arm_radius - 0.01
     assert check_arm(scene, plan)[0].ok
 
 

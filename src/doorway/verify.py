@@ -200,13 +200,73 @@ def _polygon_segment_signed(poly: Array, a: Array, b: Array) -> Array:
     return np.where(sep > 0.0, apart, sep)
 
 
-def _base_clearance(scene: Scene, pose: tuple[Array, Array, Array], a: Array, b: Array) -> Array:
-    """Signed clearance (S,) of the base (disc or polygon, no margin) to segments [a, b] [m]."""
+def _slab(a: Array, b: Array, half: float) -> Array:
+    """Corners (S|1, 4, 2), counter-clockwise, of the rectangles [a, b] +- ``half`` across [m]."""
+    a, b = np.atleast_2d(np.asarray(a, dtype=float)), np.atleast_2d(np.asarray(b, dtype=float))
+    d = b - a
+    n = np.stack([-d[:, 1], d[:, 0]], axis=-1) / np.linalg.norm(d, axis=-1, keepdims=True)
+    return np.stack([a - half * n, b - half * n, b + half * n, a + half * n], axis=1)
+
+
+def _point_slab_signed(p: Array, a: Array, b: Array, half: float) -> Array:
+    """Signed distance (S,) of points p (S, 2) to the rectangles [a, b] +- ``half`` [m]:
+    the distance outside, minus the depth inside."""
+    a, b = np.broadcast_to(a, p.shape), np.broadcast_to(b, p.shape)
+    d = b - a
+    length = np.linalg.norm(d, axis=-1)
+    e = d / length[:, None]
+    w = p - a
+    u = np.sum(w * e, axis=-1) - 0.5 * length  # along, from the middle
+    v = w[:, 0] * -e[:, 1] + w[:, 1] * e[:, 0]  # across
+    du, dv = np.abs(u) - 0.5 * length, np.abs(v) - half
+    outside = np.hypot(np.maximum(du, 0.0), np.maximum(dv, 0.0))
+    return np.where((du > 0.0) | (dv > 0.0), outside, np.maximum(du, dv))
+
+
+def _convex_signed(poly: Array, other: Array) -> Array:
+    """Signed distance (S,) between convex CCW polygons (S, n, 2) and (S|1, m, 2), both with
+    area: the distance when apart, minus the penetration depth (separating axes) when not."""
+    other = np.broadcast_to(other, (poly.shape[0], *other.shape[1:]))
+    axes = []
+    for shape in (poly, other):
+        e = np.roll(shape, -1, axis=1) - shape
+        nrm = np.stack([e[..., 1], -e[..., 0]], axis=-1)
+        axes.append(nrm / np.maximum(np.linalg.norm(nrm, axis=-1, keepdims=True), 1e-300))
+    ax = np.concatenate(axes, axis=1)  # (S, n + m, 2)
+    pp = np.einsum("sad,svd->sav", ax, poly)
+    po = np.einsum("sad,svd->sav", ax, other)
+    gap = np.maximum(po.min(-1) - pp.max(-1), pp.min(-1) - po.max(-1)).max(axis=1)
+    apart = np.minimum(
+        _vertex_edge_distance(poly, other).min(axis=1),
+        _vertex_edge_distance(other, poly).min(axis=1),
+    )
+    return np.where(gap > 0.0, apart, gap)
+
+
+def _vertex_edge_distance(points: Array, shape: Array) -> Array:
+    """(S, n) distance of each vertex of ``points`` (S, n, 2) to the boundary of ``shape``."""
+    a = shape[:, None, :, :]
+    b = np.roll(shape, -1, axis=1)[:, None, :, :]
+    return _segment_distance(points[:, :, None, :], a, b).min(axis=-1)
+
+
+def _base_clearance(
+    scene: Scene, pose: tuple[Array, Array, Array], a: Array, b: Array, half: float = 0.0
+) -> Array:
+    """Signed clearance (S,) of the base (disc or polygon, no margin) to segments [a, b] [m],
+    or with ``half`` > 0 to the slabs [a, b] +- half across (a wall, the door panel)."""
     x, y, heading = pose
     poly = _outline(scene, x, y, heading)
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
     if poly is None:
-        return _segment_distance(np.column_stack([x, y]), a, b) - float(scene.robot.radius or 0.0)
-    return _polygon_segment_signed(poly, np.asarray(a, dtype=float), np.asarray(b, dtype=float))
+        centre = np.column_stack([x, y])
+        radius = float(scene.robot.radius or 0.0)
+        if half > 0.0:
+            return _point_slab_signed(centre, a, b, half) - radius
+        return _segment_distance(centre, a, b) - radius
+    if half > 0.0:
+        return _convex_signed(poly, _slab(a, b, half))
+    return _polygon_segment_signed(poly, a, b)
 
 
 # ---- motion between knots --------------------------------------------------------------------
@@ -418,8 +478,9 @@ def check_door_range(scene: Scene, plan: Plan) -> Result:
 
 
 def check_clearance(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> Result:
-    """Base disc or footprint polygon (no safety margin) vs door panel, walls and obstacles on
-    the fine grid [m] (signed: the distance, or minus the overlap depth).
+    """Base disc or footprint polygon (no safety margin) vs door panel and walls (slabs of
+    their ``thickness``) and obstacles on the fine grid [m] (signed: the distance, or minus
+    the overlap depth).
 
     The grid is :func:`interpolate` plus each interval's own end point (which differs from the
     next knot by the kinematic defect).
@@ -430,11 +491,10 @@ def check_clearance(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> R
     hinge = np.asarray(door.hinge, dtype=float)
     edge = hinge + door.width * np.column_stack([np.cos(door_angle), np.sin(door_angle)])
     names = ["door panel", "wall"]
+    walls, wall_half = _door_geometry(scene)["walls"], 0.5 * scene.wall_thickness
     clear = [
-        _base_clearance(scene, pose, hinge, edge),
-        np.minimum.reduce(
-            [_base_clearance(scene, pose, a, b) for a, b in _door_geometry(scene)["walls"]]
-        ),
+        _base_clearance(scene, pose, hinge, edge, 0.5 * door.thickness),
+        np.minimum.reduce([_base_clearance(scene, pose, a, b, wall_half) for a, b in walls]),
     ]
     for i, o in enumerate(scene.obstacles):
         names.append(f"obstacles[{i}]")
@@ -546,9 +606,10 @@ def _door_moving(plan: Plan) -> Array:
 
 def check_arm(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> Result:
     """The planar arm (segment arm mount -> grip point, ``arm_radius`` thick) while the door
-    moves: clear of both jambs up to the wrist (ARM_HAND_LENGTH before the grip point), and on a
-    push door within ARM_FACE_MAX_ANGLE of the grasped face's
-    normal (on that face's side: a shallower arm lays the forearm on the panel).
+    moves: clear of both walls (slabs ``[wall] thickness`` thick) up to the wrist
+    (ARM_HAND_LENGTH before the grip point), and on a push door within ARM_FACE_MAX_ANGLE of
+    the grasped face's normal (on that face's side: a shallower arm lays the forearm on the
+    panel).
 
     worst = smallest jamb clearance [m]; the angle is reported in the detail and metrics.
     """
@@ -570,8 +631,11 @@ def check_arm(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> Result:
     h = _handle(scene, door[sel]) + scene.door.handle_offset * normal  # the grip point
     d = m - h
     wrist = h + ARM_HAND_LENGTH * d / np.maximum(np.linalg.norm(d, axis=-1, keepdims=True), 1e-12)
-    jambs = [geo["hinge"], geo["walls"][1][0]]
-    gaps = np.minimum.reduce([_segment_distance(j, m, wrist) for j in jambs]) - robot.arm_radius
+    half = 0.5 * scene.wall_thickness
+    gaps = (
+        np.minimum.reduce([_arm_wall_gap(m, wrist, a, b, half) for a, b in geo["walls"]])
+        - robot.arm_radius
+    )
     j = _worst_index(gaps, largest=False)
     worst_gap = float(gaps[j])
     ok = worst_gap >= -CLEARANCE_TOL
@@ -598,6 +662,16 @@ def check_arm(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> Result:
             detail += f"; at most {angle[k]:.1f} deg from the grasped face's normal"
     check = Check("arm", bool(ok), worst_gap, -CLEARANCE_TOL, "m", _time(t_worst), detail)
     return check, metrics
+
+
+def _arm_wall_gap(m: Array, wrist: Array, a: Array, b: Array, half: float) -> Array:
+    """Signed distance (S,) of the arm segments [m, wrist] (S, 2) to the wall [a, b]: to its
+    slab (+- ``half`` across), or to its line when it has no thickness [m]."""
+    if half <= 0.0:
+        return np.minimum(_segment_distance(np.asarray(b), m, wrist),
+                          _segment_distance(np.asarray(a), m, wrist))  # fmt: skip
+    slab = np.broadcast_to(_slab(a, b, half), (len(m), 4, 2))
+    return _polygon_segment_signed(slab, m, wrist)
 
 
 def _start_side(scene: Scene) -> float:

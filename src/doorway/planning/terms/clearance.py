@@ -2,7 +2,12 @@
 (paper eq. 12), at the knots and at the intervals' midpoints, and the scene's bounds box.
 
 The footprint is held by covering discs (one disc for a disc base): each disc's centre
-``p + R(theta) c_i`` keeps ``R + d_s`` from every segment and disc.
+``p + R(theta) c_i`` keeps ``R + d_s`` from every segment and disc. Panel and walls are slabs
+(``[door] thickness``, ``[wall] thickness``): the panel's segment is kept ``R + d_s`` plus half
+its thickness away (a capsule about its mid-plane); each wall is its mid-line, ended half a
+thickness before the jamb, kept ``R + d_s`` plus half the wall's thickness away, plus the jamb's
+end face (the segment across the wall at the doorway) kept ``R + d_s`` away — the slab to within
+a quarter of its half-thickness near the jamb's corners, without narrowing the doorway.
 """
 
 from __future__ import annotations
@@ -25,10 +30,52 @@ SEGMENT = Param(
         d.scene.door.handle_distance if d.form.door_segment == "handle" else d.scene.door.width
     ),
 )
+FACE_MIN = 1e-4  # [m] least half-length of a jamb's end face (a wall without thickness)
+
+
+def _directions(d) -> tuple[tuple[float, float], tuple[float, float]]:
+    """Unit vectors along the closed panel (hinge -> far jamb) and across the wall."""
+    ex, ey = d.scene.door.direction(d.scene.door.closed_angle)
+    return (ex, ey), (-ey, ex)
+
+
+def wall_line(d, i: int, end: int) -> tuple[float, float]:
+    """End ``end`` of wall ``i``'s mid-line, ended half a wall thickness before its jamb [m]."""
+    (ex, ey), _ = _directions(d)
+    x, y = d.scene.wall_segments[i][end]
+    h = 0.5 * d.scene.wall_thickness
+    if (i, end) == (0, 1):  # the hinge-side jamb
+        return (x - h * ex, y - h * ey)
+    if (i, end) == (1, 0):  # the far jamb
+        return (x + h * ex, y + h * ey)
+    return (x, y)
+
+
+def jamb_face(d, i: int, end: int) -> tuple[float, float]:
+    """End ``end`` (0: -normal side, 1: +normal side) of jamb ``i``'s end face [m]."""
+    _, (nx, ny) = _directions(d)
+    x, y = d.scene.wall_segments[0][1] if i == 0 else d.scene.wall_segments[1][0]
+    h = max(0.5 * d.scene.wall_thickness, FACE_MIN) * (1.0 if end else -1.0)
+    return (x + h * nx, y + h * ny)
+
+
 WALLS = tuple(
-    Param(f"wall{i}_{end}", 2, lambda d, i=i, j=j: d.scene.wall_segments[i][j])
+    Param(f"wall{i}_{end}", 2, lambda d, i=i, j=j: wall_line(d, i, j))
     for i in range(2)
     for j, end in enumerate("ab")
+)
+FACES = tuple(
+    Param(f"jamb{i}_{end}", 2, lambda d, i=i, j=j: jamb_face(d, i, j))
+    for i in range(2)
+    for j, end in enumerate("ab")
+)
+PANEL_RADIUS = Param(
+    "panel_radius",
+    1,
+    lambda d: d.scene.robot.clearance_radius + 0.5 * d.scene.door.thickness,
+)
+WALL_RADIUS = Param(
+    "wall_radius", 1, lambda d: d.scene.robot.clearance_radius + 0.5 * d.scene.wall_thickness
 )
 BOX = Param("bounds", 4, lambda d: [*d.scene.bounds[0], *d.scene.bounds[1]])  # x_lo .. y_hi
 
@@ -56,15 +103,20 @@ def disc_params(n: int) -> tuple[Param, ...]:
 
 
 def covering_discs(xp: ca.SX, p, covers: int, discs: int, paper: bool) -> ca.SX:
-    """Paper eq. 12 for each covering disc of the footprint: panel, walls, disc obstacles [m^2]."""
+    """Paper eq. 12 for each covering disc of the footprint: panel, walls (mid-lines and jamb
+    faces), disc obstacles [m^2]."""
     hinge, radius = p["hinge"], p["clearance_radius"]
     edge = hinge + p["segment_length"] * ca.vertcat(ca.cos(xp[3]), ca.sin(xp[3]))
     rows = []
     for i in range(covers):
         q = body_point(xp, p[f"cover{i}"])
-        rows.append(door_clearance(q, hinge, edge, radius, paper=paper))
+        rows.append(door_clearance(q, hinge, edge, p["panel_radius"], paper=paper))
         for w in range(2):
-            rows.append(door_clearance(q, p[f"wall{w}_a"], p[f"wall{w}_b"], radius, paper=paper))
+            a, b = p[f"wall{w}_a"], p[f"wall{w}_b"]
+            rows.append(door_clearance(q, a, b, p["wall_radius"], paper=paper))
+        for w in range(2):
+            a, b = p[f"jamb{w}_a"], p[f"jamb{w}_b"]
+            rows.append(door_clearance(q, a, b, radius, paper=paper))
         for j in range(discs):
             diff = q - p[f"disc{j}_c"]
             rows.append(ca.dot(diff, diff) - p[f"disc{j}_r"] ** 2)
@@ -72,7 +124,17 @@ def covering_discs(xp: ca.SX, p, covers: int, discs: int, paper: bool) -> ca.SX:
 
 
 def _params(covers: int, discs: int) -> tuple[Param, ...]:
-    return (HINGE, SEGMENT, RADIUS, *cover_params(covers), *WALLS, *disc_params(discs))
+    return (
+        HINGE,
+        SEGMENT,
+        RADIUS,
+        PANEL_RADIUS,
+        WALL_RADIUS,
+        *cover_params(covers),
+        *WALLS,
+        *FACES,
+        *disc_params(discs),
+    )
 
 
 def clearance(form: Formulation, covers: int, discs: int) -> Term:

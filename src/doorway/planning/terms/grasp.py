@@ -15,7 +15,7 @@ import casadi as ca
 
 from ..formulation import REACH_MARGIN, Formulation
 from .base import EVERY, PATH, STEPS, Param, SceneData, Stage, Term, body_point, constraint, cost
-from .clearance import HINGE, WALLS
+from .clearance import FACES, HINGE
 from .equations import door_clearance, manipulation_penalty
 
 ARM_FACE_ANGLE = math.radians(70.0)  # [rad] largest angle of the arm to the grasped face's
@@ -102,10 +102,12 @@ def _arm(s: Stage, p) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
 
 
 def _arm_gaps(s: Stage, p) -> ca.SX:
-    """Clearance of the segment mount -> wrist to the hinge-side and the far jamb [m^2]."""
+    """Clearance of the segment mount -> wrist to the corners of both jambs (the ends of their
+    end faces: a segment that crosses a face passes within half the wall's thickness of one of
+    its corners) [m^2]."""
     _, m, _, wrist = _arm(s, p)
-    jambs = [p["wall0_b"], p["wall1_a"]]
-    return ca.vertcat(*[door_clearance(j, m, wrist, p["arm_clearance"]) for j in jambs])
+    corners = [p[f"jamb{i}_{end}"] for i in range(2) for end in "ab"]
+    return ca.vertcat(*[door_clearance(c, m, wrist, p["arm_clearance"]) for c in corners])
 
 
 def _arm_side(s: Stage, p) -> ca.SX:
@@ -115,7 +117,7 @@ def _arm_side(s: Stage, p) -> ca.SX:
     return on * (ca.dot(normal, d) - cos_max * ca.sqrt(ca.dot(d, d) + 1e-6))
 
 
-_ARM_PARAMS = (*HANDLE, *WALLS, *ARM)
+_ARM_PARAMS = (*HANDLE, *FACES, *ARM)
 ARM_CLEARANCE = constraint(
     "arm_clearance", _arm_gaps, 0.0, math.inf, PATH, _ARM_PARAMS, phase="manipulate"
 )
