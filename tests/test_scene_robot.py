@@ -173,6 +173,18 @@ BAD: list[tuple[str, Callable[[], dict[str, Any]], Mutation, list[str]]] = [
         robot(arm_radius=-0.01),
         ["[robot] arm_radius", ">= 0"],
     ),
+    (
+        "door-too-thick",
+        h915,
+        door(thickness=0.2),
+        ["[door] thickness", "0.2", "<= 0.1"],
+    ),
+    (
+        "wall-too-thick",
+        h915,
+        lambda d: d.setdefault("wall", {}).update(thickness=0.8),
+        ["[wall] thickness", "0.8", "<= 0.5"],
+    ),
 ]
 
 
@@ -277,7 +289,8 @@ def test_door_exactly_as_wide_as_the_footprint_plus_margins_is_accepted():
 @pytest.mark.parametrize("make", [h915, footprint_scene], ids=["preset", "footprint"])
 def test_to_toml_dict_round_trips_the_robot_and_handle_keys(make, tmp_path: Path):
     data = make()
-    data["door"].update(handle_offset=0.07)
+    data["door"].update(handle_offset=0.07, thickness=0.035)
+    data["wall"] = {"thickness": 0.12}
     if "footprint" in data["robot"]:  # (a preset computes its reach at each new height)
         data["door"]["handle_height"] = 1.1
     scene = parse_scene(data)
@@ -287,6 +300,7 @@ def test_to_toml_dict_round_trips_the_robot_and_handle_keys(make, tmp_path: Path
     for key in ("footprint", "arm_mount", "arm_radius", "reach"):
         assert getattr(again.robot, key) == getattr(scene.robot, key), key
     assert again.door.handle_offset == 0.07
+    assert again.door.thickness == 0.035 and again.wall_thickness == 0.12
     assert again.door.handle_height == data["door"]["handle_height"]
     assert again.door == scene.door
     assert again == parse_scene(tomllib.loads(dumps_toml(again.to_toml_dict())))

@@ -36,6 +36,19 @@ def test_obstacle_clearance_counts_both_radii():
     assert not report.check("clearance").ok
 
 
+def test_a_wall_is_a_slab_with_square_corners_at_the_jamb():
+    """The far wall of push_left is the box x in [-0.05, 0.05], y in [0.5, 5.5] (0.1 m thick):
+    a 0.3 m disc at (-0.25, 0.3) is 0.283 m from its corner (-0.05, 0.5), so it touches; the
+    same wall as a line (thickness 0) leaves it 0.02 m."""
+    scene = push_left()
+    assert scene.wall_thickness == pytest.approx(0.1)
+    slab = verify(scene, parked(scene, -0.25, 0.3)).metrics["min_clearance_wall_m"]
+    assert slab == pytest.approx(math.hypot(0.2, 0.2) - 0.3, abs=1e-9)
+    thin = replace(scene, wall_thickness=0.0)
+    line = verify(thin, parked(thin, -0.25, 0.3)).metrics["min_clearance_wall_m"]
+    assert line == pytest.approx(math.hypot(0.25, 0.2) - 0.3, abs=1e-9)
+
+
 def test_panel_clearance_uses_the_whole_panel_not_just_the_handle():
     scene = push_left()  # closed panel from (0, -0.5) to (0, 0.5), handle at y = 0.35
     report = verify(scene, parked(scene, -0.2, 0.45))
