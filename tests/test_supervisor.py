@@ -101,6 +101,10 @@ def test_push_goes_through_the_phases_and_switches_the_grasp_once():
     assert not sup.paused
     assert commands[0].grip is None and commands[0].posture is None  # ready: as it is
     assert commands[-1].grip is None and commands[-1].posture is not None  # exit: stowed
+    # the hand is kept off the panel while it reaches for the handle, not while it holds it
+    reaching = [c.gripper_off_panel for c in commands if c.grip is not None]
+    held = round((sup.entered(Phase.HOLD) - sup.entered(Phase.APPROACH)) / DT)
+    assert all(reaching[:held]) and not any(reaching[held + 1 :])
 
 
 def test_a_door_behind_the_plan_stops_the_plan_clock_only_while_grasped():

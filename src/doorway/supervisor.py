@@ -131,7 +131,7 @@ class Command:
     panel: float  # [rad] the panel angle the IK's barriers see
     grip: Pose | None = None  # grip point target; None: no grip task
     posture: np.ndarray | None = None  # without a grip target: stow into it (None: as it is)
-    gripper_off_panel: bool = False  # keep the wrist and gripper off the panel too
+    gripper_off_panel: bool = False  # keep the hand (wrist 3, palm, fingertips) off the panel too
 
 
 class Supervisor:
@@ -232,13 +232,16 @@ class Supervisor:
         if t >= onto:
             self._enter(Mode(Phase.GRASP, t), t)
             return self._grasp(t, pose, door, planned)
-        return Command(panel=door, grip=self._pregrasp(t, door))
+        # the hand is kept off the panel until it holds the handle (its fingers swept the panel
+        # of a door whose handle is near the free edge)
+        return Command(panel=door, grip=self._pregrasp(t, door), gripper_off_panel=True)
 
     def _grasp(self, t: float, pose: np.ndarray, door: float, planned: float) -> Command:
         grip = self._pregrasp(t, door)
         if t >= self.t_grasp - self.dt and self._gap(1) < self.s.grasp_distance:
             self._enter(Mode(Phase.HOLD, t, 1, contact=True), t)
-        return Command(panel=door, grip=grip)
+            return Command(panel=door, grip=grip)
+        return Command(panel=door, grip=grip, gripper_off_panel=True)
 
     def _hold(self, t: float, pose: np.ndarray, door: float, planned: float) -> Command:
         s, w, mode = self.s, self.world, self.mode
