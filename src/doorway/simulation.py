@@ -71,7 +71,8 @@ class SimSettings:
     max_door_lead: float = 0.15  # [rad] IK door target ahead of the measured door angle
     max_door_lag: float = 0.12  # [rad] door behind the plan by more: the plan clock waits
     max_pause: float = 20.0  # [s] most simulated time beyond the plan's end (plan clock waits)
-    ik_lookahead: float = 1.0  # [control periods] the IK solves for the base pose this far ahead
+    ik_lookahead: float = 1.0  # [control periods] while reaching, the IK solves for the base
+    # pose this far ahead
     barrier_lookahead: float = 0.0  # [s] the IK's barriers see the panel this far ahead
     max_approach: float = 1.3  # [rad] largest turn of the grasp about the handle bar
     approach_rate: float = 1.0  # [rad/s] how fast the grasp may turn about the bar
@@ -309,9 +310,12 @@ class _Run:
         # 4. supervisor: phase, grasp, plan clock
         ref = self.reference.at(self.supervisor.plan_time)
         command = self.supervisor.step(t, pose, door, ref.door)
-        # 5. the arm's IK, for the base where it will be at the end of this period (odometry):
-        # aimed at the measured pose, the grip point lags a moving base by a period's motion
-        ahead = pose + s.ik_lookahead * self.dt * world.base_velocity()
+        # 5. the arm's IK, while it reaches, for the base where it will be at the end of this
+        # period (odometry): aimed at the measured pose, the grip point lags a moving base by a
+        # period's motion. Not while it holds the handle: there it would push the door ahead of
+        # the plan by that motion (measured: 4 deg instead of 2.6 at the end of a push)
+        lookahead = 0.0 if world.grasped else s.ik_lookahead
+        ahead = pose + lookahead * self.dt * world.base_velocity()
         ik_grip, ik_error = self._arm(command, ahead)
         # 6. physics until the next control time
         m, d = world.model, world.data
