@@ -83,10 +83,10 @@ def wall_points(robot: Manipulator) -> tuple[WallPoint, ...]:
     body: list[WallPoint] = []
     hand: list[WallPoint] = []
     for link in robot.links():
+        on_hand = link.name in _HAND_LINKS
         for c in link.capsules:
             ends = np.array([c.start, c.end], dtype=float)
             for p in (ends[0], ends.mean(axis=0), ends[1]):
-                on_hand = link.name in _HAND_LINKS
                 point = (link.name, tuple(float(v) for v in p), c.radius, not on_hand, True)
                 (hand if on_hand else body).append(point)
     return (*body, *hand, _PALM, _FINGERTIPS)
@@ -143,7 +143,6 @@ class WallBarrier(_NoSafeDisplacement, Barrier):
         self.walls = [(np.array(a), np.array(b)) for a, b in scene.wall_segments]
         self.hinge = np.array(scene.door.hinge)
         self.width = scene.door.width
-        self.margin = margin
         self.half_thickness = half_thickness
         self.panel_half_thickness = panel_half_thickness
         self.frame_ids = [model.getFrameId(p[0]) for p in points]
@@ -342,14 +341,11 @@ class ArmController:
 
     def _reach_posture(self, q: np.ndarray) -> np.ndarray:
         """The arm's reach-band posture (:func:`doorway.robots.reach_posture`) for the current
-        target seen from the arm mount at base pose ``q[:3]``; its pan turned to the nearest
-        turn of the present one."""
-        x, y, yaw = q[:3]
-        c, s = math.cos(yaw), math.sin(yaw)
-        mx, my = self.robot.mount_xy
-        dx = self.target_position[0] - (x + c * mx - s * my)
-        dy = self.target_position[1] - (y + s * mx + c * my)
-        bearing = math.atan2(dy, dx) - yaw
+        target seen from the arm mount (the shoulder's axis) of configuration ``q``, which the
+        IK's configuration holds; its pan turned to the nearest turn of the present one."""
+        mount = self.configuration.get_transform_frame_to_world("shoulder_link").translation
+        dx, dy = self.target_position[:2] - mount[:2]
+        bearing = math.atan2(dy, dx) - q[2]
         ref = reach_posture(self.robot, self.handle_height, math.hypot(dx, dy), bearing)
         ref[0] = q[3] + (ref[0] - q[3] + math.pi) % (2.0 * math.pi) - math.pi
         return ref

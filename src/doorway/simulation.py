@@ -73,7 +73,6 @@ class SimSettings:
     max_pause: float = 20.0  # [s] most simulated time beyond the plan's end (plan clock waits)
     ik_lookahead: float = 1.0  # [control periods] while reaching, the IK solves for the base
     # pose this far ahead
-    barrier_lookahead: float = 0.0  # [s] the IK's barriers see the panel this far ahead
     max_approach: float = 1.3  # [rad] largest turn of the grasp about the handle bar
     approach_rate: float = 1.0  # [rad/s] how fast the grasp may turn about the bar
     backoff_time: float = 1.0  # [s] after release, the gripper backs off before tucking
@@ -316,7 +315,7 @@ class _Run:
         # the plan by that motion (measured: 4 deg instead of 2.6 at the end of a push)
         lookahead = 0.0 if world.grasped else s.ik_lookahead
         ahead = pose + lookahead * self.dt * world.base_velocity()
-        ik_grip, ik_error = self._arm(command, ahead)
+        ik_grip, ik_error = self._arm(command, ahead, door)
         # 6. physics until the next control time
         m, d = world.model, world.data
         for _ in range(self.substeps):
@@ -339,7 +338,7 @@ class _Run:
         u = self.u
         world.data.ctrl[world.drive_act] = (u[0], 0.0, u[1]) if self.plan.drive == "unicycle" else u
 
-    def _arm(self, command: Command, pose: np.ndarray) -> tuple[np.ndarray, float]:
+    def _arm(self, command: Command, pose: np.ndarray, door: float) -> tuple[np.ndarray, float]:
         """Aim the IK as the supervisor says, step it, send the joint targets to the servos."""
         arm = self.arm
         if command.grip is not None:
@@ -351,7 +350,7 @@ class _Run:
             pose,
             command.panel,
             gripper_off_panel=command.gripper_off_panel,
-            measured_door=self.world.door_angle(),
+            measured_door=door,
         )
         ik_grip = arm.grip_pose()[0]
         target = arm.target_position if arm.reaching else None

@@ -168,36 +168,11 @@ def _body_point(scene_point: tuple[float, float], x: Array, y: Array, heading: A
 
 def _polygon_segment_signed(poly: Array, a: Array, b: Array) -> Array:
     """Signed distance (S,) from convex CCW polygons (S, n, 2) to segments [a, b] ((S|1, 2)):
-    the distance when apart, minus the penetration depth (separating axes) when they overlap."""
-    a = np.broadcast_to(a, (poly.shape[0], 2))[:, None, :]
-    b = np.broadcast_to(b, (poly.shape[0], 2))[:, None, :]
-    nxt = np.roll(poly, -1, axis=1)
-    e = nxt - poly
-    normal = np.stack([e[..., 1], -e[..., 0]], axis=-1)
-    normal /= np.maximum(np.linalg.norm(normal, axis=-1, keepdims=True), 1e-300)
-    d = b - a
-    seg_n = np.stack([-d[..., 1], d[..., 0]], axis=-1)
-    seg_len = np.linalg.norm(seg_n, axis=-1, keepdims=True)
-    seg_n /= np.maximum(seg_len, 1e-300)
-    axes = np.concatenate([normal, seg_n, -seg_n], axis=1)  # (S, n + 2, 2)
-    proj_p = np.einsum("sad,svd->sav", axes, poly)  # (S, axes, n)
-    proj_a = np.einsum("sad,sd->sa", axes, a[:, 0])
-    proj_b = np.einsum("sad,sd->sa", axes, b[:, 0])
-    gap = np.maximum(
-        np.minimum(proj_a, proj_b) - proj_p.max(axis=-1),
-        proj_p.min(axis=-1) - np.maximum(proj_a, proj_b),
-    )
-    # a point (zero-length segment, a disc obstacle's centre) has no normal: its zero "axis"
-    # would read as a gap of 0 and hide the depth of a point inside the polygon
-    gap[:, -2:] = np.where(seg_len[:, 0] > 0.0, gap[:, -2:], -np.inf)
-    sep = gap.max(axis=1)  # > 0: apart (a lower bound of the distance), else minus the depth
-    apart = np.minimum(
-        _segment_distance(poly, a, b).min(axis=1),
-        np.minimum(
-            _segment_distance(a, poly, nxt).min(axis=1), _segment_distance(b, poly, nxt).min(axis=1)
-        ),
-    )
-    return np.where(sep > 0.0, apart, sep)
+    the distance when apart, minus the penetration depth (separating axes) when they overlap.
+    (A segment is a two-vertex polygon for :func:`_convex_signed`.)"""
+    a = np.broadcast_to(np.asarray(a, dtype=float), (poly.shape[0], 2))
+    b = np.broadcast_to(np.asarray(b, dtype=float), (poly.shape[0], 2))
+    return _convex_signed(poly, np.stack([a, b], axis=1))
 
 
 def _slab(a: Array, b: Array, half: float) -> Array:
@@ -224,18 +199,24 @@ def _point_slab_signed(p: Array, a: Array, b: Array, half: float) -> Array:
 
 
 def _convex_signed(poly: Array, other: Array) -> Array:
-    """Signed distance (S,) between convex CCW polygons (S, n, 2) and (S|1, m, 2), both with
-    area: the distance when apart, minus the penetration depth (separating axes) when not."""
+    """Signed distance (S,) between convex CCW polygons (S, n, 2) and (S|1, m, 2) (``other``
+    may be a segment, m = 2, or a point, its two vertices equal): the distance when apart,
+    minus the penetration depth (separating axes) when not."""
     other = np.broadcast_to(other, (poly.shape[0], *other.shape[1:]))
-    axes = []
+    axes, lengths = [], []
     for shape in (poly, other):
         e = np.roll(shape, -1, axis=1) - shape
         nrm = np.stack([e[..., 1], -e[..., 0]], axis=-1)
-        axes.append(nrm / np.maximum(np.linalg.norm(nrm, axis=-1, keepdims=True), 1e-300))
+        length = np.linalg.norm(nrm, axis=-1, keepdims=True)
+        axes.append(nrm / np.maximum(length, 1e-300))
+        lengths.append(length[..., 0])
     ax = np.concatenate(axes, axis=1)  # (S, n + m, 2)
     pp = np.einsum("sad,svd->sav", ax, poly)
     po = np.einsum("sad,svd->sav", ax, other)
-    gap = np.maximum(po.min(-1) - pp.max(-1), pp.min(-1) - po.max(-1)).max(axis=1)
+    gap = np.maximum(po.min(-1) - pp.max(-1), pp.min(-1) - po.max(-1))
+    # an edge of no length (a point's) has no normal: its zero "axis" would read as a gap of 0
+    # and hide the depth of a point inside the polygon
+    gap = np.where(np.concatenate(lengths, axis=1) > 0.0, gap, -np.inf).max(axis=1)
     apart = np.minimum(
         _vertex_edge_distance(poly, other).min(axis=1),
         _vertex_edge_distance(other, poly).min(axis=1),
