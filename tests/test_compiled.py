@@ -188,15 +188,18 @@ def test_knots_only_first_attempt_falls_back_to_midpoint_clearance(examples_dir)
 
 
 def test_the_library_name_ignores_modules_outside_the_nlp():
-    # editing the plot, verifier or simulator must not recompile every NLP; the files of the
-    # planning package, which decide the generated code, are all hashed
+    # editing the plot, verifier, simulator, initial guess or cascade must not recompile every
+    # NLP; the files that decide the generated code (codegen's imports in the planning package,
+    # the terms among them) are all hashed
     codegen._package_source.cache_clear()
     source = codegen._package_source()
     root = codegen.PACKAGE
-    assert set(codegen.PLANNING_SOURCES) == {
-        f.relative_to(root).as_posix() for f in root.rglob("*.py")
-    }
-    assert {"transcription.py", "codegen.py", "terms/__init__.py"} <= set(codegen.PLANNING_SOURCES)
+    terms = {f"terms/{f.name}" for f in (root / "terms").glob("*.py")}
+    core = {"transcription.py", "codegen.py", "problem.py", "model.py", "formulation.py"}
+    assert core | terms <= set(codegen.PLANNING_SOURCES)
+    assert not {"guess.py", "planner.py", "solvers.py"} & set(codegen.PLANNING_SOURCES)
+    for name in ("guess.py", "planner.py", "solvers.py"):
+        assert (root / name).read_bytes() not in source
     for name in codegen.PLANNING_SOURCES:
         assert (root / name).read_bytes() in source
     for name in ("plot.py", "verify.py", "simulation.py", "cli.py"):

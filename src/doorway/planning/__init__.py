@@ -10,6 +10,7 @@
 - :mod:`.guess`: the straight-line and the three-phase initial guesses;
 - :mod:`.planner`: ``plan()`` and its cascade of attempts.
 
-The files of this package are what a compiled NLP follows from (with its structure): their
-source keys the compile cache (:data:`doorway.planning.codegen.PLANNING_SOURCES`).
+The files a compiled NLP follows from (with its structure: the terms, the template, the
+model, not the guess or the cascade) key the compile cache
+(:data:`doorway.planning.codegen.PLANNING_SOURCES`).
 """

@@ -10,9 +10,9 @@ sparse Jacobian and Hessian by constant index lists, and the whole set of functi
 for (``nlp_f``, ``nlp_g``, ``nlp_grad_f``, ``nlp_jac_g``, ``nlp_hess_l``, ...) is generated as C,
 compiled with the system's C compiler and loaded as the solver's problem. The generated code is
 small (one body per stage kind plus loops) and compiles in seconds; the shared library is kept in
-a cache directory keyed by a hash of what decides it (the planning package's source, the structure,
-the backend, the toolchain), so each structure compiles once per machine and a cached library is
-loaded without deriving anything.
+a cache directory keyed by a hash of what decides it (the source of the modules the code follows
+from, the structure, the backend, the toolchain), so each structure compiles once per machine and
+a cached library is loaded without deriving anything.
 
 The Hessian of the Lagrangian is block diagonal in ``(x_k, u_k)`` because the dynamics rows are
 ``x_{k+1} - F(x_k, u_k)``, linear in ``x_{k+1}``; the stage functions rely on that.
@@ -23,6 +23,7 @@ the solvers use CasADi's SX problem as before.
 
 from __future__ import annotations
 
+import ast
 import hashlib
 import os
 import platform
@@ -31,7 +32,7 @@ import subprocess
 import tempfile
 import warnings
 from functools import lru_cache
-from pathlib import Path
+from pathlib import Path, PurePosixPath
 
 import casadi as ca
 import numpy as np
@@ -270,18 +271,59 @@ PACKAGE = Path(__file__).parent  # doorway/planning
 
 
 def _planning_sources() -> tuple[str, ...]:
-    return tuple(sorted(f.relative_to(PACKAGE).as_posix() for f in PACKAGE.rglob("*.py")))
+    """This module and the planning modules it imports, directly or not (imports under
+    ``TYPE_CHECKING`` are types, not code): the template, its terms and the model."""
+    seen: set[str] = set()
+    todo = ["codegen.py"]
+    while todo:
+        name = todo.pop()
+        if name in seen:
+            continue
+        seen.add(name)
+        todo.extend(_planning_imports(name))
+    return tuple(sorted(seen))
 
 
-# The files the generated NLP code follows from (with the structure): the planning package.
-# Editing any other module (the plot, the verifier, the simulator) must not recompile every NLP.
+def _planning_imports(name: str) -> list[str]:
+    """Files of the planning package that module ``name`` imports at run time."""
+    tree = ast.parse((PACKAGE / name).read_text(encoding="utf-8"))
+    typing_only = {
+        id(n)
+        for node in ast.walk(tree)
+        if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test)
+        for n in ast.walk(node)
+    }
+    here = PurePosixPath(name).parent
+    out = []
+    for node in ast.walk(tree):
+        if not isinstance(node, ast.ImportFrom) or node.level == 0 or id(node) in typing_only:
+            continue
+        if node.level - 1 > len(here.parts):
+            continue  # outside the planning package
+        base = PurePosixPath(*here.parts[: len(here.parts) - (node.level - 1)])
+        prefix = node.module.split(".") if node.module else []
+        # "from .terms import clearance": the package and, where they are modules, the names
+        for module in [prefix] * bool(prefix) + [[*prefix, a.name] for a in node.names]:
+            path = base.joinpath(*module)
+            for candidate in (path.with_suffix(".py"), path / "__init__.py"):
+                if (PACKAGE / candidate).is_file():
+                    out.append(candidate.as_posix())
+            init = path.parent / "__init__.py"  # a subpackage's module runs its __init__ first
+            if path.parent.parts and (PACKAGE / init).is_file():
+                out.append(init.as_posix())
+    return out
+
+
+# The files the generated NLP code follows from (with the structure): codegen's import closure
+# in the planning package (the terms, the template, the model). Editing any other module (the
+# guess, the cascade, the plot, the verifier, the simulator) must not recompile every NLP.
 PLANNING_SOURCES = _planning_sources()
 
 
 @lru_cache(maxsize=1)
 def _package_source() -> bytes:
     """The source of the modules that decide the template and its derivatives (with the
-    structure): the files of the planning package, :data:`PLANNING_SOURCES`."""
+    structure): :data:`PLANNING_SOURCES`."""
     return b"".join(name.encode() + (PACKAGE / name).read_bytes() for name in PLANNING_SOURCES)
 
 

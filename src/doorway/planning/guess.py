@@ -29,6 +29,7 @@ from ..scene import Scene
 
 GUESS_BUFFER = 0.04  # [m] extra clearance the guess keeps beyond R_base + d_s (at most)
 InBounds = Callable[[np.ndarray, float], np.ndarray]  # (points (..., 2), inset [m]) -> mask
+STRAIGHT_PUSH_STEP = 0.15  # [m] farthest the straight push's base moves per door-angle sample
 NOMINAL_SPEED_FRACTION = 0.6  # [-] fraction of the speed limits used to allocate time to phases
 
 
@@ -89,7 +90,9 @@ def three_phase_guess(scene: Scene, effort: float = 1.0, seed: int = 0) -> Guess
     for margins in ((infl, reach_pad), (robot.clearance_radius, 0.0)):
         try:
             # the arcs are searched lazily: the alternatives only when the first is blocked
-            for arc in _manipulation_arcs(scene, *margins, inside, effort=effort, seed=seed):
+            for arc, reverse in _manipulation_arcs(
+                scene, *margins, inside, effort=effort, seed=seed
+            ):
                 try:
                     approach = _free_path(
                         scene,
@@ -112,7 +115,7 @@ def three_phase_guess(scene: Scene, effort: float = 1.0, seed: int = 0) -> Guess
                 except PlanningError as exc:
                     error = exc
                     continue
-                found = approach, arc, exit_path
+                found = approach, arc, exit_path, reverse
                 break
         except PlanningError as exc:  # no arc at all with these margins
             error = exc
@@ -121,7 +124,8 @@ def three_phase_guess(scene: Scene, effort: float = 1.0, seed: int = 0) -> Guess
     if found is None:
         assert error is not None
         raise error
-    approach, arc, exit_path = found
+    approach, arc, exit_path, reverse_man = found  # reverse_man: the base backs along the arc
+    # (None: either way round, see _ArcScorer.reverse)
 
     n, T = scene.planner.steps, scene.planner.duration
     frac = NOMINAL_SPEED_FRACTION
@@ -136,7 +140,13 @@ def three_phase_guess(scene: Scene, effort: float = 1.0, seed: int = 0) -> Guess
         [np.interp(s_man, arc_s, arc[:, 0]), np.interp(s_man, arc_s, arc[:, 1])]
     )
     app_heads = _segment_headings(approach, h_start)
-    man_heads = _path_headings(arc_fine, app_heads[-1] if app_heads.size else h_start)
+    h_app = app_heads[-1] if app_heads.size else h_start
+    h_arc = _tangent(arc_fine)  # None: the base stands while the door swings
+    if h_arc is None or reverse_man is None:  # either way round: the one nearer the approach
+        h_arc = h_app
+    else:
+        h_arc = unwrap_near(h_arc + math.pi * reverse_man, h_app)
+    man_heads = _path_headings(arc_fine, h_arc)
     exit_heads = _segment_headings(exit_path, man_heads[-1])
     t_app = _drive_time(approach, h_start, app_heads, man_heads[0], v_nom, w_nom, unicycle)
     t_man = max(abs(door.swing) / (frac * robot.max_door_rate), _length(arc[:, :2]) / v_nom)
@@ -201,6 +211,14 @@ def _segment_headings(poly: np.ndarray, h0: float) -> np.ndarray:
         prev = min(cands, key=lambda h: abs(h - prev))
         out.append(prev)
     return np.array(out)
+
+
+def _tangent(pts: np.ndarray) -> float | None:
+    """Heading of the first step of ``pts`` that moves [rad] (None if none does)."""
+    for d in np.diff(pts, axis=0):
+        if np.hypot(d[0], d[1]) > 1e-9:
+            return math.atan2(d[1], d[0])
+    return None
 
 
 def _path_headings(pts: np.ndarray, h0: float) -> np.ndarray:
@@ -329,10 +347,14 @@ class _ArcScorer:
         self.w2 = 1.0 - self.w1 - self.w3
         c, sn = np.cos(theta), np.sin(theta)
         self.handle = (self.hx + door.handle_distance * c, self.hy + door.handle_distance * sn)
-        # the reach is the arm mount's; the guess measures it from the base centre, so it keeps
-        # the mount's offset inside the annulus on both sides (when that leaves an annulus)
+        # the reach is the arm mount's. A unicycle's guess drives along the path's tangent (or
+        # backs along it: a mount off the centre reaches differently either way), so the mount
+        # is placed with that heading; an omni base's guess turns evenly from the start's
+        # heading to the goal's whatever the path, so the reach is measured from the centre,
+        # the mount's offset kept inside the annulus on both sides (if that leaves one)
         off = math.hypot(*robot.arm_mount)
-        if robot.r_max - robot.r_min - 2.0 * (reach_pad + off) < 0.05:
+        self.mount = robot.arm_mount if off > 1e-9 and robot.drive == "unicycle" else None
+        if self.mount is not None or robot.r_max - robot.r_min - 2.0 * (reach_pad + off) < 0.05:
             off = 0.0
         self.reach = (robot.r_min + reach_pad + off, robot.r_max - reach_pad - off)
         # segments the base keeps infl from: the panel (moving with theta), then the walls
@@ -360,22 +382,47 @@ class _ArcScorer:
         x, y = self.points(params[None])
         return np.column_stack([x[0], y[0]])
 
-    def margins(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-        """Worst margin (C,) of each candidate to reach, panel, walls, discs and bounds [m]."""
-        return self.pointwise(x, y).min(axis=1)
+    @property
+    def orientations(self) -> tuple[bool, ...]:
+        """The base's ways along a path that score differently: forward, and backing too when
+        the footprint or the mount is not symmetric about the base's centre."""
+        return (False, True) if self.mount is not None or self.offsets else (False,)
 
-    def pointwise(self, x: np.ndarray, y: np.ndarray, heading: float | None = None) -> np.ndarray:
+    def margins(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Worst margin (C,) of each candidate to reach, panel, walls, discs and bounds [m],
+        driving it forward or backing, whichever is better."""
+        return np.max([self.pointwise(x, y, reverse=r).min(axis=1) for r in self.orientations], 0)
+
+    def reverse(self, path: np.ndarray, heading: float | None = None) -> bool | None:
+        """Whether the base does better backing along ``path`` (S, 2) than driving forward
+        (None: as well either way, as a symmetric base with its mount at the centre does)."""
+        if len(self.orientations) == 1:
+            return None
+        x, y = path[None, :, 0], path[None, :, 1]
+        fwd, back = (float(self.pointwise(x, y, heading, r).min()) for r in self.orientations)
+        return None if abs(fwd - back) < 1e-9 else back > fwd
+
+    def pointwise(
+        self, x: np.ndarray, y: np.ndarray, heading: float | None = None, reverse: bool = False
+    ) -> np.ndarray:
         """Margin (C, S) of every sample to reach, panel, walls, discs and bounds [m]; the
-        footprint's heading is the path's tangent unless ``heading`` [rad] is given."""
-        d = np.sqrt((x - self.handle[0]) ** 2 + (y - self.handle[1]) ** 2)
+        footprint's heading is the path's tangent (turned half round when ``reverse``) unless
+        ``heading`` [rad] is given."""
+        if heading is None:
+            psi = np.arctan2(np.gradient(y, axis=1), np.gradient(x, axis=1))
+        else:
+            psi = np.full(x.shape, heading)
+        if reverse:
+            psi = psi + math.pi
+        c, sn = np.cos(psi), np.sin(psi)
+        mx, my = x, y
+        if self.mount is not None:
+            ox, oy = self.mount
+            mx, my = x + c * ox - sn * oy, y + sn * ox + c * oy
+        d = np.sqrt((mx - self.handle[0]) ** 2 + (my - self.handle[1]) ** 2)
         margin = np.minimum(d - self.reach[0], self.reach[1] - d)
         margin = np.minimum(margin, self._clearance(x, y) if self.centred else np.inf)
         if self.offsets:
-            if heading is None:
-                psi = np.arctan2(np.gradient(y, axis=1), np.gradient(x, axis=1))
-            else:
-                psi = np.full(x.shape, heading)
-            c, sn = np.cos(psi), np.sin(psi)
             for ox, oy in self.offsets:
                 xo, yo = x + c * ox - sn * oy, y + sn * ox + c * oy
                 margin = np.minimum(margin, self._clearance(xo, yo))
@@ -422,45 +469,51 @@ class _ArcScorer:
         return s, worst, np.column_stack([x[:, -1], y[:, -1]])
 
 
-def _straight_push(scene: Scene, scorer: _ArcScorer) -> np.ndarray | None:
+def _straight_push(scene: Scene, scorer: _ArcScorer) -> tuple[np.ndarray, bool | None] | None:
     """A push along the doorway's axis (canonical frame: the closed panel along +x from the
     hinge), for a long footprint: at each door angle the base stands where its margin to reach,
     panel and walls is largest, heading straight through; None if some door angle has no
-    feasible place. How one pushes a door with a long base (and what the arc search, which
-    turns the base with its path, rarely finds)."""
+    feasible place; with it, whether the base backs through (an arm mounted at the back).
+    How one pushes a door with a long base (and what the arc search, which turns the base
+    with its path, rarely finds)."""
     side = scene.start_side
     w = scene.door.width
     advance = np.linspace(-1.6, 1.6, 97)  # [m] along the axis, toward the goal side
     heading = -side * 0.5 * math.pi
     best, best_worst = None, 0.0
-    for off in (0.0, -0.05, 0.05):
+    for off, reverse in itertools.product((0.0, -0.05, 0.05), scorer.orientations):
         x = np.full((advance.size, scorer.theta.size), 0.5 * w + off)
         y = np.broadcast_to(-side * advance[:, None], x.shape)
-        m = scorer.pointwise(x, y, heading)  # (positions, door angles)
+        m = scorer.pointwise(x, y, heading, reverse)  # (positions, door angles)
         # behind the panel: on the side its pushed (start-side) face looks at
         face = side * (-np.sin(scorer.theta) * x + np.cos(scorer.theta) * y)
         m = np.where(face > 0.0, m, -1.0)
-        pick = _continuous_picks(m)
+        pick = _continuous_picks(m, max_rows=int(STRAIGHT_PUSH_STEP / (advance[1] - advance[0])))
         if pick is None:
             continue
         worst = float(m[pick, np.arange(m.shape[1])].min())
         if worst >= 0.0 and (best is None or worst > best_worst):
             best = np.column_stack([x[0], -side * advance[pick]])
             best_worst = worst
-    return best
+    return None if best is None else (best, scorer.reverse(best, heading))
 
 
-def _continuous_picks(m: np.ndarray, wanted: float = 0.03) -> np.ndarray | None:
+def _continuous_picks(m: np.ndarray, max_rows: int, wanted: float = 0.03) -> np.ndarray | None:
     """Row per column of margins ``m`` (positions along a line, door angles): the best place at
     the first door angle, then at each next angle the place nearest the last one (not going
-    back when it can go on) whose margin is at least ``wanted`` [m] (or half the column's best);
-    None when a column has no place with a positive margin."""
+    back when it can go on) whose margin is at least ``wanted`` [m] (or half the best within
+    reach); None when some column has no place with a positive margin within ``max_rows`` rows
+    of the last pick (the base cannot jump: a place two metres on is no way to push)."""
     if np.any(m.max(axis=0) <= 0.0):
         return None
     rows = np.arange(m.shape[0])
     pick = [int(np.argmax(m[:, 0]))]
     for k in range(1, m.shape[1]):
-        ok = m[:, k] >= min(wanted, 0.5 * float(m[:, k].max()))
+        near = np.abs(rows - pick[-1]) <= max_rows
+        best = float(m[near, k].max())
+        if best <= 0.0:
+            return None
+        ok = near & (m[:, k] >= min(wanted, 0.5 * best))
         ahead = ok & (rows >= pick[-1])
         cands = rows[ahead] if ahead.any() else rows[ok]
         pick.append(int(cands[np.argmin(np.abs(cands - pick[-1]))]))
@@ -476,8 +529,9 @@ def _manipulation_arcs(
     count: int = 4,
     effort: float = 1.0,
     seed: int = 0,
-) -> Iterator[np.ndarray]:
-    """Up to ``count`` feasible base paths (samples, 2) while the door swings, best first.
+) -> Iterator[tuple[np.ndarray, bool | None]]:
+    """Up to ``count`` feasible base paths (samples, 2) while the door swings, best first, each
+    with whether the base backs along it.
 
     A seeded random search over the six arc parameters, then rounds of local refinement of the
     best few mutually distinct candidates (their end points at least 0.4 m apart), maximising the
@@ -537,7 +591,7 @@ def _manipulation_arcs(
     for _, w, arc in one_side:
         if w >= 0.0:
             yielded = True
-            yield arc
+            yield arc, scorer.reverse(arc)
     # then, only if the caller needs more (the approach or exit of the first is blocked, or it
     # does not exist), alternatives where beta may change sign (past the free edge, behind a
     # wide door); drawn after the first search, so the random stream is the same either way
@@ -552,7 +606,7 @@ def _manipulation_arcs(
     for _, w, arc in others:
         if w >= 0.0:
             yielded = True
-            yield arc
+            yield arc, scorer.reverse(arc)
     if not yielded:
         best_w, best_path = max(((w, arc) for _, w, arc in one_side + others), key=lambda c: c[0])
         raise PlanningError(

@@ -32,6 +32,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from functools import cached_property, lru_cache
+from typing import TYPE_CHECKING
 
 import casadi as ca
 import numpy as np
@@ -39,10 +40,12 @@ import numpy as np
 from ..kinematics import unwrap_near
 from ..scene import Scene
 from .formulation import PHASE_DT_RANGE, PHASE_DT_RANGE_TIME, Formulation
-from .guess import Guess
 from .model import CoupledModel
 from .problem import Structure, problem_for, structure_of
 from .terms.base import N_PHASES, PHASES, STAGE_KINDS, Parameters, Problem, SceneData, Stage
+
+if TYPE_CHECKING:  # a type only: the guess's code does not decide the NLP's
+    from .guess import Guess
 
 # per-stage parameters, one column per knot: one-hot phase of the step, the door moves on the
 # step, and the indicator of each of PHASES at the knot
