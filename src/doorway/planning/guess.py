@@ -408,24 +408,24 @@ class _ArcScorer:
         """Margin (C, S) of every sample to reach, panel, walls, discs and bounds [m]; the
         footprint's heading is the path's tangent (turned half round when ``reverse``) unless
         ``heading`` [rad] is given."""
-        if heading is None:
-            psi = np.arctan2(np.gradient(y, axis=1), np.gradient(x, axis=1))
-        else:
-            psi = np.full(x.shape, heading)
-        if reverse:
-            psi = psi + math.pi
-        c, sn = np.cos(psi), np.sin(psi)
-        mx, my = x, y
-        if self.mount is not None:
-            ox, oy = self.mount
-            mx, my = x + c * ox - sn * oy, y + sn * ox + c * oy
+        oriented = self.mount is not None or bool(self.offsets)  # else the heading is moot
+        if oriented:
+            if heading is None:
+                psi = np.arctan2(np.gradient(y, axis=1), np.gradient(x, axis=1))
+            else:
+                psi = np.full(x.shape, heading)
+            c, sn = np.cos(psi + math.pi * reverse), np.sin(psi + math.pi * reverse)
+
+        def placed(o: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
+            """Base-frame point ``o`` at every sample [m]."""
+            return x + c * o[0] - sn * o[1], y + sn * o[0] + c * o[1]
+
+        mx, my = (x, y) if self.mount is None else placed(self.mount)
         d = np.sqrt((mx - self.handle[0]) ** 2 + (my - self.handle[1]) ** 2)
         margin = np.minimum(d - self.reach[0], self.reach[1] - d)
         margin = np.minimum(margin, self._clearance(x, y) if self.centred else np.inf)
-        if self.offsets:
-            for ox, oy in self.offsets:
-                xo, yo = x + c * ox - sn * oy, y + sn * ox + c * oy
-                margin = np.minimum(margin, self._clearance(xo, yo))
+        for offset in self.offsets:
+            margin = np.minimum(margin, self._clearance(*placed(offset)))
         if self.inside is not None:
             margin = np.where(self.inside(np.stack([x, y], axis=-1), 0.02), margin, -1.0)
         return margin
