@@ -25,7 +25,7 @@ from doorway.simulation import SimSettings, simulate
 HUSKY = example_scenes()[0].parent / "husky"
 TIMES = {  # [s] simulated times of the stills
     "husky-push": (4.0, 8.0, 12.0, 16.0, 20.0, 26.0),
-    "husky-pull": (6.0, 9.0, 11.6, 15.5, 18.0, 30.0),
+    "husky-pull": (3.0, 5.5, 8.0, 10.0, 13.0, 20.0),
 }
 
 

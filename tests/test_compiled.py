@@ -173,13 +173,14 @@ def test_a_damaged_library_is_dropped_and_still_solves(examples_dir, tmp_path, m
 def test_knots_only_first_attempt_falls_back_to_midpoint_clearance(examples_dir):
     # the first attempt keeps clearance at the knots only and relies on d_s between them; the
     # verifier checks the motion in between, and the cascade adds the midpoint rows when the
-    # knots alone do not hold (here: 30 coarse steps, a 3 cm margin)
+    # knots alone do not hold (here: 16 coarse steps, a 3 cm margin; the pull plans of before
+    # 2026-12-16, which passed the free edge while opening, needed it at 30)
     scene = load_scene(examples_dir / "pull-left.toml")
     result = plan(scene)
     assert result.status == "solved"
     assert [a["midpoint_clearance"] for a in result.solver["attempts"]] == [False]
     coarse = replace(scene, robot=replace(scene.robot, safety_margin=0.03))
-    result = plan(with_planner(coarse, steps=30))
+    result = plan(with_planner(coarse, steps=16))
     first, second = result.solver["attempts"]
     assert first["midpoint_clearance"] is False and not first["verified"]
     assert first["return_status"] in solvers.SUCCESS_STATUSES  # converged, rejected by verify

@@ -103,21 +103,22 @@ def _as_preset(name: str):
     return scene, plan(scene)
 
 
-def test_pull_door_is_opened_through_both_handles_and_passed():
-    """Pull plans put the base behind the handle's face half way: the arm changes bars.
-
-    On the preset's box: the example's 0.60 m disc robot (simulated as that disc since the
-    simulator builds the scene's robot) touches the panel during the change of bars (pull doors
-    are the next issue; benchmarks/simulation.md)."""
+def test_pull_door_is_opened_from_the_front_of_its_face_and_passed():
+    """The Husky preset pulls a 0.915 m door holding the handle from in front of its face, lets
+    go while the base stands still, and drives round the open panel: no bar change, no paused
+    plan clock (before 2026-12-16 the plan held the handle through the panel half way and the
+    simulator paused the plan for ~4 s to change bars)."""
     scene, p = _as_preset("husky-pull")
     result = simulate(scene, p, SimSettings())
     m = result.metrics
     assert m["success"] is True, m
-    assert m["regrasps"] == 1
+    assert m["regrasps"] == 0
     assert m["collisions"] == 0
     assert m["final_door_angle_deg"] >= 0.8 * math.degrees(abs(scene.door.swing))
     assert m["max_ee_error_m"] < 0.02
-    assert m["paused_s"] > 0  # the plan clock stood still while the arm went round the edge
+    assert abs(m["paused_s"]) < 1e-9  # the plan clock never stood still
+    (contact,) = p.contacts
+    assert m["release_time_s"] == pytest.approx(contact.t_end, abs=0.1)
 
 
 def _husky_915(hinge_y: float):

@@ -63,7 +63,9 @@ def test_parameters_carry_the_scene_so_one_template_plans_a_moved_scene(examples
     c, s = np.cos(0.7), np.sin(0.7)
     x = c * p0.x - s * p0.y + 3.0
     y = s * p0.x + c * p0.y - 2.0
-    assert np.max(np.hypot(x - p1.x, y - p1.y)) < 1e-4
+    # equal up to where the solver stopped (tolerance 1e-4; the costs agree to 1e-5 relative):
+    # a parameter that did not follow the scene moves the plan by centimetres
+    assert np.max(np.hypot(x - p1.x, y - p1.y)) < 2e-3
 
 
 @pytest.mark.parametrize("name", ["push-left", "pull-right"])
@@ -179,7 +181,7 @@ def test_no_door_angle_constraint_can_only_hold_with_equality(examples_dir):
     free = np.zeros(tp.n_steps + 1, dtype=bool)
     free[k0 + 1 : k0 + n_man] = True
     stage = nlp.p[tp.n_global_params :].reshape(tp.n_steps + 1, tp.n_stage_params)
-    np.testing.assert_array_equal(stage[:, -1].astype(bool), free)
+    np.testing.assert_array_equal(stage[:, -2].astype(bool), free)  # (the last: base held)
     rows = g[names == "door_range"]  # one per middle knot, k = 1 .. N-1
     assert np.all(nlp.lbg[names == "door_range"] == -0.5)
     assert np.all(nlp.ubg[names == "door_range"] == 0.5)

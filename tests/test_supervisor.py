@@ -101,10 +101,13 @@ def test_push_goes_through_the_phases_and_switches_the_grasp_once():
     assert not sup.paused
     assert commands[0].grip is None and commands[0].posture is None  # ready: as it is
     assert commands[-1].grip is None and commands[-1].posture is not None  # exit: stowed
-    # the hand is kept off the panel while it reaches for the handle, not while it holds it
-    reaching = [c.gripper_off_panel for c in commands if c.grip is not None]
-    held = round((sup.entered(Phase.HOLD) - sup.entered(Phase.APPROACH)) / DT)
-    assert all(reaching[:held]) and not any(reaching[held + 1 :])
+    # the hand is kept off the panel while it reaches for the handle, not while it holds it,
+    # and again from the release on (a released arm that folds sweeps the panel shut)
+    off = np.array([c.gripper_off_panel for c in commands])
+    k = {p: round(sup.entered(p) / DT) for p in (Phase.APPROACH, Phase.HOLD, Phase.RELEASE)}
+    assert off[k[Phase.APPROACH] : k[Phase.HOLD]].all()
+    assert not off[k[Phase.HOLD] + 1 : k[Phase.RELEASE]].any()
+    assert off[k[Phase.RELEASE] :].all()
 
 
 def test_a_door_behind_the_plan_stops_the_plan_clock_only_while_grasped():

@@ -29,6 +29,7 @@ def test_the_structure_decides_the_terms():
     disc = Structure(ROBUST, "unicycle", 12, obstacles=1)
     names = problem_for(disc).names()
     assert names[0] == "dynamics" and "reach" in names and "manipulation" not in names
+    assert "contact_side" in names  # every phased plan keeps the mount in front of the held face
     assert not {"arm_clearance", "arm_side", "speed", "bounds", "duration", "time"} & set(names)
     full = Structure(ROBUST, "omni", 12, 0, "time", bounded=True, cover=5, arm=True)
     assert {"arm_clearance", "arm_side", "speed", "bounds", "duration", "time"} <= set(
@@ -36,7 +37,9 @@ def test_the_structure_decides_the_terms():
     )
     paper = problem_for(replace(disc, formulation=PAPER)).names()
     assert "manipulation" in paper and "terminal" in paper
-    assert not {"reach", "goal", "door_closed", "door_open", "door_range"} & set(paper)
+    assert not {"reach", "contact_side", "goal", "door_closed", "door_open", "door_range"} & set(
+        paper
+    )
     assert "clearance_mid" not in paper  # the paper keeps clearance at the knots only
 
 
@@ -53,7 +56,8 @@ def test_rows_follow_the_order_of_the_terms():
         "speed",
         "clearance_mid",
     ]
-    middle = ["dynamics", "clearance", "bounds", "reach", "arm_clearance", "arm_side"]
+    middle = ["dynamics", "clearance", "bounds", "reach", "contact_side", "arm_clearance",
+              "arm_side"]  # fmt: skip
     assert _stage_names(tp, 5) == [*middle, "door_range", "speed", "clearance_mid"]
     assert _stage_names(tp, 12) == [*middle[1:], "goal", "door_open"]
     # clearance: each of 2 covering discs against the panel, 2 walls, 2 jamb faces and 1 disc

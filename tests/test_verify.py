@@ -174,6 +174,7 @@ EXPECTED_CHECKS = (
     "clearance",
     "reach",
     "arm",
+    "contact",
     "speed",
     "turn_rate",
     "door_rate",

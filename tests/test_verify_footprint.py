@@ -358,3 +358,12 @@ def test_a_small_obstacle_under_the_footprint_is_refused_with_its_depth(offset):
     assert not check.ok and "obstacles[0]" in check.detail
     assert check.worst == pytest.approx(-(depth + radius), abs=1e-9)
     assert metrics["min_clearance_obstacle_m"] == pytest.approx(-(depth + radius), abs=1e-9)
+
+
+def test_a_robot_number_beyond_any_float_is_a_mismatch_not_a_crash():
+    # fuzz case: robot.max_speed = -10**28 (an integer too large for a float) in a plan file
+    scene = rect_scene()
+    plan = held_plan(scene, [(-1.0, 0.0, 0.0)] * 4, [scene.door.closed_angle] * 4)
+    plan.robot = {**scene.robot.to_dict(), "max_speed": -(10**400)}
+    why = robot_mismatch(plan, scene.robot.to_dict())
+    assert "max_speed" in why and len(why) < 200

@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from .contacts import Contact, contacts_from_json
 from .exceptions import PlanFileError
 from .files import read_text
 
@@ -48,6 +49,8 @@ class Plan:
     verification: dict[str, Any] | None = None
     message: str = ""  # why a failed plan failed
     robot: dict[str, Any] | None = None  # the resolved robot it was planned for (Robot.to_dict)
+    contacts: tuple[Contact, ...] = ()  # the contact schedule (doorway.contacts); () in plans
+    # written before plans carried one: the door is then held by the start-side handle
 
     def __post_init__(self) -> None:
         for name in ("t", *STATE_NAMES):
@@ -113,6 +116,7 @@ class Plan:
             "solver": _jsonable(self.solver),
             "verification": _jsonable(self.verification),
             **({"robot": _jsonable(self.robot)} if self.robot is not None else {}),
+            **({"contacts": [c.to_dict() for c in self.contacts]} if self.contacts else {}),
         }
 
     @classmethod
@@ -175,8 +179,10 @@ class Plan:
         robot = data.get("robot")
         if robot is not None and not isinstance(robot, dict):
             raise PlanFileError(f"{source}: robot = {reprlib.repr(robot)} must be an object")
+        contacts = contacts_from_json(data["contacts"], source) if "contacts" in data else ()
         return cls(
             robot=robot,
+            contacts=contacts,
             scene=str(data.get("scene", "")),
             status=status,
             drive=drive,
@@ -201,7 +207,10 @@ def robot_mismatch(plan: Plan, robot: dict[str, Any]) -> str:
     for key in sorted(set(plan.robot) | set(robot)):
         a, b = plan.robot.get(key), robot.get(key)
         if not _same(a, b):
-            return f"the plan's robot has {key} = {a!r}, the scene's {key} = {b!r}"
+            return (
+                f"the plan's robot has {key} = {reprlib.repr(a)}, "
+                f"the scene's {key} = {reprlib.repr(b)}"
+            )
     return ""
 
 
@@ -209,7 +218,10 @@ def _same(a: Any, b: Any) -> bool:
     if isinstance(a, list | tuple) and isinstance(b, list | tuple):
         return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b, strict=True))
     if isinstance(a, int | float) and isinstance(b, int | float):
-        return math.isclose(float(a), float(b), rel_tol=1e-9, abs_tol=1e-9)
+        try:
+            return math.isclose(float(a), float(b), rel_tol=1e-9, abs_tol=1e-9)
+        except OverflowError:  # an integer beyond any float (a mangled file) equals no number
+            return a == b
     return a == b
 
 

@@ -40,7 +40,7 @@ from typing import Any
 import numpy as np
 
 from .arm_controller import ArmController, ArmSettings
-from .exceptions import DoorwayError
+from .exceptions import DoorwayError, PlanFileError
 from .feedforward_tracker import FeedforwardSettings, FeedforwardTracker
 from .manipulator import STOWED
 from .plan import Plan
@@ -264,7 +264,7 @@ class _Run:
         window = self.reference.door_motion_window()
         if window is None:
             raise DoorwayError("the plan never moves the door; nothing to execute")
-        self.window = window
+        self.window = _grasp_window(plan, window)
         self.tracker = make_tracker(scene, plan, s)
         self.tracker_period = 1.0 / self.tracker.rate_hz  # [s] of plan time
         world.set_base_pose(scene.start.x, scene.start.y, scene.start.heading)
@@ -428,6 +428,22 @@ class _Run:
             and grasp_at is not None
         )
         return SimResult(metrics, series, None if video is None else Path(video))
+
+
+def _grasp_window(plan: Plan, motion: tuple[float, float]) -> tuple[float, float]:
+    """(grasp, release) times [s]: the plan's one start-side grasp, or its door motion when the
+    plan has no contact schedule. Other schedules are refused: this executor holds one handle."""
+    contacts = plan.contacts
+    if not contacts:
+        return motion
+    c = contacts[0]
+    if len(contacts) > 1 or (c.mode, c.face) != ("grasp", "start_side"):
+        kinds = ", ".join(f"{k.mode} {k.face}" for k in contacts)
+        raise PlanFileError(
+            f"plan '{plan.scene}': contacts = [{kinds}]: doorway simulate executes one grasp of "
+            "the start-side handle; plan it again with this version of doorway"
+        )
+    return c.t_start, c.t_end
 
 
 class _Video:

@@ -313,10 +313,12 @@ class Supervisor:
             return self._exit(t, pose, door, planned)
         p, R = self.world.handle_pose(door, self.approach, mode.face)
         backed = min(1.0, (t - mode.since) / s.backoff_time)
-        return Command(panel=door, grip=(p - R[:, 2] * s.standoff * backed, R))
+        return Command(
+            panel=door, grip=(p - R[:, 2] * s.standoff * backed, R), gripper_off_panel=True
+        )
 
     def _exit(self, t: float, pose: np.ndarray, door: float, planned: float) -> Command:
-        return Command(panel=door, posture=_STOWED)
+        return Command(panel=door, posture=_STOWED, gripper_off_panel=True)
 
 
 _STOWED = np.array(STOWED)

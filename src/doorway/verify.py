@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from .contacts import Contact
 from .plan import CONTROL_NAMES, STATE_NAMES, Plan
 from .scene import Scene
 
@@ -46,7 +47,8 @@ DOOR_DEFECT_TOL = 1e-3  # [rad] knot k+1 door angle vs theta_door[k] + omega_doo
 SIDE_SLIP_TOL = 0.005  # [m] unicycle chord offset sideways from the interval's mean heading
 BOUNDS_TOL = 1e-3  # [m] allowed excursion of the base centre outside scene.bounds
 ARM_HAND_LENGTH = 0.2  # [m] the arm checked against the jambs ends this far before the grip
-ARM_FACE_MAX_ANGLE_DEG = 75.0  # [deg] push doors: largest angle of the arm (mount -> handle)
+CONTACT_SIDE_TOL = 0.0  # [m] least distance of the arm mount in front of the contacted face
+ARM_FACE_MAX_ANGLE_DEG = 75.0  # [deg] largest angle of the arm (mount -> handle)
 # to the grasped face's normal while the door moves (the planner keeps 70 deg at its knots)
 
 
@@ -336,6 +338,7 @@ def verify(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> Verificati
         check_clearance(scene, plan, max(int(substeps), MIN_SUBSTEPS)),
         check_reach(scene, plan, max(int(substeps), MIN_SUBSTEPS)),
         check_arm(scene, plan, max(int(substeps), MIN_SUBSTEPS)),
+        check_contact(scene, plan, max(int(substeps), MIN_SUBSTEPS)),
         *check_rate_limits(scene, plan),
         check_kinematics(scene, plan),
         check_side_slip(scene, plan),
@@ -569,6 +572,64 @@ def check_reach(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> Resul
     return Check("reach", bool(ok), worst, REACH_TOL, "m", _time(tj), detail), metrics
 
 
+def check_contact(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> Result:
+    """The contact schedule (``plan.contacts``; without one, a start-side grasp from the door's
+    first motion to its last) on the fine grid: the door moves only during a contact; the arm
+    mount is on the side of the panel that the contacted face looks at (a mount behind the held
+    face holds the handle through the panel); a push only pushes (the face moves away from the
+    mount).
+
+    worst = smallest distance of the arm mount in front of the contacted face's plane [m].
+    """
+    moving = _door_moving(plan)
+    if not np.any(moving):
+        return Check("contact", True, math.inf, 0.0, "m", None, "the door never moves"), {}
+    runs = np.flatnonzero(moving)
+    contacts = plan.contacts or (
+        Contact(float(plan.t[runs[0]]), float(plan.t[runs[-1] + 1]), "grasp", "start_side",
+                scene.door.handle_distance),
+    )  # fmt: skip
+    t, x, y, heading, door = interpolate(plan, substeps)
+    sel = _moving_samples(moving, len(t), substeps)
+    which = np.full(sel.size, -1)
+    for i, c in enumerate(contacts):
+        which[(which < 0) & c.covers(t[sel])] = i
+    free = np.flatnonzero(which < 0)
+    if free.size:
+        tj = float(t[sel[free[0]]])
+        detail = f"the door moves at t = {tj:.2f} s outside every contact of the schedule"
+        return Check("contact", False, -math.inf, 0.0, "m", _time(tj), detail), {}
+    faces = np.array([c.face_sign for c in contacts])[which]
+    normal = (faces * _start_side(scene))[:, None] * np.column_stack(
+        [-np.sin(door[sel]), np.cos(door[sel])]
+    )
+    mount = _body_point(scene.robot.arm_mount, x[sel], y[sel], heading[sel])
+    front = np.sum(normal * (mount - _door_geometry(scene)["hinge"]), axis=-1)
+    j = _worst_index(front, largest=False)
+    worst, tj = float(front[j]), float(t[sel[j]])
+    metrics: dict[str, Metric] = {"min_contact_side_m": worst, "contacts": len(contacts)}
+    name = contacts[which[j]].face.replace("_", "-")
+    if worst < CONTACT_SIDE_TOL:
+        detail = (
+            f"at t = {tj:.2f} s the arm mount is {-worst:.3f} m behind the {name} face it "
+            f"holds (contact {which[j]}): the arm would reach through the panel"
+        )
+        return Check("contact", False, worst, CONTACT_SIDE_TOL, "m", _time(tj), detail), metrics
+    pushing = np.array([c.mode == "push" for c in contacts])[which]
+    rate = plan.controls["omega_door"][np.minimum(sel // substeps, len(plan.t) - 2)]
+    toward = pushing & (faces * _start_side(scene) * rate > RATE_ABS_TOL)
+    if np.any(toward):
+        k = int(np.flatnonzero(toward)[0])
+        tk = float(t[sel[k]])
+        detail = f"at t = {tk:.2f} s a push contact pulls the door (the face moves to the mount)"
+        return Check("contact", False, worst, CONTACT_SIDE_TOL, "m", _time(tk), detail), metrics
+    detail = (
+        f"{len(contacts)} contact(s); the arm mount stays in front of the held face "
+        f"(closest {worst:.3f} m at t = {tj:.2f} s)"
+    )
+    return Check("contact", True, worst, CONTACT_SIDE_TOL, "m", _time(tj), detail), metrics
+
+
 def _moving_samples(moving: Array, n_samples: int, substeps: int) -> Array:
     """Indices of the fine-grid samples inside, or ending, an interval in which the door moves."""
     n = moving.size
@@ -588,7 +649,7 @@ def _door_moving(plan: Plan) -> Array:
 def check_arm(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> Result:
     """The planar arm (segment arm mount -> grip point, ``arm_radius`` thick) while the door
     moves: clear of both walls (slabs ``[wall] thickness`` thick) up to the wrist
-    (ARM_HAND_LENGTH before the grip point), and on a push door within ARM_FACE_MAX_ANGLE of
+    (ARM_HAND_LENGTH before the grip point), and within ARM_FACE_MAX_ANGLE of
     the grasped face's normal (on that face's side: a shallower arm lays the forearm on the
     panel).
 
@@ -625,22 +686,21 @@ def check_arm(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> Result:
         detail = f"the arm passes {-worst_gap:.3f} m into a jamb at t = {t[sel[j]]:.2f} s"
     metrics: dict[str, Metric] = {"min_arm_jamb_clearance_m": worst_gap}
     t_worst = float(t[sel[j]])
-    if _door_kind(scene) == "push":
-        d = m - h
-        cosang = np.sum(normal * d, axis=-1) / np.maximum(np.linalg.norm(d, axis=-1), 1e-12)
-        angle = np.degrees(np.arccos(np.clip(cosang, -1.0, 1.0)))
-        k = _worst_index(angle, largest=True)
-        metrics["max_arm_face_angle_deg"] = float(angle[k])
-        if angle[k] > ARM_FACE_MAX_ANGLE_DEG and ok:
-            ok = False
-            t_worst = float(t[sel[k]])
-            detail = (
-                f"the arm is {angle[k]:.1f} deg from the grasped face's normal at "
-                f"t = {t_worst:.2f} s (allowed {ARM_FACE_MAX_ANGLE_DEG:g} deg): it would lie "
-                "along the panel"
-            )
-        elif ok:
-            detail += f"; at most {angle[k]:.1f} deg from the grasped face's normal"
+    # push and pull doors alike: a shallower arm lays the forearm and fingers on the panel
+    cosang = np.sum(normal * d, axis=-1) / np.maximum(np.linalg.norm(d, axis=-1), 1e-12)
+    angle = np.degrees(np.arccos(np.clip(cosang, -1.0, 1.0)))
+    k = _worst_index(angle, largest=True)
+    metrics["max_arm_face_angle_deg"] = float(angle[k])
+    if angle[k] > ARM_FACE_MAX_ANGLE_DEG and ok:
+        ok = False
+        t_worst = float(t[sel[k]])
+        detail = (
+            f"the arm is {angle[k]:.1f} deg from the grasped face's normal at "
+            f"t = {t_worst:.2f} s (allowed {ARM_FACE_MAX_ANGLE_DEG:g} deg): it would lie "
+            "along the panel"
+        )
+    elif ok:
+        detail += f"; at most {angle[k]:.1f} deg from the grasped face's normal"
     check = Check("arm", bool(ok), worst_gap, -CLEARANCE_TOL, "m", _time(t_worst), detail)
     return check, metrics
 
@@ -660,11 +720,6 @@ def _start_side(scene: Scene) -> float:
     geo = _door_geometry(scene)
     start = np.array([scene.start.x, scene.start.y])
     return 1.0 if float(np.dot(start - geo["hinge"], geo["n"])) > 0 else -1.0
-
-
-def _door_kind(scene: Scene) -> str:
-    """ "push" or "pull": the panel sweeps away from or toward the start."""
-    return "pull" if (scene.door.swing > 0) == (_start_side(scene) > 0) else "push"
 
 
 def check_rate_limits(scene: Scene, plan: Plan) -> list[Result]:

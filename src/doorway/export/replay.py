@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from ..contacts import Contact
 from ..exceptions import DoorwayError
 from ..kinematics import door_moving, moving_runs
 from ..manipulator import READY
@@ -115,19 +116,14 @@ def load_replay(path: str | Path) -> Replay:
 
 
 def planned_contacts(plan: Plan) -> list[dict[str, Any]]:
-    """The plan's contact schedule: its ``contacts`` if it has them, else the grasp intervals.
+    """The plan's contact schedule as replay records ``{"kind", "start_s", "end_s", "source"}``
+    (with ``face`` and ``distance`` when the plan has a ``contacts`` schedule).
 
-    A plan grasps the handle while it moves the door (``|omega_door| > 0``); each maximal run of
-    such intervals is one ``{"kind": "grasp", "start_s", "end_s", "source": "plan"}``.
+    A plan without one grasps the handle while it moves the door (``|omega_door| > 0``); each
+    maximal run of such intervals is then one ``grasp``.
     """
-    given = getattr(plan, "contacts", None)
-    if given:
-        out = []
-        for c in given:
-            d = dict(c) if isinstance(c, dict) else dict(vars(c))
-            d.setdefault("source", "plan")
-            out.append(jsonable(d))
-        return out
+    if plan.contacts:
+        return [jsonable(_contact_record(c)) for c in plan.contacts]
     return [
         {
             "kind": "grasp",
@@ -137,6 +133,17 @@ def planned_contacts(plan: Plan) -> list[dict[str, Any]]:
         }
         for a, b in moving_runs(door_moving(plan))
     ]
+
+
+def _contact_record(c: Contact) -> dict[str, Any]:
+    return {
+        "kind": c.mode,
+        "start_s": round(c.t_start, 4),
+        "end_s": round(c.t_end, 4),
+        "face": c.face,
+        "distance": c.distance,
+        "source": "plan",
+    }
 
 
 def jsonable(v: Any) -> Any:

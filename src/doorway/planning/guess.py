@@ -26,11 +26,14 @@ from ..exceptions import PlanningError
 from ..geometry import points_segments_distance, rotate, segment_distance_xy, segments_distance
 from ..kinematics import unwrap_near
 from ..scene import Scene
+from .formulation import RELEASE_TIME
 
 GUESS_BUFFER = 0.04  # [m] extra clearance the guess keeps beyond R_base + d_s (at most)
 InBounds = Callable[[np.ndarray, float], np.ndarray]  # (points (..., 2), inset [m]) -> mask
 STRAIGHT_PUSH_STEP = 0.15  # [m] farthest the straight push's base moves per door-angle sample
 NOMINAL_SPEED_FRACTION = 0.6  # [-] fraction of the speed limits used to allocate time to phases
+DOOR_PHASE_SLACK = 1.15  # [-] the manipulation phase gets at least this times the time the door
+# needs at its rate limit
 
 
 @dataclass(frozen=True)
@@ -39,6 +42,7 @@ class Guess:
     controls: np.ndarray  # (N, nu)
     t: np.ndarray  # (N+1,) [s]
     phases: tuple[int, int, int]  # intervals in approach, manipulate, exit (sum N)
+    release: int = 0  # the first this many steps of the exit phase hold the base still
 
 
 def straight_line_guess(scene: Scene, goal_heading: float) -> Guess:
@@ -152,16 +156,32 @@ def three_phase_guess(scene: Scene, effort: float = 1.0, seed: int = 0) -> Guess
     t_man = max(abs(door.swing) / (frac * robot.max_door_rate), _length(arc[:, :2]) / v_nom)
     t_exit = _drive_time(exit_path, man_heads[-1], exit_heads, h_goal, v_nom, w_nom, unicycle)
     # at full speed, without the guess's turns in place (the optimiser turns while driving)
-    need = (_length(approach) / v_nom + t_man + _length(exit_path) / v_nom) * frac
+    need = (_length(approach) / v_nom + t_man + _length(exit_path) / v_nom) * frac + RELEASE_TIME
     if need > T:
         raise PlanningError(
             f"the door needs at least about {need:.1f} s at full speed but [planner] duration = "
             f"{T:g} s; raise [planner] duration (and steps)"
         )
+    # the release's steps first (after a pull the base stands still that long), then the rest of
+    # the horizon in proportion to the time each phase needs. A push releases while the base
+    # drives on through the doorway: standing there while the arm stowed, then turning, swept
+    # the upper arm into the jamb (4 of 46 pushes of bench --simulate)
+    pull = world.door_type == "pull"
+    n_hold = min(math.ceil(RELEASE_TIME / (T / n) - 1e-9), n // 4) if pull else 0
     times = np.array([t_app, t_man, t_exit]) + 1e-3
-    counts = np.maximum(4, np.round(n * times / times.sum())).astype(int)
-    counts[int(np.argmax(counts))] += n - counts.sum()
-    n_app, n_man, n_exit = (int(c) for c in counts)
+    counts = np.maximum(4, np.round((n - n_hold) * times / times.sum())).astype(int)
+    counts[int(np.argmax(counts))] += n - n_hold - counts.sum()
+    # the door cannot open faster than its rate limit (the base can turn while it drives, so
+    # approach and exit may take less than the guess's time): a squeezed horizon takes from them
+    least = math.ceil(DOOR_PHASE_SLACK * abs(door.swing) / robot.max_door_rate / (T / n))
+    for _ in range(max(0, least - int(counts[1]))):
+        i = 0 if counts[0] > counts[2] else 2
+        if counts[i] <= 4:
+            break
+        counts[i] -= 1
+        counts[1] += 1
+    n_app, n_man, n_drive = (int(c) for c in counts)
+    n_exit = n_drive + n_hold
 
     s = np.linspace(0.0, 1.0, n_man + 1)
     pts_man = np.column_stack([np.interp(s, arc_s, arc[:, 0]), np.interp(s, arc_s, arc[:, 1])])
@@ -172,14 +192,17 @@ def three_phase_guess(scene: Scene, effort: float = 1.0, seed: int = 0) -> Guess
         rates = (v_nom, w_nom)
         pts_app, head_app = _drive_and_turn(approach, h_start, app_heads, head_man[0], n_app, rates)
         pts_exit, head_exit = _drive_and_turn(
-            exit_path, head_man[-1], exit_heads, h_goal, n_exit, rates
+            exit_path, head_man[-1], exit_heads, h_goal, n_drive, rates
         )
     else:
-        pts_app, pts_exit = _resample(approach, n_app + 1), _resample(exit_path, n_exit + 1)
-        heads = h_start + np.linspace(0.0, 1.0, n + 1) * (h_goal - h_start)
+        pts_app, pts_exit = _resample(approach, n_app + 1), _resample(exit_path, n_drive + 1)
+        heads = h_start + np.linspace(0.0, 1.0, n - n_hold + 1) * (h_goal - h_start)
         head_app, head_man, head_exit = np.split(heads, [n_app + 1, n_app + n_man + 1])
         head_man = np.concatenate([[head_app[-1]], head_man])
         head_exit = np.concatenate([[head_man[-1]], head_exit])
+    # the release: the exit starts with n_hold steps in place
+    pts_exit = np.vstack([np.repeat(pts_exit[:1], n_hold, axis=0), pts_exit])
+    head_exit = np.concatenate([np.repeat(head_exit[:1], n_hold), head_exit])
 
     xy = rotate(np.vstack([pts_app, pts_man[1:], pts_exit[1:]]), phi) + hinge
     xy[0] = (world.start.x, world.start.y)
@@ -196,7 +219,8 @@ def three_phase_guess(scene: Scene, effort: float = 1.0, seed: int = 0) -> Guess
     scene = world
     states = np.column_stack([xy, heading, theta_door])
     t = np.linspace(0.0, T, n + 1)
-    return Guess(states, _controls_from_states(scene, states, t), t, (n_app, n_man, n_exit))
+    controls = _controls_from_states(scene, states, t)
+    return Guess(states, controls, t, (n_app, n_man, n_exit), n_hold)
 
 
 def _segment_headings(poly: np.ndarray, h0: float) -> np.ndarray:

@@ -24,8 +24,9 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, replace
 
+from ..contacts import single_grasp
 from ..exceptions import DoorwayError, PlanningError
-from ..kinematics import unwrap_near
+from ..kinematics import door_motion_window, unwrap_near
 from ..plan import CONTROL_NAMES, Plan
 from ..scene import Scene
 from ..verify import VerificationReport, verify
@@ -150,7 +151,7 @@ def _guess(scene: Scene, form: Formulation, attempt: Attempt) -> Guess:
 
 def _plan_record(scene, form, t, states, controls, result: SolverResult) -> Plan:
     names = CONTROL_NAMES[scene.robot.drive]
-    return Plan(
+    plan = Plan(
         scene=scene.name,
         status="failed",
         drive=scene.robot.drive,
@@ -165,6 +166,9 @@ def _plan_record(scene, form, t, states, controls, result: SolverResult) -> Plan
         solver=result.as_dict(),
         robot=scene.robot.to_dict(),
     )
+    # the start-side handle held from the door's first motion to its last (doorway.contacts)
+    plan.contacts = single_grasp(door_motion_window(plan), scene.door.handle_distance)
+    return plan
 
 
 def _failure_message(result: SolverResult, report: VerificationReport) -> str:

@@ -76,6 +76,7 @@ def problem_for(st: Structure) -> Problem:
         add(clearance.BOUNDS)
     if st.phased:
         add(grasp.REACH)
+        add(grasp.CONTACT_SIDE)
     if st.arm:
         add(grasp.ARM_CLEARANCE)
         add(grasp.ARM_SIDE)

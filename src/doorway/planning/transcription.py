@@ -48,8 +48,9 @@ if TYPE_CHECKING:  # a type only: the guess's code does not decide the NLP's
     from .guess import Guess
 
 # per-stage parameters, one column per knot: one-hot phase of the step, the door moves on the
-# step, and the indicator of each of PHASES at the knot
-N_STAGE_PARAMS = N_PHASES + 1 + len(PHASES)
+# step, the indicator of each of PHASES at the knot, and the base is held on the step (the
+# release, see guess.Guess.release)
+N_STAGE_PARAMS = N_PHASES + 2 + len(PHASES)
 
 
 @dataclass
@@ -129,6 +130,7 @@ class NLP:
     fixed_dt: float  # [s] T / N: the step when not phased, the unit of tau when phased
     reach_knots: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
     door_moving: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))  # (N,)
+    base_held: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))  # (N,)
     closed_angle: float = 0.0  # [rad] theta_door = closed_angle + swing * sigma
     swing: float = 1.0  # [rad]
     control_limits: np.ndarray = field(default_factory=lambda: np.ones(0))  # u = limits * u_scaled
@@ -151,6 +153,8 @@ class NLP:
         states[:, 3] = self.closed_angle + self.swing * states[:, 3]
         controls = stages[:, nx:] * self.control_limits
         controls[:, -1] *= self.door_moving  # a held door's rate only enters the cost: exactly 0
+        if self.base_held.size:
+            controls[self.base_held, :-1] = 0.0  # the same for a held base (the release)
         if tp.tau_cols.size:
             step = self.fixed_dt * wopt[tp.tau_cols][self.phase_of_step]  # tau in units of T/N
         else:
@@ -364,6 +368,7 @@ def build_nlp(scene: Scene, guess: Guess, form: Formulation) -> NLP:
     limits = control_limits(scene)
     values = tp.params.values(SceneData(scene, guess, form, goal_heading, limits))
     stage, phase_of_step, moving, manip_knots = _stage_parameters(st, guess)
+    held = stage[:N, -1].astype(bool)
     values["stage"] = stage
     p = tp.params.pack(values)
     door = scene.door
@@ -374,11 +379,12 @@ def build_nlp(scene: Scene, guess: Guess, form: Formulation) -> NLP:
         ubw=tp.ubw.copy(),
         lbg=tp.lbg.copy(),
         ubg=tp.ubg.copy(),
-        w0=_initial_point(tp, scene, guess, limits, moving),
+        w0=_initial_point(tp, scene, guess, limits, moving, held),
         phase_of_step=phase_of_step,
         fixed_dt=T / N,
         reach_knots=manip_knots,
         door_moving=moving,
+        base_held=held,
         closed_angle=door.closed_angle,
         swing=door.swing,
         control_limits=np.array(limits),
@@ -405,11 +411,18 @@ def _stage_parameters(
     stage[:N, N_PHASES] = moving
     stage[:, N_PHASES + 1] = manip  # PHASES[0]: the manipulation phase's knots
     stage[1:N, N_PHASES + 2] = moving[:-1] & moving[1:]  # PHASES[1]: both steps around move
+    k_exit = k0 + guess.phases[1]
+    stage[k_exit : k_exit + guess.release, -1] = 1.0  # the release: the base is held
     return stage, phase_of_step, moving, manip_knots
 
 
 def _initial_point(
-    tp: Template, scene: Scene, guess: Guess, limits: tuple[float, ...], moving: np.ndarray
+    tp: Template,
+    scene: Scene,
+    guess: Guess,
+    limits: tuple[float, ...],
+    moving: np.ndarray,
+    held: np.ndarray,
 ) -> np.ndarray:
     """The guess in the scaled variables (sigma, u / u_max; the phase steps tau at T / N)."""
     N, door = tp.n_steps, scene.door
@@ -419,4 +432,7 @@ def _initial_point(
     controls = np.clip(guess.controls / np.array(limits), -1.0, 1.0)
     w0 = np.concatenate([np.hstack([states[:N], controls]).ravel(), states[N]])
     w0[tp.door_rate_cols[~moving]] = 0.0
+    for k in np.flatnonzero(held):  # the base's inputs (all but the last, the door's)
+        cols = tp.control_cols(k)
+        w0[cols.start : cols.stop - 1] = 0.0
     return w0

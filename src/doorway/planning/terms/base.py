@@ -196,7 +196,8 @@ class Stage:
 
     ``x``, ``u``, ``x_next`` are the scaled variables (``x[3]`` is the opening fraction sigma);
     ``xp`` the physical state ``[x, y, theta_base, theta_door]``. On stages with an input:
-    ``uk`` the physical input (the door rate zeroed where the door is held), ``dt`` the step and
+    ``uk`` the physical input (the door rate zeroed where the door is held, the base's inputs
+    during the release), ``dt`` the step and
     ``rel`` the step in units of ``T / N``. ``indicator[phase]`` is the per-knot indicator of a
     phase (see :data:`PHASES`), ``onehot`` the step's phase, ``moving`` whether the door moves.
     """
@@ -218,6 +219,7 @@ class Stage:
         self.x, self.u, self.x_next = x, u, x_next
         self.onehot, self.moving = ps[:N_PHASES], ps[N_PHASES]
         self.indicator = {PHASES[0]: ps[N_PHASES + 1], PHASES[1]: ps[N_PHASES + 2]}
+        self.base_held = ps[N_PHASES + 1 + len(PHASES)]  # the base stands still on the step
         self.xp = ca.vertcat(x[:3], core["closed_angle"] + core["swing"] * x[3])
         self._shared: dict[str, Any] = {}
         if kind == LAST:
@@ -225,8 +227,8 @@ class Stage:
         nu = model.nu
         uk = u * core["control_limits"]  # physical input
         self.rel = ca.dot(self.onehot, x[model.nx :]) if free_phases else 1.0  # step / (T / N)
-        if phased:
-            uk = ca.vertcat(uk[: nu - 1], self.moving * uk[nu - 1])  # the door is held
+        if phased:  # the door is held outside the manipulation, the base during the release
+            uk = ca.vertcat((1.0 - self.base_held) * uk[: nu - 1], self.moving * uk[nu - 1])
         self.uk = uk
         self.dt = core["dt_nominal"] * self.rel
 

@@ -2,8 +2,11 @@
 
 - the paper's manipulation penalty (eq. 6, a cost) or, with the phases of the robust
   formulation, a hard reach annulus at the knots of the manipulation phase;
+- the contact side (phases): while the handle is held, the arm mount stays
+  ``CONTACT_SIDE_MARGIN`` in front of the held face's plane (behind it, the arm would hold the
+  handle through the panel);
 - the planar arm model (``[robot] arm_radius > 0``) while the handle is held: the segment
-  mount -> wrist keeps the link radius off both jambs, and on a push door the arm stays within
+  mount -> wrist keeps the link radius off both jambs, and the arm stays within
   ``ARM_FACE_ANGLE`` of the grasped face's normal.
 """
 
@@ -19,7 +22,9 @@ from .clearance import FACES, HINGE
 from .equations import door_clearance, manipulation_penalty
 
 ARM_FACE_ANGLE = math.radians(70.0)  # [rad] largest angle of the arm to the grasped face's
-# normal (push doors): a shallower arm lays the forearm and fingers on the panel
+# normal: a shallower arm lays the forearm and fingers on the panel
+CONTACT_SIDE_MARGIN = 0.05  # [m] least distance of the arm mount in front of the held face's
+# plane (the verifier allows 0)
 ARM_MARGIN = 0.02  # [m] the arm model's clearance to the jambs beyond its link radius
 ARM_HAND_LENGTH = 0.2  # [m] grip point to wrist: the arm segment kept off the jambs ends at the
 # wrist (a handle 6 cm from the panel's edge takes the hand itself past the latch-side jamb)
@@ -45,12 +50,7 @@ REACH_BAND = (
 REACH_LIMITS = Param("reach_limits", 2, lambda d: [d.scene.robot.r_min, d.scene.robot.r_max])
 ARM = (
     Param("arm_clearance", 1, lambda d: d.scene.robot.arm_radius + ARM_MARGIN),  # [m]
-    # (on: a push door, cos of the largest arm-to-face-normal angle)
-    Param(
-        "arm_side",
-        2,
-        lambda d: [1.0 if d.scene.door_type == "push" else 0.0, math.cos(ARM_FACE_ANGLE)],
-    ),
+    Param("arm_cos_max", 1, lambda d: math.cos(ARM_FACE_ANGLE)),  # largest arm-to-normal angle
     Param("face_sign", 1, lambda d: float(d.scene.start_side)),  # the grasped face: +/- normal
     Param("handle_offset", 1, lambda d: d.scene.door.handle_offset),  # grip point off mid-plane
 )
@@ -111,10 +111,15 @@ def _arm_gaps(s: Stage, p) -> ca.SX:
 
 
 def _arm_side(s: Stage, p) -> ca.SX:
-    """The arm's angle to the grasped face's normal, as on * (n.d - cos_max |d|) [m]."""
+    """The arm's angle to the grasped face's normal, as n.d - cos_max |d| [m]."""
     normal, _, d, _ = _arm(s, p)
-    on, cos_max = p["arm_side"][0], p["arm_side"][1]
-    return on * (ca.dot(normal, d) - cos_max * ca.sqrt(ca.dot(d, d) + 1e-6))
+    return ca.dot(normal, d) - p["arm_cos_max"] * ca.sqrt(ca.dot(d, d) + 1e-6)
+
+
+def _contact_side(s: Stage, p) -> ca.SX:
+    """How far the arm mount is in front of the held face's plane, less the margin [m]."""
+    normal, m, _, _ = _arm(s, p)
+    return ca.dot(normal, m - p["hinge"]) - CONTACT_SIDE_MARGIN
 
 
 _ARM_PARAMS = (*HANDLE, *FACES, *ARM)
@@ -122,3 +127,6 @@ ARM_CLEARANCE = constraint(
     "arm_clearance", _arm_gaps, 0.0, math.inf, PATH, _ARM_PARAMS, phase="manipulate"
 )
 ARM_SIDE = constraint("arm_side", _arm_side, 0.0, math.inf, PATH, _ARM_PARAMS, phase="manipulate")
+CONTACT_SIDE = constraint(
+    "contact_side", _contact_side, 0.0, math.inf, PATH, _ARM_PARAMS, phase="manipulate"
+)
