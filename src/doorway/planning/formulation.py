@@ -80,8 +80,9 @@ ABLATIONS = {
 GOAL_BOX = 0.02  # [m] half-width of the terminal position box (robust)
 REACH_MARGIN = 0.01  # [m] the hard reach annulus is this much inside [r_min, r_max] (robust),
 # because it binds at the knots only and the distance may dip between them
-RELEASE_TIME = 2.5  # [s] the base stands still this long after the door's last motion (robust):
-# the gripper lets go and backs off (the simulator's backoff_time, 1 s) and the arm is stowed
-# (~1.5 s) before the base drives on; driving at once swept the arm into the panel it had held
+RELEASE_TIME = 2.5  # [s] after a pull door's last motion the base stands still this long
+# (robust; the guess sizes it): the gripper lets go and backs off (the simulator's backoff_time,
+# 1 s) and the arm is stowed (~1.5 s) before the base drives on; driving at once swept the arm
+# into the panel
 PHASE_DT_RANGE = (0.25, 1.6)  # [-] each phase's step may shrink/stretch to this times T/N
 PHASE_DT_RANGE_TIME = (0.02, 1.6)  # [-] the same with objective = "time" (duration <= T)
