@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .contacts import Contact
+from .contacts import single_grasp
 from .plan import CONTROL_NAMES, STATE_NAMES, Plan
 from .scene import Scene
 
@@ -584,11 +584,9 @@ def check_contact(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> Res
     moving = _door_moving(plan)
     if not np.any(moving):
         return Check("contact", True, math.inf, 0.0, "m", None, "the door never moves"), {}
-    runs = np.flatnonzero(moving)
-    contacts = plan.contacts or (
-        Contact(float(plan.t[runs[0]]), float(plan.t[runs[-1] + 1]), "grasp", "start_side",
-                scene.door.handle_distance),
-    )  # fmt: skip
+    steps = np.flatnonzero(moving)
+    window = (float(plan.t[steps[0]]), float(plan.t[steps[-1] + 1]))
+    contacts = plan.contacts or single_grasp(window, scene.door.handle_distance)
     t, x, y, heading, door = interpolate(plan, substeps)
     sel = _moving_samples(moving, len(t), substeps)
     which = np.full(sel.size, -1)

@@ -156,18 +156,18 @@ def three_phase_guess(scene: Scene, effort: float = 1.0, seed: int = 0) -> Guess
     t_man = max(abs(door.swing) / (frac * robot.max_door_rate), _length(arc[:, :2]) / v_nom)
     t_exit = _drive_time(exit_path, man_heads[-1], exit_heads, h_goal, v_nom, w_nom, unicycle)
     # at full speed, without the guess's turns in place (the optimiser turns while driving)
-    need = (_length(approach) / v_nom + t_man + _length(exit_path) / v_nom) * frac + RELEASE_TIME
+    # the release's steps first (after a pull the base stands still that long), then the rest of
+    # the horizon in proportion to the time each phase needs. A push releases while the base
+    # drives on through the doorway: standing there while the arm stowed, then turning, swept
+    # the upper arm into the jamb (4 of 46 pushes of bench --simulate)
+    release = RELEASE_TIME if world.door_type == "pull" else 0.0
+    need = (_length(approach) / v_nom + t_man + _length(exit_path) / v_nom) * frac + release
     if need > T:
         raise PlanningError(
             f"the door needs at least about {need:.1f} s at full speed but [planner] duration = "
             f"{T:g} s; raise [planner] duration (and steps)"
         )
-    # the release's steps first (after a pull the base stands still that long), then the rest of
-    # the horizon in proportion to the time each phase needs. A push releases while the base
-    # drives on through the doorway: standing there while the arm stowed, then turning, swept
-    # the upper arm into the jamb (4 of 46 pushes of bench --simulate)
-    pull = world.door_type == "pull"
-    n_hold = min(math.ceil(RELEASE_TIME / (T / n) - 1e-9), n // 4) if pull else 0
+    n_hold = min(math.ceil(release / (T / n) - 1e-9), n // 4)
     times = np.array([t_app, t_man, t_exit]) + 1e-3
     counts = np.maximum(4, np.round((n - n_hold) * times / times.sum())).astype(int)
     counts[int(np.argmax(counts))] += n - n_hold - counts.sum()
