@@ -193,3 +193,22 @@ def test_covering_discs_of_a_disc_robot_give_the_old_nlp(examples_dir):
     assert scene.robot.clearance_radius == pytest.approx(
         scene.robot.radius + scene.robot.safety_margin
     )
+
+
+@pytest.mark.parametrize("objective", ["effort", "time"])
+def test_the_door_waits_for_the_arm_to_reach_the_handle(objective):
+    """A robot that starts 1.26 m from the handle: the plan does not move the door before
+    REACH_TIME, the arm's time from stowed to the handle (scene-0006 of bench --simulate --seed
+    0; before 2026-12-17 its plan opened the door at 1.5 s and the grasp closed only after the
+    opening)."""
+    from doorway.benchmark import FamilySettings, generate_scenes
+    from doorway.planning.formulation import REACH_TIME
+
+    scene = generate_scenes(7, 0, FamilySettings(arm_reach=True))[6]
+    p = plan(with_planner(scene, objective=objective))
+    assert p.status == "solved", p.message
+    (contact,) = p.contacts
+    assert contact.t_start >= REACH_TIME - 1e-6
+    early = p.t <= REACH_TIME - 1e-6
+    assert early.sum() >= 2
+    np.testing.assert_allclose(p.theta_door[early], scene.door.closed_angle, atol=1e-6)

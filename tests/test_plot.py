@@ -259,3 +259,23 @@ def test_one_kinematics_for_everything_but_the_verifier(examples_dir):
         for m in ("reference.py", "plot.py", "base_tracker.py")
     }
     assert all("from .verify import" not in text for text in src.values())
+
+
+def test_the_contact_schedule_is_drawn_at_its_times(scene: Scene):
+    """Each contact is two lines at t_start and t_end on the opening axes, with its mode, face
+    and distance from the hinge in the label."""
+    from doorway.contacts import Contact
+    from doorway.plot import C_CONTACT, _figure
+
+    plan = replace(
+        synthetic_plan(scene), contacts=(Contact(4.0, 9.5, "grasp", "start_side", 0.83),)
+    )
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        fig = _figure(scene, plan, title=None, substeps=10)
+    opening = next(ax for ax in fig.axes if ax.get_ylabel() == "opening [deg]")
+    lines = [ln for ln in opening.get_lines() if ln.get_color() == C_CONTACT]
+    assert sorted(float(ln.get_xdata()[0]) for ln in lines) == [4.0, 9.5]
+    (label,) = [t for t in opening.texts if t.get_text().startswith("grasp")]
+    assert label.get_text() == "grasp: start-side face,\n0.83 m from the hinge"
+    assert label.xy[0] in (4.0, 9.5)  # beside the interval

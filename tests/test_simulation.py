@@ -121,6 +121,40 @@ def test_pull_door_is_opened_from_the_front_of_its_face_and_passed():
     assert m["release_time_s"] == pytest.approx(contact.t_end, abs=0.1)
 
 
+def _family_scene(index: int):
+    """Scene ``index`` of ``doorway bench --simulate --seed 0`` (the family with the UR10's
+    reach), drawn as the bench draws it."""
+    from doorway.benchmark import FamilySettings, generate_scenes
+
+    return generate_scenes(index + 1, 0, FamilySettings(arm_reach=True))[index]
+
+
+@pytest.mark.parametrize(
+    "index",
+    [
+        # a disc robot pulls a 1.15 m door: released while it still turned at ~0.3 rad/s, the
+        # panel coasted into the fingers (gripper_b2 on door_panel at 7.9 s on 8aff8c1)
+        69,
+        # the Husky preset pulls, the base nearly along the panel at the end of the opening:
+        # the grasp turned 1.3 rad about the bar put the wrist 1 link on the panel (8aff8c1)
+        39,
+    ],
+    ids=["coasting-door-after-the-release", "husky-wrist-on-a-pulled-panel"],
+)
+def test_bench_pulls_that_touched_the_panel_now_pass(index):
+    """Two pulls of bench --simulate --n 100 --seed 0 that failed before 2026-12-17: the arm's
+    barriers now give way to a free door's and the base's own motion, and the grasp turns at
+    most 1.0 rad about the bar. Nothing but the gripper on the handle touches anything."""
+    scene = _family_scene(index)
+    assert scene.door_type == "pull"
+    p = plan(scene)
+    assert p.status == "solved", p.message
+    m = simulate(scene, p, SimSettings()).metrics
+    assert m["collisions"] == 0, m["collision_events"]
+    assert m["success"] is True, m
+    assert m["regrasps"] == 0
+
+
 def _husky_915(hinge_y: float):
     """The husky-ur10 preset pushing through a standard 0.915 m door (hinge at ``hinge_y``)."""
     from doorway.scene import parse_scene

@@ -71,13 +71,16 @@ def test_parameters_carry_the_scene_so_one_template_plans_a_moved_scene(examples
 @pytest.mark.parametrize("name", ["push-left", "pull-right"])
 def test_time_objective_is_faster_and_still_verified(examples_dir, name):
     from doorway.benchmark import duration_strict_lower_bound
+    from doorway.planning.formulation import REACH_TIME
 
     scene = load_scene(examples_dir / f"{name}.toml")
     fast = plan(with_planner(scene, objective="time"))
     slow = plan(scene)
     assert fast.status == slow.status == "solved", fast.message
     assert slow.duration == pytest.approx(scene.planner.duration)
-    assert fast.duration < 0.6 * slow.duration
+    # (the arm's 3 s to reach the handle, REACH_TIME, and a pull's 2.5 s release stay in it)
+    assert fast.duration < 0.7 * slow.duration
+    assert fast.contacts[0].t_start >= REACH_TIME - 1e-6
     assert fast.duration >= duration_strict_lower_bound(scene, fast.x, fast.y)
 
 

@@ -125,6 +125,12 @@ class WallBarrier(_NoSafeDisplacement, Barrier):
     The segments are the two wall segments (full height) and the door panel at each of the
     angles last given to :meth:`set_door_angle` (where it is and where the arm is taking it:
     the nearer counts); walls and panel are vertical, so the distance is planar.
+
+    The panel and the base move on their own (the door turns, the tracker drives the base), so
+    each row's rate gets their share, from :meth:`set_motion`: with it, the QP's condition is
+    the time-varying barrier's ``dh/dt = J dq/dt + dh/dt|panel, base >= -gain h``. Without it a
+    door pulled towards the arm closes on the wrist faster than the barrier lets the arm give
+    way (measured: the wrist 1 link 1 mm into a pulled panel for 0.8 s).
     """
 
     def __init__(
@@ -155,13 +161,22 @@ class WallBarrier(_NoSafeDisplacement, Barrier):
         self.use_panel = np.array([p[3] for p in points])
         self.margins = np.array([margin if p[4] else 0.0 for p in points])
         self.door_angles: tuple[float, ...] = (scene.door.closed_angle,)
+        self.door_rate = 0.0  # [rad/s] the panel's rate (set_motion)
+        self.base_velocity = np.zeros(3)  # [m/s, m/s, rad/s] world-frame base rate (set_motion)
         self._cache_key: tuple[int, float] | None = None
-        self._cache: tuple[np.ndarray, np.ndarray, np.ndarray] = (np.zeros(0),) * 3
+        self._cache: tuple[np.ndarray, ...] = (np.zeros(0),) * 4
 
     def set_door_angle(self, *angles: float) -> None:
         """The panel's angles [rad] the arm is kept off (one or more)."""
         self.door_angles = tuple(float(a) for a in angles)
         self._Barrier__q_cache = None  # the panel moved: recompute even if q did not change
+
+    def set_motion(self, door_rate: float, base_velocity: Sequence[float]) -> None:
+        """The panel's rate [rad/s] and the base's world-frame (xdot, ydot, thetadot) [m/s,
+        m/s, rad/s] during the coming step: motion the IK does not command but must give way
+        to."""
+        self.door_rate = float(door_rate)
+        self.base_velocity = np.asarray(base_velocity, dtype=float)
 
     def _segments(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Segment starts (S, 2), ends (S, 2) and half thicknesses (S,); the panels are last."""
@@ -197,15 +212,30 @@ class WallBarrier(_NoSafeDisplacement, Barrier):
         j = np.argmin(h, axis=1)
         rows = np.arange(len(pts))
         n = r[rows, j] / np.maximum(dist[rows, j], 1e-9)[:, None]
-        self._cache_key, self._cache = key, (h[rows, j], n, pts)
+        # the closest point of a panel turns about the hinge: its planar velocity
+        arm = (a[j] + s[rows, j, None] * d[j]) - self.hinge
+        on_panel = j >= len(self.walls)
+        v_seg = np.where(on_panel[:, None], np.stack([-arm[:, 1], arm[:, 0]], axis=1), 0.0)
+        self._cache_key, self._cache = key, (h[rows, j], n, pts, v_seg)
         return self._cache
 
     def compute_barrier(self, configuration) -> np.ndarray:
         return self._closest(configuration)[0]
 
+    def compute_qp_inequalities(
+        self, configuration, dt: float = 1e-3
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """``-J dq/dt <= gain h + dh/dt|panel, base``: the panel's closest point moving at
+        ``door_rate`` takes from each row's rate, the base's motion (its own Jacobian columns
+        times ``base_velocity``) adds to it."""
+        J = self.compute_jacobian(configuration)
+        h, n, _, v_seg = self._closest(configuration)
+        moving = -self.door_rate * np.einsum("pk,pk->p", n, v_seg) + J[:, :3] @ self.base_velocity
+        return -J / dt, self.gain * h + moving
+
     def compute_jacobian(self, configuration) -> np.ndarray:
         model, data = configuration.model, configuration.data
-        _, n, pts = self._closest(configuration)
+        _, n, pts, _ = self._closest(configuration)
         rows = np.empty((len(pts), model.nv))
         for fid, idx in self.frame_groups.items():
             J = pin.getFrameJacobian(model, data, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
@@ -357,13 +387,17 @@ class ArmController:
         door_angle: float,
         gripper_off_panel: bool = False,
         measured_door: float | None = None,
+        door_rate: float = 0.0,
+        base_velocity: Sequence[float] = (0.0, 0.0, 0.0),
     ) -> IKStep:
         """Solve one IK step from the measured base pose and door angle; integrate the arm.
 
         ``door_angle`` [rad] is where the barriers see the panel (the door's target while the
         arm moves it); ``measured_door`` [rad], if given, is where it is: the arm is kept off
         both. ``gripper_off_panel`` keeps the wrist and gripper off the door panel too
-        (normally they may come close: they hold its handle).
+        (normally they may come close: they hold its handle). ``door_rate`` [rad/s] and
+        ``base_velocity`` (world xdot, ydot, thetadot [m/s, m/s, rad/s]) are the panel's and the
+        base's motion, which the barriers give way to (:meth:`WallBarrier.set_motion`).
         """
         t0 = time.perf_counter()
         q = self.q.copy()
@@ -383,6 +417,7 @@ class ArmController:
         else:
             self.walls.set_door_angle(door_angle, measured_door)
         self.walls.use_panel[-self.walls.n_hand :] = gripper_off_panel
+        self.walls.set_motion(door_rate, base_velocity)
         tasks = [self.base_task, self.posture_task]
         if self.reaching:
             tasks.append(self.ee_task)

@@ -43,6 +43,7 @@ C_REACH = "#1b9e77"
 C_OBSTACLE = "0.55"
 C_LIMIT = "0.35"
 C_MOVING = "#fdd9a0"
+C_CONTACT = "#7b3294"  # the contact schedule
 
 
 @dataclass(frozen=True)
@@ -520,6 +521,29 @@ def _limits(ax: Axes, bound: float, values: np.ndarray, label: str | None = None
     ax.set_ylim(-top, top)
 
 
+def _draw_contacts(ax: Axes, plan: Plan) -> None:
+    """The plan's contact schedule on the opening axes: lines at t_start and t_end, and beside
+    them the mode, the face and the contact point's distance from the hinge (after t_end,
+    where the door stands still; before t_start for a contact late in the plan)."""
+    t_end = float(plan.t[-1])
+    for c in plan.contacts:
+        ax.axvline(c.t_start, color=C_CONTACT, lw=1.0, ls="-.", zorder=1)
+        ax.axvline(c.t_end, color=C_CONTACT, lw=1.0, ls="-.", zorder=1)
+        late = c.t_end > 0.6 * t_end
+        ax.annotate(
+            f"{c.mode}: {c.face.replace('_', '-')} face,\n{c.distance:.2f} m from the hinge",
+            xy=(c.t_start if late else c.t_end, 0.5),
+            xytext=(-4 if late else 4, 0),
+            textcoords="offset points",
+            xycoords=("data", "axes fraction"),
+            ha="right" if late else "left",
+            va="center",
+            fontsize=7.5,
+            color=C_CONTACT,
+            bbox={"boxstyle": "round,pad=0.2", "fc": "white", "ec": C_CONTACT, "lw": 0.6},
+        )
+
+
 def _draw_time_plots(
     axes: list[Axes],
     scene: Scene,
@@ -585,6 +609,8 @@ def _draw_time_plots(
         fontsize=8,
         color=C_LIMIT,
     )
+
+    _draw_contacts(ax_th, plan)
 
     # (5) arm-mount-to-handle distance (what the reach bounds)
     hx, hy = _handle_xy(scene, fine.theta_door)

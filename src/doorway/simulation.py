@@ -73,7 +73,8 @@ class SimSettings:
     max_pause: float = 20.0  # [s] most simulated time beyond the plan's end (plan clock waits)
     ik_lookahead: float = 1.0  # [control periods] while reaching, the IK solves for the base
     # pose this far ahead
-    max_approach: float = 1.3  # [rad] largest turn of the grasp about the handle bar
+    max_approach: float = 1.0  # [rad] largest turn of the grasp about the handle bar (turned
+    # further, the wrist's offset swings the wrist 1 link into a panel pulled towards the arm)
     approach_rate: float = 1.0  # [rad/s] how fast the grasp may turn about the bar
     backoff_time: float = 1.0  # [s] after release, the gripper backs off before tucking
     regrasp: bool = True  # change to the other face's bar when the base passes the held face
@@ -340,7 +341,7 @@ class _Run:
 
     def _arm(self, command: Command, pose: np.ndarray, door: float) -> tuple[np.ndarray, float]:
         """Aim the IK as the supervisor says, step it, send the joint targets to the servos."""
-        arm = self.arm
+        arm, held = self.arm, self.world.grasped
         if command.grip is not None:
             arm.set_ee_target(*command.grip)
         elif command.posture is not None:
@@ -351,6 +352,13 @@ class _Run:
             command.panel,
             gripper_off_panel=command.gripper_off_panel,
             measured_door=door,
+            # a free panel and the base move on their own: the arm gives way to them. Not while
+            # the handle is held: the held panel moves with the hand and the base with it as
+            # planned (the barriers see the panel at the IK's aim). With the base's motion
+            # while held, 5 of the 46 pushes of bench --simulate --n 100 --seed 0 failed (the
+            # base on the panel or the wall, the upper arm on the handle)
+            door_rate=0.0 if held else self.world.door_rate(),
+            base_velocity=np.zeros(3) if held else self.world.base_velocity(),
         )
         ik_grip = arm.grip_pose()[0]
         target = arm.target_position if arm.reaching else None

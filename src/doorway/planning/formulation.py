@@ -84,5 +84,9 @@ RELEASE_TIME = 2.5  # [s] after a pull door's last motion the base stands still 
 # (robust; the guess sizes it): the gripper lets go and backs off (the simulator's backoff_time,
 # 1 s) and the arm is stowed (~1.5 s) before the base drives on; driving at once swept the arm
 # into the panel
+REACH_TIME = 3.0  # [s] the door does not move before this (robust; the guess sizes the approach
+# phase, and with free phases a row keeps it): the arm needs it to reach the handle from its
+# stowed posture (the simulator's pregrasp_time); plans that moved the door at 1.5 s paused
+# the plan clock or never closed the grasp
 PHASE_DT_RANGE = (0.25, 1.6)  # [-] each phase's step may shrink/stretch to this times T/N
 PHASE_DT_RANGE_TIME = (0.02, 1.6)  # [-] the same with objective = "time" (duration <= T)

@@ -26,7 +26,7 @@ from ..exceptions import PlanningError
 from ..geometry import points_segments_distance, rotate, segment_distance_xy, segments_distance
 from ..kinematics import unwrap_near
 from ..scene import Scene
-from .formulation import RELEASE_TIME
+from .formulation import REACH_TIME, RELEASE_TIME
 
 GUESS_BUFFER = 0.04  # [m] extra clearance the guess keeps beyond R_base + d_s (at most)
 InBounds = Callable[[np.ndarray, float], np.ndarray]  # (points (..., 2), inset [m]) -> mask
@@ -161,7 +161,8 @@ def three_phase_guess(scene: Scene, effort: float = 1.0, seed: int = 0) -> Guess
     # drives on through the doorway: standing there while the arm stowed, then turning, swept
     # the upper arm into the jamb (4 of 46 pushes of bench --simulate)
     release = RELEASE_TIME if world.door_type == "pull" else 0.0
-    need = (_length(approach) / v_nom + t_man + _length(exit_path) / v_nom) * frac + release
+    t_reach = max(_length(approach) / v_nom * frac, REACH_TIME)  # the arm reaches meanwhile
+    need = t_reach + (t_man + _length(exit_path) / v_nom) * frac + release
     if need > T:
         raise PlanningError(
             f"the door needs at least about {need:.1f} s at full speed but [planner] duration = "
@@ -180,6 +181,14 @@ def three_phase_guess(scene: Scene, effort: float = 1.0, seed: int = 0) -> Guess
             break
         counts[i] -= 1
         counts[1] += 1
+    # the door does not move before REACH_TIME: the arm reaches the handle from stowed first
+    reach = math.ceil(REACH_TIME / (T / n) - 1e-9)
+    for _ in range(max(0, reach - int(counts[0]))):
+        i = 2 if counts[2] > 4 else 1
+        if i == 1 and counts[1] <= least:
+            break
+        counts[i] -= 1
+        counts[0] += 1
     n_app, n_man, n_drive = (int(c) for c in counts)
     n_exit = n_drive + n_hold
 

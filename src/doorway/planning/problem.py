@@ -70,6 +70,7 @@ def problem_for(st: Structure) -> Problem:
         add(motion.DOOR_CLOSED)
     if st.free_phases:
         add(motion.duration(st.steps))
+        add(motion.APPROACH_TIME)
         add(costs.time(wts))
     add(clearance.clearance(form, st.cover, st.obstacles))
     if st.bounded:

@@ -12,6 +12,7 @@ import math
 
 import casadi as ca
 
+from ..formulation import REACH_TIME
 from .base import FIRST, LAST, MIDDLE, STEPS, Param, Stage, Term, constraint
 
 START = Param("start", 3, lambda d: [d.scene.start.x, d.scene.start.y, d.scene.start.heading])
@@ -43,6 +44,25 @@ DOOR_RANGE = constraint(
 )
 # omni: vx^2 + vy^2 <= v_max^2 (both scaled by v_max)
 SPEED = constraint("speed", lambda s, p: s.u[0] ** 2 + s.u[1] ** 2, -math.inf, 1.0, STEPS)
+
+
+def _approach_steps(s: Stage, p) -> ca.SX:
+    """The approach phase's duration in units of T / N: its count times its step tau."""
+    return p["phase_counts"][0] * s.x[s.model.nx]
+
+
+# with free phases: the approach lasts at least REACH_TIME (the arm reaches the handle first)
+REACH_STEPS = Param(
+    "reach_steps", 1, lambda d: REACH_TIME * d.scene.planner.steps / d.scene.planner.duration
+)
+APPROACH_TIME = constraint(
+    "approach_time",
+    lambda s, p: _approach_steps(s, p) - p["reach_steps"],
+    0.0,
+    math.inf,
+    [FIRST],
+    [PHASE_COUNTS, REACH_STEPS],
+)
 
 
 def duration(steps: int) -> Term:
