@@ -37,23 +37,25 @@ def test_wall_barrier_gives_way_to_the_panel_and_the_base_as_their_finite_differ
     """The QP's bound is gain h + dh/dt of the motion the IK does not command: the panel
     turning at ``door_rate`` and the base moving at ``base_velocity``; each share is the finite
     difference of h over that motion alone (the old barrier had gain h only, and let a released
-    door coast into the gripper and a driving base carry the arm into the panel)."""
+    door coast into the gripper). Rows the arm's joints cannot change keep gain h."""
     scene = load_scene(PUSH)
     arm = ArmController(scene, 0.02)
     walls = arm.walls
     walls.use_panel[:] = True  # every point, the hand's too (as after a release)
     rng = np.random.default_rng(2)
     eps = 1e-6
-    for _ in range(5):
-        door = scene.door.closed_angle + rng.uniform(0.1, 0.9) * scene.door.swing
+    on_panel = fixed = 0
+    for _ in range(8):
+        door = scene.door.closed_angle + rng.uniform(0.1, 0.5) * scene.door.swing
         q = arm.q.copy()
-        q[:3] = (-0.8 + rng.uniform(-0.3, 0.3), rng.uniform(-0.3, 0.3), rng.uniform(-1, 1))
+        q[:3] = (-0.5 + rng.uniform(-0.2, 0.2), rng.uniform(-0.3, 0.3), rng.uniform(-0.5, 0.5))
         q[3:] += rng.uniform(-0.5, 0.5, 6)
         rate, vb = rng.uniform(-0.6, 0.6), rng.uniform(-0.5, 0.5, 3)
         arm.configuration.update(q)
         walls.set_door_angle(door)
         walls.set_motion(rate, vb)
         _, bound = walls.compute_qp_inequalities(arm.configuration, 0.02)
+        J = walls.compute_jacobian(arm.configuration)
         h0 = walls.compute_barrier(arm.configuration).copy()
         walls.set_door_angle(door + rate * eps)  # the panel alone moves for eps seconds
         dh_panel = (walls.compute_barrier(arm.configuration) - h0) / eps
@@ -62,11 +64,17 @@ def test_wall_barrier_gives_way_to_the_panel_and_the_base_as_their_finite_differ
         dq[:3] = vb * eps  # the base alone moves (its joints are world x, y, yaw)
         arm.configuration.update(pin.integrate(arm.model, q, dq))
         dh_base = (walls.compute_barrier(arm.configuration) - h0) / eps
-        np.testing.assert_allclose(bound, walls.gain * h0 + dh_panel + dh_base, atol=1e-5)
+        reachable = np.linalg.norm(J[:, 3:], axis=1) > 1e-9
+        expected = walls.gain * h0 + np.where(reachable, dh_panel + dh_base, 0.0)
+        np.testing.assert_allclose(bound, expected, atol=1e-5)
+        on_panel += int(np.sum(reachable & (np.abs(dh_panel) > 1e-3)))
+        fixed += int(np.sum(~reachable))
         walls.set_motion(0.0, np.zeros(3))
         arm.configuration.update(q)
         _, still = walls.compute_qp_inequalities(arm.configuration, 0.02)
         np.testing.assert_allclose(still, walls.gain * h0, atol=1e-12)
+    assert on_panel >= 10  # the panel's share was exercised, not only the walls'
+    assert fixed > 0  # and the shoulder's points on the pan axis
 
 
 def test_ik_puts_the_grip_point_on_the_handle():

@@ -208,7 +208,7 @@ def test_the_door_waits_for_the_arm_to_reach_the_handle(objective):
     p = plan(with_planner(scene, objective=objective))
     assert p.status == "solved", p.message
     (contact,) = p.contacts
-    assert contact.t_start >= REACH_TIME - 1e-6
-    early = p.t <= REACH_TIME - 1e-6
+    assert contact.t_start >= REACH_TIME - 1e-4  # (the solver's tolerance, with free phases)
+    early = p.t <= REACH_TIME - 1e-4
     assert early.sum() >= 2
     np.testing.assert_allclose(p.theta_door[early], scene.door.closed_angle, atol=1e-6)

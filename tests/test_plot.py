@@ -267,15 +267,19 @@ def test_the_contact_schedule_is_drawn_at_its_times(scene: Scene):
     from doorway.contacts import Contact
     from doorway.plot import C_CONTACT, _figure
 
-    plan = replace(
-        synthetic_plan(scene), contacts=(Contact(4.0, 9.5, "grasp", "start_side", 0.83),)
-    )
+    early = Contact(4.0, 9.5, "grasp", "start_side", 0.83)
+    late = Contact(14.0, 17.0, "push", "goal_side", 0.6)
+    plan = replace(synthetic_plan(scene), contacts=(early, late))
+    assert plan.t[-1] == pytest.approx(20.0)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         fig = _figure(scene, plan, title=None, substeps=10)
     opening = next(ax for ax in fig.axes if ax.get_ylabel() == "opening [deg]")
     lines = [ln for ln in opening.get_lines() if ln.get_color() == C_CONTACT]
-    assert sorted(float(ln.get_xdata()[0]) for ln in lines) == [4.0, 9.5]
-    (label,) = [t for t in opening.texts if t.get_text().startswith("grasp")]
-    assert label.get_text() == "grasp: start-side face,\n0.83 m from the hinge"
-    assert label.xy[0] in (4.0, 9.5)  # beside the interval
+    assert sorted(float(ln.get_xdata()[0]) for ln in lines) == [4.0, 9.5, 14.0, 17.0]
+    (first,) = [t for t in opening.texts if t.get_text().startswith("grasp")]
+    assert first.get_text() == "grasp: start-side face,\n0.83 m from the hinge"
+    assert (first.xy[0], first.get_ha()) == (9.5, "left")  # after the interval
+    (second,) = [t for t in opening.texts if t.get_text().startswith("push")]
+    assert second.get_text() == "push: goal-side face,\n0.60 m from the hinge"
+    assert (second.xy[0], second.get_ha()) == (14.0, "right")  # late: before it

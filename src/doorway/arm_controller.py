@@ -62,7 +62,7 @@ class ArmSettings:
     self_collision_pairs: int = 3  # [-] closest arm-base pairs handed to the barrier
     self_collision_distance: float = 0.03  # [m] least arm-base distance kept
     wall_distance: float = 0.03  # [m] least distance from arm surfaces to walls and panel
-    barrier_gain: float = 2.0  # [-] class-K gain of the barriers
+    barrier_gain: float = 2.0  # [1/s] class-K gain of the barriers
     solver: str = "daqp"  # qpsolvers backend
 
 
@@ -126,11 +126,14 @@ class WallBarrier(_NoSafeDisplacement, Barrier):
     angles last given to :meth:`set_door_angle` (where it is and where the arm is taking it:
     the nearer counts); walls and panel are vertical, so the distance is planar.
 
-    The panel and the base move on their own (the door turns, the tracker drives the base), so
-    each row's rate gets their share, from :meth:`set_motion`: with it, the QP's condition is
-    the time-varying barrier's ``dh/dt = J dq/dt + dh/dt|panel, base >= -gain h``. Without it a
-    door pulled towards the arm closes on the wrist faster than the barrier lets the arm give
-    way (measured: the wrist 1 link 1 mm into a pulled panel for 0.8 s).
+    The panel and the base move on their own (a door the hand does not hold turns, the tracker
+    drives the base), so each row's rate gets their share, from :meth:`set_motion`: with it, the
+    QP's condition is the time-varying barrier's ``dh/dt = J dq/dt + dh/dt|panel, base >= -gain
+    h``. Without it a released door coasting at 0.3 rad/s ran into the fingers, and grasps
+    reached for behind a driving base never closed (docs/simulation.md). Rows of points the arm
+    cannot move (on the shoulder's pan axis) keep the plain bound: the base's share there would
+    be a condition on the base, which the IK does not command, and could leave the QP without
+    a solution.
     """
 
     def __init__(
@@ -189,8 +192,10 @@ class WallBarrier(_NoSafeDisplacement, Barrier):
         )
         return starts, ends, half
 
-    def _closest(self, configuration) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Barrier values (P,), unit planar directions away from the segments (P, 2), points."""
+    def _closest(self, configuration) -> tuple[np.ndarray, ...]:
+        """Barrier values (P,) [m], unit planar directions away from the segments (P, 2), the
+        points (P, 3) [m], and the planar velocity of each one's closest segment point per unit
+        panel rate (P, 2) [m/rad] (zero on the walls)."""
         key = (id(configuration.q), self.door_angles)
         if self._cache_key == key:
             return self._cache
@@ -227,11 +232,12 @@ class WallBarrier(_NoSafeDisplacement, Barrier):
     ) -> tuple[np.ndarray, np.ndarray]:
         """``-J dq/dt <= gain h + dh/dt|panel, base``: the panel's closest point moving at
         ``door_rate`` takes from each row's rate, the base's motion (its own Jacobian columns
-        times ``base_velocity``) adds to it."""
+        times ``base_velocity``) adds to it; not on rows the arm's joints cannot change."""
         J = self.compute_jacobian(configuration)
         h, n, _, v_seg = self._closest(configuration)
         moving = -self.door_rate * np.einsum("pk,pk->p", n, v_seg) + J[:, :3] @ self.base_velocity
-        return -J / dt, self.gain * h + moving
+        reachable = np.linalg.norm(J[:, 3:], axis=1) > 1e-9
+        return -J / dt, self.gain * h + np.where(reachable, moving, 0.0)
 
     def compute_jacobian(self, configuration) -> np.ndarray:
         model, data = configuration.model, configuration.data

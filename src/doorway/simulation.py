@@ -44,6 +44,7 @@ from .exceptions import DoorwayError, PlanFileError
 from .feedforward_tracker import FeedforwardSettings, FeedforwardTracker
 from .manipulator import STOWED
 from .plan import Plan
+from .planning.formulation import REACH_TIME
 from .reference import Reference, ReferencePoint
 from .scene import Scene
 from .supervisor import Command, Phase, Supervisor
@@ -65,7 +66,8 @@ class SimSettings:
     pose_noise: float = 0.0  # [m] standard deviation of localisation noise on x and y
     heading_noise: float = 0.0  # [rad] standard deviation of localisation noise on the heading
     seed: int = 0  # [-] noise generator seed
-    pregrasp_time: float = 3.0  # [s] before the door's first motion the arm starts reaching
+    pregrasp_time: float = REACH_TIME  # [s] before the door's first motion the arm starts
+    # reaching (the planner's REACH_TIME: robust plans never move the door earlier)
     standoff: float = 0.10  # [m] pre-grasp distance back from the handle along the approach
     grasp_distance: float = 0.02  # [m] grip point to handle distance that closes the grasp
     max_door_lead: float = 0.15  # [rad] IK door target ahead of the measured door angle

@@ -189,6 +189,12 @@ def three_phase_guess(scene: Scene, effort: float = 1.0, seed: int = 0) -> Guess
             break
         counts[i] -= 1
         counts[0] += 1
+    if counts[0] < reach:
+        raise PlanningError(
+            f"the arm needs {REACH_TIME:g} s to reach the handle before the door moves, but the "
+            f"other phases leave the approach {counts[0] * T / n:.1f} s of [planner] duration = "
+            f"{T:g} s; raise [planner] duration (and steps)"
+        )
     n_app, n_man, n_drive = (int(c) for c in counts)
     n_exit = n_drive + n_hold
 
