@@ -169,32 +169,9 @@ def three_phase_guess(scene: Scene, effort: float = 1.0, seed: int = 0) -> Guess
             f"{T:g} s; raise [planner] duration (and steps)"
         )
     n_hold = min(math.ceil(release / (T / n) - 1e-9), n // 4)
-    times = np.array([t_app, t_man, t_exit]) + 1e-3
-    counts = np.maximum(4, np.round((n - n_hold) * times / times.sum())).astype(int)
-    counts[int(np.argmax(counts))] += n - n_hold - counts.sum()
-    # the door cannot open faster than its rate limit (the base can turn while it drives, so
-    # approach and exit may take less than the guess's time): a squeezed horizon takes from them
-    least = math.ceil(DOOR_PHASE_SLACK * abs(door.swing) / robot.max_door_rate / (T / n))
-    for _ in range(max(0, least - int(counts[1]))):
-        i = 0 if counts[0] > counts[2] else 2
-        if counts[i] <= 4:
-            break
-        counts[i] -= 1
-        counts[1] += 1
-    # the door does not move before REACH_TIME: the arm reaches the handle from stowed first
-    reach = math.ceil(REACH_TIME / (T / n) - 1e-9)
-    for _ in range(max(0, reach - int(counts[0]))):
-        i = 2 if counts[2] > 4 else 1
-        if i == 1 and counts[1] <= least:
-            break
-        counts[i] -= 1
-        counts[0] += 1
-    if counts[0] < reach:
-        raise PlanningError(
-            f"the arm needs {REACH_TIME:g} s to reach the handle before the door moves, but the "
-            f"other phases leave the approach {counts[0] * T / n:.1f} s of [planner] duration = "
-            f"{T:g} s; raise [planner] duration (and steps)"
-        )
+    counts = _phase_counts(
+        np.array([t_app, t_man, t_exit]), n, T / n, n_hold, abs(door.swing) / robot.max_door_rate
+    )
     n_app, n_man, n_drive = (int(c) for c in counts)
     n_exit = n_drive + n_hold
 
@@ -236,6 +213,42 @@ def three_phase_guess(scene: Scene, effort: float = 1.0, seed: int = 0) -> Guess
     t = np.linspace(0.0, T, n + 1)
     controls = _controls_from_states(scene, states, t)
     return Guess(states, controls, t, (n_app, n_man, n_exit), n_hold)
+
+
+def _phase_counts(
+    times: np.ndarray, n: int, step: float, n_hold: int, door_time: float
+) -> np.ndarray:
+    """Knots of the approach, the opening and the exit (3,), sharing the ``n`` steps of
+    ``step`` [s] less the release's ``n_hold``: in proportion to each phase's ``times`` [s] and
+    at least 4 each; the opening at least DOOR_PHASE_SLACK times ``door_time`` [s] (the door at
+    its rate limit: the base can turn while it drives, so approach and exit may take less than
+    the guess's time, and a squeezed horizon takes from them); the approach at least
+    REACH_TIME (the door does not move before the arm has reached the handle from stowed).
+    Raises PlanningError when the approach cannot get it."""
+    times = np.asarray(times, dtype=float) + 1e-3
+    counts = np.maximum(4, np.round((n - n_hold) * times / times.sum())).astype(int)
+    counts[int(np.argmax(counts))] += n - n_hold - counts.sum()
+    least = math.ceil(DOOR_PHASE_SLACK * door_time / step)
+    for _ in range(max(0, least - int(counts[1]))):
+        i = 0 if counts[0] > counts[2] else 2
+        if counts[i] <= 4:
+            break
+        counts[i] -= 1
+        counts[1] += 1
+    reach = math.ceil(REACH_TIME / step - 1e-9)
+    for _ in range(max(0, reach - int(counts[0]))):
+        i = 2 if counts[2] > 4 else 1
+        if i == 1 and counts[1] <= least:
+            break
+        counts[i] -= 1
+        counts[0] += 1
+    if counts[0] < reach:
+        raise PlanningError(
+            f"the arm needs {REACH_TIME:g} s to reach the handle before the door moves, but the "
+            f"other phases leave the approach {counts[0] * step:.1f} s of [planner] duration = "
+            f"{n * step:g} s; raise [planner] duration (and steps)"
+        )
+    return counts
 
 
 def _segment_headings(poly: np.ndarray, h0: float) -> np.ndarray:
