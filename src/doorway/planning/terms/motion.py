@@ -51,17 +51,15 @@ def _approach_steps(s: Stage, p) -> ca.SX:
     return p["phase_counts"][0] * s.x[s.model.nx]
 
 
-# with free phases: the approach lasts at least REACH_TIME (the arm reaches the handle first)
-REACH_STEPS = Param(
-    "reach_steps", 1, lambda d: REACH_TIME * d.scene.planner.steps / d.scene.planner.duration
-)
+# with free phases: the approach lasts at least REACH_TIME (the arm reaches the handle first);
+# in units of T / N, the core parameter dt_nominal
 APPROACH_TIME = constraint(
     "approach_time",
-    lambda s, p: _approach_steps(s, p) - p["reach_steps"],
+    lambda s, p: _approach_steps(s, p) - REACH_TIME / p["dt_nominal"],
     0.0,
     math.inf,
     [FIRST],
-    [PHASE_COUNTS, REACH_STEPS],
+    [PHASE_COUNTS],
 )
 
 
