@@ -80,7 +80,7 @@ def test_family_covers_the_categories_the_issue_names(family):
         r = s.robot
         widths = f.width if r.footprint is None else f.footprint_door_width
         assert widths[0] - 1e-9 <= s.door.width <= widths[1] + 1e-9
-        assert s.door.width >= r.shape.width + 2 * r.safety_margin + f.width_slack - 1e-9
+        assert s.door.width >= r.passing_width + 2 * r.safety_margin + f.width_slack - 1e-9
         frac = s.door.handle_distance / s.door.width
         assert f.handle_fraction[0] - 1e-9 <= frac <= f.handle_fraction[1] + 1e-9
         if robot_kind(s) == "disc":

@@ -120,6 +120,37 @@ def test_covering_disc_radius_is_the_half_width_plus_at_most_the_tolerance(v):
     assert len(fp.covering_discs(tolerance=10.0)) == 1  # a loose tolerance: one disc
 
 
+directions = st.floats(-math.pi, math.pi)  # [rad] a base-frame axis
+
+
+@settings(max_examples=60, deadline=None)
+@given(polygons(), directions, st.integers(0, 2**32 - 1))
+def test_discs_along_any_axis_hold_the_polygon_and_stay_tight_across_it(v, phi, seed):
+    fp = Footprint.polygon(v.tolist())
+    axis = (math.cos(phi), math.sin(phi))
+    cover = fp.covering_discs(axis=axis)
+    pts = samples_of(v, np.random.default_rng(seed))
+    d = np.linalg.norm(pts[:, None, :] - np.array(cover.centers)[None], axis=-1).min(axis=1)
+    assert np.max(d) <= cover.radius + 1e-9
+    normal = np.array([-axis[1], axis[0]])
+    across = v @ normal
+    assert fp.extent_across(axis) == pytest.approx(float(across.max() - across.min()))
+    if len(cover) < MAX_COVER_DISCS:
+        assert cover.radius <= 0.5 * fp.extent_across(axis) + COVER_TOLERANCE + 1e-12
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.floats(0.2, 1.2), st.floats(0.2, 1.2))
+def test_a_rectangle_covered_along_x_needs_at_most_its_y_extent_plus_the_tolerance(length, width):
+    """What a unicycle's discs (doorway.scene.Robot.cover) promise through a doorway."""
+    hx, hy = length / 2, width / 2
+    fp = Footprint.polygon([[hx, hy], [-hx, hy], [-hx, -hy], [hx, -hy]])
+    cover = fp.covering_discs(axis=(1.0, 0.0))
+    ys = np.array(cover.centers)[:, 1]
+    if len(cover) < MAX_COVER_DISCS:
+        assert np.max(np.abs(ys)) + cover.radius <= hy + COVER_TOLERANCE + 1e-9
+
+
 def test_a_disc_is_its_own_cover_and_a_square_needs_one_disc():
     cover = Footprint.disc(0.3).cover
     assert cover.centers == ((0.0, 0.0),) and cover.radius == 0.3

@@ -170,12 +170,23 @@ def test_husky_preset_pushes_through_a_standard_door(husky_plans):
         assert result.robot == scene.robot.to_dict()
 
 
-def test_husky_hinge_sides_are_mirror_images(husky_plans):
-    _, left = husky_plans["husky-push"]
-    _, right = husky_plans["husky-push-right"]
-    np.testing.assert_allclose(right.x, left.x, atol=5e-3)
-    np.testing.assert_allclose(right.y, -left.y, atol=5e-3)
-    np.testing.assert_allclose(right.theta_base, -left.theta_base, atol=5e-3)
+def _mirrored(p: Plan) -> Plan:
+    """The plan reflected in the x axis (y, headings, door angle and turn rates change sign)."""
+    controls = {k: (-v if k.startswith("omega") else v) for k, v in p.controls.items()}
+    return replace(p, y=-p.y, theta_base=-p.theta_base, theta_door=-p.theta_door,
+                   controls=controls)  # fmt: skip
+
+
+def test_husky_hinge_sides_differ_only_by_the_arm(husky_plans):
+    """The two examples are mirror images of each other but the UR10 is not: it holds its
+    wrist 1 on the left of the line from the grip to its base (the planner's wrist-1 disc).
+    The left plan mirrored into the right scene keeps every rule but, at most, the arm's."""
+    left_scene, left = husky_plans["husky-push"]
+    right_scene, right = husky_plans["husky-push-right"]
+    for scene, p in ((right_scene, _mirrored(left)), (left_scene, _mirrored(right))):
+        report = verify(scene, p)
+        broken = {check.name for check in report.failed}
+        assert broken <= {"arm"}, report.failure_reason()
 
 
 def test_covering_discs_of_a_disc_robot_give_the_old_nlp(examples_dir):

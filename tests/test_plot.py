@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from doorway.plan import Plan
+from doorway.planning.formulation import WRIST_OFFSET, WRIST_RADIUS
 from doorway.plot import _resample, plot_plan
 from doorway.scene import Scene, load_scene
 
@@ -217,6 +218,17 @@ def test_drawn_footprints_are_the_polygon_at_the_plans_poses(scene: Scene, door_
         c, s = np.cos(plan.theta_base), np.sin(plan.theta_base)
         mounts = np.column_stack([plan.x + 0.1 * c, plan.y + 0.1 * s])
         assert np.min(np.linalg.norm(mounts - mount, axis=1)) < 1e-9
+    # and a wrist-1 disc beside each band's grip end, on the left of grip -> mount
+    wrists = [p for p in ax.patches if p.get_gid() == "wrist"]
+    assert len(wrists) == len(arms)
+    for band, disc in zip(arms, wrists, strict=True):
+        corners = band.get_xy()[:4]
+        mount, grip = 0.5 * (corners[0] + corners[3]), 0.5 * (corners[1] + corners[2])
+        u = (mount - grip) / np.linalg.norm(mount - grip)
+        rel = np.asarray(disc.center) - grip
+        assert rel @ u == pytest.approx(WRIST_OFFSET[0])
+        assert rel @ np.array([-u[1], u[0]]) == pytest.approx(WRIST_OFFSET[1])
+        assert disc.radius == pytest.approx(WRIST_RADIUS)
 
 
 def test_disc_footprints_are_circles_of_the_radius(scene: Scene):

@@ -10,10 +10,12 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 
 from doorway import cli
 from doorway.exceptions import SceneError
+from doorway.footprint import COVER_TOLERANCE
 from doorway.robots import PRESETS
 from doorway.scene import dumps_toml, parse_scene
 from robot_scenes import H915, RECT
@@ -75,6 +77,7 @@ def door(**keys: Any) -> Mutation:
     return mutate
 
 
+WIDE = [[0.25, 0.33], [-0.25, 0.33], [-0.25, -0.33], [0.25, -0.33]]  # [m] 0.5 long, 0.66 wide
 BOW_TIE = [[0.4, 0.25], [-0.4, -0.25], [-0.4, 0.25], [0.4, -0.25]]
 DENTED = [[0.4, 0.25], [0.0, 0.05], [-0.4, 0.25], [-0.4, -0.25], [0.4, -0.25]]
 
@@ -146,14 +149,24 @@ BAD: list[tuple[str, Callable[[], dict[str, Any]], Mutation, list[str]]] = [
         "door-narrower-than-footprint",
         footprint_scene,
         door(width=0.55, handle_distance=0.5),
-        ["[door] width", "0.55", "footprint width + 2*safety_margin", "0.6"],
+        ["[door] width", "0.55", "footprint's y extent", "+ 2*safety_margin", "0.6"],
     ),
     (
         # the Husky is 0.67 m wide; a 0.74 m door leaves less than 2 * 0.04 m margin
         "door-narrower-than-husky",
         h915,
         door(width=0.74, handle_distance=0.7, hinge=[0.0, -0.37]),
-        ["[door] width", "0.74", "footprint width"],
+        ["[door] width", "0.74", "footprint's y extent"],
+    ),
+    (
+        # 0.5 m long, 0.66 m wide: a unicycle crosses with its 0.66 m across the doorway
+        "door-narrower-than-a-wide-unicycle",
+        footprint_scene,
+        lambda d: (
+            d["robot"].update(footprint=copy.deepcopy(WIDE)),
+            d["door"].update(width=0.7, handle_distance=0.6, hinge=[0.0, -0.35]),
+        ),
+        ["[door] width", "0.7", "y extent", "unicycle", "0.76"],
     ),
     (
         "handle-too-high",
@@ -272,6 +285,23 @@ def test_the_preset_reach_follows_the_handle_height():
     high["door"]["handle_height"] = 1.22
     r_low, r_high = parse_scene(low).robot.reach, parse_scene(high).robot.reach
     assert r_high[1] < r_low[1]
+
+
+def test_an_omni_base_passes_a_door_with_its_narrowest_extent():
+    """The door the wide unicycle above cannot pass takes the same outline on an omni base (it
+    crosses sideways); a unicycle's covering discs lie along x and stay tight across it."""
+    data = footprint_scene()
+    data["robot"].update(footprint=copy.deepcopy(WIDE), drive="omni")
+    data["door"].update(width=0.7, handle_distance=0.6, hinge=[0.0, -0.35])
+    omni = parse_scene(data).robot
+    assert omni.passing_width == pytest.approx(0.5)
+    wide = parse_scene(footprint_scene() | {"robot": {**data["robot"], "drive": "unicycle"}})
+    unicycle = wide.robot
+    assert unicycle.passing_width == pytest.approx(0.66)
+    centres = np.array(unicycle.cover.centers)
+    assert np.all(np.abs(centres[:, 1]) < 1e-12)  # along x
+    assert unicycle.cover.radius <= 0.33 + COVER_TOLERANCE
+    assert np.max(np.abs(np.array(omni.cover.centers)[:, 0])) < 1e-12  # along the long (y) axis
 
 
 def test_door_exactly_as_wide_as_the_footprint_plus_margins_is_accepted():

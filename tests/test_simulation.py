@@ -155,6 +155,33 @@ def test_bench_pulls_that_touched_the_panel_now_pass(index):
     assert m["regrasps"] == 0
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "index",
+    [
+        # a disc robot (omni) pushes a 0.85 m door by a handle 8 cm from the latch edge: wrist 1
+        # on the wall beside the latch at 10.9 s on 96451e5
+        85,
+        # the Husky preset pushes a 0.92 m door, handle 7 cm from the latch edge: the same, 6.7 s
+        30,
+    ],
+    ids=["omni-disc-push", "husky-push"],
+)
+def test_bench_pushes_by_a_handle_near_the_latch_keep_the_wrist_off_the_wall(index):
+    """Two pushes of bench --simulate --n 100 --seed 1 that failed before the planner's arm got
+    its wrist-1 disc (2026-12-17): the plan keeps it off the walls, and physics agrees."""
+    from doorway.benchmark import FamilySettings, generate_scenes
+
+    scene = generate_scenes(index + 1, 1, FamilySettings(arm_reach=True))[index]
+    assert scene.door_type == "push"
+    assert scene.door.width - scene.door.handle_distance < 0.09
+    p = plan(scene)
+    assert p.status == "solved", p.message
+    m = simulate(scene, p, SimSettings()).metrics
+    assert m["collisions"] == 0, m["collision_events"]
+    assert m["success"] is True, m
+
+
 def _husky_915(hinge_y: float):
     """The husky-ur10 preset pushing through a standard 0.915 m door (hinge at ``hinge_y``)."""
     from doorway.scene import parse_scene

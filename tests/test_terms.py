@@ -30,11 +30,10 @@ def test_the_structure_decides_the_terms():
     names = problem_for(disc).names()
     assert names[0] == "dynamics" and "reach" in names and "manipulation" not in names
     assert "contact_side" in names  # every phased plan keeps the mount in front of the held face
-    assert not {"arm_clearance", "arm_side", "speed", "bounds", "duration", "time"} & set(names)
+    arm = {"arm_clearance", "wrist_clearance", "arm_side"}
+    assert not {*arm, "speed", "bounds", "duration", "time"} & set(names)
     full = Structure(ROBUST, "omni", 12, 0, "time", bounded=True, cover=5, arm=True)
-    assert {"arm_clearance", "arm_side", "speed", "bounds", "duration", "time"} <= set(
-        problem_for(full).names()
-    )
+    assert {*arm, "speed", "bounds", "duration", "time"} <= set(problem_for(full).names())
     paper = problem_for(replace(disc, formulation=PAPER)).names()
     assert "manipulation" in paper and "terminal" in paper
     assert not {"reach", "contact_side", "goal", "door_closed", "door_open", "door_range"} & set(
@@ -57,7 +56,7 @@ def test_rows_follow_the_order_of_the_terms():
         "clearance_mid",
     ]
     middle = ["dynamics", "clearance", "bounds", "reach", "contact_side", "arm_clearance",
-              "arm_side"]  # fmt: skip
+              "wrist_clearance", "arm_side"]  # fmt: skip
     assert _stage_names(tp, 5) == [*middle, "door_range", "speed", "clearance_mid"]
     assert _stage_names(tp, 12) == [*middle[1:], "goal", "door_open"]
     # clearance: each of 2 covering discs against the panel, 2 walls, 2 jamb faces and 1 disc
@@ -117,3 +116,66 @@ def test_a_phase_term_is_zero_outside_its_phase(examples_dir):
     assert np.all(reach[~manip] == 0.0) and np.any(reach[manip] != 0.0)
     assert np.all(np.abs(g[names == "door_range"]) <= 0.5)
     assert structure_of(scene, ROBUST) == tp.structure
+
+
+def test_the_wrist_rows_agree_with_the_verifiers_own_wrist_geometry():
+    """The planner's wrist-1 disc (terms.grasp) and the verifier's (doorway.verify, its own
+    code; a smaller disc about the same centre) put that centre at the same distance from the
+    walls at random held poses: within a quarter of the wall's half-thickness near a jamb's
+    corner (the planner's slab model), otherwise 1 mm."""
+    import tomllib
+
+    from doorway.planning.terms.grasp import WRIST_MARGIN
+    from doorway.scene import parse_scene
+    from doorway.verify import WRIST_1_RADIUS, _door_geometry, _wrist_1_gaps
+    from robot_scenes import H915
+
+    scene = parse_scene(tomllib.loads(H915), default_name="h915")
+    guess = three_phase_guess(scene, 1 / 16)
+    nlp = build_nlp(scene, guess, ROBUST)
+    tp = nlp.template
+    assert tp.structure.arm
+    rng = np.random.default_rng(7)
+    knots = nlp.reach_knots[1:-1]
+    w = nlp.w0.copy()
+    door, robot = scene.door, scene.robot
+    sigma = rng.uniform(0.0, 1.0, knots.size)
+    angle = door.closed_angle + door.swing * sigma
+    handle = np.asarray(door.hinge) + door.handle_distance * np.column_stack(
+        [np.cos(angle), np.sin(angle)]
+    )
+    wall_normal = np.array([-math.sin(door.closed_angle), math.cos(door.closed_angle)])
+    side = np.sign(np.dot([scene.start.x - door.hinge[0], scene.start.y - door.hinge[1]],
+                          wall_normal))  # fmt: skip
+    normal = side * np.column_stack([-np.sin(angle), np.cos(angle)])  # the start-side face
+    grip = handle + door.handle_offset * normal
+    turn = rng.uniform(-1.4, 1.4, knots.size)  # arm direction off the face normal [rad]
+    u = np.column_stack(
+        [
+            np.cos(turn) * normal[:, 0] - np.sin(turn) * normal[:, 1],
+            np.sin(turn) * normal[:, 0] + np.cos(turn) * normal[:, 1],
+        ]
+    )
+    mount = grip + rng.uniform(0.6, 1.1, (knots.size, 1)) * u
+    heading = rng.uniform(-math.pi, math.pi, knots.size)
+    for i, k in enumerate(knots):
+        cols = tp.state_cols(int(k))
+        mx, my = robot.arm_mount
+        c, s_ = math.cos(heading[i]), math.sin(heading[i])
+        w[cols.start + 0] = mount[i, 0] - (c * mx - s_ * my)
+        w[cols.start + 1] = mount[i, 1] - (s_ * mx + c * my)
+        w[cols.start + 2] = heading[i]
+        w[cols.start + 3] = sigma[i]
+    g = np.asarray(ca.Function("g", [tp.w, tp.p], [tp.g])(w, nlp.p)).ravel()
+    rows = g[np.array(tp.g_names) == "wrist_clearance"].reshape(tp.n_steps, 4)[knots - 1]
+    from doorway.planning.terms.grasp import WRIST_RADIUS
+
+    r = WRIST_RADIUS + WRIST_MARGIN
+    half_wall = 0.5 * scene.wall_thickness
+    extra = np.array([r + half_wall, r, r + half_wall, r])  # wall 0, jamb 0, wall 1, jamb 1
+    # the disc centre's distance to the nearest slab, from each side's own rows and radius
+    planner = (np.sqrt(np.maximum(rows + extra**2, 0.0)) - extra).min(axis=1) + r
+    gap = _wrist_1_gaps(scene, _door_geometry(scene), mount, grip)
+    verifier = gap + WRIST_1_RADIUS
+    assert np.any(gap < 0.0) and np.any(gap > 0.05)  # both sides of the boundary
+    np.testing.assert_allclose(planner, verifier, atol=0.25 * half_wall + 1e-3)

@@ -261,6 +261,90 @@ def test_an_arm_lying_along_the_pushed_panel_is_refused_at_its_time(husky915):
     assert metrics["max_arm_face_angle_deg"] == pytest.approx(80.0, abs=1e-6)
 
 
+def _segment_point_distance(a: np.ndarray, b: np.ndarray, q: np.ndarray) -> float:
+    d = b - a
+    t = float(np.clip(np.dot(q - a, d) / np.dot(d, d), 0.0, 1.0))
+    return float(np.linalg.norm(a + t * d - q))
+
+
+def _segments_distance(a, b, c, d) -> float:
+    """Distance between segments [a, b] and [c, d] (0 if they cross)."""
+
+    def orient(p, q, r) -> float:
+        return float((q[0] - p[0]) * (r[1] - p[1]) - (q[1] - p[1]) * (r[0] - p[0]))
+
+    if orient(a, b, c) * orient(a, b, d) < 0 and orient(c, d, a) * orient(c, d, b) < 0:
+        return 0.0
+    return min(
+        _segment_point_distance(a, b, c),
+        _segment_point_distance(a, b, d),
+        _segment_point_distance(c, d, a),
+        _segment_point_distance(c, d, b),
+    )
+
+
+@pytest.fixture(scope="module")
+def husky915_mirror() -> tuple[Scene, Plan]:
+    """The same push with the hinge on the other side (the UR10 is not mirror-symmetric)."""
+    from doorway import plan as make_plan
+
+    data = tomllib.loads(H915)
+    data["door"].update(hinge=[0.0, 0.4575], closed_angle_deg=-90.0, open_angle_deg=90.0)
+    scene = parse_scene(data, default_name="husky-push-915-mirror")
+    return scene, make_plan(scene)
+
+
+def test_a_wrist_beside_the_hand_in_the_latch_side_wall_is_refused(husky915, husky915_mirror):
+    """The UR10 holds its wrist-1 link up to 0.19 m left of the line grip -> mount: an arm
+    whose line clears the walls and whose angle is allowed can still put that link in the wall
+    beside the latch (seed 1 scenes 0030, 0079 and 0085 of bench --simulate). A knot moved
+    there is refused, naming the wrist; the planned arms keep it clear."""
+    scenes = (husky915, husky915_mirror)
+    found = None
+    for scene, plan in scenes:
+        found = _wrist_into(scene, plan)
+        if found:
+            break
+    assert found is not None, "no knot of either plan lets the wrist reach a wall"
+    k, mount = found
+    bad = _with_knot(plan, k, *_base_at_mount(scene, mount, float(plan.theta_base[k])))
+    check, metrics = check_arm(scene, bad)
+    assert not check.ok
+    assert "wrist 1" in check.detail and "into the wall" in check.detail
+    assert metrics["min_wrist_clearance_m"] < -0.02 + CLEARANCE_TOL
+    for scene, plan in scenes:
+        ok, good = check_arm(scene, plan)
+        assert ok.ok and good["min_wrist_clearance_m"] >= -CLEARANCE_TOL
+
+
+def _wrist_into(scene: Scene, plan: Plan) -> tuple[int, np.ndarray] | None:
+    """A knot of the door's motion and an arm mount 0.9 m from the grip, within 72 deg of the
+    face normal (the verifier allows 75), whose line (wrist -> mount) keeps 3 cm more than the
+    link radius off both walls, but whose wrist-1 disc (0.06 m, 0.25 m back and 0.12 m left of
+    the grip) lies 2 cm deep in a wall, 10 cm off the panel (this test's own geometry)."""
+    hinge = np.asarray(scene.door.hinge)
+    e0 = np.array([math.cos(scene.door.closed_angle), math.sin(scene.door.closed_angle)])
+    latch = hinge + scene.door.width * e0
+    walls = [(latch, latch + 5.0 * e0), (hinge - 5.0 * e0, hinge)]  # mid-lines from the jambs
+    half = 0.5 * scene.wall_thickness
+    moving = np.flatnonzero(np.abs(np.diff(plan.theta_door)) > 1e-4)
+    for k in moving[1:-1]:
+        grip, normal = _grip_and_normal(scene, plan, int(k))
+        a = float(plan.theta_door[k])
+        panel = (hinge, hinge + scene.door.width * np.array([math.cos(a), math.sin(a)]))
+        for deg in np.linspace(-72.0, 72.0, 37):
+            c, s_ = math.cos(math.radians(deg)), math.sin(math.radians(deg))
+            u = np.array([c * normal[0] - s_ * normal[1], s_ * normal[0] + c * normal[1]])
+            mount = grip + 0.9 * u
+            wrist = grip + 0.25 * u + 0.12 * np.array([-u[1], u[0]])
+            line_gap = min(_segments_distance(grip + 0.2 * u, mount, *w) for w in walls) - half
+            wall_gap = min(_segment_point_distance(*w, wrist) for w in walls) - half
+            panel_gap = _segment_point_distance(*panel, wrist) - 0.5 * scene.door.thickness
+            if line_gap > scene.robot.arm_radius + 0.03 and wall_gap < 0.04 and panel_gap > 0.1:
+                return int(k), mount
+    return None
+
+
 # ---- reach from the arm mount --------------------------------------------------------------
 
 

@@ -125,7 +125,10 @@ def _draw(rng: np.random.Generator, name: str, f: FamilySettings) -> dict[str, A
     margin = robot.get("safety_margin", 0.0) or _preset_margin(f)
     clear = shape.circumradius + margin  # obstacles and lanes keep the whole outline's room
     widths = f.width if shape.is_disc else f.footprint_door_width
-    w_lo = max(widths[0], shape.width + 2.0 * margin + f.width_slack)
+    from .robots import PRESETS
+
+    drive = robot.get("drive") or PRESETS[robot["preset"]].drive
+    w_lo = max(widths[0], shape.passing_width(drive) + 2.0 * margin + f.width_slack)
     width = u(w_lo, max(w_lo, widths[1]))
     r_max = reach_out
     handle = width * u(*f.handle_fraction)

@@ -7,10 +7,17 @@ itself). The verifier has its own polygon geometry (:mod:`doorway.verify`) on pu
 Conventions: base frame x forward, y left; vertices counter-clockwise; lengths in metres.
 
 Covering discs (how planners model non-circular bases: TEB's two circles, Autoware's three,
-tud-amr ``mpc_planner``'s ``n_discs``): ``n`` equal discs with centres spaced along the
-polygon's long axis, each covering one slice of the polygon, so every point of the polygon lies
-in some disc. The number of discs is the smallest for which the disc radius exceeds the
-polygon's half-width across that axis by at most ``tolerance``; a disc base is its own one disc.
+tud-amr ``mpc_planner``'s ``n_discs``): ``n`` equal discs with centres spaced along an axis,
+each covering one slice of the polygon, so every point of the polygon lies in some disc. The
+number of discs is the smallest for which the disc radius exceeds the polygon's half-width
+across that axis by at most ``tolerance``; a disc base is its own one disc.
+
+Across the axis the discs stand out of the polygon by at most ``tolerance``; along it, the end
+discs stand out by nearly half the polygon's width across it. The default axis is the long one
+(the polygon's narrowest extent stays tight), which suits a base that can move sideways. A base
+that drives only along its x axis crosses a doorway with its y extent across the gap, so
+:attr:`doorway.scene.Robot.cover` lays a unicycle's discs along x: a base wider than it is long
+covered along its long (y) axis needs its width plus nearly its length of doorway.
 """
 
 from __future__ import annotations
@@ -93,6 +100,20 @@ class Footprint:
             best = min(best, float(np.max((a - v) @ n)))
         return best
 
+    def extent_across(self, axis: Sequence[float]) -> float:
+        """The polygon's extent perpendicular to base-frame direction ``axis`` [m]: the gap it
+        needs to move along ``axis`` through a doorway."""
+        a = np.asarray(axis, dtype=float) / float(np.linalg.norm(axis))
+        if self.is_disc:
+            return 2.0 * self.radius
+        w = self.array @ np.array([-a[1], a[0]])
+        return float(w.max() - w.min())
+
+    def passing_width(self, drive: str) -> float:
+        """The least doorway this outline needs on a ``drive`` base [m]: a unicycle's y extent
+        (it crosses driving along x), an omni base's narrowest extent (any direction)."""
+        return self.extent_across((1.0, 0.0)) if drive == "unicycle" else self.width
+
     def inradius_at(self, p: Sequence[float]) -> float:
         """Distance from a point inside the footprint (base frame) to its outline [m]."""
         if self.is_disc:
@@ -113,32 +134,35 @@ class Footprint:
     # ---- the planner's model ---------------------------------------------------------------------
     @cached_property
     def cover(self) -> CoverDiscs:
-        """The covering discs of this footprint (see the module docstring)."""
+        """The covering discs along the long axis (see the module docstring; the planner uses
+        :attr:`doorway.scene.Robot.cover`, which also knows the drive)."""
         return self.covering_discs()
 
-    def covering_discs(self, tolerance: float = COVER_TOLERANCE) -> CoverDiscs:
+    def covering_discs(
+        self, tolerance: float = COVER_TOLERANCE, axis: Sequence[float] | None = None
+    ) -> CoverDiscs:
+        """Discs along ``axis`` (a base-frame direction; None: the long axis) covering the
+        polygon, radius at most ``tolerance`` [m] over its half-extent across the axis (when
+        :data:`MAX_COVER_DISCS` allow)."""
         if self.is_disc:
             return CoverDiscs(((0.0, 0.0),), self.radius)
         v = self.array
         centre = 0.5 * (v.min(axis=0) + v.max(axis=0))
-        # long axis: the direction of the polygon's largest extent among its edges' directions
-        # and the base axes (a rectangle's length), then discs along it
-        axes = [np.array([1.0, 0.0]), np.array([0.0, 1.0])]
-        for i in range(len(v)):
-            d = v[(i + 1) % len(v)] - v[i]
-            axes.append(d / np.linalg.norm(d))
-
-        # the long axis: the one across which the polygon is narrowest
-        def across(axis: NDArray) -> float:
-            w = (v - centre) @ np.array([-axis[1], axis[0]])
-            return float(w.max() - w.min())
-
-        axis = min(axes, key=across)
+        if axis is None:
+            # the long axis: among the base axes and the edges' directions, the one across
+            # which the polygon is narrowest (a rectangle's length)
+            axes = [np.array([1.0, 0.0]), np.array([0.0, 1.0])]
+            for i in range(len(v)):
+                d = v[(i + 1) % len(v)] - v[i]
+                axes.append(d / np.linalg.norm(d))
+            axis = min(axes, key=self.extent_across)
+        axis = np.asarray(axis, dtype=float) / float(np.linalg.norm(axis))
+        half = 0.5 * self.extent_across(axis)
         normal = np.array([-axis[1], axis[0]])
         s = (v - centre) @ axis
         for n in range(1, MAX_COVER_DISCS + 1):
             cover = _slices_cover(v, centre, axis, normal, s.min(), s.max(), n)
-            if cover.radius - 0.5 * across(axis) <= tolerance:
+            if cover.radius - half <= tolerance:
                 break
         return cover
 

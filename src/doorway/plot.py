@@ -23,6 +23,7 @@ from matplotlib.patches import Circle, Polygon, Rectangle, Wedge
 
 from .kinematics import door_moving, moving_runs, sample
 from .plan import Plan
+from .planning.formulation import WRIST_OFFSET, WRIST_RADIUS
 from .scene import Scene
 
 __all__ = ["plot_plan"]
@@ -176,6 +177,13 @@ def _grip_point(scene: Scene, theta_door: float) -> tuple[float, float]:
     hx, hy = scene.door.handle(theta_door)
     off = scene.start_side * scene.door.handle_offset
     return (hx - off * math.sin(theta_door), hy + off * math.cos(theta_door))
+
+
+def _wrist_centre(mount: np.ndarray, grip: np.ndarray) -> np.ndarray:
+    """Centre of the planar arm's wrist-1 disc (doorway.planning.formulation.WRIST_OFFSET) [m]."""
+    d = np.asarray(mount, dtype=float) - np.asarray(grip, dtype=float)
+    u = d / max(float(np.linalg.norm(d)), 1e-12)
+    return np.asarray(grip) + WRIST_OFFSET[0] * u + WRIST_OFFSET[1] * np.array([-u[1], u[0]])
 
 
 def _band(a: tuple[float, float], b: tuple[float, float], half_width: float) -> np.ndarray:
@@ -354,6 +362,18 @@ def _draw_map(
                     zorder=6,
                     gid="arm",
                     label=f"arm, {2 * robot.arm_radius:g} m wide" if i == 0 else None,
+                )
+            )
+            ax.add_patch(
+                Circle(
+                    _wrist_centre(m, g),
+                    WRIST_RADIUS,
+                    fc=(*to_rgb(C_REACH), 0.35),
+                    ec=C_REACH,
+                    lw=0.8,
+                    zorder=6,
+                    gid="wrist",
+                    label="wrist 1" if i == 0 else None,
                 )
             )
         ax.plot(

@@ -18,7 +18,7 @@ from typing import Any
 
 from .exceptions import SceneError
 from .files import read_text
-from .footprint import Footprint, FootprintError
+from .footprint import CoverDiscs, Footprint, FootprintError
 from .planning.formulation import FORMULATIONS as _FORMULATIONS
 
 Point = tuple[float, float]
@@ -82,10 +82,24 @@ class Robot:
         assert self.radius is not None
         return Footprint.disc(self.radius)
 
+    @cached_property
+    def cover(self) -> CoverDiscs:
+        """The planner's covering discs of the footprint. A unicycle's lie along its x axis, the
+        only way it moves, so that its y extent, the width it needs through a doorway, stays
+        tight; an omni base's along the footprint's long axis (doorway.footprint)."""
+        if self.drive == "unicycle":
+            return self.shape.covering_discs(axis=(1.0, 0.0))
+        return self.shape.cover
+
+    @property
+    def passing_width(self) -> float:
+        """The least doorway the outline needs [m] (:meth:`Footprint.passing_width`)."""
+        return self.shape.passing_width(self.drive)
+
     @property
     def clearance_radius(self) -> float:
         """Radius of each of the planner's covering discs plus the safety margin [m]."""
-        return self.shape.cover.radius + self.safety_margin
+        return self.cover.radius + self.safety_margin
 
     def to_dict(self) -> dict[str, Any]:
         """The resolved robot, as the plan file and ``[robot]`` keys carry it."""
@@ -497,8 +511,13 @@ def parse_scene(
     if swing == 0.0 or abs(swing) > 180.0:
         dt_.fail("open_angle_deg", swing, "must be non-zero and within [-180, 180] deg")
     width = dt_.number("width", low=0.0, low_open=True, unit="m")
-    min_width = shape.width + 2.0 * robot.safety_margin
-    needs = "2*(radius + safety_margin)" if shape.is_disc else "footprint width + 2*safety_margin"
+    min_width = robot.passing_width + 2.0 * robot.safety_margin
+    if shape.is_disc:
+        needs = "2*(radius + safety_margin)"
+    elif robot.drive == "unicycle":
+        needs = "the footprint's y extent (a unicycle crosses driving along x) + 2*safety_margin"
+    else:
+        needs = "footprint width + 2*safety_margin"
     if width < min_width:
         dt_.fail(
             "width", width, f"is narrower than {needs} = {min_width:g} m: the base cannot pass"
@@ -733,7 +752,7 @@ def _check_poses(scene: Scene, top: _Table) -> None:
 
     door, robot = scene.door, scene.robot
     shape, margin = robot.shape, robot.safety_margin
-    cover = shape.cover
+    cover = robot.cover
     disc = "radius" if shape.is_disc else "covering-disc radius"
 
     def goal_gap(q: Pose, a: Point, b: Point) -> float:

@@ -48,6 +48,12 @@ SIDE_SLIP_TOL = 0.005  # [m] unicycle chord offset sideways from the interval's 
 BOUNDS_TOL = 1e-3  # [m] allowed excursion of the base centre outside scene.bounds
 ARM_HAND_LENGTH = 0.2  # [m] the arm checked against the jambs ends this far before the grip
 CONTACT_SIDE_TOL = 0.0  # [m] least distance of the arm mount in front of the contacted face
+# the wrist-1 disc of the planar UR10 while it holds a handle: its centre this far from the grip
+# point back along the line to the mount and to that line's left, and its radius [m]. The link
+# reaches 0.175 m left of that line (median over a hold in the simulator), at most 0.19 m; the
+# disc checked here reaches 0.18 m (the planner keeps a 0.07 m disc and 1 cm more).
+WRIST_1_CENTRE = (0.25, 0.12)
+WRIST_1_RADIUS = 0.06
 ARM_FACE_MAX_ANGLE_DEG = 75.0  # [deg] largest angle of the arm (mount -> handle)
 # to the grasped face's normal while the door moves (the planner keeps 70 deg at its knots)
 
@@ -647,9 +653,9 @@ def _door_moving(plan: Plan) -> Array:
 def check_arm(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> Result:
     """The planar arm (segment arm mount -> grip point, ``arm_radius`` thick) while the door
     moves: clear of both walls (slabs ``[wall] thickness`` thick) up to the wrist
-    (ARM_HAND_LENGTH before the grip point), and within ARM_FACE_MAX_ANGLE of
+    (ARM_HAND_LENGTH before the grip point), within ARM_FACE_MAX_ANGLE of
     the grasped face's normal (on that face's side: a shallower arm lays the forearm on the
-    panel).
+    panel), and its wrist-1 disc (WRIST_1_CENTRE, WRIST_1_RADIUS) clear of the walls.
 
     worst = smallest jamb clearance [m]; the angle is reported in the detail and metrics.
     """
@@ -699,8 +705,30 @@ def check_arm(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> Result:
         )
     elif ok:
         detail += f"; at most {angle[k]:.1f} deg from the grasped face's normal"
+    wrist_gap = _wrist_1_gaps(scene, geo, m, h)
+    i = _worst_index(wrist_gap, largest=False)
+    metrics["min_wrist_clearance_m"] = float(wrist_gap[i])
+    if ok and wrist_gap[i] < -CLEARANCE_TOL:
+        ok, worst_gap, t_worst = False, float(wrist_gap[i]), float(t[sel[i]])
+        detail = (
+            f"the arm's wrist 1 (a {WRIST_1_RADIUS:g} m disc beside the hand) passes "
+            f"{-wrist_gap[i]:.3f} m into the wall at t = {t_worst:.2f} s"
+        )
+    elif ok:
+        detail += f"; wrist 1 keeps {wrist_gap[i]:.3f} m from the walls"
     check = Check("arm", bool(ok), worst_gap, -CLEARANCE_TOL, "m", _time(t_worst), detail)
     return check, metrics
+
+
+def _wrist_1_gaps(scene: Scene, geo: dict[str, Any], mount: Array, grip: Array) -> Array:
+    """Signed distance (S,) of the wrist-1 disc to the walls (slabs) [m]."""
+    d = mount - grip
+    u = d / np.maximum(np.linalg.norm(d, axis=-1, keepdims=True), 1e-12)
+    left = np.column_stack([-u[:, 1], u[:, 0]])
+    c = grip + WRIST_1_CENTRE[0] * u + WRIST_1_CENTRE[1] * left
+    half = 0.5 * scene.wall_thickness
+    walls = np.minimum.reduce([_point_slab_signed(c, a, b, half) for a, b in geo["walls"]])
+    return walls - WRIST_1_RADIUS
 
 
 def _arm_wall_gap(m: Array, wrist: Array, a: Array, b: Array, half: float) -> Array:

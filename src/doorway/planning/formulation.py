@@ -88,5 +88,13 @@ REACH_TIME = 3.0  # [s] the door does not move before this (robust; the guess si
 # phase, and with free phases a row keeps it): the arm needs it to reach the handle from its
 # stowed posture (the simulator's pregrasp_time); plans that moved the door at 1.5 s paused
 # the plan clock or never closed the grasp
+# The UR10's wrist-1 link while it holds a handle (shoulder, elbow and wrist-1 axes horizontal,
+# the hand along the face normal), measured in doorway's simulator on a held push and a held
+# pull: its capsule (0.05 m thick) lies 0.18-0.31 m from the grip point back along the line to
+# the mount, and reaches 0.175 m (median over the hold), at most 0.19 m, to that line's left
+# (the UR's shoulder offset d4 = 0.164 m, UR10 DH); the forearm's end beside it, 0.17-0.19 m.
+# The disc below holds both to 0.19 m; the planner keeps terms.grasp.WRIST_MARGIN more.
+WRIST_OFFSET = (0.25, 0.12)  # [m] grip point -> the disc's centre: back along grip -> mount, left
+WRIST_RADIUS = 0.07  # [m]
 PHASE_DT_RANGE = (0.25, 1.6)  # [-] each phase's step may shrink/stretch to this times T/N
 PHASE_DT_RANGE_TIME = (0.02, 1.6)  # [-] the same with objective = "time" (duration <= T)

@@ -418,7 +418,7 @@ class _ArcScorer:
         self.normal = (-math.sin(door.closed_angle), math.cos(door.closed_angle))
         # a footprint's covering discs (off-centre ones only: the centre is scored as a point),
         # placed along the path's tangent, the heading the guess then drives with
-        cover = robot.shape.cover
+        cover = robot.cover
         self.offsets = [c for c in cover.centers if math.hypot(*c) > 1e-9]
         self.centred = len(self.offsets) < len(cover.centers)
 

@@ -54,7 +54,7 @@ def structure_of(scene: Scene, form: Formulation) -> Structure:
         len(scene.obstacles),
         scene.planner.objective,
         scene.bounds is not None,
-        len(scene.robot.shape.cover),
+        len(scene.robot.cover),
         scene.robot.arm_radius > 0.0,
     )
 
@@ -80,6 +80,7 @@ def problem_for(st: Structure) -> Problem:
         add(grasp.CONTACT_SIDE)
     if st.arm:
         add(grasp.ARM_CLEARANCE)
+        add(grasp.WRIST_CLEARANCE)
         add(grasp.ARM_SIDE)
     if st.sigma_rows:
         add(motion.DOOR_RANGE)

@@ -83,7 +83,7 @@ BOX = Param("bounds", 4, lambda d: [*d.scene.bounds[0], *d.scene.bounds[1]])  # 
 def cover_params(n: int) -> tuple[Param, ...]:
     """The centres of ``n`` covering discs in the base frame."""
     return tuple(
-        Param(f"cover{i}", 2, lambda d, i=i: d.scene.robot.shape.cover.centers[i]) for i in range(n)
+        Param(f"cover{i}", 2, lambda d, i=i: d.scene.robot.cover.centers[i]) for i in range(n)
     )
 
 

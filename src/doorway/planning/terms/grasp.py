@@ -6,8 +6,10 @@
   ``CONTACT_SIDE_MARGIN`` in front of the held face's plane (behind it, the arm would hold the
   handle through the panel);
 - the planar arm model (``[robot] arm_radius > 0``) while the handle is held: the segment
-  mount -> wrist keeps the link radius off both jambs, and the arm stays within
-  ``ARM_FACE_ANGLE`` of the grasped face's normal.
+  mount -> wrist keeps the link radius off both jambs, the arm stays within
+  ``ARM_FACE_ANGLE`` of the grasped face's normal, and the wrist-1 disc (``WRIST_OFFSET``,
+  ``WRIST_RADIUS``: where the UR10 holds its wrist-1 link, beside the line from the grip to the
+  mount) keeps off the walls and the jambs' end faces.
 """
 
 from __future__ import annotations
@@ -16,9 +18,9 @@ import math
 
 import casadi as ca
 
-from ..formulation import REACH_MARGIN, Formulation
+from ..formulation import REACH_MARGIN, WRIST_OFFSET, WRIST_RADIUS, Formulation
 from .base import EVERY, PATH, STEPS, Param, SceneData, Stage, Term, body_point, constraint, cost
-from .clearance import FACES, HINGE
+from .clearance import FACES, HINGE, WALLS
 from .equations import door_clearance, manipulation_penalty
 
 ARM_FACE_ANGLE = math.radians(70.0)  # [rad] largest angle of the arm to the grasped face's
@@ -26,6 +28,9 @@ ARM_FACE_ANGLE = math.radians(70.0)  # [rad] largest angle of the arm to the gra
 CONTACT_SIDE_MARGIN = 0.05  # [m] least distance of the arm mount in front of the held face's
 # plane (the verifier allows 0)
 ARM_MARGIN = 0.02  # [m] the arm model's clearance to the jambs beyond its link radius
+WRIST_MARGIN = 0.01  # [m] the wrist-1 disc's clearance beyond its radius (with the disc also
+# kept off the panel, the arm's 2 cm left the Husky's 0.915 m push, handle 7.5 cm from the
+# latch edge, on the edge of feasible: IPOPT called it infeasible from the thorough guess)
 ARM_HAND_LENGTH = 0.2  # [m] grip point to wrist: the arm segment kept off the jambs ends at the
 # wrist (a handle 6 cm from the panel's edge takes the hand itself past the latch-side jamb)
 
@@ -101,6 +106,28 @@ def _arm(s: Stage, p) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
     return s.shared("arm", build)
 
 
+def _wrist_point(s: Stage, p) -> ca.SX:
+    """The wrist-1 centre of the planar arm [m]."""
+    _, m, d, _ = _arm(s, p)
+    u = d / ca.sqrt(ca.dot(d, d) + 1e-6)  # grip point -> mount
+    left = ca.vertcat(-u[1], u[0])
+    return m - d + WRIST_OFFSET[0] * u + WRIST_OFFSET[1] * left
+
+
+def _wrist_gaps(s: Stage, p) -> ca.SX:
+    """Clearance of the wrist-1 disc to the walls (mid-lines, half a wall's thickness more) and
+    the jambs' end faces [m^2]. Not to the panel's face: the held panel's face is the arm cone's
+    (``arm_side``) and the IK's; a disc kept off it made 5 of the 51 Husky pushes of the planning
+    benchmark infeasible (the arm almost along the panel at the end of a push) that pass in
+    physics."""
+    w, r = _wrist_point(s, p), p["wrist_clearance"]
+    rows = []
+    for i in range(2):
+        rows.append(door_clearance(w, p[f"wall{i}_a"], p[f"wall{i}_b"], r + p["wall_half"]))
+        rows.append(door_clearance(w, p[f"jamb{i}_a"], p[f"jamb{i}_b"], r))
+    return ca.vertcat(*rows)
+
+
 def _arm_gaps(s: Stage, p) -> ca.SX:
     """Clearance of the segment mount -> wrist to the corners of both jambs (the ends of their
     end faces: a segment that crosses a face passes within half the wall's thickness of one of
@@ -127,6 +154,19 @@ ARM_CLEARANCE = constraint(
     "arm_clearance", _arm_gaps, 0.0, math.inf, PATH, _ARM_PARAMS, phase="manipulate"
 )
 ARM_SIDE = constraint("arm_side", _arm_side, 0.0, math.inf, PATH, _ARM_PARAMS, phase="manipulate")
+WRIST = (
+    Param("wrist_clearance", 1, lambda d: WRIST_RADIUS + WRIST_MARGIN),  # [m]
+    Param("wall_half", 1, lambda d: 0.5 * d.scene.wall_thickness),  # [m]
+)
+WRIST_CLEARANCE = constraint(
+    "wrist_clearance",
+    _wrist_gaps,
+    0.0,
+    math.inf,
+    PATH,
+    (*_ARM_PARAMS, *WALLS, *WRIST),
+    phase="manipulate",
+)
 CONTACT_SIDE = constraint(
     "contact_side", _contact_side, 0.0, math.inf, PATH, _ARM_PARAMS, phase="manipulate"
 )
