@@ -171,8 +171,9 @@ def test_husky_preset_pushes_through_a_standard_door(husky_plans):
 
 
 def _mirrored(p: Plan) -> Plan:
-    """The plan reflected in the x axis (y, headings, door angle and turn rates change sign)."""
-    controls = {k: (-v if k.startswith("omega") else v) for k, v in p.controls.items()}
+    """The plan reflected in the x axis (y, headings, door angle, turn rates and a sideways
+    velocity change sign)."""
+    controls = {k: (-v if k.startswith("omega") or k == "vy" else v) for k, v in p.controls.items()}
     return replace(p, y=-p.y, theta_base=-p.theta_base, theta_door=-p.theta_door,
                    controls=controls)  # fmt: skip
 

@@ -657,7 +657,8 @@ def check_arm(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> Result:
     the grasped face's normal (on that face's side: a shallower arm lays the forearm on the
     panel), and its wrist-1 disc (WRIST_1_CENTRE, WRIST_1_RADIUS) clear of the walls.
 
-    worst = smallest jamb clearance [m]; the angle is reported in the detail and metrics.
+    worst = the smaller of the jamb and the wrist-1 clearance [m]; the angle is reported in the
+    detail and metrics.
     """
     robot = scene.robot
     if robot.arm_radius <= 0.0:
@@ -716,6 +717,8 @@ def check_arm(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> Result:
         )
     elif ok:
         detail += f"; wrist 1 keeps {wrist_gap[i]:.3f} m from the walls"
+        if wrist_gap[i] < worst_gap:
+            worst_gap, t_worst = float(wrist_gap[i]), float(t[sel[i]])
     check = Check("arm", bool(ok), worst_gap, -CLEARANCE_TOL, "m", _time(t_worst), detail)
     return check, metrics
 
