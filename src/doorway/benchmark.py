@@ -121,13 +121,10 @@ def generate_scenes(n: int, seed: int, family: FamilySettings = FamilySettings()
 def _draw(rng: np.random.Generator, name: str, f: FamilySettings) -> dict[str, Any]:
     """Draw in the doorway's frame (wall on the y axis, start at x < 0), then move rigidly."""
     u = rng.uniform
-    robot, shape, reach_out = _draw_robot(rng, f)
+    robot, shape, reach_out, drive = _draw_robot(rng, f)
     margin = robot.get("safety_margin", 0.0) or _preset_margin(f)
     clear = shape.circumradius + margin  # obstacles and lanes keep the whole outline's room
     widths = f.width if shape.is_disc else f.footprint_door_width
-    from .robots import PRESETS
-
-    drive = robot.get("drive") or PRESETS[robot["preset"]].drive
     w_lo = max(widths[0], shape.passing_width(drive) + 2.0 * margin + f.width_slack)
     width = u(w_lo, max(w_lo, widths[1]))
     r_max = reach_out
@@ -197,9 +194,11 @@ def _preset_margin(f: FamilySettings) -> float:
     return PRESETS[f.preset].safety_margin
 
 
-def _draw_robot(rng: np.random.Generator, f: FamilySettings) -> tuple[dict[str, Any], Any, float]:
-    """``[robot]`` keys of one robot of the family, its outline (a ``Footprint``) and its outer
-    reach from the base centre (the arm mount's offset added) [m]."""
+def _draw_robot(
+    rng: np.random.Generator, f: FamilySettings
+) -> tuple[dict[str, Any], Any, float, str]:
+    """``[robot]`` keys of one robot of the family, its outline (a ``Footprint``), its outer
+    reach from the base centre (the arm mount's offset added) [m] and its drive."""
     from .footprint import Footprint
     from .robots import PRESETS
 
@@ -212,7 +211,8 @@ def _draw_robot(rng: np.random.Generator, f: FamilySettings) -> tuple[dict[str, 
     if kind < f.preset_probability:
         preset = PRESETS[f.preset]
         shape = Footprint.polygon(preset.footprint)
-        return {"preset": f.preset}, shape, preset.reach(0.95)[1] + math.hypot(*preset.arm_mount)
+        reach_out = preset.reach(0.95)[1] + math.hypot(*preset.arm_mount)
+        return {"preset": f.preset}, shape, reach_out, preset.drive
     reach = [u(*f.r_min), u(*f.r_max)] if arm is None else [u(arm[0], arm[0] + 0.1), arm[1]]
     if kind < f.preset_probability + f.polygon_probability:
         hx, hy = u(*f.footprint_length) / 2, u(*f.footprint_width) / 2
@@ -229,13 +229,13 @@ def _draw_robot(rng: np.random.Generator, f: FamilySettings) -> tuple[dict[str, 
             **limits,
         }
         shape = Footprint.polygon(robot["footprint"])
-        return robot, shape, robot["reach"][1] + math.hypot(*mount)
+        return robot, shape, robot["reach"][1] + math.hypot(*mount), drive
     radius = u(*f.radius)
     robot = {"drive": drive, "radius": radius, "safety_margin": f.safety_margin,
              "reach": reach, **limits}  # fmt: skip
     if arm is not None:  # the simulated robot carries the UR10 at its centre: plan for it
         robot["arm_radius"] = PRESETS[f.preset].arm_radius
-    return robot, Footprint.disc(radius), reach[1]
+    return robot, Footprint.disc(radius), reach[1], drive
 
 
 def _is_free_for_disc(c, rd, route, hinge, width, clear, r_max, start, goal, discs) -> bool:
