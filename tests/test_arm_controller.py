@@ -33,6 +33,72 @@ def test_wall_barrier_jacobian_matches_finite_differences():
         np.testing.assert_allclose(h1 - h0, J @ dq, atol=1e-9)
 
 
+def _box_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray, thickness: float) -> float:
+    """Planar distance of ``p`` to the wall box [a, b] ``thickness`` thick, from its four edges
+    (0 inside): an independent account of the world's wall geometry."""
+    e = (b - a) / np.linalg.norm(b - a)
+    n = np.array([-e[1], e[0]]) * 0.5 * thickness
+    corners = [a - n, b - n, b + n, a + n]
+    rel = [(c, corners[(i + 1) % 4]) for i, c in enumerate(corners)]
+    side = [(q - c)[0] * (p - c)[1] - (q - c)[1] * (p - c)[0] for c, q in rel]
+    if all(v >= 0.0 for v in side) or all(v <= 0.0 for v in side):
+        return 0.0
+    out = []
+    for c, q in rel:
+        s = np.clip(np.dot(p - c, q - c) / np.dot(q - c, q - c), 0.0, 1.0)
+        out.append(np.linalg.norm(p - (c + s * (q - c))))
+    return float(min(out))
+
+
+def test_wall_barrier_sees_the_walls_as_the_worlds_boxes_flat_at_the_jambs():
+    """Arm points in the doorway, in front of a jamb's end face, are as far from the wall as
+    from the world's box. The barrier used to round each wall's end into a capsule that stood
+    half a wall's thickness (5 cm) into the doorway: seed 1 scene-0063 of bench --simulate held
+    its upper arm 11 cm from the jamb face, the IK thought 6 cm and then no distance at all,
+    its QP had no solution, the arm stopped and its wrist touched the panel."""
+    scene = load_scene(PUSH)
+    arm = ArmController(scene, 0.02)
+    walls = arm.walls
+    door = scene.door.closed_angle + 0.5 * scene.door.swing
+    walls.set_door_angle(door)
+    hinge = np.array(scene.door.hinge)
+    free_edge = hinge + scene.door.width * np.array([np.cos(door), np.sin(door)])
+    rng = np.random.default_rng(3)
+    in_front = 0
+    for _ in range(40):
+        q = arm.q.copy()
+        q[:3] = (rng.uniform(-0.9, -0.3), rng.uniform(-0.4, 0.4), rng.uniform(-0.6, 0.6))
+        q[3:] += rng.uniform(-0.8, 0.8, 6)
+        arm.configuration.update(q)
+        h, _, pts, _ = walls._closest(arm.configuration)
+        for i, p in enumerate(pts[:, :2]):
+            boxes = [_box_distance(p, np.array(a), np.array(b), scene.wall_thickness)
+                     for a, b in scene.wall_segments]  # fmt: skip
+            panel = np.inf  # the panel stays a capsule round its mid-plane
+            if walls.use_panel[i]:
+                s = np.clip(np.dot(p - hinge, free_edge - hinge) / scene.door.width**2, 0, 1)
+                panel = np.linalg.norm(p - hinge - s * (free_edge - hinge))
+                panel -= walls.panel_half_thickness
+            got = h[i] + walls.radii[i] + walls.margins[i]
+            if min(boxes) == 0.0 and min(boxes) <= panel:  # the point is in a wall: pushed out
+                assert -0.5 * scene.wall_thickness - 1e-9 <= got < 0.0
+                continue
+            assert got == pytest.approx(min(min(boxes), panel), abs=1e-9)
+            if panel < min(boxes):
+                continue
+            j = int(np.argmin(boxes))
+            a, b = (np.array(v) for v in scene.wall_segments[j])
+            along = np.dot(p - a, b - a) / np.linalg.norm(b - a)
+            if along < -0.02 or along > np.linalg.norm(b - a) + 0.02:
+                in_front += 1  # past the wall's end, where the capsule differed by cm
+        J = walls.compute_jacobian(arm.configuration)
+        dq = rng.normal(size=arm.model.nv) * 1e-6
+        h0 = h.copy()
+        arm.configuration.update(pin.integrate(arm.model, q, dq))
+        np.testing.assert_allclose(walls.compute_barrier(arm.configuration) - h0, J @ dq, atol=1e-9)
+    assert in_front >= 20
+
+
 def test_wall_barrier_gives_way_to_the_panel_and_the_base_as_their_finite_differences():
     """The QP's bound is gain h + dh/dt of the motion the IK does not command: the panel
     turning at ``door_rate`` and the base moving at ``base_velocity``; each share is the finite

@@ -1,8 +1,10 @@
 """Base-tracking NMPC: closed loop on an ideal kinematic base, backends, derivatives, settings.
 
 Thresholds come from measurements (benchmarks/tracker.md): from the plan's own start pose the
-largest error on the example plans is 0.34-0.58 cm and the final error below 0.02 mm with every
-backend; from a 0.3 m / 0.3 rad offset the error is 5-6 cm after 3 s and below 1.3 cm after 10 s.
+largest error on the example plans is 0.34-1.05 cm (0.34-0.58 cm until the pulls' plans got
+the reach time and the release; 0.99 cm on pull-left's plan of 67c04fa, 1.05 cm on this one)
+and the final error below 0.02 mm with every backend; from a 0.3 m / 0.3 rad offset the error
+is 5-6 cm after 3 s and below 1.3 cm after 10 s.
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ from doorway.base_tracker import (
 from doorway.verify import arc_displacement
 
 EXAMPLES = ("push-left", "pull-left", "pull-omni")
-MAX_ERROR_M = 0.01  # [m] largest error, started on the plan (measured <= 0.006)
+MAX_ERROR_M = 0.015  # [m] largest error, started on the plan (measured <= 0.0105)
 FINAL_ERROR_M = 0.001  # [m] error 2 s after the plan ends (measured < 2e-5)
 OFFSET = (0.0, 0.3, 0.3)  # [m, m, rad] initial pose error of the recovery test
 

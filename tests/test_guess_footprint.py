@@ -132,3 +132,42 @@ def test_the_guess_holds_the_handle_from_the_arm_mount(make):
 def test_the_offset_mount_push_plans():
     result = plan(offset_mount_push())
     assert result.status == "solved", result.message
+
+
+def test_the_arc_scorer_scores_all_covering_discs_at_once_as_one_at_a_time():
+    """The arc search's margins with every covering disc in one NumPy call (2026-12-17, the
+    Husky's guess ~10 % faster) are those of one disc at a time (to rounding: NumPy's
+    vectorised loops may differ in the last bit), either way along the path, on scenes of the
+    benchmark family."""
+    from doorway.benchmark import generate_scenes
+    from doorway.planning.guess import _ArcScorer
+
+    rng = np.random.default_rng(0)
+    checked = 0
+    for scene in generate_scenes(40, 0):
+        theta = scene.door.closed_angle + np.linspace(0.0, 1.0, 24) * scene.door.swing
+        scorer = _ArcScorer(scene, theta, scene.robot.clearance_radius, 0.05, None)
+        if not scorer.offsets:
+            continue
+        hx, hy = scene.door.hinge
+        x = hx + rng.uniform(-2.0, 2.0, (30, 24))
+        y = hy + rng.uniform(-2.0, 2.0, (30, 24))
+        for reverse in (False, True):
+            psi = np.arctan2(np.gradient(y, axis=1), np.gradient(x, axis=1)) + math.pi * reverse
+            c, s = np.cos(psi), np.sin(psi)
+
+            def placed(o, c=c, s=s, x=x, y=y):
+                return x + c * o[0] - s * o[1], y + s * o[0] + c * o[1]
+
+            mx, my = (x, y) if scorer.mount is None else placed(scorer.mount)
+            d = np.hypot(mx - scorer.handle[0], my - scorer.handle[1])
+            one = np.minimum(d - scorer.reach[0], scorer.reach[1] - d)
+            if scorer.centred:
+                one = np.minimum(one, scorer._clearance(x, y))
+            for o in scorer.offsets:
+                one = np.minimum(one, scorer._clearance(*placed(o)))
+            np.testing.assert_allclose(
+                scorer.pointwise(x, y, None, reverse), one, rtol=0, atol=1e-12
+            )
+            checked += 1
+    assert checked >= 10

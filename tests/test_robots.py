@@ -204,3 +204,74 @@ def test_a_preset_scene_round_trips_with_its_preset_name():
     }
     scene = parse_scene({"robot": {"preset": "husky-ur10"}, **rest})
     assert parse_scene(scene.to_toml_dict()) == scene
+
+
+def _pinocchio_overhang(m, q: np.ndarray) -> float:
+    """How far the arm's wall-barrier points (doorway.arm_controller.wall_points, Pinocchio's
+    kinematics) stand out of the base's outline: the same quantity as robots.arm_overhang by
+    another model of the arm, gripper points aside."""
+    from doorway.arm_controller import wall_points
+
+    model, _ = pinocchio_models(m)
+    data = model.createData()
+    full = np.zeros(model.nq)
+    full[3:] = q
+    pin.framesForwardKinematics(model, data, full)
+    fp = m.footprint
+    hx, hy = m.base.length / 2, m.base.width / 2
+    v = fp.array if fp is not None else np.array([[hx, hy], [-hx, hy], [-hx, -hy], [hx, -hy]])
+    worst = -math.inf
+    for name, off, radius, *_ in wall_points(m):
+        if name in ("gripper", GRIP_FRAME):
+            continue
+        frame = data.oMf[model.getFrameId(name)]
+        p = (frame.translation + frame.rotation @ np.asarray(off))[:2]
+        edges = [(v[i], v[(i + 1) % len(v)]) for i in range(len(v))]
+        out = max(((b - a)[1] * (p - a)[0] - (b - a)[0] * (p - a)[1]) / np.linalg.norm(b - a)
+                  for a, b in edges)  # fmt: skip
+        worst = max(worst, out + radius)
+    return worst
+
+
+def test_stowed_arm_is_turned_over_a_base_it_stands_out_of():
+    """The stowed arm of the Husky preset lies over its base; an arm mounted 0.14 m from the
+    side of a 0.84 x 0.68 m base (seed 2 scene-0077 of bench --simulate) stood 0.1 m out of it
+    in ``STOWED`` and touched the wall as the base drove on: its stow is turned over the base.
+    The overhang is checked against Pinocchio's kinematics of the same arm."""
+    from dataclasses import replace
+
+    from doorway.footprint import Footprint
+    from doorway.manipulator import STOWED
+    from doorway.robots import STOW_PANS, arm_overhang, link_frames, stowed_posture
+
+    husky = ARM
+    box = Footprint.polygon([[0.42, 0.34], [-0.42, 0.34], [-0.42, -0.34], [0.42, -0.34]])
+    edge = replace(ARM, footprint=box, mount_xy=(-0.18, 0.20))
+    rng = np.random.default_rng(5)
+    for m in (husky, edge):
+        model, _ = pinocchio_models(m)
+        data = model.createData()
+        for _ in range(5):
+            q = np.array(STOWED) + rng.uniform(-1.0, 1.0, 6)
+            # the gripper's points are extra in arm_overhang: it is at least the capsules'
+            assert arm_overhang(m, q) >= _pinocchio_overhang(m, q) - 1e-9
+            full = np.zeros(model.nq)
+            full[3:] = q
+            pin.framesForwardKinematics(model, data, full)
+            for (origin, rotation), link in zip(link_frames(m, q), m.links(), strict=True):
+                frame = data.oMf[model.getFrameId(link.name)]
+                np.testing.assert_allclose(origin, frame.translation, atol=1e-9)
+                np.testing.assert_allclose(rotation, frame.rotation, atol=1e-9)
+    np.testing.assert_array_equal(stowed_posture(husky), STOWED)
+    assert arm_overhang(husky, np.array(STOWED)) < 0.0
+    assert arm_overhang(edge, np.array(STOWED)) > 0.05
+    turned = stowed_posture(edge)
+    assert not turned.flags.writeable  # cached: shared by every run
+    np.testing.assert_array_equal(turned[1:], STOWED[1:])
+    assert arm_overhang(edge, turned) <= 0.0
+    assert _pinocchio_overhang(edge, turned) <= 0.0
+    # the least turn that does it: no pan nearer STOWED's keeps the arm over the base
+    for pan in STOW_PANS[np.abs(STOW_PANS) < abs(turned[0]) - 1e-9]:
+        q = np.array(STOWED)
+        q[0] = pan
+        assert arm_overhang(edge, q) > 0.0

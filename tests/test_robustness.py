@@ -191,7 +191,8 @@ def _failed(tmp_path: Path, text: str) -> str:
 
 
 def test_a_tight_corridor_is_named_as_the_block(tmp_path):
-    message = _failed(tmp_path, _scene_text("y = [-0.05, 0.05]", "y = [-1.5"))
+    # start and goal fit (the whole 0.30 m disc, the goal's 5 cm margin), the way does not
+    message = _failed(tmp_path, _scene_text("y = [-0.36, 0.36]", "y = [-1.5"))
     assert "[bounds]" in message and "[robot] reach and radius" not in message, message
 
 

@@ -243,6 +243,17 @@ BAD_SCENES: list[tuple[str, Mutation, list[str]]] = [
     ),
     ("start-outside-bounds", _pose("start", [-2.8, 0.0, 0.0]), ["[start] pose", "-2.8", "bounds"]),
     ("goal-outside-bounds", _pose("goal", [1.8, 1.6, 0.0]), ["[goal] pose", "1.6", "bounds"]),
+    (
+        # the centre is inside the box, the 0.30 m disc is not: [bounds] hold the whole base
+        "start-outline-out-of-bounds",
+        _pose("start", [-2.4, 0.0, 0.0]),
+        ["[start] pose", "-2.4", "outside [bounds]", "outline stands 0.200 m out"],
+    ),
+    (
+        "goal-discs-inside-bounds-margin",
+        _pose("goal", [1.8, 1.17, 0.0]),
+        ["[goal] pose", "1.17", "too close to the sides of [bounds]", "safety_margin"],
+    ),
     ("goal-same-side", _pose("goal", [-1.0, 1.0, 0.0]), ["[goal] pose", "-1.0", "same side"]),
     ("start-on-wall-line", _pose("start", [0.0, 0.0, 0.0]), ["[start] pose", "wall line"]),
     ("goal-on-wall-line", _pose("goal", [0.0, 0.1, 0.0]), ["[goal] pose", "wall line"]),

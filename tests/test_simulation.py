@@ -182,6 +182,36 @@ def test_bench_pushes_by_a_handle_near_the_latch_keep_the_wrist_off_the_wall(ind
     assert m["success"] is True, m
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    ("seed", "index"),
+    [
+        # a rectangle backs its arm mount past the far jamb while it pushes: the IK took the
+        # wall for a capsule standing 5 cm into the doorway, its QP had no solution for 0.5 s
+        # and wrist 1 touched the panel (19.6 s on 67c04fa)
+        (1, 63),
+        # an omni rectangle with its arm mount 0.14 m from its side: the stowed arm stood 0.1 m
+        # out of the base and the upper arm touched the wall as the base drove on (17.1 s)
+        (2, 77),
+        # the Husky preset turns towards a pull's handle while the arm reaches: the grip trailed
+        # the base by 2.2 cm, the grasp (2 cm) never closed and the base drove into the door
+        (2, 76),
+    ],
+    ids=["ik-walls-as-boxes", "stowed-over-the-base", "grasp-behind-a-turning-base"],
+)
+def test_bench_runs_the_executor_failed_now_succeed(seed, index):
+    """Three runs of bench --simulate --n 100 whose plans were verified and whose execution
+    failed before 2026-12-17's executor fixes (seed 2 was not looked at before them)."""
+    from doorway.benchmark import FamilySettings, generate_scenes
+
+    scene = generate_scenes(index + 1, seed, FamilySettings(arm_reach=True))[index]
+    p = plan(scene)
+    assert p.status == "solved", p.message
+    m = simulate(scene, p, SimSettings()).metrics
+    assert m["collisions"] == 0, m["collision_events"]
+    assert m["success"] is True, m
+
+
 def _husky_915(hinge_y: float):
     """The husky-ur10 preset pushing through a standard 0.915 m door (hinge at ``hinge_y``)."""
     from doorway.scene import parse_scene

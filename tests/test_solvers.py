@@ -28,7 +28,11 @@ def test_ipopt_and_fatrop_agree_on_the_same_nlp(examples_dir, name):
     assert b.cost == pytest.approx(a.cost, rel=1e-4)
     _, sa, _ = nlp.unpack(a.w)
     _, sb, _ = nlp.unpack(b.w)
-    assert np.max(np.abs(sa[:, :2] - sb[:, :2])) < 5e-3  # same base path to millimetres
+    # the same base path to millimetres; pull-left's NLP (with its [bounds] box, which holds
+    # the whole disc since 2026-12-17 and is nowhere active) is flat enough that the two stop
+    # 1.4 cm apart at costs equal to 1e-4 (without the box they agree to 1e-5 m)
+    tol = 2e-2 if name == "pull-left" else 5e-3
+    assert np.max(np.abs(sa[:, :2] - sb[:, :2])) < tol
 
 
 def test_scenes_of_one_structure_share_the_template_and_the_built_solver(examples_dir):
@@ -56,7 +60,9 @@ def test_a_different_obstacle_count_is_another_structure(examples_dir):
 
 
 def test_parameters_carry_the_scene_so_one_template_plans_a_moved_scene(examples_dir):
-    scene = load_scene(examples_dir / "pull-left.toml")
+    # without its [bounds] box: an axis-aligned box does not turn with the scene
+    # (Scene.transformed drops it), so with it the two would be different NLPs
+    scene = replace(load_scene(examples_dir / "pull-left.toml"), bounds=None)
     moved = scene.transformed(0.7, (3.0, -2.0))
     p0, p1 = plan(scene), plan(moved)
     assert p0.status == p1.status == "solved"

@@ -61,7 +61,7 @@ def test_rows_follow_the_order_of_the_terms():
     assert _stage_names(tp, 12) == [*middle[1:], "goal", "door_open"]
     # clearance: each of 2 covering discs against the panel, 2 walls, 2 jamb faces and 1 disc
     assert tp.g_names.count("clearance") == 2 * 6 * 12  # 2 discs x (panel, 2 walls, 2 faces, 1)
-    assert tp.g_names.count("bounds") == 4 * 12
+    assert tp.g_names.count("bounds") == 4 * 12  # a disc base: its centre, R + d_s in
 
 
 def test_each_term_sees_only_the_parameters_it_declares():
@@ -179,3 +179,75 @@ def test_the_wrist_rows_agree_with_the_verifiers_own_wrist_geometry():
     verifier = gap + WRIST_1_RADIUS
     assert np.any(gap < 0.0) and np.any(gap > 0.05)  # both sides of the boundary
     np.testing.assert_allclose(planner, verifier, atol=0.25 * half_wall + 1e-3)
+
+
+def test_the_bounds_rows_hold_the_whole_footprint_in_the_box():
+    """``[bounds]`` hold the whole base: the Husky NLP's bounds rows are its 990 x 670 mm box's
+    corners' distances inside the box, less the safety margin, at random poses (this test's
+    own corners), on both sides of the boundary. (The rows held the base centre alone until
+    2026-12-17: a corner could stand 0.6 m out.)"""
+    import tomllib
+
+    from doorway.scene import parse_scene
+    from robot_scenes import H915
+
+    data = tomllib.loads(H915)
+    data["bounds"] = {"x": [-3.0, 3.0], "y": [-1.2, 1.2]}
+    data["goal"]["pose"] = [2.2, 0.0, 0.0]
+    scene = parse_scene(data, default_name="h915-corridor")
+    nlp = build_nlp(scene, three_phase_guess(scene, 1 / 16), ROBUST)
+    tp = nlp.template
+    assert tp.structure.vertices == 4
+    rng = np.random.default_rng(11)
+    w = nlp.w0.copy()
+    n = tp.n_steps
+    x = rng.uniform(-2.9, 2.9, n + 1)
+    y = rng.choice([-1, 1], n + 1) * rng.uniform(0.4, 1.0, n + 1)  # near the box's long sides
+    heading = rng.uniform(-math.pi, math.pi, n + 1)
+    for k in range(1, n + 1):
+        cols = tp.state_cols(k)
+        w[cols.start : cols.start + 3] = (x[k], y[k], heading[k])
+    g = np.asarray(ca.Function("g", [tp.w, tp.p], [tp.g])(w, nlp.p)).ravel()
+    rows = g[np.array(tp.g_names) == "bounds"].reshape(n, 4, 4)  # knot, corner, side
+    corners = np.array(scene.robot.footprint)
+    c, s_ = np.cos(heading[1:])[:, None], np.sin(heading[1:])[:, None]
+    cx = x[1:, None] + c * corners[None, :, 0] - s_ * corners[None, :, 1]
+    cy = y[1:, None] + s_ * corners[None, :, 0] + c * corners[None, :, 1]
+    (x0, x1), (y0, y1) = scene.bounds
+    inside = np.stack([cx - x0, x1 - cx, cy - y0, y1 - cy], axis=-1)  # knot, corner, side
+    np.testing.assert_allclose(rows, inside - scene.robot.safety_margin, atol=1e-12)
+    assert np.any(inside.min(axis=(1, 2)) < 0.0) and np.any(rows.min(axis=(1, 2)) > 0.0)
+
+
+@pytest.mark.parametrize("paper", [True, False], ids=["paper-centre", "robust-disc"])
+def test_the_bounds_rows_of_a_disc_base_and_of_the_paper(paper):
+    """A disc base's bounds rows are its centre's distances inside the box less R + d_s (the
+    whole disc, as from a wall); the paper formulation keeps its state box (eqs. 14-15), the
+    centre itself, for any base."""
+    from doorway.kinematics import unwrap_near
+    from doorway.planning.guess import straight_line_guess
+
+    scene = load_scene("examples/push-left.toml")
+    form = PAPER if paper else ROBUST
+    if paper:
+        heading = unwrap_near(scene.goal.heading, scene.start.heading)
+        guess = straight_line_guess(scene, heading)
+    else:
+        guess = three_phase_guess(scene, 1 / 16)
+    nlp = build_nlp(scene, guess, form)
+    tp = nlp.template
+    assert tp.structure.vertices == 0
+    rng = np.random.default_rng(3)
+    w = nlp.w0.copy()
+    n = tp.n_steps
+    xy = rng.uniform(-3.0, 3.0, (n + 1, 2))
+    for k in range(1, n + 1):
+        cols = tp.state_cols(k)
+        w[cols.start : cols.start + 2] = xy[k]
+    g = np.asarray(ca.Function("g", [tp.w, tp.p], [tp.g])(w, nlp.p)).ravel()
+    rows = g[np.array(tp.g_names) == "bounds"].reshape(n, 4)
+    (x0, x1), (y0, y1) = scene.bounds
+    x, y = xy[1:, 0], xy[1:, 1]
+    inset = 0.0 if paper else scene.robot.radius + scene.robot.safety_margin
+    expected = np.column_stack([x - x0, x1 - x, y - y0, y1 - y]) - inset
+    np.testing.assert_allclose(rows, expected, atol=1e-12)

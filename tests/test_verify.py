@@ -385,7 +385,8 @@ def test_time_start_door_range_and_bounds_failures() -> None:
 
     backwards = build_plan(scene, [Segment(4.0, 20, v=-0.3)])  # to x = -3.0 < -2.5
     bounds = verify(scene, backwards).check("bounds")
-    assert not bounds.ok and bounds.worst == pytest.approx(0.5)
+    # the whole disc is kept in the box: its centre 0.5 m out, its rim a radius more
+    assert not bounds.ok and bounds.worst == pytest.approx(0.5 + scene.robot.radius)
     assert verify(replace(scene, bounds=None), backwards).check("bounds").ok
 
 

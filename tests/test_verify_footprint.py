@@ -451,3 +451,20 @@ def test_a_robot_number_beyond_any_float_is_a_mismatch_not_a_crash():
     plan.robot = {**scene.robot.to_dict(), "max_speed": -(10**400)}
     why = robot_mismatch(plan, scene.robot.to_dict())
     assert "max_speed" in why and len(why) < 200
+
+
+def test_bounds_hold_the_husky_polygon_not_its_centre(husky915):
+    """A box the plan's base centre never leaves but its 990 x 670 mm polygon does is refused,
+    by the corner's excursion; a box that holds the polygon passes. (Until 2026-12-17 the
+    bounds check held the centre alone.)"""
+    from doorway.verify import check_bounds
+
+    scene, plan = husky915
+    ys = np.asarray(plan.y)
+    y_hi = float(ys.max()) + 0.2  # the centre stays 0.2 m inside; the Husky is 0.335 m wide
+    tight = replace(scene, bounds=((-10.0, 10.0), (-10.0, y_hi)))
+    check, metrics = check_bounds(tight, plan)
+    assert not check.ok and "leaves the bounds" in check.detail
+    assert 0.1 < metrics["max_bounds_violation_m"] < 0.5
+    wide = replace(scene, bounds=((-10.0, 10.0), (-10.0, y_hi + 0.5)))
+    assert check_bounds(wide, plan)[0].ok

@@ -10,7 +10,7 @@ One quadratic program per control step (paper Sec. 3, eq. "Differential Inverse 
 * joint position and velocity limits (UR10 numbers);
 * barriers: Pink's ``SelfCollisionBarrier`` on the arm-versus-base capsule
   pairs of :func:`doorway.manipulator.pinocchio_models`, and :class:`WallBarrier` (below)
-  keeping points along the arm off the wall segments and the door panel.
+  keeping points along the arm off the walls (boxes) and the door panel (a capsule).
 
 The arm part of the IK configuration is integrated from step to step; it is the joint-position
 target of the MuJoCo position servos. The base part is reset to the measured pose every step.
@@ -120,11 +120,13 @@ class ArmSelfCollisionBarrier(_NoSafeDisplacement, SelfCollisionBarrier):
 
 
 class WallBarrier(_NoSafeDisplacement, Barrier):
-    """Pink barrier h_j = (planar distance of arm point j to the nearest segment) - margin >= 0.
+    """Pink barrier h_j = (planar distance of arm point j to the nearest wall or panel) - radius
+    - margin >= 0.
 
-    The segments are the two wall segments (full height) and the door panel at each of the
-    angles last given to :meth:`set_door_angle` (where it is and where the arm is taking it:
-    the nearer counts); walls and panel are vertical, so the distance is planar.
+    The walls are the world's two boxes (full height, flat at the jambs); the door panel is a
+    capsule round its mid-plane at each of the angles last given to :meth:`set_door_angle`
+    (where it is and where the arm is taking it: the nearer counts); walls and panel are
+    vertical, so the distance is planar.
 
     The panel and the base move on their own (a door the hand does not hold turns, the tracker
     drives the base), so each row's rate gets their share, from :meth:`set_motion`: with it, the
@@ -211,14 +213,31 @@ class WallBarrier(_NoSafeDisplacement, Barrier):
         w = pts[:, None, :2] - a[None]  # (P, S, 2)
         s = np.clip(np.einsum("psk,sk->ps", w, d) / np.einsum("sk,sk->s", d, d), 0.0, 1.0)
         r = w - s[..., None] * d[None]
+        # the walls are boxes (the world's), flat at the jambs: the point's offset from the
+        # nearest point of the box, not of a capsule round its mid-line, which would stand half a
+        # wall's thickness into the doorway at each jamb. The panels stay capsules.
+        n_walls = len(self.walls)
+        across = np.stack([-d[:n_walls, 1], d[:n_walls, 0]], axis=-1)
+        across /= np.linalg.norm(across, axis=-1, keepdims=True)
+        lateral = np.einsum("psk,sk->ps", r[:, :n_walls], across)
+        inside = np.clip(lateral, -half[:n_walls], half[:n_walls])
+        r[:, :n_walls] -= inside[..., None] * across[None]
         dist = np.linalg.norm(r, axis=-1)
-        h = dist - half[None] - self.radii[:, None] - self.margins[:, None]
+        unit = r / np.maximum(dist, 1e-9)[..., None]
+        # a point inside a wall's box (rare): out through the nearer long face, at minus its
+        # depth, so that the barrier still pushes it out
+        sunk = dist[:, :n_walls] < 1e-9
+        side = np.where(lateral >= 0.0, 1.0, -1.0)[..., None] * across[None]
+        unit[:, :n_walls] = np.where(sunk[..., None], side, unit[:, :n_walls])
+        dist[:, :n_walls] = np.where(sunk, np.abs(lateral) - half[:n_walls], dist[:, :n_walls])
+        rounded = np.where(np.arange(len(half)) < n_walls, 0.0, half)  # capsules: the panels
+        h = dist - rounded[None] - self.radii[:, None] - self.margins[:, None]
         h = np.where(self.use_panel[:, None] | (np.arange(len(half)) < len(self.walls)), h, np.inf)
         j = np.argmin(h, axis=1)
         rows = np.arange(len(pts))
-        n = r[rows, j] / np.maximum(dist[rows, j], 1e-9)[:, None]
+        n = unit[rows, j]
         # the closest point of a panel turns about the hinge: its planar velocity
-        arm = (a[j] + s[rows, j, None] * d[j]) - self.hinge
+        arm = (a[j] + s[rows, j, None] * d[j]) - self.hinge  # (only used on the panels)
         on_panel = j >= len(self.walls)
         v_seg = np.where(on_panel[:, None], np.stack([-arm[:, 1], arm[:, 0]], axis=1), 0.0)
         self._cache_key, self._cache = key, (h[rows, j], n, pts, v_seg)
@@ -336,8 +355,14 @@ class ArmController:
 
     # ---- targets ---------------------------------------------------------------------------
     def set_posture(self, q_arm: np.ndarray) -> None:
+        """Hold the arm at joints ``q_arm`` [rad]; the shoulder pan's target is taken at the
+        turn nearest the present pan (within its limits), so that stowing never swings the arm
+        the long way round."""
         q = self.q.copy()
         q[3:] = q_arm
+        pan = self.q[3] + (q[3] - self.q[3] + math.pi) % (2.0 * math.pi) - math.pi
+        if self.model.lowerPositionLimit[3] <= pan <= self.model.upperPositionLimit[3]:
+            q[3] = pan
         self.posture_task.set_target(q)
 
     def set_ee_target(

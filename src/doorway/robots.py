@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from .manipulator import HUSKY_UR10, READY, Manipulator
+from .manipulator import HUSKY_UR10, READY, STOWED, Manipulator
 
 DEFAULT_HANDLE_OFFSET = 0.09  # [m] as scene.DEFAULT_HANDLE_OFFSET (scene imports this module)
 
@@ -141,6 +141,72 @@ def grip_pose(m: Manipulator, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np
         if is_wrist:
             wrist = p
     return p + R @ np.asarray(m.grip_offset), R, wrist
+
+
+def link_frames(m: Manipulator, q: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+    """(origin, rotation) of each link of ``m.links()`` in the base frame for arm joints ``q``."""
+    R, p = np.eye(3), np.zeros(3)
+    out = []
+    for i, (origin, fixed, revolute, _) in enumerate(_chain(m)):
+        p = p + R @ origin
+        R = R @ fixed
+        if revolute:
+            R = R @ _rz(float(q[i]))
+        out.append((p, R))
+    return out
+
+
+STOW_PANS = np.radians(np.arange(-180.0, 180.0, 5.0))  # [rad] shoulder pans tried for the stow
+
+
+def arm_overhang(m: Manipulator, q: np.ndarray) -> float:
+    """How far [m] the arm at joints ``q`` stands out of the base's outline seen from above
+    (negative: inside by that much). The points are those of the arm's capsules (ends and
+    middle) and the gripper's boxes (centres) with their radii; the outline is ``m.footprint``,
+    or the Husky's box without one. Walls are full height, so an arm above the base still hits
+    them where it stands out."""
+    points = []
+    for (p, R), link in zip(link_frames(m, q), m.links(), strict=True):
+        for c in link.capsules:
+            a, b = np.asarray(c.start), np.asarray(c.end)
+            points += [(p + R @ e, c.radius) for e in (a, 0.5 * (a + b), b)]
+        for box in link.boxes:
+            points.append((p + R @ np.asarray(box.center), float(np.linalg.norm(box.half_size))))
+    xy = np.array([pt[0][:2] for pt in points])
+    r = np.array([pt[1] for pt in points])
+    fp = m.footprint
+    if fp is not None and fp.is_disc:
+        return float(np.max(np.hypot(xy[:, 0], xy[:, 1]) + r - fp.radius))
+    if fp is None:
+        hx, hy = m.base.length / 2, m.base.width / 2
+        v = np.array([[hx, hy], [-hx, hy], [-hx, -hy], [hx, -hy]])
+    else:
+        v = fp.array
+    e = np.roll(v, -1, axis=0) - v
+    n = np.stack([e[:, 1], -e[:, 0]], axis=1) / np.linalg.norm(e, axis=1)[:, None]  # outward
+    outside = np.einsum("pvk,vk->pv", xy[:, None, :] - v[None], n).max(axis=1)
+    return float(np.max(outside + r))
+
+
+@lru_cache(maxsize=32)
+def stowed_posture(m: Manipulator) -> np.ndarray:
+    """The posture the arm is stowed in (joints (6,) [rad], read-only): ``STOWED`` where it lies
+    over the base's outline, else ``STOWED`` with the least turn of the shoulder pan (5 degree
+    steps) that brings it over the base, or failing that the turn that leaves it standing out
+    least. The planner keeps the footprint off walls, not an arm beside it: an arm mounted
+    0.14 m from the side of its base stood 0.1 m out in ``STOWED`` and touched the wall as the
+    base drove on. The Husky preset's UR10, on the base's centre, keeps ``STOWED``."""
+    q = np.array(STOWED, dtype=float)
+    if arm_overhang(m, q) > 0.0:
+        trials = []
+        for pan in sorted(STOW_PANS, key=abs):  # the least turn first
+            trial = q.copy()
+            trial[0] = pan
+            trials.append((arm_overhang(m, trial), trial))
+        inside = [t for over, t in trials if over <= 0.0]
+        q = inside[0] if inside else min(trials, key=lambda ot: ot[0])[1]
+    q.setflags(write=False)
+    return q
 
 
 @lru_cache(maxsize=8)

@@ -42,10 +42,10 @@ import numpy as np
 from .arm_controller import ArmController, ArmSettings
 from .exceptions import DoorwayError, PlanFileError
 from .feedforward_tracker import FeedforwardSettings, FeedforwardTracker
-from .manipulator import STOWED
 from .plan import Plan
 from .planning.formulation import REACH_TIME
 from .reference import Reference, ReferencePoint
+from .robots import stowed_posture
 from .scene import Scene
 from .supervisor import Command, Phase, Supervisor
 from .tracker import Tracker
@@ -73,8 +73,10 @@ class SimSettings:
     max_door_lead: float = 0.15  # [rad] IK door target ahead of the measured door angle
     max_door_lag: float = 0.12  # [rad] door behind the plan by more: the plan clock waits
     max_pause: float = 20.0  # [s] most simulated time beyond the plan's end (plan clock waits)
-    ik_lookahead: float = 1.0  # [control periods] while reaching, the IK solves for the base
-    # pose this far ahead
+    ik_lookahead: float = 2.0  # [control periods] while reaching, the IK solves for the base
+    # pose this far ahead: the IK closes part of the grip's error each period (the posture task
+    # pulls too), so one period left it 2.2 cm behind a base driving 0.3 m/s and turning
+    # 0.45 rad/s, and the grasp (2 cm) never closed (seed 2 scene-0076 of bench --simulate)
     max_approach: float = 1.0  # [rad] largest turn of the grasp about the handle bar (turned
     # further, the wrist's offset swings the wrist 1 link into a panel pulled towards the arm)
     approach_rate: float = 1.0  # [rad/s] how fast the grasp may turn about the bar
@@ -271,7 +273,8 @@ class _Run:
         self.tracker = make_tracker(scene, plan, s)
         self.tracker_period = 1.0 / self.tracker.rate_hz  # [s] of plan time
         world.set_base_pose(scene.start.x, scene.start.y, scene.start.heading)
-        world.set_arm_q(np.array(STOWED))
+        stowed = stowed_posture(world.robot)  # STOWED, turned over the base if it stands out
+        world.set_arm_q(stowed)
         mujoco.mj_forward(m, world.data)
         self._mj_step = mujoco.mj_step
         self.arm = ArmController(
@@ -281,14 +284,19 @@ class _Run:
             world.robot,
             wall_half_thickness=scene.wall_thickness / 2,
             panel_half_thickness=scene.door.thickness / 2,
-            q_arm=STOWED,
+            q_arm=stowed,
         )
         self.rng = np.random.default_rng(s.seed)
         self.contacts = _ContactCounter(world)
         # releasing a grasp restarts the IK's integration from the measured joints, so that the
         # servos do not spring back by what the grasp held them off their targets
         self.supervisor = Supervisor(
-            world, window, self.dt, s, on_release=lambda: self.arm.sync(world.arm_q())
+            world,
+            window,
+            self.dt,
+            s,
+            on_release=lambda: self.arm.sync(world.arm_q()),
+            stowed=stowed,
         )
         self.t_end = plan.t[-1] + s.settle_time
         self.log: dict[str, list[float]] = {k: [] for k in SERIES}
@@ -312,10 +320,10 @@ class _Run:
         # 4. supervisor: phase, grasp, plan clock
         ref = self.reference.at(self.supervisor.plan_time)
         command = self.supervisor.step(t, pose, door, ref.door)
-        # 5. the arm's IK, while it reaches, for the base where it will be at the end of this
-        # period (odometry): aimed at the measured pose, the grip point lags a moving base by a
-        # period's motion. Not while it holds the handle: there it would push the door ahead of
-        # the plan by that motion (measured: 4 deg instead of 2.6 at the end of a push)
+        # 5. the arm's IK, while it reaches, for the base where it will be ik_lookahead periods
+        # on (odometry): aimed at the measured pose, the grip point lags a moving base by a
+        # period's motion and more. Not while it holds the handle: there it would push the door
+        # ahead of the plan by that motion (measured: 4 deg instead of 2.6 at the end of a push)
         lookahead = 0.0 if world.grasped else s.ik_lookahead
         ahead = pose + lookahead * self.dt * world.base_velocity()
         ik_grip, ik_error = self._arm(command, ahead, door)

@@ -139,7 +139,9 @@ class Supervisor:
 
     ``window`` is the plan's door motion ``(t_grasp, t_release)`` in plan time; ``dt`` the
     control period; ``on_release()`` runs whenever a grasp opens (the simulator restarts the
-    IK's integration from the measured joints there).
+    IK's integration from the measured joints there); ``stowed`` [rad] is the arm's posture
+    in EXIT (default ``STOWED``; the simulator turns it over the base,
+    :func:`doorway.robots.stowed_posture`).
     """
 
     def __init__(
@@ -149,8 +151,11 @@ class Supervisor:
         dt: float,
         settings: SimSettings,
         on_release: Callable[[], None] = lambda: None,
+        stowed: np.ndarray | None = None,
     ) -> None:
         self.world = world
+        self.stowed = _STOWED if stowed is None else np.array(stowed, dtype=float)
+        self.stowed.setflags(write=False)
         self.t_grasp, self.t_release = window
         self.dt = dt
         self.s = settings
@@ -318,7 +323,7 @@ class Supervisor:
         )
 
     def _exit(self, t: float, pose: np.ndarray, door: float, planned: float) -> Command:
-        return Command(panel=door, posture=_STOWED, gripper_off_panel=True)
+        return Command(panel=door, posture=self.stowed, gripper_off_panel=True)
 
 
 _STOWED = np.array(STOWED)

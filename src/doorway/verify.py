@@ -45,7 +45,7 @@ KINEMATIC_TOL = 0.005  # [m] knot k+1 position vs the exact motion from knot k
 HEADING_DEFECT_TOL = 1e-3  # [rad] knot k+1 heading vs theta_base[k] + omega_base * dt
 DOOR_DEFECT_TOL = 1e-3  # [rad] knot k+1 door angle vs theta_door[k] + omega_door * dt
 SIDE_SLIP_TOL = 0.005  # [m] unicycle chord offset sideways from the interval's mean heading
-BOUNDS_TOL = 1e-3  # [m] allowed excursion of the base centre outside scene.bounds
+BOUNDS_TOL = 1e-3  # [m] allowed excursion of the base (polygon or disc) outside scene.bounds
 ARM_HAND_LENGTH = 0.2  # [m] the arm checked against the jambs ends this far before the grip
 CONTACT_SIDE_TOL = 0.0  # [m] least distance of the arm mount in front of the contacted face
 # the wrist-1 disc of the planar UR10 while it holds a handle: its centre this far from the grip
@@ -882,22 +882,30 @@ def check_side_slip(scene: Scene, plan: Plan) -> Result:
 
 
 def check_bounds(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> Result:
-    """The base centre stays inside scene.bounds on the fine grid (if bounds are set) [m]."""
+    """The whole base (its polygon's corners, or its disc) stays inside scene.bounds on the fine
+    grid (if bounds are set): the box's sides are walls to it [m]."""
     if scene.bounds is None:
         check = Check("bounds", True, 0.0, BOUNDS_TOL, "m", None, "the scene sets no bounds")
         return check, {"max_bounds_violation_m": 0.0}
     (x0, x1), (y0, y1) = scene.bounds
-    t, x, y, _, _ = _sample_points(plan, substeps)
-    excursion = np.maximum.reduce([x0 - x, x - x1, y0 - y, y - y1, np.zeros_like(x)])
+    t, x, y, heading, _ = _sample_points(plan, substeps)
+    poly = _outline(scene, x, y, heading)
+    if poly is None:  # a disc: its centre +- radius
+        r = float(scene.robot.radius or 0.0)
+        lo_x, hi_x, lo_y, hi_y = x - r, x + r, y - r, y + r
+    else:
+        lo_x, hi_x = poly[..., 0].min(axis=1), poly[..., 0].max(axis=1)
+        lo_y, hi_y = poly[..., 1].min(axis=1), poly[..., 1].max(axis=1)
+    excursion = np.maximum.reduce([x0 - lo_x, hi_x - x1, y0 - lo_y, hi_y - y1, np.zeros_like(x)])
     i = _worst_index(excursion, largest=True)
     worst = float(excursion[i])
     ok = worst <= BOUNDS_TOL
     box = f"x in [{x0:g}, {x1:g}], y in [{y0:g}, {y1:g}] m"
     if ok:
-        detail = f"base centre stays within the bounds {box}"
+        detail = f"the base stays within the bounds {box}"
     else:
         detail = (
-            f"base centre ({x[i]:.3f}, {y[i]:.3f}) m leaves the bounds {box} by "
+            f"the base (centre ({x[i]:.3f}, {y[i]:.3f}) m) leaves the bounds {box} by "
             f"{worst:.3f} m at t = {t[i]:.2f} s (allowed {BOUNDS_TOL:g} m)"
         )
     check = Check("bounds", bool(ok), worst, BOUNDS_TOL, "m", _time(t[i]), detail)

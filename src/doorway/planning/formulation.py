@@ -34,6 +34,8 @@ class Formulation:
     terminal: str  # "quadratic" (paper Q_f) or "constrained" (hard goal + door, heading in cost)
     penalty_smoothing: float = 0.0  # eps of the smoothed max/abs in C_manip (0: paper's exact)
     weights: Weights = Weights()
+    bounds: str = "centre"  # [bounds]: "centre" (paper's state box, eqs. 14-15) or "footprint"
+    # (the whole base, its polygon's corners or its disc, inside the box)
 
 
 PAPER = Formulation(
@@ -56,6 +58,7 @@ ROBUST = Formulation(
     guess="three-phase",
     midpoint_clearance=True,
     terminal="constrained",
+    bounds="footprint",
 )
 
 FORMULATIONS = {f.name: f for f in (PAPER, ROBUST)}

@@ -74,8 +74,11 @@ def three_phase_guess(scene: Scene, effort: float = 1.0, seed: int = 0) -> Guess
     hinge, phi = np.array(scene.door.hinge), scene.door.closed_angle
     scene = world.transformed(-phi, tuple(-rotate(hinge, -phi)))  # canonical; bounds dropped
 
+    body = robot.cover.radius  # [m] the footprint's half-width, about: the planner keeps the
+    # footprint's corners inside the box; the guess keeps the centre this much more inside it
+
     def in_world_bounds(p: np.ndarray, inset: float) -> np.ndarray:
-        return _in_bounds(world, rotate(p, phi) + hinge, inset)
+        return _in_bounds(world, rotate(p, phi) + hinge, inset + body)
 
     inside = None if world.bounds is None else in_world_bounds  # None: no box to test
 
@@ -475,9 +478,14 @@ class _ArcScorer:
         mx, my = (x, y) if self.mount is None else placed(self.mount)
         d = np.sqrt((mx - self.handle[0]) ** 2 + (my - self.handle[1]) ** 2)
         margin = np.minimum(d - self.reach[0], self.reach[1] - d)
-        margin = np.minimum(margin, self._clearance(x, y) if self.centred else np.inf)
+        # every covering disc at once: (discs, C, S), the same minimum as one disc at a time
+        xs, ys = ([x], [y]) if self.centred else ([], [])
         for offset in self.offsets:
-            margin = np.minimum(margin, self._clearance(*placed(offset)))
+            px, py = placed(offset)
+            xs.append(px)
+            ys.append(py)
+        if xs:
+            margin = np.minimum(margin, self._clearance(np.stack(xs), np.stack(ys)).min(axis=0))
         if self.inside is not None:
             margin = np.where(self.inside(np.stack([x, y], axis=-1), 0.02), margin, -1.0)
         return margin

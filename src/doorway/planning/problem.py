@@ -26,9 +26,10 @@ class Structure:
     steps: int  # N
     obstacles: int  # number of disc obstacles
     objective: str = "effort"  # "effort" (duration fixed to T) or "time" (duration <= T, costed)
-    bounded: bool = False  # the scene has a [bounds] box (four linear rows per knot)
+    bounded: bool = False  # the scene has a [bounds] box (four rows per corner and knot)
     cover: int = 1  # covering discs of the base footprint (1: a disc base)
     arm: bool = False  # the planar arm model (mount -> handle with the link radius) while grasping
+    vertices: int = 0  # footprint polygon corners the [bounds] rows hold (0: a disc, or no box)
 
     @property
     def phased(self) -> bool:
@@ -56,6 +57,7 @@ def structure_of(scene: Scene, form: Formulation) -> Structure:
         scene.bounds is not None,
         len(scene.robot.cover),
         scene.robot.arm_radius > 0.0,
+        len(scene.robot.shape.vertices) if scene.bounds and form.bounds == "footprint" else 0,
     )
 
 
@@ -74,7 +76,7 @@ def problem_for(st: Structure) -> Problem:
         add(costs.time(wts))
     add(clearance.clearance(form, st.cover, st.obstacles))
     if st.bounded:
-        add(clearance.BOUNDS)
+        add(clearance.bounds(form, st.vertices))
     if st.phased:
         add(grasp.REACH)
         add(grasp.CONTACT_SIDE)

@@ -2,10 +2,11 @@
 
 The symbolic NLP depends only on a :class:`~doorway.planning.problem.Structure` (formulation,
 drive, steps, number of disc obstacles, objective, whether there is a bounds box, covering discs,
-arm model), which decides its terms (:func:`~doorway.planning.problem.problem_for`). Everything
-that differs between scenes of one structure — start, goal, hinge, door size and swing, walls,
-discs, limits, horizon, where the manipulation phase lies — is a *parameter* ``p``, each declared
-by name by the terms that use it; the bounds ``lbw/ubw, lbg/ubg`` are constants of the structure.
+arm model, the footprint's corners the box holds), which decides its terms
+(:func:`~doorway.planning.problem.problem_for`). Everything that differs between scenes of one
+structure — start, goal, hinge, door size and swing, walls, discs, limits, horizon, where the
+manipulation phase lies — is a *parameter* ``p``, each declared by name by the terms that use
+it; the bounds ``lbw/ubw, lbg/ubg`` are constants of the structure.
 For that the variables are scaled: controls by their limits (``u / u_max`` in [-1, 1]), the door
 angle as the opening fraction ``sigma`` (0 closed, 1 open), the free phase steps by ``T / N``;
 the start pose and the goal box are rows of ``g``, the reach annulus and the held door go through

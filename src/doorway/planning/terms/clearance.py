@@ -1,5 +1,6 @@
 """Clearance terms: the base's footprint against the panel, the walls and the disc obstacles
-(paper eq. 12), at the knots and at the intervals' midpoints, and the scene's bounds box.
+(paper eq. 12), at the knots and at the intervals' midpoints, and the scene's bounds box (the
+footprint's corners inside it, as from a wall).
 
 The footprint is held by covering discs (one disc for a disc base): each disc's centre
 ``p + R(theta) c_i`` keeps ``R + d_s`` from every segment and disc. Panel and walls are slabs
@@ -158,9 +159,43 @@ def midpoint_clearance(form: Formulation, covers: int, discs: int) -> Term:
     return constraint("clearance_mid", at_midpoint, 0.0, math.inf, STEPS, _params(covers, discs))
 
 
-def _in_box(s: Stage, p) -> ca.SX:
-    x, box = s.x, p["bounds"]
-    return ca.vertcat(x[0] - box[0], box[1] - x[0], x[1] - box[2], box[3] - x[1])
+def vertex_params(n: int) -> tuple[Param, ...]:
+    """The footprint polygon's ``n`` corners in the base frame."""
+    return tuple(
+        Param(f"vertex{i}", 2, lambda d, i=i: d.scene.robot.shape.vertices[i]) for i in range(n)
+    )
 
 
-BOUNDS = constraint("bounds", _in_box, 0.0, math.inf, PATH, [BOX])
+MARGIN = Param("safety_margin", 1, lambda d: d.scene.robot.safety_margin)  # d_s [m]
+
+
+def bounds(form: Formulation, vertices: int) -> Term:
+    """The whole base inside the scene's ``[bounds]`` box, ``d_s`` in from its sides, as from a
+    wall (a corridor's walls are given as the box): each corner of the footprint polygon (a
+    convex polygon is inside a box when its corners are), or the disc base's centre ``R + d_s``
+    in [m]. With ``form.bounds == "centre"``, the paper's state box (eqs. 14-15): the base
+    centre inside."""
+    if form.bounds == "centre":
+
+        def centre_in_box(s: Stage, p) -> ca.SX:
+            x, box = s.x, p["bounds"]
+            return ca.vertcat(x[0] - box[0], box[1] - x[0], x[1] - box[2], box[3] - x[1])
+
+        return constraint("bounds", centre_in_box, 0.0, math.inf, PATH, [BOX])
+
+    def in_box(s: Stage, p) -> ca.SX:
+        box = p["bounds"]
+        if vertices:
+            points, inset = (
+                [body_point(s.xp, p[f"vertex{i}"]) for i in range(vertices)],
+                p["safety_margin"],
+            )
+        else:
+            points, inset = [s.xp[:2]], p["clearance_radius"]
+        rows = []
+        for q in points:
+            rows += [q[0] - box[0], box[1] - q[0], q[1] - box[2], box[3] - q[1]]
+        return ca.vertcat(*rows) - inset
+
+    params = (BOX, RADIUS, MARGIN, *vertex_params(vertices))
+    return constraint("bounds", in_box, 0.0, math.inf, PATH, params)
