@@ -32,6 +32,7 @@ from pink.limits import ConfigurationLimit, VelocityLimit
 from pink.tasks import FrameTask, PostureTask
 from qpsolvers.exceptions import QPError
 
+from .kinematics import unwrap_near
 from .manipulator import BASE_FRAME, GRIP_FRAME, HUSKY_UR10, READY, Manipulator, pinocchio_models
 from .robots import reach_posture
 from .scene import Scene
@@ -230,15 +231,16 @@ class WallBarrier(_NoSafeDisplacement, Barrier):
         side = np.where(lateral >= 0.0, 1.0, -1.0)[..., None] * across[None]
         unit[:, :n_walls] = np.where(sunk[..., None], side, unit[:, :n_walls])
         dist[:, :n_walls] = np.where(sunk, np.abs(lateral) - half[:n_walls], dist[:, :n_walls])
-        rounded = np.where(np.arange(len(half)) < n_walls, 0.0, half)  # capsules: the panels
+        is_wall = np.arange(len(half)) < n_walls
+        rounded = np.where(is_wall, 0.0, half)  # capsules: the panels
         h = dist - rounded[None] - self.radii[:, None] - self.margins[:, None]
-        h = np.where(self.use_panel[:, None] | (np.arange(len(half)) < len(self.walls)), h, np.inf)
+        h = np.where(self.use_panel[:, None] | is_wall, h, np.inf)
         j = np.argmin(h, axis=1)
         rows = np.arange(len(pts))
         n = unit[rows, j]
         # the closest point of a panel turns about the hinge: its planar velocity
         arm = (a[j] + s[rows, j, None] * d[j]) - self.hinge  # (only used on the panels)
-        on_panel = j >= len(self.walls)
+        on_panel = ~is_wall[j]
         v_seg = np.where(on_panel[:, None], np.stack([-arm[:, 1], arm[:, 0]], axis=1), 0.0)
         self._cache_key, self._cache = key, (h[rows, j], n, pts, v_seg)
         return self._cache
@@ -360,7 +362,7 @@ class ArmController:
         the long way round."""
         q = self.q.copy()
         q[3:] = q_arm
-        pan = self.q[3] + (q[3] - self.q[3] + math.pi) % (2.0 * math.pi) - math.pi
+        pan = unwrap_near(q[3], self.q[3])
         if self.model.lowerPositionLimit[3] <= pan <= self.model.upperPositionLimit[3]:
             q[3] = pan
         self.posture_task.set_target(q)
@@ -408,7 +410,7 @@ class ArmController:
         dx, dy = self.target_position[:2] - mount[:2]
         bearing = math.atan2(dy, dx) - q[2]
         ref = reach_posture(self.robot, self.handle_height, math.hypot(dx, dy), bearing)
-        ref[0] = q[3] + (ref[0] - q[3] + math.pi) % (2.0 * math.pi) - math.pi
+        ref[0] = unwrap_near(ref[0], q[3])
         return ref
 
     # ---- one step --------------------------------------------------------------------------

@@ -122,6 +122,18 @@ class Footprint:
         q = np.asarray(p, dtype=float)
         return float(np.min(points_segments_distance(q, v, np.roll(v, -1, axis=0))))
 
+    def outside(self, points: NDArray[np.float64]) -> NDArray[np.float64]:
+        """How far base-frame points (P, 2) stand out of the outline [m] (negative: inside): a
+        disc's radial excess; a polygon's largest outward offset past an edge's line (its
+        distance outside where an edge is nearest, never more)."""
+        p = np.asarray(points, dtype=float)
+        if self.is_disc:
+            return np.hypot(p[:, 0], p[:, 1]) - self.radius
+        v = self.array
+        e = np.roll(v, -1, axis=0) - v
+        n = np.stack([e[:, 1], -e[:, 0]], axis=1) / np.linalg.norm(e, axis=1)[:, None]
+        return np.einsum("pvk,vk->pv", p[:, None, :] - v[None], n).max(axis=1)
+
     def contains(self, p: Sequence[float], margin: float = 0.0) -> bool:
         """Whether base-frame point ``p`` lies inside, at least ``margin`` from the outline."""
         if self.is_disc:

@@ -302,6 +302,14 @@ class Manipulator:
         return True
 
     @property
+    def outline(self) -> Footprint:
+        """The base's collision outline seen from above: ``footprint``, or the Husky's box."""
+        if self.footprint is not None:
+            return self.footprint
+        hx, hy = self.base.length / 2, self.base.width / 2
+        return Footprint.polygon([[hx, hy], [-hx, hy], [-hx, -hy], [hx, -hy]])
+
+    @property
     def footprint_radius(self) -> float:
         """Half-diagonal of the base footprint: the smallest disc that holds the base [m]."""
         return math.hypot(self.base.length, self.base.width) / 2

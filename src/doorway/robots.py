@@ -131,15 +131,9 @@ def _rz(a: float) -> np.ndarray:
 
 def grip_pose(m: Manipulator, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(grip point, grip rotation, wrist_1 origin) in the base frame for arm joints ``q``."""
-    R, p = np.eye(3), np.zeros(3)
-    wrist = p
-    for i, (origin, fixed, revolute, is_wrist) in enumerate(_chain(m)):
-        p = p + R @ origin
-        R = R @ fixed
-        if revolute:
-            R = R @ _rz(float(q[i]))
-        if is_wrist:
-            wrist = p
+    frames = link_frames(m, q)
+    wrist = next((f[0] for f, link in zip(frames, _chain(m), strict=True) if link[3]), np.zeros(3))
+    p, R = frames[-1]
     return p + R @ np.asarray(m.grip_offset), R, wrist
 
 
@@ -174,28 +168,17 @@ def arm_overhang(m: Manipulator, q: np.ndarray) -> float:
             points.append((p + R @ np.asarray(box.center), float(np.linalg.norm(box.half_size))))
     xy = np.array([pt[0][:2] for pt in points])
     r = np.array([pt[1] for pt in points])
-    fp = m.footprint
-    if fp is not None and fp.is_disc:
-        return float(np.max(np.hypot(xy[:, 0], xy[:, 1]) + r - fp.radius))
-    if fp is None:
-        hx, hy = m.base.length / 2, m.base.width / 2
-        v = np.array([[hx, hy], [-hx, hy], [-hx, -hy], [hx, -hy]])
-    else:
-        v = fp.array
-    e = np.roll(v, -1, axis=0) - v
-    n = np.stack([e[:, 1], -e[:, 0]], axis=1) / np.linalg.norm(e, axis=1)[:, None]  # outward
-    outside = np.einsum("pvk,vk->pv", xy[:, None, :] - v[None], n).max(axis=1)
-    return float(np.max(outside + r))
+    return float(np.max(m.outline.outside(xy) + r))
 
 
 @lru_cache(maxsize=32)
 def stowed_posture(m: Manipulator) -> np.ndarray:
     """The posture the arm is stowed in (joints (6,) [rad], read-only): ``STOWED`` where it lies
     over the base's outline, else ``STOWED`` with the least turn of the shoulder pan (5 degree
-    steps) that brings it over the base, or failing that the turn that leaves it standing out
-    least. The planner keeps the footprint off walls, not an arm beside it: an arm mounted
-    0.14 m from the side of its base stood 0.1 m out in ``STOWED`` and touched the wall as the
-    base drove on. The Husky preset's UR10, on the base's centre, keeps ``STOWED``."""
+    steps) that brings it over the base, or failing that the least turn that leaves it standing
+    out least (to 1 mm). The planner keeps the footprint off walls, not an arm beside it: an arm
+    mounted 0.14 m from the side of its base stood 0.1 m out in ``STOWED`` and touched the wall
+    as the base drove on. The Husky preset's UR10, on the base's centre, keeps ``STOWED``."""
     q = np.array(STOWED, dtype=float)
     if arm_overhang(m, q) > 0.0:
         trials = []
@@ -203,8 +186,11 @@ def stowed_posture(m: Manipulator) -> np.ndarray:
             trial = q.copy()
             trial[0] = pan
             trials.append((arm_overhang(m, trial), trial))
-        inside = [t for over, t in trials if over <= 0.0]
-        q = inside[0] if inside else min(trials, key=lambda ot: ot[0])[1]
+        # the least turn that is inside, or within 1 mm of the least overhang (a disc base with
+        # its arm on the centre stands out as far at every pan: no turn is worth making)
+        least = min(over for over, _ in trials)
+        limit = 0.0 if least <= 0.0 else least + 1e-3
+        q = next(t for over, t in trials if over <= limit)
     q.setflags(write=False)
     return q
 

@@ -745,18 +745,14 @@ def _out_of_box(section: str, q: Pose, box, shape, margin: float) -> tuple[str, 
     as the planner keeps it at every knot after the first (the polygon's corners, the disc's
     rim)."""
     (x0, x1), (y0, y1) = box
-    c, sn = math.cos(q.heading), math.sin(q.heading)
     if shape.is_disc:
         points, r = [(q.x, q.y)], shape.radius
     else:
-        points = [(q.x + c * ox - sn * oy, q.y + sn * ox + c * oy) for ox, oy in shape.vertices]
-        r = 0.0
+        points, r = shape.world_vertices(q.x, q.y, q.heading).tolist(), 0.0
     d = min(min(px - x0, x1 - px, py - y0, y1 - py) for px, py in points) - r  # [m] inside
-    if section == "start":
-        if d >= 0.0:
-            return None
+    if d < 0.0:
         return "outside", f"its outline stands {-d:.3f} m out; move the pose or widen the box"
-    if d >= margin:
+    if section == "start" or d >= margin:
         return None
     return "too close to the sides of", (
         f"base clearance {d:.3f} m, less than safety_margin = {margin:g} m that the planner "
@@ -830,8 +826,6 @@ def _check_poses(scene: Scene, top: _Table) -> None:
                 fail(key, shown, f"is in collision with obstacles[{i}]: {why}")
         if scene.bounds is not None:
             (x0, x1), (y0, y1) = scene.bounds
-            if not (x0 <= q.x <= x1 and y0 <= q.y <= y1):
-                fail(key, shown, f"lies outside [bounds] x = {[x0, x1]}, y = {[y0, y1]}")
             why = _out_of_box(section, q, scene.bounds, shape, margin)
             if why:
                 fail(key, shown, f"puts the base {why[0]} [bounds] x = {[x0, x1]}, y = "
