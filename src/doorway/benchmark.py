@@ -17,7 +17,6 @@ import math
 import multiprocessing
 import os
 import signal
-import sys
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
@@ -542,8 +541,16 @@ def _map(passes: list[list[tuple[str, str, str]]], workers: int) -> Iterable[dic
         for jobs in passes:
             yield from map(_worker, jobs)
         return
-    method = "fork" if sys.platform.startswith("linux") else "spawn"
-    with multiprocessing.get_context(method).Pool(workers, initializer=_ignore_ctrl_c) as pool:
+    # not "fork": a process that has run threads (BLAS, a test runner, a viewer) can hold a lock
+    # in one of them at the fork, and the child waits on it for ever (seen once in `make test`:
+    # a worker blocked in futex_wait for 27 min). The fork server forks from a clean process
+    # that has imported doorway once, so workers still start in milliseconds.
+    if "forkserver" in multiprocessing.get_all_start_methods():
+        ctx = multiprocessing.get_context("forkserver")
+        ctx.set_forkserver_preload(["doorway.benchmark"])
+    else:
+        ctx = multiprocessing.get_context("spawn")
+    with ctx.Pool(workers, initializer=_ignore_ctrl_c) as pool:
         for jobs in passes:
             yield from pool.imap_unordered(_worker, jobs, chunksize=1)
 
