@@ -185,3 +185,33 @@ def test_a_push_releases_while_the_base_drives_on():
     k = int(np.searchsorted(plan.t, t_end - 1e-9))
     speed = np.hypot(np.diff(plan.x), np.diff(plan.y)) / np.diff(plan.t)
     assert speed[k : k + 3].min() > 0.05
+
+
+def test_a_face_without_a_handle_is_never_grasped():
+    scene = push_left()
+    plan = good_plan(scene)
+    w = _window(plan)
+    far = replace(plan, contacts=(Contact(*w, "grasp", "goal_side", 0.8),))
+    # with a handle on each face the far grasp fails on the side rule only (the mount is in
+    # front of the start-side face); with none on the far face, on the handle rule first
+    check, _ = check_contact(scene, far)
+    assert not check.ok and "start side only" not in check.detail
+    one = replace(scene, door=replace(scene.door, handles="start_side"))
+    check, _ = check_contact(one, far)
+    assert not check.ok and "start side only" in check.detail and "handles" in check.detail
+    assert check.time_s == pytest.approx(w[0], abs=0.01)
+    # the same door may be pushed on that face, and grasped on the one that has the handle
+    start = replace(plan, contacts=(Contact(*w, "grasp", "start_side", 0.8),))
+    assert check_contact(one, start)[0].ok
+
+
+def test_the_planner_grasps_the_start_side_handle_of_a_one_handle_door(tmp_path):
+    path = tmp_path / "one-handle.toml"
+    text = (EXAMPLES / "pull-left.toml").read_text()
+    path.write_text(text.replace("[door]\n", '[door]\nhandles = "start_side"\n', 1))
+    scene = load_scene(path)
+    assert scene.door.handles == "start_side"
+    plan = make_plan(scene)
+    assert plan.status == "solved" and plan.contacts
+    assert {(c.mode, c.face) for c in plan.contacts} == {("grasp", "start_side")}
+    assert verify(scene, plan).ok

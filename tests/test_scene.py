@@ -459,6 +459,20 @@ def test_round_trip_keeps_non_default_settings(tmp_path: Path) -> None:
     assert_close(load_scene(out), scene)
 
 
+def test_a_one_handle_door_round_trips_and_a_bad_value_names_the_key(tmp_path: Path) -> None:
+    data = base_dict()
+    data["door"]["handles"] = "start_side"
+    scene = parse_scene(data)
+    assert scene.door.handles == "start_side" and not scene.door.has_handle("goal_side")
+    out = tmp_path / "one-handle.toml"
+    write_scene(scene, out)
+    assert load_scene(out).door.handles == "start_side"
+    assert parse_scene(base_dict()).door.handles == "both"  # the default
+    data["door"]["handles"] = "goal_side"
+    with pytest.raises(SceneError, match=r"\[door\] handles.*'both', 'start_side'"):
+        parse_scene(data)
+
+
 def test_round_trip_without_bounds(tmp_path: Path) -> None:
     data = base_dict()
     del data["bounds"]

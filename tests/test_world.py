@@ -176,3 +176,22 @@ def test_door_turns_on_its_hinge_only_under_a_torque():
         site = world.handle_sites[face]
         np.testing.assert_allclose(world.handle_position(face), handle, atol=1e-9)
         np.testing.assert_allclose(world.data.site_xmat[site].reshape(3, 3), R, atol=1e-9)
+
+
+def test_a_one_handle_door_has_its_bar_on_the_start_side_only():
+    both, one = _scene(DISC, 1.0), _scene(DISC, 1.0, handles="start_side")
+    bars = {}
+    for name, scene in (("both", both), ("one", one)):
+        world = World(scene)
+        mujoco.mj_forward(world.model, world.data)
+        ids = [
+            i for i in range(world.model.ngeom) if world.model.geom(i).name.startswith("handle_bar")
+        ]
+        bars[name] = {world.model.geom(i).name: world.data.geom_xpos[i].copy() for i in ids}
+        _drive_and_check(world, scene)  # loads and steps without a MuJoCo warning
+    assert set(bars["both"]) == {"handle_bar_start_side", "handle_bar_goal_side"}
+    assert set(bars["one"]) == {"handle_bar_start_side"}
+    # the start is at x < 0 of the wall on the y axis: the start-side bar stands at x < 0
+    assert bars["one"]["handle_bar_start_side"][0] < 0.0
+    np.testing.assert_allclose(bars["one"]["handle_bar_start_side"],
+                               bars["both"]["handle_bar_start_side"])  # fmt: skip

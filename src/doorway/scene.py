@@ -33,6 +33,8 @@ HANDLE_HEIGHT_RANGE = (0.865, 1.22)  # [m] ADA 2010 sec. 404.2.7 operable parts
 DEFAULT_HANDLE_OFFSET = 0.09  # [m] a lever's grip axis off the panel's mid-plane
 DEFAULT_DOOR_THICKNESS = 0.04  # [m] between interior (1-3/8 in) and commercial (1-3/4 in) leaves
 DOOR_THICKNESS_RANGE = (0.01, 0.1)  # [m]
+HANDLES = ("both", "start_side")  # [door] handles: a handle on each face, or on the start side
+# only (a door whose far side has a push plate or nothing: that side can only be pushed)
 DEFAULT_WALL_THICKNESS = 0.10  # [m] a stud wall with its boards (2x4 studs: 3.5 in + 2 x 1/2 in)
 MAX_WALL_THICKNESS = 0.5  # [m]
 MAX_ITERATIONS = 10000  # [-] largest [planner] max_iterations accepted (IPOPT's default: 3000)
@@ -132,6 +134,11 @@ class Door:
     handle_height: float = DEFAULT_HANDLE_HEIGHT  # [m] above the floor (simulator, presets)
     handle_offset: float = DEFAULT_HANDLE_OFFSET  # [m] grip point off the panel's mid-plane
     thickness: float = DEFAULT_DOOR_THICKNESS  # [m] the panel's thickness (a slab about its line)
+    handles: str = "both"  # which faces have a handle: "both" or "start_side" (see HANDLES)
+
+    def has_handle(self, face: str) -> bool:
+        """Whether ``face`` ("start_side" or "goal_side") has a handle that can be grasped."""
+        return self.handles == "both" or face == "start_side"
 
     @property
     def open_angle(self) -> float:
@@ -270,6 +277,7 @@ class Scene:
                 "handle_height": d.handle_height,
                 "handle_offset": d.handle_offset,
                 "thickness": d.thickness,
+                "handles": d.handles,
             },
             "wall": {"extent": self.wall_extent, "thickness": self.wall_thickness},
             "start": {"pose": [self.start.x, self.start.y, math.degrees(self.start.heading)]},
@@ -320,6 +328,7 @@ _SCHEMA: dict[str, tuple[str, ...]] = {
         "handle_height",
         "handle_offset",
         "thickness",
+        "handles",
     ),
     "wall": ("extent", "thickness"),
     "start": ("pose",),
@@ -525,6 +534,7 @@ def parse_scene(
     handle = dt_.number("handle_distance", low=0.0, low_open=True, high=width, unit="m")
     lo_t, hi_t = DOOR_THICKNESS_RANGE
     thickness = dt_.number("thickness", DEFAULT_DOOR_THICKNESS, low=lo_t, high=hi_t, unit="m")
+    handles = dt_.choice("handles", HANDLES, "both")
     # a door opened by less than 90 deg leaves the gap between its panel and the far jamb
     gap = width * math.sin(math.radians(min(abs(swing), 90.0)))
     if gap < min_width:
@@ -544,6 +554,7 @@ def parse_scene(
         handle_height=handle_height,
         handle_offset=handle_offset,
         thickness=thickness,
+        handles=handles,
     )
     closest = shape.inradius_at(robot.arm_mount) + robot.safety_margin
     if robot.r_max < closest:

@@ -593,6 +593,14 @@ def check_contact(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> Res
     steps = np.flatnonzero(moving)
     window = (float(plan.t[steps[0]]), float(plan.t[steps[-1] + 1]))
     contacts = plan.contacts or single_grasp(window, scene.door.handle_distance)
+    for i, c in enumerate(contacts):
+        if c.mode == "grasp" and not scene.door.has_handle(c.face):
+            detail = (
+                f"contact {i} grasps the {c.face.replace('_', '-')} face at t = {c.t_start:.2f} s, "
+                f"but the door has a handle on its start side only ([door] handles = "
+                f"{scene.door.handles!r}): that face can only be pushed"
+            )
+            return Check("contact", False, -math.inf, 0.0, "m", _time(c.t_start), detail), {}
     t, x, y, heading, door = interpolate(plan, substeps)
     sel = _moving_samples(moving, len(t), substeps)
     which = np.full(sel.size, -1)

@@ -2,8 +2,9 @@
 
 Built from the same :class:`~doorway.scene.Scene` the planner reads, so the physics sees exactly
 the planned geometry: the two wall segments as boxes, the door panel as a box on a hinge joint
-(damping, dry friction, optional closer spring), a handle on each face, a frame around the
-doorway, and each disc obstacle as a cylinder. The robot comes from :mod:`doorway.manipulator`.
+(damping, dry friction, optional closer spring), a handle bar on each face that has one
+(``[door] handles``), a frame around the doorway, and each disc obstacle as a cylinder.
+The robot comes from :mod:`doorway.manipulator`.
 
 Contact bits: environment geoms (class ``env``) collide only with robot geoms (classes ``robot``
 and ``gripper``); robot geoms do not collide with each other (the IK keeps the arm off the base)
@@ -30,7 +31,7 @@ from .manipulator import (
     robot_assets_mjcf,
 )
 from .manipulator import robot_mjcf as _robot_mjcf
-from .scene import Scene
+from .scene import Door, Scene
 
 
 def scene_manipulator(scene: Scene) -> Manipulator:
@@ -263,6 +264,26 @@ def door_inertia(mass: float, width: float, height: float, thickness: float) -> 
     return (m * (t * t + h * h) / 12, m * (w * w + h * h) / 12, m * (w * w + t * t) / 12)
 
 
+def _handle_bars(door: Door, side: float, bar_half: float) -> list[str]:
+    """The handle's bars (a bar on each face, or on the start-side face only: ``[door]
+    handles``) and the stand-offs that join them to the panel, in the handle's body frame."""
+    hoff, rgba = door.handle_offset, 'rgba="0.8 0.8 0.85 1"'
+    faces = [f for f in ("start_side", "goal_side") if door.has_handle(f)]
+    out = []
+    for face in faces:
+        y = (side if face == "start_side" else -side) * hoff
+        out.append(
+            f'    <geom name="handle_bar_{face}" class="env" type="cylinder" '
+            f'pos="{_v(0, y, 0)}" size="{_v(0.013, bar_half)}" {rgba}/>'
+        )
+        for z in (bar_half - 0.01, -bar_half + 0.01):  # the stand-off from the panel to the bar
+            out.append(
+                f'    <geom class="visual" type="box" size="{_v(0.01, hoff / 2, 0.01)}" '
+                f'pos="{_v(0, y / 2, z)}" {rgba}/>'
+            )
+    return out
+
+
 def world_mjcf(
     scene: Scene, settings: WorldSettings | None = None, robot: Manipulator | None = None
 ) -> str:
@@ -329,14 +350,7 @@ def world_mjcf(
             f'  <geom name="door_panel" class="env" type="box" pos="{_v(w / 2, 0, panel_z)}" '
             f'size="{_v(w / 2 - 0.01, t / 2, hh / 2)}" rgba="0.62 0.44 0.27 1"/>',
             f'  <body name="door_handle" pos="{_v(door.handle_distance, 0, handle_z)}">',
-            f'    <geom class="env" type="cylinder" pos="{_v(0, hoff, 0)}" '
-            f'size="{_v(0.013, bar_half)}" rgba="0.8 0.8 0.85 1"/>',
-            f'    <geom class="env" type="cylinder" pos="{_v(0, -hoff, 0)}" '
-            f'size="{_v(0.013, bar_half)}" rgba="0.8 0.8 0.85 1"/>',
-            f'    <geom class="visual" type="box" size="{_v(0.01, hoff, 0.01)}" '
-            f'pos="0 0 {_f(bar_half - 0.01)}" rgba="0.8 0.8 0.85 1"/>',
-            f'    <geom class="visual" type="box" size="{_v(0.01, hoff, 0.01)}" '
-            f'pos="0 0 {_f(-bar_half + 0.01)}" rgba="0.8 0.8 0.85 1"/>',
+            *_handle_bars(door, side, bar_half),
             f'    <site name="handle_grasp" pos="{_v(0, side * hoff, 0)}" quat="{grasp_quat}" '
             'size="0.015" rgba="0 1 0 1"/>',
             f'    <site name="handle_grasp_back" pos="{_v(0, -side * hoff, 0)}" '

@@ -62,6 +62,15 @@ def _points(xy: np.ndarray, z: float, close: bool = True) -> list[dict[str, floa
     return [*pts, pts[0]] if close else pts
 
 
+def _handle_extent(scene: Scene) -> tuple[float, float]:
+    """Centre (panel frame y) and length [m] of the handle marker: from bar to bar across the
+    panel, or from the panel to the start side's bar when only that face has one."""
+    d = scene.door
+    if d.has_handle("goal_side"):
+        return 0.0, 2.0 * d.handle_offset
+    return 0.5 * scene.start_side * d.handle_offset, d.handle_offset
+
+
 def scene_markers(
     scene: Scene, robot: Manipulator = HUSKY_UR10, world: WorldSettings | None = None
 ) -> list[dict[str, Any]]:
@@ -85,6 +94,7 @@ def scene_markers(
             )
         )
     door = scene.door
+    handle_y, handle_span = _handle_extent(scene)
     out.append(
         _marker(
             "door",
@@ -102,8 +112,9 @@ def scene_markers(
             1,
             CYLINDER,
             fr.PANEL_FRAME,
-            pose=_pose(door.handle_distance, 0.0, door.handle_height),
-            scale={"x": 0.03, "y": 2 * door.handle_offset + 0.03, "z": 0.12},
+            # across the panel from bar to bar, or from the panel to the start side's only bar
+            pose=_pose(door.handle_distance, handle_y, door.handle_height),
+            scale={"x": 0.03, "y": handle_span + 0.03, "z": 0.12},
             color=_colour(0.8, 0.8, 0.85),
         )
     )

@@ -82,7 +82,10 @@ def door_shapes(scene: Scene, w: WorldSettings | None = None) -> list[Shape]:
         (0.62, 0.44, 0.27),
     )
     out = [panel]
-    for side in (-1, 1):
+    for face in ("start_side", "goal_side"):  # a bar on each face that has one ([door] handles)
+        if not d.has_handle(face):
+            continue
+        side = scene.start_side * (1 if face == "start_side" else -1)
         T = _pose((d.handle_distance, side * d.handle_offset, d.handle_height))
         out.append(Shape("cylinder", (0.015, 0.12), T, (0.8, 0.8, 0.85)))
     return out
