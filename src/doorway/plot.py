@@ -46,6 +46,8 @@ C_LIMIT = "0.35"
 C_MOVING = "#fdd9a0"
 C_CONTACT = "#7b3294"  # the contact schedule
 
+Point = tuple[float, float]  # [m] world frame
+
 
 @dataclass(frozen=True)
 class _Fine:
@@ -217,13 +219,20 @@ def _draw_map(
     cmap: Colormap,
     norm: Normalize,
 ) -> tuple[list[Artist], list[str]]:
-    """Draw the top-down view; return the legend's handles and labels."""
-    door, robot = scene.door, scene.robot
-    hinge = door.hinge
-    n = plan.n_steps
-    view: list[tuple[float, float]] = []  # points the view must show
+    """Draw the top-down view, layer after layer; return the legend's handles and labels."""
+    view = _draw_surroundings(ax, scene)  # points the view must show
+    knots = (moving[0][0], moving[-1][1]) if moving else None  # the door's first/last moving knot
+    view += _draw_door(ax, scene, plan, fine, knots, cmap, norm)
+    view += _draw_arm(ax, scene, plan, knots)
+    view += _draw_base(ax, scene, plan, fine, cmap, norm)
+    view += _draw_start_goal(ax, scene)
+    _frame_view(ax, view, scene.door.hinge)
+    return _map_legend(ax, scene, bool(moving), cmap)
 
-    # walls
+
+def _draw_surroundings(ax: Axes, scene: Scene) -> list[Point]:
+    """Walls, the bounds box and the disc obstacles; the points the view must show."""
+    view: list[Point] = []
     for i, (a, b) in enumerate(scene.wall_segments):
         ax.plot(
             [a[0], b[0]],
@@ -235,7 +244,6 @@ def _draw_map(
             label="wall" if i == 0 else None,
         )
 
-    # bounds
     if scene.bounds is not None:
         (x0, x1), (y0, y1) = scene.bounds
         ax.add_patch(
@@ -253,7 +261,6 @@ def _draw_map(
         )
         view += [(x0, y0), (x1, y1)]
 
-    # obstacles
     for i, o in enumerate(scene.obstacles):
         ax.add_patch(
             Circle(
@@ -270,12 +277,25 @@ def _draw_map(
             (o.center[0] - o.radius, o.center[1] - o.radius),
             (o.center[0] + o.radius, o.center[1] + o.radius),
         ]
+    return view
 
-    # door panel snapshots over the time the door moves
-    if moving:
-        k_first, k_last = moving[0][0], moving[-1][1]
-    else:
-        k_first = k_last = 0
+
+def _draw_door(
+    ax: Axes,
+    scene: Scene,
+    plan: Plan,
+    fine: _Fine,
+    knots: tuple[int, int] | None,
+    cmap: Colormap,
+    norm: Normalize,
+) -> list[Point]:
+    """Panel snapshots over the time the door moves (``knots``: its first and last moving
+    knot), the closed and the final panel, the hinge and the handle's path."""
+    door = scene.door
+    hinge = door.hinge
+    moving = knots is not None
+    view: list[Point] = []
+    k_first, k_last = knots if knots else (0, 0)
     door_knots = _snapshot_knots(k_first, k_last, N_DOOR_SNAPSHOTS) if moving else []
     for k in door_knots:
         edge = door.free_edge(float(plan.theta_door[k]))
@@ -323,14 +343,20 @@ def _draw_map(
         label="hinge",
     )
 
-    # handle path
     hx, hy = _handle_xy(scene, fine.theta_door)
     ax.plot(hx, hy, ls="--", lw=1.6, color=C_HANDLE, zorder=6, label="handle path")
     view += list(zip(hx.tolist(), hy.tolist(), strict=True))
+    return view
 
-    # reach annulus about the arm mount, and the planar arm (mount -> grip point, link width),
-    # at a few instants while the door moves
-    reach_knots = _snapshot_knots(k_first, k_last, N_REACH_SNAPSHOTS) if moving else []
+
+def _draw_arm(ax: Axes, scene: Scene, plan: Plan, knots: tuple[int, int] | None) -> list[Point]:
+    """The reach annulus about the arm mount, and the planar arm (mount -> grip point, link
+    width) with its wrist-1 disc, at a few instants while the door moves."""
+    robot = scene.robot
+    view: list[Point] = []
+    if knots is None:
+        return view
+    reach_knots = _snapshot_knots(*knots, N_REACH_SNAPSHOTS)
     r_min, r_max = robot.reach
     for i, k in enumerate(reach_knots):
         pose = (float(plan.x[k]), float(plan.y[k]), float(plan.theta_base[k]))
@@ -388,8 +414,17 @@ def _draw_map(
             label="arm (mount to grip)" if i == 0 and robot.arm_radius <= 0.0 else None,
         )
         view += [(m[0] - r_max, m[1] - r_max), (m[0] + r_max, m[1] + r_max)]
+    return view
 
-    # base path and footprints
+
+def _draw_base(
+    ax: Axes, scene: Scene, plan: Plan, fine: _Fine, cmap: Colormap, norm: Normalize
+) -> list[Point]:
+    """The base's path (dashed where it reverses) and its footprint, heading and arm mount at
+    instants evenly spaced in time."""
+    robot = scene.robot
+    n = plan.n_steps
+    view: list[Point] = []
     ax.plot(fine.x, fine.y, color=C_BASE_PATH, lw=1.8, zorder=5, label="base path")
     per = (len(fine.t) - 1) // max(n, 1)  # fine points per interval
     forward = plan.body_velocity[0] if n >= 1 and per >= 1 else np.zeros(0)
@@ -440,8 +475,14 @@ def _draw_map(
             ax.plot([m[0]], [m[1]], marker="+", ms=7, mew=1.4, color=color, ls="none", zorder=2.3)
     view += [(float(np.min(fine.x)) - r, float(np.min(fine.y)) - r)]
     view += [(float(np.max(fine.x)) + r, float(np.max(fine.y)) + r)]
+    return view
 
-    # start and goal
+
+def _draw_start_goal(ax: Axes, scene: Scene) -> list[Point]:
+    """Start and goal: a dot, the heading's arrow and the name."""
+    shape = scene.robot.shape
+    r = shape.circumradius  # [m] (the disc's radius)
+    view: list[Point] = []
     for pose, name, face in ((scene.start, "start", "white"), (scene.goal, "goal", "0.1")):
         ax.plot(
             [pose.x], [pose.y], marker="o", ms=8, mfc=face, mec="0.1", mew=1.3, ls="none", zorder=8
@@ -473,8 +514,11 @@ def _draw_map(
             bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none", "alpha": 0.8},
         )
         view += [(pose.x - r, pose.y - r), (pose.x + r, pose.y + r)]
+    return view
 
-    # view limits: the region of interest, not the full wall extent
+
+def _frame_view(ax: Axes, view: list[Point], hinge: Point) -> None:
+    """View limits on the region of interest (not the full wall extent), axes and grid."""
     pts = np.array([p for p in view if np.all(np.isfinite(p))], dtype=float)
     if len(pts) == 0:
         pts = np.array([hinge], dtype=float)
@@ -488,6 +532,14 @@ def _draw_map(
     ax.set_axisbelow(True)
     ax.set_title("top-down view", fontsize=11, loc="left", y=1.008)
 
+
+def _map_legend(
+    ax: Axes, scene: Scene, moving: bool, cmap: Colormap
+) -> tuple[list[Artist], list[str]]:
+    """The top-down view's legend: its artists' labels and the proxies of unlabelled ones."""
+    robot = scene.robot
+    shape = robot.shape
+    show_mount = robot.arm_mount != (0.0, 0.0) or robot.arm_radius > 0.0
     handles, labels = ax.get_legend_handles_labels()
     extra = [
         (

@@ -70,10 +70,50 @@ def three_phase_guess(scene: Scene, effort: float = 1.0, seed: int = 0) -> Guess
     ``effort`` scales the size of the random arc search (1 is thorough, ~0.15 s; the planner's
     first attempt uses 1/16) and ``seed`` seeds it (the planner's last fallback uses another).
     """
-    world, robot = scene, scene.robot
-    hinge, phi = np.array(scene.door.hinge), scene.door.closed_angle
-    scene = world.transformed(-phi, tuple(-rotate(hinge, -phi)))  # canonical; bounds dropped
+    world = scene
+    hinge, phi = np.array(world.door.hinge), world.door.closed_angle
+    canon = world.transformed(-phi, tuple(-rotate(hinge, -phi)))  # canonical; bounds dropped
+    route = _route(world, canon, effort, seed)
+    heads = _route_headings(world, canon, route)
+    counts = _knot_counts(world, canon, route, heads)
+    xy, heading, door_man = _knots(canon, route, heads, counts)
+    n_app, n_man, n_exit, n_hold = counts
+    xy = rotate(xy, phi) + hinge
+    xy[0] = (world.start.x, world.start.y)
+    heading = heading + phi
+    heading[0] = world.start.heading
+    door = world.door
+    theta_door = np.concatenate(
+        [
+            np.full(n_app + 1, door.closed_angle),
+            door_man[1:] + phi,
+            np.full(n_exit, door.open_angle),
+        ]
+    )
+    states = np.column_stack([xy, heading, theta_door])
+    n, T = world.planner.steps, world.planner.duration
+    t = np.linspace(0.0, T, n + 1)
+    controls = _controls_from_states(world, states, t)
+    return Guess(states, controls, t, (n_app, n_man, n_exit), n_hold)
 
+
+@dataclass(frozen=True)
+class _Route:
+    """The guess's way in the door's frame: start -> grasp pose, the manipulation arc, and the
+    open door -> goal."""
+
+    approach: np.ndarray  # (k, 2) polyline [m]
+    arc: np.ndarray  # (m, 2) base positions while the door swings [m]
+    exit: np.ndarray  # (j, 2) polyline [m]
+    reverse: bool | None  # the base backs along the arc (None: either way round)
+
+
+def _route(world: Scene, scene: Scene, effort: float, seed: int) -> _Route:
+    """The first manipulation arc (lazily searched, best first) that the approach and the exit
+    reach without collision, in ``scene`` (``world`` in the door's frame); with the guess's
+    buffer first and, on a tight door, again with the bare planner margins."""
+    robot, door = world.robot, scene.door
+    hinge, phi = np.array(world.door.hinge), world.door.closed_angle
     body = robot.cover.radius  # [m] the footprint's half-width, about: the planner keeps the
     # footprint's corners inside the box; the guess keeps the centre this much more inside it
 
@@ -81,8 +121,6 @@ def three_phase_guess(scene: Scene, effort: float = 1.0, seed: int = 0) -> Guess
         return _in_bounds(world, rotate(p, phi) + hinge, inset + body)
 
     inside = None if world.bounds is None else in_world_bounds  # None: no box to test
-
-    door = scene.door
     # the guess keeps a buffer beyond R_base + d_s, smaller on doors with little slack (the
     # narrower of the doorway and the gap the open panel leaves to the far jamb)
     gap = door.width * min(1.0, math.sin(min(abs(door.swing), 0.5 * math.pi)))
@@ -92,8 +130,6 @@ def three_phase_guess(scene: Scene, effort: float = 1.0, seed: int = 0) -> Guess
     start = np.array([scene.start.x, scene.start.y])
     goal = np.array([scene.goal.x, scene.goal.y])
     error: PlanningError | None = None
-    found = None
-    # with the guess's buffer first; a tight door: again with the bare planner margins
     for margins in ((infl, reach_pad), (robot.clearance_radius, 0.0)):
         try:
             # the arcs are searched lazily: the alternatives only when the first is blocked
@@ -102,43 +138,43 @@ def three_phase_guess(scene: Scene, effort: float = 1.0, seed: int = 0) -> Guess
             ):
                 try:
                     approach = _free_path(
-                        scene,
-                        start,
-                        arc[0],
-                        door.closed_angle,
-                        margins[0],
-                        inside,
+                        scene, start, arc[0], door.closed_angle, margins[0], inside,
                         "from the start to the handle of the closed door",
-                    )
+                    )  # fmt: skip
                     exit_path = _free_path(
-                        scene,
-                        arc[-1],
-                        goal,
-                        door.open_angle,
-                        margins[0],
-                        inside,
+                        scene, arc[-1], goal, door.open_angle, margins[0], inside,
                         "from the open door to the goal",
-                    )
+                    )  # fmt: skip
                 except PlanningError as exc:
                     error = exc
                     continue
-                found = approach, arc, exit_path, reverse
-                break
+                return _Route(approach, arc, exit_path, reverse)
         except PlanningError as exc:  # no arc at all with these margins
             error = exc
-        if found:
-            break
-    if found is None:
-        assert error is not None
-        raise error
-    approach, arc, exit_path, reverse_man = found  # reverse_man: the base backs along the arc
-    # (None: either way round, see _ArcScorer.reverse)
+    assert error is not None
+    raise error
 
-    n, T = scene.planner.steps, scene.planner.duration
+
+@dataclass(frozen=True)
+class _Headings:
+    """Headings along the route (door frame) and the time each phase needs at nominal speed."""
+
+    start: float  # [rad]
+    goal: float  # [rad]
+    approach: np.ndarray  # per approach segment [rad]
+    arc: np.ndarray  # per arc point [rad]
+    exit: np.ndarray  # per exit segment [rad]
+    times: np.ndarray  # (3,) approach, manipulation, exit [s]
+
+
+def _route_headings(world: Scene, scene: Scene, route: _Route) -> _Headings:
+    """Headings in the door's frame (world heading - phi, so the guess moves with the scene)
+    and the phase times at NOMINAL_SPEED_FRACTION of the limits."""
+    robot, door, phi = world.robot, scene.door, world.door.closed_angle
     frac = NOMINAL_SPEED_FRACTION
     v_nom, w_nom = frac * robot.max_speed, frac * robot.max_turn_rate
     unicycle = robot.drive == "unicycle"
-    # headings in the door's frame (world heading - phi), so the guess moves with the scene
+    approach, arc, exit_path = route.approach, route.arc, route.exit
     h_start = world.start.heading - phi
     h_goal = unwrap_near(world.goal.heading - phi, h_start)
     s_man = np.linspace(0.0, 1.0, 2 * len(arc))
@@ -149,73 +185,84 @@ def three_phase_guess(scene: Scene, effort: float = 1.0, seed: int = 0) -> Guess
     app_heads = _segment_headings(approach, h_start)
     h_app = app_heads[-1] if app_heads.size else h_start
     h_arc = _tangent(arc_fine)  # None: the base stands while the door swings
-    if h_arc is None or reverse_man is None:  # either way round: the one nearer the approach
+    if h_arc is None or route.reverse is None:  # either way round: the one nearer the approach
         h_arc = h_app
     else:
-        h_arc = unwrap_near(h_arc + math.pi * reverse_man, h_app)
+        h_arc = unwrap_near(h_arc + math.pi * route.reverse, h_app)
     man_heads = _path_headings(arc_fine, h_arc)
     exit_heads = _segment_headings(exit_path, man_heads[-1])
     t_app = _drive_time(approach, h_start, app_heads, man_heads[0], v_nom, w_nom, unicycle)
     t_man = max(abs(door.swing) / (frac * robot.max_door_rate), _length(arc[:, :2]) / v_nom)
     t_exit = _drive_time(exit_path, man_heads[-1], exit_heads, h_goal, v_nom, w_nom, unicycle)
-    # at full speed, without the guess's turns in place (the optimiser turns while driving)
-    # the release's steps first (after a pull the base stands still that long), then the rest of
-    # the horizon in proportion to the time each phase needs. A push releases while the base
-    # drives on through the doorway: standing there while the arm stowed, then turning, swept
-    # the upper arm into the jamb (4 of 46 pushes of bench --simulate)
+    times = np.array([t_app, t_man, t_exit])
+    return _Headings(h_start, h_goal, app_heads, man_heads, exit_heads, times)
+
+
+def _knot_counts(
+    world: Scene, scene: Scene, route: _Route, heads: _Headings
+) -> tuple[int, int, int, int]:
+    """(approach, manipulation, exit, release) steps of the horizon. The release's steps come
+    first (after a pull the base stands still that long), then the rest of the horizon in
+    proportion to the time each phase needs. A push releases while the base drives on through
+    the doorway: standing there while the arm stowed, then turning, swept the upper arm into
+    the jamb (4 of 46 pushes of bench --simulate). Raises PlanningError when the horizon is
+    too short at full speed (without the guess's turns in place: the optimiser turns while
+    driving)."""
+    robot, door = world.robot, scene.door
+    n, T = scene.planner.steps, scene.planner.duration
+    frac = NOMINAL_SPEED_FRACTION
+    v_nom = frac * robot.max_speed
     release = RELEASE_TIME if world.door_type == "pull" else 0.0
-    t_reach = max(_length(approach) / v_nom * frac, REACH_TIME)  # the arm reaches meanwhile
-    need = t_reach + (t_man + _length(exit_path) / v_nom) * frac + release
+    t_reach = max(_length(route.approach) / v_nom * frac, REACH_TIME)  # the arm reaches meanwhile
+    need = t_reach + (heads.times[1] + _length(route.exit) / v_nom) * frac + release
     if need > T:
         raise PlanningError(
             f"the door needs at least about {need:.1f} s at full speed but [planner] duration = "
             f"{T:g} s; raise [planner] duration (and steps)"
         )
     n_hold = min(math.ceil(release / (T / n) - 1e-9), n // 4)
-    counts = _phase_counts(
-        np.array([t_app, t_man, t_exit]), n, T / n, n_hold, abs(door.swing) / robot.max_door_rate
-    )
+    counts = _phase_counts(heads.times, n, T / n, n_hold, abs(door.swing) / robot.max_door_rate)
     n_app, n_man, n_drive = (int(c) for c in counts)
-    n_exit = n_drive + n_hold
+    return n_app, n_man, n_drive + n_hold, n_hold
 
+
+def _knots(
+    scene: Scene, route: _Route, heads: _Headings, counts: tuple[int, int, int, int]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Base positions (N+1, 2) and headings (N+1,) of every knot in the door's frame, and the
+    door angles of the manipulation's knots (n_man + 1,)."""
+    robot, door = scene.robot, scene.door
+    n_app, n_man, n_exit, n_hold = counts
+    n_drive = n_exit - n_hold
+    arc = route.arc
     s = np.linspace(0.0, 1.0, n_man + 1)
+    arc_s = np.linspace(0.0, 1.0, len(arc))
     pts_man = np.column_stack([np.interp(s, arc_s, arc[:, 0]), np.interp(s, arc_s, arc[:, 1])])
     door_man = door.closed_angle + s * door.swing
-    if unicycle:
+    if robot.drive == "unicycle":
         # drive straight and turn in place: knots that a unicycle can actually connect
-        head_man = _path_headings(pts_man, man_heads[0])
-        rates = (v_nom, w_nom)
-        pts_app, head_app = _drive_and_turn(approach, h_start, app_heads, head_man[0], n_app, rates)
+        frac = NOMINAL_SPEED_FRACTION
+        head_man = _path_headings(pts_man, heads.arc[0])
+        rates = (frac * robot.max_speed, frac * robot.max_turn_rate)
+        pts_app, head_app = _drive_and_turn(
+            route.approach, heads.start, heads.approach, head_man[0], n_app, rates
+        )
         pts_exit, head_exit = _drive_and_turn(
-            exit_path, head_man[-1], exit_heads, h_goal, n_drive, rates
+            route.exit, head_man[-1], heads.exit, heads.goal, n_drive, rates
         )
     else:
-        pts_app, pts_exit = _resample(approach, n_app + 1), _resample(exit_path, n_drive + 1)
-        heads = h_start + np.linspace(0.0, 1.0, n - n_hold + 1) * (h_goal - h_start)
-        head_app, head_man, head_exit = np.split(heads, [n_app + 1, n_app + n_man + 1])
+        pts_app, pts_exit = _resample(route.approach, n_app + 1), _resample(route.exit, n_drive + 1)
+        n = n_app + n_man + n_exit
+        hs = heads.start + np.linspace(0.0, 1.0, n - n_hold + 1) * (heads.goal - heads.start)
+        head_app, head_man, head_exit = np.split(hs, [n_app + 1, n_app + n_man + 1])
         head_man = np.concatenate([[head_app[-1]], head_man])
         head_exit = np.concatenate([[head_man[-1]], head_exit])
     # the release: the exit starts with n_hold steps in place
     pts_exit = np.vstack([np.repeat(pts_exit[:1], n_hold, axis=0), pts_exit])
     head_exit = np.concatenate([np.repeat(head_exit[:1], n_hold), head_exit])
-
-    xy = rotate(np.vstack([pts_app, pts_man[1:], pts_exit[1:]]), phi) + hinge
-    xy[0] = (world.start.x, world.start.y)
-    heading = np.concatenate([head_app, head_man[1:], head_exit[1:]]) + phi
-    heading[0] = world.start.heading
-    door = world.door
-    theta_door = np.concatenate(
-        [
-            np.full(n_app + 1, door.closed_angle),
-            door_man[1:] + phi,
-            np.full(n_exit, door.open_angle),
-        ]
-    )
-    scene = world
-    states = np.column_stack([xy, heading, theta_door])
-    t = np.linspace(0.0, T, n + 1)
-    controls = _controls_from_states(scene, states, t)
-    return Guess(states, controls, t, (n_app, n_man, n_exit), n_hold)
+    xy = np.vstack([pts_app, pts_man[1:], pts_exit[1:]])
+    heading = np.concatenate([head_app, head_man[1:], head_exit[1:]])
+    return xy, heading, door_man
 
 
 def _phase_counts(
