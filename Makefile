@@ -30,4 +30,4 @@ lint: $(BIN)/doorway
 	$(BIN)/ruff format --check src tests benchmarks
 
 clean:
-	rm -rf $(VENV) doorway-demo build src/*.egg-info .pytest_cache
+	rm -rf $(VENV) doorway-demo doorway-bench build src/*.egg-info .pytest_cache

@@ -321,6 +321,22 @@ def test_cli_plan_refuses_bad_scene(
     assert len(err.strip().splitlines()) == 1  # one message, no traceback
 
 
+@pytest.mark.skipif(not Path("/proc/self").is_dir(), reason="needs Linux's /proc")
+def test_cli_refuses_an_output_it_cannot_create_before_solving(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """/proc passes the permission tests (for root too) but takes no new file: before, the
+    plan was solved and then refused."""
+    path = tmp_path / "ok.toml"
+    path.write_text(dumps_toml(base_dict()), encoding="utf-8")
+    assert cli.main(["plan", str(path), "-o", "/proc/doorway-test-plan.json"]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == "" and "-o /proc/doorway-test-plan.json" in captured.err
+    # simulate --mcap without -o: refused before planning too
+    assert cli.main(["simulate", str(path), "--mcap", "--no-video"]) == 2
+    assert "--mcap" in capsys.readouterr().err
+
+
 @pytest.mark.parametrize(
     "text",
     ["robot = [\n\n garbage ]]]", "[robot\nradius = 0.3", "name = 'a'\nname = 'b'\n"],

@@ -311,6 +311,27 @@ def test_bad_toolchain_input_exits_2_naming_the_option(husky_plan, tmp_path, cap
     assert main(["view", str(tmp_path)]) == 2  # a folder without a run
 
 
+def test_a_plan_of_another_scene_of_the_same_name_is_refused(husky_plan, tmp_path, capsys):
+    """A plan of the Husky push renamed after the Husky's right-hinged push: found by that name
+    among the built-in examples, it does not hold there; export and view refuse it (before,
+    both wrote the other scene's door and exited 0)."""
+    plan_file = husky_plan[2]
+    data = json.loads(plan_file.read_text())
+    data["scene"] = "husky-push-right"
+    renamed = tmp_path / "renamed.json"
+    renamed.write_text(json.dumps(data))
+    assert main(["export", str(renamed), "--mcap", str(tmp_path / "c.mcap")]) == 2
+    err = capsys.readouterr().err
+    assert "does not hold in scene 'husky-push-right'" in err and "--scene" in err
+    assert not (tmp_path / "c.mcap").exists()
+    right = HUSKY / "husky-push-right.toml"
+    assert main(["view", str(right), str(plan_file), "--export", str(tmp_path / "v.html")]) == 2
+    assert "pass the scene the plan was made for" in capsys.readouterr().err
+    # its own scene, named explicitly, is fine
+    own = ["export", str(renamed), "--mcap", str(tmp_path / "d.mcap"), "--scene"]
+    assert main([*own, str(HUSKY / "husky-push.toml"), "--quiet"]) == 0
+
+
 def test_the_core_works_without_the_ros_extra(husky_plan, tmp_path, monkeypatch):
     from doorway.export.recording import write_mcap
     from doorway.export.replay import replay_from_plan

@@ -12,6 +12,7 @@ import math
 import os
 import signal
 import sys
+import tempfile
 import warnings
 from importlib import resources
 from pathlib import Path
@@ -19,7 +20,7 @@ from pathlib import Path
 from . import __version__
 from . import toolchain_cli as toolchain
 from .exceptions import DoorwayError, UsageError
-from .plan import Plan, PlanFileError, load_plan, robot_mismatch, save_plan
+from .plan import Plan, PlanFileError, load_plan, save_plan
 from .planning.formulation import FORMULATIONS
 from .scene import OBJECTIVES, SOLVERS, Scene, load_scene
 
@@ -98,6 +99,14 @@ def _check_output(path: Path | None, option: str, suffixes: tuple[str, ...] = ()
         or (path.exists() and not os.access(path, os.W_OK))
     ):
         raise UsageError(f"{option} {path}: cannot be written; choose another path")
+    try:  # permissions say little to root or on special file systems (/proc): try it
+        with tempfile.TemporaryFile(dir=folder):
+            pass
+    except OSError as exc:
+        raise UsageError(
+            f"{option} {path}: cannot create a file in {folder} ({exc.strerror}); "
+            "choose another path"
+        ) from exc
 
 
 def cmd_plan(args: argparse.Namespace) -> int:
@@ -136,15 +145,6 @@ def cmd_plan(args: argparse.Namespace) -> int:
     return 0
 
 
-def _refuse_other_robot(path: str, plan: Plan, scene) -> None:
-    """Exit 2 (PlanFileError) when the plan carries a robot other than the scene's."""
-    why = robot_mismatch(plan, scene.robot.to_dict())
-    if why:
-        raise PlanFileError(
-            f"{path}: made for another robot ({why}); plan the scene again with this robot"
-        )
-
-
 def cmd_verify(args: argparse.Namespace) -> int:
     from .verify import verify
 
@@ -155,7 +155,7 @@ def cmd_verify(args: argparse.Namespace) -> int:
             f"{args.plan}: drive = {plan.drive!r} but the scene's [robot] drive = "
             f"{scene.robot.drive!r}; is this the plan of another scene?"
         )
-    _refuse_other_robot(args.plan, plan, scene)
+    toolchain.refuse_other_robot(args.plan, plan, scene)
     if plan.scene and plan.scene != scene.name:
         print(
             f"note: the plan was made for scene {plan.scene!r}, checking it against {scene.name!r}",
@@ -251,6 +251,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         raise UsageError(f"--noise {args.noise:g} must be in [0, 1] m and rad")
     if args.output is not None:
         _check_output(args.output / "metrics.json", "-o")
+    toolchain.check_simulate_options(args)
     scene = load_scene(args.scene)
     if args.plan is not None:
         plan = _plan_for(scene, args.plan)
@@ -286,7 +287,6 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     # ---- toolchain (issue 13): record the run (replay.json, --mcap), show progress ----
     from .export.replay import SimRecorder
 
-    toolchain.check_simulate_options(args)
     recorder = SimRecorder()
     progress = toolchain.progress_printer(plan.duration + settings.settle_time, args.quiet)
     callback = toolchain.chain(callback, recorder, progress)
@@ -299,6 +299,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         f"{settings.settle_time:g} s ({'with' if video is not None else 'no'} video)",
         flush=True,
     )
+    if video is not None:  # rendering takes about ten times as long as the physics
+        print("  (rendering the video takes most of the time; --no-video skips it)", flush=True)
     result = simulate(scene, plan, settings, video=video, callback=callback)
     toolchain.finish_progress(progress)  # issue 13
     if viewer is not None:
@@ -310,7 +312,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         f"max base error {m['max_base_error_m']:.3f} m, max grip error "
         f"{m['max_ee_error_m']:.4f} m, {m['collisions']} collisions, "
         f"{m['solver_failures']} solver failures, tracker {m['tracker']}, "
-        f"real-time factor {m['real_time_factor']}"
+        f"real-time factor {m['real_time_factor']} (simulated / wall time)"
     )
     for event in m["collision_events"][:5]:
         print(
@@ -343,22 +345,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
 def _plan_for(scene: Scene, path: Path) -> Plan:
     """The plan file ``path``, refused (exit 2) unless it holds in ``scene`` (as verify checks)."""
-    from .verify import verify
-
     plan = load_plan(path)
-    made_for = f"the plan was made for scene {plan.scene!r}" if plan.scene else "the plan"
-    if plan.drive != scene.robot.drive:
-        raise PlanFileError(
-            f"{path}: {made_for} with drive = {plan.drive!r}, but [robot] drive = "
-            f"{scene.robot.drive!r} in {scene.name!r}; pass the plan of this scene"
-        )
-    _refuse_other_robot(str(path), plan, scene)
-    report = verify(scene, plan)
-    if not report.ok:
-        raise PlanFileError(
-            f"{path}: {made_for} and does not hold in scene {scene.name!r} "
-            f"({report.failure_reason()}); plan this scene first (doorway plan -o)"
-        )
+    toolchain.refuse_foreign_plan(scene, plan, path, failed_too=True)
     if plan.status != "solved":
         print(f"note: the plan file says status {plan.status!r}", file=sys.stderr)
     return plan
@@ -367,7 +355,10 @@ def _plan_for(scene: Scene, path: Path) -> Plan:
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="doorway",
-        description="Plan and verify door traversal for mobile manipulators (NMPC, CasADi/IPOPT).",
+        description=(
+            "Plan, verify and simulate door traversal for mobile manipulators (one NLP over "
+            "robot and door: CasADi with Fatrop or IPOPT; execution in MuJoCo)."
+        ),
     )
     p.add_argument("--version", action="version", version=f"doorway {__version__}")
     sub = p.add_subparsers(dest="command", required=True)
@@ -422,7 +413,11 @@ def build_parser() -> argparse.ArgumentParser:
     pb.add_argument("--n", type=_positive_int, default=500, help="number of scenes (default 500)")
     pb.add_argument("--seed", type=int, default=0, help="seed of the scene family (default 0)")
     pb.add_argument(
-        "-o", "--output", type=Path, default=Path("doorway-bench"), help="results folder"
+        "-o",
+        "--output",
+        type=Path,
+        default=Path("doorway-bench"),
+        help="results folder (default ./doorway-bench)",
     )
     pb.add_argument(
         "--workers", type=_positive_int, default=None, help="worker processes (default: cores)"

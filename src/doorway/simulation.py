@@ -436,7 +436,7 @@ class _Run:
                 "planned_door_window_s": [round(t_grasp, 3), round(t_release, 3)],
                 "regrasps": sup.regrasps,
                 "regrasp_events": sup.regrasp_events,
-                "paused_s": round(sim_time - sup.plan_time, 3),
+                "paused_s": round(max(sim_time - sup.plan_time, 0.0), 3),  # never "-0.0"
             }
         )
         metrics["success"] = bool(

@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from .exceptions import SceneError
-from .plan import Plan, load_plan
+from .plan import Plan, PlanFileError, load_plan, robot_mismatch
 from .scene import Scene, load_scene, write_scene
 
 RUN_MCAP = "run.mcap"
@@ -31,6 +31,9 @@ def _examples() -> list[Path]:
 
     root = resources.files("doorway") / "examples"
     return [Path(str(p)) for p in (*root.iterdir(), *(root / "husky").iterdir())]
+
+
+_TOML = "SCENE.toml"
 
 
 def find_scene(plan: Plan, plan_path: Path, scene_path: Path | None) -> Scene:
@@ -49,6 +52,43 @@ def find_scene(plan: Plan, plan_path: Path, scene_path: Path | None) -> Scene:
         f"{plan_path}: the plan is of scene {plan.scene!r} and no scene file of that name is "
         "beside it or among the built-in examples; name it with --scene SCENE.toml"
     )
+
+
+def refuse_other_robot(path: str | Path, plan: Plan, scene: Scene) -> None:
+    """Exit 2 (PlanFileError) when the plan carries a robot other than the scene's."""
+    why = robot_mismatch(plan, scene.robot.to_dict())
+    if why:
+        raise PlanFileError(
+            f"{path}: made for another robot ({why}); plan the scene again with this robot"
+        )
+
+
+def refuse_foreign_plan(
+    scene: Scene, plan: Plan, path: str | Path, hint: str = "", *, failed_too: bool = False
+) -> None:
+    """Exit 2 (PlanFileError) unless ``plan`` is for ``scene``'s robot and, when it says it was
+    solved, holds in it (the verifier's checks): a plan of another scene is bad input to
+    simulate, export and view. A failed plan is only checked for its robot (it is looked at
+    to see why it failed) unless ``failed_too`` (the simulator executes only plans that hold).
+    ``hint`` says what to do instead (default: plan this scene)."""
+    from .verify import verify
+
+    made_for = f"the plan was made for scene {plan.scene!r}" if plan.scene else "the plan"
+    todo = hint or "plan this scene first (doorway plan -o)"
+    if plan.drive != scene.robot.drive:
+        raise PlanFileError(
+            f"{path}: {made_for} with drive = {plan.drive!r}, but [robot] drive = "
+            f"{scene.robot.drive!r} in {scene.name!r}; {todo}"
+        )
+    refuse_other_robot(path, plan, scene)
+    if plan.status != "solved" and not failed_too:
+        return
+    report = verify(scene, plan)
+    if not report.ok:
+        raise PlanFileError(
+            f"{path}: {made_for} and does not hold in scene {scene.name!r} "
+            f"({report.failure_reason()}); {todo}"
+        )
 
 
 def add_export_parser(sub: argparse._SubParsersAction) -> None:
@@ -79,6 +119,7 @@ def cmd_export(args: argparse.Namespace) -> int:
         raise SceneError(f"--rate {args.rate:g} must be in [1, 1000] samples per second")
     plan = load_plan(args.plan)
     scene = find_scene(plan, args.plan, args.scene)
+    refuse_foreign_plan(scene, plan, args.plan, f"name the plan's scene with --scene {_TOML}")
     path = write_mcap(args.mcap, scene, replay_from_plan(plan, args.rate))
     report(args, {"scene": scene.name, "status": plan.status, "files": files([path])})
     return 0
@@ -312,8 +353,9 @@ def load_view_source(source: Path, plan_path: Path | None) -> tuple[Scene, Any]:
         return load_scene(scene_file), load_replay(source / REPLAY_FILE)
     if plan_path is None:
         raise SceneError(f"{source}: a scene file needs a plan file: doorway view SCENE PLAN")
-    scene = load_scene(source)
-    return scene, replay_from_plan(load_plan(plan_path))
+    scene, plan = load_scene(source), load_plan(plan_path)
+    refuse_foreign_plan(scene, plan, plan_path, "pass the scene the plan was made for")
+    return scene, replay_from_plan(plan)
 
 
 def cmd_view(args: argparse.Namespace) -> int:

@@ -442,6 +442,12 @@ def check_door_opened(scene: Scene, plan: Plan) -> Result:
         f"door ends {100.0 * frac:.1f}% open "
         f"(at least {100.0 * DOOR_OPEN_FRACTION:g}% of the swing required)"
     )
+    if frac < 0.0:  # it swung the other way: a plan of a door hinged or swinging otherwise
+        detail = (
+            f"door ends {math.degrees(abs(plan.theta_door[-1] - door.closed_angle)):.1f} deg "
+            f"open the wrong way (the scene's door swings {math.degrees(door.swing):+.1f} deg): "
+            "is this the plan of another scene?"
+        )
     check = Check(
         "door_opened", bool(ok), frac, DOOR_OPEN_FRACTION, "fraction", _time(plan.t[-1]), detail
     )
