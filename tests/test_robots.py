@@ -275,3 +275,24 @@ def test_stowed_arm_is_turned_over_a_base_it_stands_out_of():
         q = np.array(STOWED)
         q[0] = pan
         assert arm_overhang(edge, q) > 0.0
+
+
+def test_robots_json_carries_every_number_a_scene_gets_from_the_preset(capsys):
+    import json
+
+    from doorway.cli import main
+
+    assert main(["robots", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    entry = data["presets"][PRESET.name]
+    assert data["robots"] == list(PRESETS) and entry["sources"]
+    for height in ("0.865", "0.95", "1.22"):
+        keys = entry["robot_keys_by_handle_height"][height]
+        rest = {
+            "door": {"hinge": [0.0, -0.4575], "closed_angle_deg": 90.0, "open_angle_deg": -90.0,
+                     "width": 0.915, "handle_distance": 0.8, "handle_height": float(height)},
+            "start": {"pose": [-2.6, 0.0, 0.0]},
+            "goal": {"pose": [2.6, 0.0, 0.0]},
+        }  # fmt: skip
+        by_name = parse_scene({"robot": {"preset": PRESET.name}, **rest})
+        assert parse_scene({"robot": keys, **rest}).robot.to_dict() == by_name.robot.to_dict()

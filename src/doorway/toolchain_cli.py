@@ -153,7 +153,19 @@ def cmd_robots(args: argparse.Namespace) -> int:
     if args.export is None:
         if not (getattr(args, "json", False) or getattr(args, "quiet", False)):
             print("\n\n".join(describe(PRESETS[n]) for n in names))
-        report(args, {"robots": names, "files": []})
+        heights = (0.865, 0.95, 1.22)  # [m] ADA 2010 sec. 404.2.7: lowest, default, highest
+        presets = {
+            n: {
+                "summary": PRESETS[n].summary,
+                "robot_keys_by_handle_height": {
+                    f"{h:g}": PRESETS[n].robot_keys(h) for h in heights
+                },  # [robot] keys (SI units) for a handle at that height [m]
+                "mount_height_m": PRESETS[n].manipulator.mount_height,
+                "sources": dict(PRESETS[n].sources),
+            }
+            for n in names
+        }
+        report(args, {"robots": names, "presets": presets, "files": []})
         return 0
     from .export.robot_files import export_robot
 
