@@ -75,7 +75,9 @@ def test_the_verifier_rejects_a_mount_behind_the_held_face():
     plan.contacts = (Contact(*w, "grasp", "start_side", scene.door.handle_distance),)
     check, metrics = check_contact(scene, plan)
     assert check.ok and metrics["min_contact_side_m"] > 0.0
-    held_behind = replace(plan, contacts=(Contact(*w, "grasp", "goal_side", 0.8),))
+    held_behind = replace(
+        plan, contacts=(Contact(*w, "grasp", "goal_side", scene.door.handle_distance),)
+    )
     check, _ = check_contact(scene, held_behind)
     assert not check.ok and "behind the goal-side face" in check.detail
     assert not verify(scene, held_behind).ok
@@ -85,7 +87,10 @@ def test_the_door_moves_only_during_a_contact():
     scene = push_left()
     plan = good_plan(scene)
     t0, t1 = _window(plan)
-    short = replace(plan, contacts=(Contact(t0, 0.5 * (t0 + t1), "grasp", "start_side", 0.8),))
+    short = replace(
+        plan,
+        contacts=(Contact(t0, 0.5 * (t0 + t1), "grasp", "start_side", scene.door.handle_distance),),
+    )
     check, _ = check_contact(scene, short)
     assert not check.ok and "outside every contact" in check.detail
 
@@ -191,7 +196,7 @@ def test_a_face_without_a_handle_is_never_grasped():
     scene = push_left()
     plan = good_plan(scene)
     w = _window(plan)
-    far = replace(plan, contacts=(Contact(*w, "grasp", "goal_side", 0.8),))
+    far = replace(plan, contacts=(Contact(*w, "grasp", "goal_side", scene.door.handle_distance),))
     # with a handle on each face the far grasp fails on the side rule only (the mount is in
     # front of the start-side face); with none on the far face, on the handle rule first
     check, _ = check_contact(scene, far)
@@ -201,7 +206,9 @@ def test_a_face_without_a_handle_is_never_grasped():
     assert not check.ok and "start side only" in check.detail and "handles" in check.detail
     assert check.time_s == pytest.approx(w[0], abs=0.01)
     # the same door may be pushed on that face, and grasped on the one that has the handle
-    start = replace(plan, contacts=(Contact(*w, "grasp", "start_side", 0.8),))
+    start = replace(
+        plan, contacts=(Contact(*w, "grasp", "start_side", scene.door.handle_distance),)
+    )
     assert check_contact(one, start)[0].ok
 
 
@@ -215,3 +222,22 @@ def test_the_planner_grasps_the_start_side_handle_of_a_one_handle_door(tmp_path)
     assert plan.status == "solved" and plan.contacts
     assert {(c.mode, c.face) for c in plan.contacts} == {("grasp", "start_side")}
     assert verify(scene, plan).ok
+
+
+def test_the_contact_point_stays_within_reach_and_a_grasp_is_at_the_handle():
+    scene = push_left()  # the synthetic plan circles the hinge 0.65 m out (reach 0.35-0.9 m)
+    plan = good_plan(scene)
+    w = _window(plan)
+    narrow = replace(scene, robot=replace(scene.robot, reach=(0.45, 0.9)))
+    # a push 0.3 m from the hinge: 0.439 m from the mount throughout, inside 0.35 m, not 0.45 m
+    near = replace(plan, contacts=(Contact(*w, "push", "start_side", 0.3),))
+    assert check_contact(scene, near)[0].ok
+    check, metrics = check_contact(narrow, near)
+    assert not check.ok and "outside reach [0.45, 0.9] m" in check.detail
+    assert metrics["max_contact_reach_violation_m"] == pytest.approx(0.45 - 0.4394, abs=1e-3)
+    far = replace(plan, contacts=(Contact(*w, "push", "start_side", 1.0),))  # 0.598 m away
+    assert check_contact(narrow, far)[0].ok
+    # a grasp is made at the handle, nowhere else on the panel
+    off = replace(plan, contacts=(Contact(*w, "grasp", "start_side", 0.7),))
+    check, _ = check_contact(scene, off)
+    assert not check.ok and "the handle is 0.850 m from it" in check.detail

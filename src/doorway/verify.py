@@ -47,6 +47,7 @@ DOOR_DEFECT_TOL = 1e-3  # [rad] knot k+1 door angle vs theta_door[k] + omega_doo
 SIDE_SLIP_TOL = 0.005  # [m] unicycle chord offset sideways from the interval's mean heading
 BOUNDS_TOL = 1e-3  # [m] allowed excursion of the base (polygon or disc) outside scene.bounds
 ARM_HAND_LENGTH = 0.2  # [m] the arm checked against the jambs ends this far before the grip
+GRASP_DISTANCE_TOL = 0.01  # [m] a grasp's distance from the hinge against the handle's
 CONTACT_SIDE_TOL = 0.0  # [m] least distance of the arm mount in front of the contacted face
 # the wrist-1 disc of the planar UR10 while it holds a handle: its centre this far from the grip
 # point back along the line to the mount and to that line's left, and its radius [m]. The link
@@ -586,10 +587,11 @@ def check_reach(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> Resul
 
 def check_contact(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> Result:
     """The contact schedule (``plan.contacts``; without one, a start-side grasp from the door's
-    first motion to its last) on the fine grid: the door moves only during a contact; the arm
-    mount is on the side of the panel that the contacted face looks at (a mount behind the held
-    face holds the handle through the panel); a push only pushes (the face moves away from the
-    mount).
+    first motion to its last) on the fine grid: a grasp holds a face that has a handle, at the
+    handle; the door moves only during a contact; the contact point is within reach of the arm
+    mount; the arm mount is on the side of the panel that the contacted face looks at (a mount
+    behind the held face holds the handle through the panel); a push only pushes (the face
+    moves away from the mount).
 
     worst = smallest distance of the arm mount in front of the contacted face's plane [m].
     """
@@ -599,53 +601,81 @@ def check_contact(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> Res
     steps = np.flatnonzero(moving)
     window = (float(plan.t[steps[0]]), float(plan.t[steps[-1] + 1]))
     contacts = plan.contacts or single_grasp(window, scene.door.handle_distance)
-    for i, c in enumerate(contacts):
-        if c.mode == "grasp" and not scene.door.has_handle(c.face):
-            detail = (
-                f"contact {i} grasps the {c.face.replace('_', '-')} face at t = {c.t_start:.2f} s, "
-                f"but the door has a handle on its start side only ([door] handles = "
-                f"{scene.door.handles!r}): that face can only be pushed"
-            )
-            return Check("contact", False, -math.inf, 0.0, "m", _time(c.t_start), detail), {}
+    fault = _schedule_fault(scene, contacts)
+    if fault:
+        return Check("contact", False, -math.inf, 0.0, "m", _time(fault[0]), fault[1]), {}
     t, x, y, heading, door = interpolate(plan, substeps)
     sel = _moving_samples(moving, len(t), substeps)
+    t, door = t[sel], door[sel]
     which = np.full(sel.size, -1)
     for i, c in enumerate(contacts):
-        which[(which < 0) & c.covers(t[sel])] = i
+        which[(which < 0) & c.covers(t)] = i
     free = np.flatnonzero(which < 0)
     if free.size:
-        tj = float(t[sel[free[0]]])
+        tj = float(t[free[0]])
         detail = f"the door moves at t = {tj:.2f} s outside every contact of the schedule"
         return Check("contact", False, -math.inf, 0.0, "m", _time(tj), detail), {}
-    faces = np.array([c.face_sign for c in contacts])[which]
-    normal = (faces * _start_side(scene))[:, None] * np.column_stack(
-        [-np.sin(door[sel]), np.cos(door[sel])]
-    )
     mount = _body_point(scene.robot.arm_mount, x[sel], y[sel], heading[sel])
-    front = np.sum(normal * (mount - _door_geometry(scene)["hinge"]), axis=-1)
+    faces = np.array([c.face_sign for c in contacts])[which] * _start_side(scene)
+    normal = faces[:, None] * np.column_stack([-np.sin(door), np.cos(door)])
+    hinge = _door_geometry(scene)["hinge"]
+    front = np.sum(normal * (mount - hinge), axis=-1)
     j = _worst_index(front, largest=False)
-    worst, tj = float(front[j]), float(t[sel[j]])
+    worst, tj = float(front[j]), float(t[j])
     metrics: dict[str, Metric] = {"min_contact_side_m": worst, "contacts": len(contacts)}
-    name = contacts[which[j]].face.replace("_", "-")
+
+    def fail(at: float, detail: str) -> Result:
+        return Check("contact", False, worst, CONTACT_SIDE_TOL, "m", _time(at), detail), metrics
+
     if worst < CONTACT_SIDE_TOL:
-        detail = (
-            f"at t = {tj:.2f} s the arm mount is {-worst:.3f} m behind the {name} face it "
-            f"holds (contact {which[j]}): the arm would reach through the panel"
-        )
-        return Check("contact", False, worst, CONTACT_SIDE_TOL, "m", _time(tj), detail), metrics
+        name = contacts[which[j]].face.replace("_", "-")
+        return fail(tj, f"at t = {tj:.2f} s the arm mount is {-worst:.3f} m behind the {name} "
+                        f"face it holds (contact {which[j]}): the arm would reach through the "
+                        "panel")  # fmt: skip
+    # the contact point on the panel's mid-line, as the handle is for the planner and check_reach
+    along = np.array([c.distance for c in contacts])[which][:, None]
+    point = hinge + along * np.column_stack([np.cos(door), np.sin(door)])
+    dist = np.linalg.norm(mount - point, axis=-1)
+    r_min, r_max = scene.robot.r_min, scene.robot.r_max
+    off = np.maximum(np.maximum(r_min - dist, dist - r_max), 0.0)
+    k = _worst_index(off, largest=True)
+    metrics["max_contact_reach_violation_m"] = float(off[k])
+    if off[k] > REACH_TOL:
+        return fail(float(t[k]), f"at t = {t[k]:.2f} s contact {which[k]}'s point is "
+                                 f"{dist[k]:.3f} m from the arm mount, outside reach [{r_min:g}, "
+                                 f"{r_max:g}] m")  # fmt: skip
     pushing = np.array([c.mode == "push" for c in contacts])[which]
     rate = plan.controls["omega_door"][np.minimum(sel // substeps, len(plan.t) - 2)]
-    toward = pushing & (faces * _start_side(scene) * rate > RATE_ABS_TOL)
+    toward = pushing & (faces * rate > RATE_ABS_TOL)
     if np.any(toward):
-        k = int(np.flatnonzero(toward)[0])
-        tk = float(t[sel[k]])
-        detail = f"at t = {tk:.2f} s a push contact pulls the door (the face moves to the mount)"
-        return Check("contact", False, worst, CONTACT_SIDE_TOL, "m", _time(tk), detail), metrics
+        tk = float(t[np.flatnonzero(toward)[0]])
+        return fail(tk, f"at t = {tk:.2f} s a push contact pulls the door (the face moves to "
+                        "the mount)")  # fmt: skip
     detail = (
         f"{len(contacts)} contact(s); the arm mount stays in front of the held face "
         f"(closest {worst:.3f} m at t = {tj:.2f} s)"
     )
     return Check("contact", True, worst, CONTACT_SIDE_TOL, "m", _time(tj), detail), metrics
+
+
+def _schedule_fault(scene: Scene, contacts) -> tuple[float, str] | None:
+    """(time, why) of the first contact that cannot be made on this door: a grasp of a face
+    without a handle, or a grasp anywhere but at the handle."""
+    door = scene.door
+    for i, c in enumerate(contacts):
+        face = c.face.replace("_", "-")
+        if c.mode == "grasp" and not door.has_handle(c.face):
+            return c.t_start, (
+                f"contact {i} grasps the {face} face at t = {c.t_start:.2f} s, but the door has "
+                f"a handle on its start side only ([door] handles = {door.handles!r}): that "
+                "face can only be pushed"
+            )
+        if c.mode == "grasp" and abs(c.distance - door.handle_distance) > GRASP_DISTANCE_TOL:
+            return c.t_start, (
+                f"contact {i} grasps the {face} face {c.distance:.3f} m from the hinge, but the "
+                f"handle is {door.handle_distance:.3f} m from it ([door] handle_distance)"
+            )
+    return None
 
 
 def _moving_samples(moving: Array, n_samples: int, substeps: int) -> Array:
