@@ -370,3 +370,9 @@ def test_live_viewer_serves_the_viser_client_on_loopback(sim_run):
     finally:
         thread.join(timeout=30)
     assert b"<html" in body.lower() and b"viser" in body.lower()
+
+
+def test_json_output_carries_the_error_of_bad_input(capsys):
+    assert main(["robots", "husky-ur1O", "--json"]) == 2
+    out = json.loads(capsys.readouterr().out)
+    assert out["exit_code"] == 2 and "did you mean 'husky-ur10'" in out["error"]

@@ -575,9 +575,12 @@ def _run(args: argparse.Namespace, where: str) -> int:
             return int(args.func(args))
     except DoorwayError as exc:
         print(f"{where}: error: {exc}", file=sys.stderr)
+        _json_error(args, str(exc), exc.exit_code)
         return exc.exit_code
     except OSError as exc:  # writing an output file
-        print(f"{where}: error: cannot write {exc.filename}: {exc.strerror}", file=sys.stderr)
+        message = f"cannot write {exc.filename}: {exc.strerror}"
+        print(f"{where}: error: {message}", file=sys.stderr)
+        _json_error(args, message, 2)
         return 2
     except KeyboardInterrupt:
         print(f"\n{where}: interrupted", file=sys.stderr)
@@ -585,6 +588,14 @@ def _run(args: argparse.Namespace, where: str) -> int:
     except _Terminated:
         print(f"{where}: terminated", file=sys.stderr)
         return 143
+
+
+def _json_error(args: argparse.Namespace, message: str, code: int) -> None:
+    """With ``--json``, the error is also the one JSON object on stdout."""
+    if getattr(args, "json", False):
+        import json
+
+        print(json.dumps({"error": message, "exit_code": code}), flush=True)
 
 
 if __name__ == "__main__":
