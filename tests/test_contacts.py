@@ -205,7 +205,11 @@ def test_a_face_without_a_handle_is_never_grasped():
     check, _ = check_contact(one, far)
     assert not check.ok and "start side only" in check.detail and "handles" in check.detail
     assert check.time_s == pytest.approx(w[0], abs=0.01)
-    # the same door may be pushed on that face, and grasped on the one that has the handle
+    # the same door may be pushed on that face (the push then fails on its side rule only: this
+    # mount is in front of the start-side face), and grasped on the one that has the handle
+    pushed = replace(plan, contacts=(Contact(*w, "push", "goal_side", 0.8),))
+    check, _ = check_contact(one, pushed)
+    assert "start side only" not in check.detail and "behind the goal-side face" in check.detail
     start = replace(
         plan, contacts=(Contact(*w, "grasp", "start_side", scene.door.handle_distance),)
     )

@@ -6,6 +6,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import math
+import os
 import tomllib
 from collections.abc import Callable
 from pathlib import Path
@@ -332,6 +333,7 @@ def test_cli_refuses_an_output_it_cannot_create_before_solving(
     assert cli.main(["plan", str(path), "-o", "/proc/doorway-test-plan.json"]) == 2
     captured = capsys.readouterr()
     assert captured.out == "" and "-o /proc/doorway-test-plan.json" in captured.err
+    assert "cannot create a file in /proc" in captured.err or os.geteuid() != 0
     # simulate --mcap without -o: refused before planning too
     assert cli.main(["simulate", str(path), "--mcap", "--no-video"]) == 2
     assert "--mcap" in capsys.readouterr().err

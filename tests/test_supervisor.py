@@ -8,6 +8,7 @@ import pytest
 
 pytest.importorskip("pinocchio")
 
+from doorway.scene import Door
 from doorway.simulation import SimSettings
 from doorway.supervisor import Phase, Supervisor
 
@@ -21,9 +22,9 @@ class StandInWorld:
     ``gap`` is the grip point's distance to either bar, ``face_distance`` the base's to the held
     face's plane; the tests set them."""
 
-    def __init__(self) -> None:
-        free_edge = lambda a: (0.9 * math.cos(a), 0.9 * math.sin(a))  # noqa: E731
-        self.scene = SimpleNamespace(start_side=1, door=SimpleNamespace(free_edge=free_edge))
+    def __init__(self, handles: str = "both") -> None:
+        door = Door((0.0, 0.0), 0.0, -0.5 * math.pi, 0.9, 0.8, handles=handles)  # a real record
+        self.scene = SimpleNamespace(start_side=1, door=door)
         self.gap = 0.0
         self.face = 1.0  # [m] base centre to the held face's plane
         self.switches: list[tuple[bool, int]] = []
@@ -53,8 +54,8 @@ class StandInWorld:
 class Driver:
     """A supervisor on a stand-in world, stepped at the control rate."""
 
-    def __init__(self, **settings) -> None:
-        self.world = StandInWorld()
+    def __init__(self, handles: str = "both", **settings) -> None:
+        self.world = StandInWorld(handles)
         self.released: list[float] = []
         self.sup = Supervisor(
             self.world, WINDOW, DT, SimSettings(**settings), on_release=self._released
@@ -141,6 +142,18 @@ def test_the_bar_change_holds_the_plan_clock_and_grasps_the_other_bar():
     assert sup.plan_time == pytest.approx(brake + DT)
     off_panel = [c.gripper_off_panel for c in commands]
     assert any(off_panel) and not off_panel[-1]
+
+
+def test_no_bar_change_on_a_door_whose_far_face_has_no_handle():
+    # [door] handles = "start_side": there is no bar to change to; the start-side grasp holds
+    drive = Driver(handles="start_side")
+    sup, world = drive.sup, drive.world
+    world.face = 0.0  # where the bar change would start at once
+    drive.run(lambda s: s.mode.phase is Phase.HOLD)
+    drive.run(lambda s: s.mode.phase is Phase.RELEASE)  # the plan's release, at 10 s
+    assert drive.t == pytest.approx(WINDOW[1], abs=2 * DT)
+    assert sup.regrasps == 0 and Phase.BRAKE not in phases(sup)
+    assert world.switches == [(True, 1), (False, 1)]  # grasped, released: the start-side bar
 
 
 def test_a_bar_change_that_gives_up_closes_on_the_bar_when_the_gripper_gets_there():

@@ -550,14 +550,21 @@ def _map(passes: list[list[tuple[str, str, str]]], workers: int) -> Iterable[dic
         ctx.set_forkserver_preload(["doorway.benchmark"])
     else:
         ctx = multiprocessing.get_context("spawn")
-    with ctx.Pool(workers, initializer=_ignore_ctrl_c) as pool:
+    with ctx.Pool(workers, initializer=_worker_signals) as pool:
         for jobs in passes:
             yield from pool.imap_unordered(_worker, jobs, chunksize=1)
 
 
-def _ignore_ctrl_c() -> None:
-    """Workers leave Ctrl-C to the parent, which stops the pool (no traceback per worker)."""
+def _worker_signals() -> None:
+    """Workers leave Ctrl-C to the parent, which stops the pool (no traceback per worker), and
+    leave on the SIGTERM the pool stops them with by SystemExit, so that their temporary files
+    (a compile's build folder) are removed on the way out."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, _leave)
+
+
+def _leave(signum: int, frame: object) -> None:
+    raise SystemExit(128 + signum)
 
 
 def write_csv(rows: list[dict[str, Any]], path: Path, baseline: bool) -> Path:

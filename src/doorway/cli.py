@@ -8,6 +8,7 @@ input (a scene or plan file, an option's value, an unwritable output), named in 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import os
 import signal
@@ -20,7 +21,7 @@ from pathlib import Path
 from . import __version__
 from . import toolchain_cli as toolchain
 from .exceptions import DoorwayError, UsageError
-from .plan import Plan, PlanFileError, load_plan, save_plan
+from .plan import Plan, PlanFileError, load_plan, refuse_other_robot, save_plan
 from .planning.formulation import FORMULATIONS
 from .scene import OBJECTIVES, SOLVERS, Scene, load_scene
 
@@ -104,8 +105,8 @@ def _check_output(path: Path | None, option: str, suffixes: tuple[str, ...] = ()
             pass
     except OSError as exc:
         raise UsageError(
-            f"{option} {path}: cannot create a file in {folder} ({exc.strerror}); "
-            "choose another path"
+            f"{option} {path}: cannot create a file in {folder} (this file system takes no "
+            f"new files: {exc.strerror}); choose another path"
         ) from exc
 
 
@@ -155,7 +156,7 @@ def cmd_verify(args: argparse.Namespace) -> int:
             f"{args.plan}: drive = {plan.drive!r} but the scene's [robot] drive = "
             f"{scene.robot.drive!r}; is this the plan of another scene?"
         )
-    toolchain.refuse_other_robot(args.plan, plan, scene)
+    refuse_other_robot(args.plan, plan, scene.robot.to_dict())
     if plan.scene and plan.scene != scene.name:
         print(
             f"note: the plan was made for scene {plan.scene!r}, checking it against {scene.name!r}",
@@ -266,23 +267,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         pose_noise=args.noise,
         heading_noise=args.noise,
     )
-    callback = None
-    viewer = None
-    if args.viewer:
-        import time as _time
-
-        import mujoco.viewer
-
-        start = _time.perf_counter()
-
-        def callback(t: float, world) -> None:
-            nonlocal viewer
-            if viewer is None:
-                viewer = mujoco.viewer.launch_passive(world.model, world.data)
-            viewer.sync()
-            ahead = t - (_time.perf_counter() - start)
-            if ahead > 0:
-                _time.sleep(ahead)
+    live = _LiveViewer() if args.viewer else None
+    callback = live.sync if live is not None else None
 
     # ---- toolchain (issue 13): record the run (replay.json, --mcap), show progress ----
     from .export.replay import SimRecorder
@@ -303,9 +289,27 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         print("  (rendering the video takes most of the time; --no-video skips it)", flush=True)
     result = simulate(scene, plan, settings, video=video, callback=callback)
     toolchain.finish_progress(progress)  # issue 13
-    if viewer is not None:
-        viewer.close()
+    if live is not None:
+        live.close()
     m = result.metrics
+    _print_run(m)
+    if args.output is not None:
+        for path in write_outputs(result, scene, args.output):
+            print(f"  wrote {path}")
+    # ---- toolchain (issue 13) ----
+    extras = toolchain.write_simulate_extras(args, scene, plan, result, recorder)
+    for path in extras:
+        print(f"  wrote {path}")
+    toolchain.report(args, {"metrics": m, "files": toolchain.files(extras)} if args.json else {})
+    # ---- end toolchain ----
+    if not m["success"]:
+        print(f"doorway simulate: FAILED: {_failure(m, settings.goal_tolerance)}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _print_run(m: dict) -> None:
+    """The run's outcome in one line, and its first forbidden contacts."""
     print(
         f"  {'success' if m['success'] else 'FAILED'}: door opened {m['final_door_angle_deg']:.1f}"
         f" deg of {m['door_swing_deg']:.0f}, goal error {m['goal_error_m']:.3f} m, "
@@ -319,28 +323,43 @@ def cmd_simulate(args: argparse.Namespace) -> int:
             f"  contact at t = {event['t_s']:.2f} s: {event['robot']} with "
             f"{event['environment']} for {event['duration_s']:.2f} s"
         )
-    if args.output is not None:
-        for path in write_outputs(result, scene, args.output):
-            print(f"  wrote {path}")
-    # ---- toolchain (issue 13) ----
-    extras = toolchain.write_simulate_extras(args, scene, plan, result, recorder)
-    for path in extras:
-        print(f"  wrote {path}")
-    toolchain.report(args, {"metrics": m, "files": toolchain.files(extras)} if args.json else {})
-    # ---- end toolchain ----
-    if not m["success"]:
-        reasons = []
-        if not m["door_opened"]:
-            reasons.append(f"door opened only {m['final_door_angle_deg']:.1f} deg")
-        if m["goal_error_m"] > settings.goal_tolerance:
-            reasons.append(f"goal error {m['goal_error_m']:.3f} m > {settings.goal_tolerance} m")
-        if m["collisions"]:
-            reasons.append(f"{m['collisions']} forbidden contacts")
-        if m["grasp_time_s"] is None:
-            reasons.append("the handle was never grasped")
-        print(f"doorway simulate: FAILED: {'; '.join(reasons)}", file=sys.stderr)
-        return 1
-    return 0
+
+
+def _failure(m: dict, goal_tolerance: float) -> str:
+    """Why a run failed, from its metrics (``goal_tolerance`` [m])."""
+    reasons = []
+    if not m["door_opened"]:
+        reasons.append(f"door opened only {m['final_door_angle_deg']:.1f} deg")
+    if m["goal_error_m"] > goal_tolerance:
+        reasons.append(f"goal error {m['goal_error_m']:.3f} m > {goal_tolerance} m")
+    if m["collisions"]:
+        reasons.append(f"{m['collisions']} forbidden contacts")
+    if m["grasp_time_s"] is None:
+        reasons.append("the handle was never grasped")
+    return "; ".join(reasons)
+
+
+class _LiveViewer:
+    """MuJoCo's passive viewer on the running simulation, held to real time."""
+
+    def __init__(self) -> None:
+        import time
+
+        self._clock, self._start, self._viewer = time, time.perf_counter(), None
+
+    def sync(self, t: float, world) -> None:  # the simulation's callback, every control period
+        if self._viewer is None:
+            import mujoco.viewer
+
+            self._viewer = mujoco.viewer.launch_passive(world.model, world.data)
+        self._viewer.sync()
+        ahead = t - (self._clock.perf_counter() - self._start)  # [s] simulated time ahead
+        if ahead > 0:
+            self._clock.sleep(ahead)
+
+    def close(self) -> None:
+        if self._viewer is not None:
+            self._viewer.close()
 
 
 def _plan_for(scene: Scene, path: Path) -> Plan:
@@ -541,8 +560,8 @@ _MAIN_PID = os.getpid()
 
 
 def _terminate(signum: int, frame: object) -> None:
-    if os.getpid() != _MAIN_PID:  # a forked worker (bench) stopped by its pool: quietly, with
-        raise SystemExit(128 + signum)  # its temporary files removed on the way out
+    if os.getpid() != _MAIN_PID:  # a child forked after the handler was set: leave quietly
+        raise SystemExit(128 + signum)
     raise _Terminated
 
 
@@ -591,11 +610,13 @@ def _run(args: argparse.Namespace, where: str) -> int:
 
 
 def _json_error(args: argparse.Namespace, message: str, code: int) -> None:
-    """With ``--json``, the error is also the one JSON object on stdout."""
+    """With ``--json``, the error is also the one JSON object on stdout (unless stdout itself
+    is what failed, a closed pipe)."""
     if getattr(args, "json", False):
         import json
 
-        print(json.dumps({"error": message, "exit_code": code}), flush=True)
+        with contextlib.suppress(OSError, ValueError):
+            print(json.dumps({"error": message, "exit_code": code}), flush=True)
 
 
 if __name__ == "__main__":

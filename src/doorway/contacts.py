@@ -5,8 +5,10 @@ the plan JSON). ``start_side`` is the panel face that looks at the start when th
 closed, ``goal_side`` the other one; ``distance`` is the contact point's distance from the
 hinge along the panel [m]. The planner of this version writes one ``grasp`` of the
 ``start_side`` handle, from the door's first motion to its last; the verifier checks the schedule
-on its own fine grid (:func:`doorway.verify.check_contact`): the door moves only during a
-contact, and the arm mount stays on the side of the panel that the held face looks at.
+on its own fine grid (:func:`doorway.verify.check_contact`): a grasp is made at the handle of a
+face that has one (``[door] handles``); the door moves only during a contact; the contact point
+stays within reach of the arm mount, and the mount on the side of the panel that the contacted
+face looks at; a push only pushes.
 """
 
 from __future__ import annotations

@@ -214,6 +214,16 @@ def robot_mismatch(plan: Plan, robot: dict[str, Any]) -> str:
     return ""
 
 
+def refuse_other_robot(path: str | Path, plan: Plan, robot: dict[str, Any]) -> None:
+    """Raise PlanFileError (exit 2) when ``plan`` carries a robot other than ``robot`` (a
+    ``Robot.to_dict()``): the plan read from ``path`` is not this robot's."""
+    why = robot_mismatch(plan, robot)
+    if why:
+        raise PlanFileError(
+            f"{path}: made for another robot ({why}); plan the scene again with this robot"
+        )
+
+
 def _same(a: Any, b: Any) -> bool:
     if isinstance(a, list | tuple) and isinstance(b, list | tuple):
         return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b, strict=True))

@@ -262,6 +262,7 @@ class Supervisor:
             self._enter(replace(mode, contact=True), t)
         if (
             s.regrasp
+            and w.scene.door.has_handle("goal_side")  # [door] handles: no bar to change to
             and face == 1
             and self.mode.contact
             and w.face_distance(door, pose) < s.regrasp_face_distance

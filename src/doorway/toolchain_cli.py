@@ -20,8 +20,8 @@ from pathlib import Path
 from typing import Any
 
 from .exceptions import SceneError
-from .plan import Plan, PlanFileError, load_plan, robot_mismatch
-from .scene import Scene, load_scene, write_scene
+from .plan import Plan, PlanFileError, load_plan, refuse_other_robot
+from .scene import DEFAULT_HANDLE_HEIGHT, HANDLE_HEIGHT_RANGE, Scene, load_scene, write_scene
 
 RUN_MCAP = "run.mcap"
 
@@ -31,9 +31,6 @@ def _examples() -> list[Path]:
 
     root = resources.files("doorway") / "examples"
     return [Path(str(p)) for p in (*root.iterdir(), *(root / "husky").iterdir())]
-
-
-_TOML = "SCENE.toml"
 
 
 def find_scene(plan: Plan, plan_path: Path, scene_path: Path | None) -> Scene:
@@ -54,15 +51,6 @@ def find_scene(plan: Plan, plan_path: Path, scene_path: Path | None) -> Scene:
     )
 
 
-def refuse_other_robot(path: str | Path, plan: Plan, scene: Scene) -> None:
-    """Exit 2 (PlanFileError) when the plan carries a robot other than the scene's."""
-    why = robot_mismatch(plan, scene.robot.to_dict())
-    if why:
-        raise PlanFileError(
-            f"{path}: made for another robot ({why}); plan the scene again with this robot"
-        )
-
-
 def refuse_foreign_plan(
     scene: Scene, plan: Plan, path: str | Path, hint: str = "", *, failed_too: bool = False
 ) -> None:
@@ -80,7 +68,7 @@ def refuse_foreign_plan(
             f"{path}: {made_for} with drive = {plan.drive!r}, but [robot] drive = "
             f"{scene.robot.drive!r} in {scene.name!r}; {todo}"
         )
-    refuse_other_robot(path, plan, scene)
+    refuse_other_robot(path, plan, scene.robot.to_dict())
     if plan.status != "solved" and not failed_too:
         return
     report = verify(scene, plan)
@@ -119,7 +107,7 @@ def cmd_export(args: argparse.Namespace) -> int:
         raise SceneError(f"--rate {args.rate:g} must be in [1, 1000] samples per second")
     plan = load_plan(args.plan)
     scene = find_scene(plan, args.plan, args.scene)
-    refuse_foreign_plan(scene, plan, args.plan, f"name the plan's scene with --scene {_TOML}")
+    refuse_foreign_plan(scene, plan, args.plan, "name the plan's scene with --scene SCENE.toml")
     path = write_mcap(args.mcap, scene, replay_from_plan(plan, args.rate))
     report(args, {"scene": scene.name, "status": plan.status, "files": files([path])})
     return 0
@@ -153,7 +141,9 @@ def cmd_robots(args: argparse.Namespace) -> int:
     if args.export is None:
         if not (getattr(args, "json", False) or getattr(args, "quiet", False)):
             print("\n\n".join(describe(PRESETS[n]) for n in names))
-        heights = (0.865, 0.95, 1.22)  # [m] ADA 2010 sec. 404.2.7: lowest, default, highest
+        if not getattr(args, "json", False):
+            return 0
+        heights = (HANDLE_HEIGHT_RANGE[0], DEFAULT_HANDLE_HEIGHT, HANDLE_HEIGHT_RANGE[1])  # [m]
         presets = {
             n: {
                 "summary": PRESETS[n].summary,

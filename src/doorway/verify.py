@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .contacts import single_grasp
+from .contacts import Contact, single_grasp
 from .plan import CONTROL_NAMES, STATE_NAMES, Plan
 from .scene import Scene
 
@@ -443,7 +443,8 @@ def check_door_opened(scene: Scene, plan: Plan) -> Result:
         f"door ends {100.0 * frac:.1f}% open "
         f"(at least {100.0 * DOOR_OPEN_FRACTION:g}% of the swing required)"
     )
-    if frac < 0.0:  # it swung the other way: a plan of a door hinged or swinging otherwise
+    wrong_way = frac * abs(door.swing) < -math.radians(1.0)  # not rounding: a real swing
+    if wrong_way:  # it swung the other way: a plan of a door hinged or swinging otherwise
         detail = (
             f"door ends {math.degrees(abs(plan.theta_door[-1] - door.closed_angle)):.1f} deg "
             f"open the wrong way (the scene's door swings {math.degrees(door.swing):+.1f} deg): "
@@ -595,15 +596,15 @@ def check_contact(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> Res
 
     worst = smallest distance of the arm mount in front of the contacted face's plane [m].
     """
+    fault = _schedule_fault(scene, plan.contacts)
+    if fault:
+        return Check("contact", False, -math.inf, 0.0, "m", _time(fault[0]), fault[1]), {}
     moving = _door_moving(plan)
     if not np.any(moving):
         return Check("contact", True, math.inf, 0.0, "m", None, "the door never moves"), {}
     steps = np.flatnonzero(moving)
     window = (float(plan.t[steps[0]]), float(plan.t[steps[-1] + 1]))
     contacts = plan.contacts or single_grasp(window, scene.door.handle_distance)
-    fault = _schedule_fault(scene, contacts)
-    if fault:
-        return Check("contact", False, -math.inf, 0.0, "m", _time(fault[0]), fault[1]), {}
     t, x, y, heading, door = interpolate(plan, substeps)
     sel = _moving_samples(moving, len(t), substeps)
     t, door = t[sel], door[sel]
@@ -658,12 +659,17 @@ def check_contact(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> Res
     return Check("contact", True, worst, CONTACT_SIDE_TOL, "m", _time(tj), detail), metrics
 
 
-def _schedule_fault(scene: Scene, contacts) -> tuple[float, str] | None:
-    """(time, why) of the first contact that cannot be made on this door: a grasp of a face
-    without a handle, or a grasp anywhere but at the handle."""
+def _schedule_fault(scene: Scene, contacts: tuple[Contact, ...]) -> tuple[float, str] | None:
+    """(time, why) of the first contact that cannot be made on this door: a point off the
+    panel, a grasp of a face without a handle, or a grasp anywhere but at the handle."""
     door = scene.door
     for i, c in enumerate(contacts):
         face = c.face.replace("_", "-")
+        if c.distance > door.width + GRASP_DISTANCE_TOL:
+            return c.t_start, (
+                f"contact {i} touches the {face} face {c.distance:.3f} m from the hinge, past "
+                f"the panel's free edge ([door] width = {door.width:g} m)"
+            )
         if c.mode == "grasp" and not door.has_handle(c.face):
             return c.t_start, (
                 f"contact {i} grasps the {face} face at t = {c.t_start:.2f} s, but the door has "
