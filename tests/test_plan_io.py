@@ -233,6 +233,26 @@ BAD_PLANS: list[tuple[str, str, Mutation, list[str]]] = [
     ("solve-time-list", "unicycle", _set("solve_time_s", [1.0]), ["solve_time_s"]),
     ("solver-string", "unicycle", _set("solver", "ipopt"), ["solver", "'ipopt'"]),
     ("solver-list", "unicycle", _set("solver", [1, 2]), ["solver", "[1, 2]"]),
+    ("scene-null", "unicycle", _set("scene", None), ["scene = None", "string"]),
+    ("message-list", "unicycle", _set("message", ["x"]), ["message", "string"]),
+    ("contacts-empty", "unicycle", _set("contacts", []), ["contacts = []", "leave the key out"]),
+    (
+        "contact-past-the-end",
+        "unicycle",
+        _set(
+            "contacts",
+            [
+                {
+                    "t_start": 0.1,
+                    "t_end": 1e6,
+                    "mode": "grasp",
+                    "face": "start_side",
+                    "distance": 0.5,
+                }
+            ],
+        ),
+        ["contacts[0]", "outside the plan's"],
+    ),
 ]
 
 
@@ -263,8 +283,8 @@ def test_load_plan_refuses_malformed_plan(
 
 @pytest.mark.parametrize(
     "text",
-    ["{not json", '{"t": [0, 1,]}', "", '{"t": [0, 1]'],
-    ids=["garbage", "trailing-comma", "empty", "unclosed"],
+    ["{not json", '{"t": [0, 1,]}', "", '{"t": [0, 1]', '{"status": "solved", "status": "failed"}'],
+    ids=["garbage", "trailing-comma", "empty", "unclosed", "key-twice"],
 )
 def test_load_plan_refuses_invalid_json(text: str, tmp_path: Path) -> None:
     path = tmp_path / "broken.json"

@@ -144,6 +144,22 @@ def _obstacles(*items: dict[str, Any]) -> Mutation:
 # (id, mutation, fragments that must all appear in the message, case-insensitive)
 BAD_SCENES: list[tuple[str, Mutation, list[str]]] = [
     ("missing-robot", _delete("robot"), ["[robot] section", "missing"]),
+    (  # a 40-corner "circle": each corner is rows at every knot (200 took 80 s to compile)
+        "footprint-too-many-corners",
+        lambda d: (
+            d["robot"].pop("radius"),
+            d["robot"].__setitem__(
+                "footprint",
+                [
+                    [0.3 * math.cos(2 * math.pi * i / 40), 0.3 * math.sin(2 * math.pi * i / 40)]
+                    for i in range(40)
+                ],
+            ),
+        ),
+        ["[robot] footprint", "40 vertices", "at most 16"],
+    ),
+    ("speed-1e-300", _set("robot", "max_speed", 1e-300), ["[robot] max_speed", ">= 0.001"]),
+    ("wall-extent-1e-20", _set("wall", "extent", 1e-20), ["[wall] extent", ">= 0.05"]),
     (
         "section-typo",
         _top("robt", {"radius": 0.3}),

@@ -28,7 +28,7 @@ from .scene import OBJECTIVES, SOLVERS, Scene, load_scene
 
 def _print_plan_summary(scene: Scene, plan: Plan) -> None:
     if plan.verification is None:  # stopped before solving
-        print(f"  status {plan.status}  after {plan.solve_time_s * 1000:.0f} ms")
+        print(f"  status {plan.status}  after {(plan.solve_time_s or 0.0) * 1000:.0f} ms")
         return
     v = plan.verification
     opening = math.degrees(plan.theta_door[-1] - scene.door.closed_angle)
@@ -113,6 +113,7 @@ def _check_output(path: Path | None, option: str, suffixes: tuple[str, ...] = ()
 def cmd_plan(args: argparse.Namespace) -> int:
     _check_output(args.output, "-o")
     _check_output(args.plot, "--plot", PLOT_FORMATS)
+    _check_output(args.animate, "--animate", (".gif",))
     scene = load_scene(args.scene)
     result = _plan_one(scene, args.output, args.plot, args.formulation, args.solver, args.verbose)
     # ---- toolchain (issue 13): --animate GIF, --json result ----

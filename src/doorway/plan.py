@@ -179,7 +179,22 @@ class Plan:
         robot = data.get("robot")
         if robot is not None and not isinstance(robot, dict):
             raise PlanFileError(f"{source}: robot = {reprlib.repr(robot)} must be an object")
+        for key in ("scene", "door_type", "formulation", "message"):
+            if key in data and not isinstance(data[key], str):
+                raise PlanFileError(f"{source}: {key} = {reprlib.repr(data[key])} must be a string")
         contacts = contacts_from_json(data["contacts"], source) if "contacts" in data else ()
+        if "contacts" in data and not contacts:
+            raise PlanFileError(
+                f"{source}: contacts = [] lists no contact; leave the key out for a plan "
+                "without a schedule (read as one start-side grasp while the door moves)"
+            )
+        end = float(arrays["t"][-1])
+        for i, c in enumerate(contacts):
+            if c.t_start < -1e-9 or c.t_end > end + 1e-6:
+                raise PlanFileError(
+                    f"{source}: contacts[{i}] runs over [{c.t_start:g}, {c.t_end:g}] s, outside "
+                    f"the plan's [0, {end:g}] s"
+                )
         return cls(
             robot=robot,
             contacts=contacts,
@@ -276,11 +291,21 @@ def save_plan(plan: Plan, path: str | Path) -> None:
     Path(path).write_text(json.dumps(plan.to_json_dict(), indent=1) + "\n", encoding="utf-8")
 
 
+def _unique_keys(pairs: list[tuple[str, Any]], path: Path) -> dict[str, Any]:
+    """A JSON object, refusing a key given twice (which of the two would count?)."""
+    out: dict[str, Any] = {}
+    for key, value in pairs:
+        if key in out:
+            raise PlanFileError(f"{path}: invalid JSON: key '{key}' is given twice")
+        out[key] = value
+    return out
+
+
 def load_plan(path: str | Path) -> Plan:
     path = Path(path)
     text = read_text(path, "plan file", PlanFileError)
     try:
-        data = json.loads(text)
+        data = json.loads(text, object_pairs_hook=lambda pairs: _unique_keys(pairs, path))
     except json.JSONDecodeError as exc:
         raise PlanFileError(f"{path}: invalid JSON: {exc}") from exc
     except ValueError as exc:  # an integer of more than 4300 digits

@@ -39,6 +39,12 @@ DEFAULT_WALL_THICKNESS = 0.10  # [m] a stud wall with its boards (2x4 studs: 3.5
 MAX_WALL_THICKNESS = 0.5  # [m]
 MAX_ITERATIONS = 10000  # [-] largest [planner] max_iterations accepted (IPOPT's default: 3000)
 MAX_OBSTACLES = 20  # [-] most [[obstacles]] accepted (each count is its own compiled NLP)
+MAX_FOOTPRINT_VERTICES = 16  # [-] most corners of a [robot] footprint (each corner is rows at
+# every knot with a [bounds] box: a 200-corner "circle" took 80 s to compile)
+MIN_RATE = 1e-3  # [-] least max_speed [m/s], max_turn_rate and max_door_rate [rad/s]: below,
+# a plan needs more than days (1e-300 m/s printed a 300-digit "at least ... s")
+MIN_WALL_EXTENT = 0.05  # [m] least [wall] extent beside the doorway (a wall of 1e-20 m left
+# the planner's geometry degenerate)
 MAX_LENGTH = 1000.0  # [m] largest |number| of a length or coordinate (1 km)
 # largest |value| of the keys that are not lengths: beyond these a number is a typo or a unit
 # mix-up (m/s vs mm/s, deg vs rad), and the solvers stall or overflow on it
@@ -567,7 +573,7 @@ def parse_scene(
         )
 
     wt = top.table("wall", {})
-    extent = wt.number("extent", 5.0, low=0.0, low_open=True, unit="m")
+    extent = wt.number("extent", 5.0, low=MIN_WALL_EXTENT, unit="m")
     wall_thickness = wt.number(
         "thickness", DEFAULT_WALL_THICKNESS, low=0.0, high=MAX_WALL_THICKNESS, unit="m"
     )
@@ -695,13 +701,9 @@ def _parse_robot(rt: _Table, dt_: _Table, handle_height: float, handle_offset: f
         radius=radius,
         safety_margin=margin,
         reach=(reach[0], reach[1]),
-        max_speed=rt.number("max_speed", get("max_speed"), low=0.0, low_open=True, unit="m/s"),
-        max_turn_rate=rt.number(
-            "max_turn_rate", get("max_turn_rate"), low=0.0, low_open=True, unit="rad/s"
-        ),
-        max_door_rate=rt.number(
-            "max_door_rate", get("max_door_rate"), low=0.0, low_open=True, unit="rad/s"
-        ),
+        max_speed=rt.number("max_speed", get("max_speed"), low=MIN_RATE, unit="m/s"),
+        max_turn_rate=rt.number("max_turn_rate", get("max_turn_rate"), low=MIN_RATE, unit="rad/s"),
+        max_door_rate=rt.number("max_door_rate", get("max_door_rate"), low=MIN_RATE, unit="rad/s"),
         footprint=footprint,
         arm_mount=(mount[0], mount[1]),
         arm_radius=rt.number("arm_radius", get("arm_radius", 0.0), low=0.0, high=0.5, unit="m"),
@@ -724,6 +726,11 @@ def _footprint(rt: _Table, default: Any) -> tuple[Point, ...]:
     )
     if not ok:
         rt.fail("footprint", value, "must be a list of at least 3 [x, y] vertices [m]")
+    if len(value) > MAX_FOOTPRINT_VERTICES:
+        rt.fail(
+            "footprint", value, f"has {len(value)} vertices; at most {MAX_FOOTPRINT_VERTICES} "
+            "(outline a round base with a polygon of fewer corners, or give its radius)",
+        )  # fmt: skip
     pts = tuple((float(x), float(y)) for x, y in value)
     try:
         Footprint.polygon(pts)
