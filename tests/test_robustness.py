@@ -179,6 +179,18 @@ def test_simulate_refuses_another_scenes_plan(plan_files):
     assert "'push-left'" in message and "'pull-left'" in message
 
 
+def test_simulate_refuses_a_failed_plan_as_bad_input(plan_files, tmp_path):
+    # before: the plan was verified, then the tracker refused it: exit 1 labelled "error"
+    data = json.loads((plan_files / "push-left.json").read_text())
+    data.update(status="failed", message="solver stopped")
+    failed = tmp_path / "failed.json"
+    failed.write_text(json.dumps(data))
+    rc, _, err, _ = run_cli(["simulate", str(EXAMPLES / "push-left.toml"), "--plan", str(failed)])
+    assert rc == 2
+    message = _one_message(err)
+    assert "status 'failed' (solver stopped)" in message and "only solved plans" in message
+
+
 # ---- item 8: failure hints name the blocking constraint --------------------------------------
 
 

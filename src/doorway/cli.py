@@ -366,9 +366,13 @@ class _LiveViewer:
 def _plan_for(scene: Scene, path: Path) -> Plan:
     """The plan file ``path``, refused (exit 2) unless it holds in ``scene`` (as verify checks)."""
     plan = load_plan(path)
-    toolchain.refuse_foreign_plan(scene, plan, path, failed_too=True)
     if plan.status != "solved":
-        print(f"note: the plan file says status {plan.status!r}", file=sys.stderr)
+        raise PlanFileError(
+            f"{path}: the plan file says status {plan.status!r}"
+            f"{' (' + plan.message + ')' if plan.message else ''}; the simulator executes "
+            "only solved plans: plan the scene again (doorway plan -o), or simulate without --plan"
+        )
+    toolchain.refuse_foreign_plan(scene, plan, path)
     return plan
 
 

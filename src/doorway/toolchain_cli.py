@@ -51,14 +51,11 @@ def find_scene(plan: Plan, plan_path: Path, scene_path: Path | None) -> Scene:
     )
 
 
-def refuse_foreign_plan(
-    scene: Scene, plan: Plan, path: str | Path, hint: str = "", *, failed_too: bool = False
-) -> None:
+def refuse_foreign_plan(scene: Scene, plan: Plan, path: str | Path, hint: str = "") -> None:
     """Exit 2 (PlanFileError) unless ``plan`` is for ``scene``'s robot and, when it says it was
     solved, holds in it (the verifier's checks): a plan of another scene is bad input to
     simulate, export and view. A failed plan is only checked for its robot (it is looked at
-    to see why it failed) unless ``failed_too`` (the simulator executes only plans that hold).
-    ``hint`` says what to do instead (default: plan this scene)."""
+    to see why it failed). ``hint`` says what to do instead (default: plan this scene)."""
     from .verify import verify
 
     made_for = f"the plan was made for scene {plan.scene!r}" if plan.scene else "the plan"
@@ -69,7 +66,7 @@ def refuse_foreign_plan(
             f"{scene.robot.drive!r} in {scene.name!r}; {todo}"
         )
     refuse_other_robot(path, plan, scene.robot.to_dict())
-    if plan.status != "solved" and not failed_too:
+    if plan.status != "solved":
         return
     report = verify(scene, plan)
     if not report.ok:
