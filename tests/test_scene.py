@@ -159,6 +159,11 @@ BAD_SCENES: list[tuple[str, Mutation, list[str]]] = [
         ["[robot] footprint", "40 vertices", "at most 16"],
     ),
     ("speed-1e-300", _set("robot", "max_speed", 1e-300), ["[robot] max_speed", ">= 0.001"]),
+    (  # 4000 digits: no float holds it; it was quoted as "inf must be finite"
+        "radius-4000-digits",
+        _set("robot", "radius", int("9" * 4000)),
+        ["[robot] radius = 9999", "larger than any physical value"],
+    ),
     ("wall-extent-1e-20", _set("wall", "extent", 1e-20), ["[wall] extent", ">= 0.05"]),
     (
         "section-typo",

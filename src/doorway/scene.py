@@ -405,9 +405,15 @@ class _Table:
         value = self.raw(key, default)
         if isinstance(value, bool) or not isinstance(value, int | float):
             self.fail(key, value, f"must be a number{unit and ' [' + unit + ']'}")
-        value = _as_float(value)
-        if not math.isfinite(value):
-            self.fail(key, value, "must be finite")
+        as_float = _as_float(value)
+        if not math.isfinite(as_float):
+            why = (
+                "must be finite"
+                if isinstance(value, float)
+                else ("is larger than any physical value; is it a typo or in other units?")
+            )  # an integer of hundreds of digits is no float: quote it, not "inf"
+            self.fail(key, value, why)
+        value = as_float
         self.physical(key, [value])
         if low is not None and (value <= low if low_open else value < low):
             self.fail(
