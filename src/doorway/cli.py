@@ -152,11 +152,6 @@ def cmd_verify(args: argparse.Namespace) -> int:
 
     scene = load_scene(args.scene)
     plan = load_plan(args.plan)
-    if plan.drive != scene.robot.drive:
-        raise PlanFileError(
-            f"{args.plan}: drive = {plan.drive!r} but the scene's [robot] drive = "
-            f"{scene.robot.drive!r}; is this the plan of another scene?"
-        )
     refuse_other_robot(args.plan, plan, scene.robot.to_dict())
     if plan.scene and plan.scene != scene.name:
         print(
@@ -561,12 +556,7 @@ class _Terminated(BaseException):
     """SIGTERM, raised in the main thread so that temporary files are removed on the way out."""
 
 
-_MAIN_PID = os.getpid()
-
-
 def _terminate(signum: int, frame: object) -> None:
-    if os.getpid() != _MAIN_PID:  # a child forked after the handler was set: leave quietly
-        raise SystemExit(128 + signum)
     raise _Terminated
 
 
@@ -577,8 +567,6 @@ def main(argv: list[str] | None = None) -> int:
     def one_line(message, category, filename, lineno, file=None, line=None) -> None:
         print(f"{where}: warning: {message}", file=sys.stderr, flush=True)
 
-    global _MAIN_PID
-    _MAIN_PID = os.getpid()
     previous = signal.getsignal(signal.SIGTERM)
     with warnings.catch_warnings():
         warnings.showwarning = one_line

@@ -289,8 +289,7 @@ class Manipulator:
         """Whether the Husky's body and wheels lie inside the collision outline (so are drawn)."""
         if self.footprint is None:
             return True
-        hx, hy = self.base.length / 2, self.base.width / 2
-        corners = np.array([[hx, hy], [-hx, hy], [-hx, -hy], [hx, -hy]])
+        corners = self.box_outline.array
         fp = self.footprint
         if fp.is_disc:
             return bool(np.all(np.hypot(corners[:, 0], corners[:, 1]) <= fp.radius + 1e-9))
@@ -302,12 +301,15 @@ class Manipulator:
         return True
 
     @property
-    def outline(self) -> Footprint:
-        """The base's collision outline seen from above: ``footprint``, or the Husky's box."""
-        if self.footprint is not None:
-            return self.footprint
+    def box_outline(self) -> Footprint:
+        """The Husky base box seen from above, counter-clockwise from the front left [m]."""
         hx, hy = self.base.length / 2, self.base.width / 2
         return Footprint.polygon([[hx, hy], [-hx, hy], [-hx, -hy], [hx, -hy]])
+
+    @property
+    def outline(self) -> Footprint:
+        """The base's collision outline seen from above: ``footprint``, or the Husky's box."""
+        return self.box_outline if self.footprint is None else self.footprint
 
     @property
     def footprint_radius(self) -> float:

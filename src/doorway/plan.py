@@ -231,7 +231,13 @@ def robot_mismatch(plan: Plan, robot: dict[str, Any]) -> str:
 
 def refuse_other_robot(path: str | Path, plan: Plan, robot: dict[str, Any]) -> None:
     """Raise PlanFileError (exit 2) when ``plan`` carries a robot other than ``robot`` (a
-    ``Robot.to_dict()``): the plan read from ``path`` is not this robot's."""
+    ``Robot.to_dict()``): the plan read from ``path`` is not this robot's. The drive first: a
+    plan written before plans carried their robot has only that."""
+    if plan.drive != robot.get("drive"):
+        raise PlanFileError(
+            f"{path}: the plan is for drive = {plan.drive!r}, but the scene's [robot] drive = "
+            f"{robot.get('drive')!r}; is this the plan of another scene?"
+        )
     why = robot_mismatch(plan, robot)
     if why:
         raise PlanFileError(

@@ -44,8 +44,7 @@ class Preset:
     @property
     def footprint(self) -> list[list[float]]:
         """The base's outline, base frame, counter-clockwise [m]."""
-        hx, hy = self.manipulator.base.length / 2, self.manipulator.base.width / 2
-        return [[hx, hy], [-hx, hy], [-hx, -hy], [hx, -hy]]
+        return [list(v) for v in self.manipulator.box_outline.vertices]
 
     @property
     def arm_mount(self) -> list[float]:

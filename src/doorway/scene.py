@@ -147,6 +147,11 @@ class Door:
         return self.handles == "both" or face == "start_side"
 
     @property
+    def handle_faces(self) -> tuple[str, ...]:
+        """The faces with a handle bar, the start side first."""
+        return tuple(f for f in ("start_side", "goal_side") if self.has_handle(f))
+
+    @property
     def open_angle(self) -> float:
         """Absolute panel angle when fully open [rad]."""
         return self.closed_angle + self.swing

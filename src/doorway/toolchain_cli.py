@@ -58,14 +58,9 @@ def refuse_foreign_plan(scene: Scene, plan: Plan, path: str | Path, hint: str = 
     to see why it failed). ``hint`` says what to do instead (default: plan this scene)."""
     from .verify import verify
 
+    refuse_other_robot(path, plan, scene.robot.to_dict())
     made_for = f"the plan was made for scene {plan.scene!r}" if plan.scene else "the plan"
     todo = hint or "plan this scene first (doorway plan -o)"
-    if plan.drive != scene.robot.drive:
-        raise PlanFileError(
-            f"{path}: {made_for} with drive = {plan.drive!r}, but [robot] drive = "
-            f"{scene.robot.drive!r} in {scene.name!r}; {todo}"
-        )
-    refuse_other_robot(path, plan, scene.robot.to_dict())
     if plan.status != "solved":
         return
     report = verify(scene, plan)

@@ -47,7 +47,8 @@ DOOR_DEFECT_TOL = 1e-3  # [rad] knot k+1 door angle vs theta_door[k] + omega_doo
 SIDE_SLIP_TOL = 0.005  # [m] unicycle chord offset sideways from the interval's mean heading
 BOUNDS_TOL = 1e-3  # [m] allowed excursion of the base (polygon or disc) outside scene.bounds
 ARM_HAND_LENGTH = 0.2  # [m] the arm checked against the jambs ends this far before the grip
-GRASP_DISTANCE_TOL = 0.01  # [m] a grasp's distance from the hinge against the handle's
+CONTACT_DISTANCE_TOL = 0.01  # [m] a contact's distance from the hinge: a grasp's against the
+# handle's, any contact's against the panel's width
 CONTACT_SIDE_TOL = 0.0  # [m] least distance of the arm mount in front of the contacted face
 # the wrist-1 disc of the planar UR10 while it holds a handle: its centre this far from the grip
 # point back along the line to the mount and to that line's left, and its radius [m]. The link
@@ -537,14 +538,10 @@ def check_reach(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> Resul
     step = np.abs(np.diff(plan.theta_door))
     moving = _door_moving(plan)
 
-    def outside(dist: Array) -> Array:
-        """Distance outside the annulus [m] (0 inside, NaN stays NaN)."""
-        return np.maximum(np.maximum(robot.r_min - dist, dist - robot.r_max), 0.0)
-
     mount = robot.arm_mount
     knot_handles = _handle(scene, plan.theta_door)
     knot_mounts = _body_point(mount, plan.x, plan.y, plan.theta_base)
-    knot_out = outside(np.linalg.norm(knot_mounts - knot_handles, axis=-1))
+    knot_out = _outside_reach(scene, np.linalg.norm(knot_mounts - knot_handles, axis=-1))
     away = ~(knot_out <= REACH_TOL)
     unreached = float(np.sum(step[away[:-1] | away[1:]]))
     creep_ok = unreached <= UNREACHED_DOOR_MOTION_TOL
@@ -565,7 +562,7 @@ def check_reach(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> Resul
     sel = _moving_samples(moving, len(t), substeps)
     handles = _handle(scene, door[sel])
     dist = np.linalg.norm(_body_point(mount, x[sel], y[sel], heading[sel]) - handles, axis=-1)
-    off = outside(dist)
+    off = _outside_reach(scene, dist)
     j = _worst_index(off, largest=True)
     worst, tj = float(off[j]), float(t[sel[j]])
     ok = worst <= REACH_TOL and creep_ok
@@ -584,6 +581,13 @@ def check_reach(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> Resul
         detail += "; and " + creep
     metrics["max_reach_violation_m"] = worst
     return Check("reach", bool(ok), worst, REACH_TOL, "m", _time(tj), detail), metrics
+
+
+def _outside_reach(scene: Scene, dist: Array) -> Array:
+    """How far distances ``dist`` [m] from the arm mount lie outside the reach annulus
+    [r_min, r_max] (0 inside, NaN stays NaN)."""
+    robot = scene.robot
+    return np.maximum(np.maximum(robot.r_min - dist, dist - robot.r_max), 0.0)
 
 
 def check_contact(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> Result:
@@ -638,7 +642,7 @@ def check_contact(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> Res
     point = hinge + along * np.column_stack([np.cos(door), np.sin(door)])
     dist = np.linalg.norm(mount - point, axis=-1)
     r_min, r_max = scene.robot.r_min, scene.robot.r_max
-    off = np.maximum(np.maximum(r_min - dist, dist - r_max), 0.0)
+    off = _outside_reach(scene, dist)
     k = _worst_index(off, largest=True)
     metrics["max_contact_reach_violation_m"] = float(off[k])
     if off[k] > REACH_TOL:
@@ -665,7 +669,7 @@ def _schedule_fault(scene: Scene, contacts: tuple[Contact, ...]) -> tuple[float,
     door = scene.door
     for i, c in enumerate(contacts):
         face = c.face.replace("_", "-")
-        if c.distance > door.width + GRASP_DISTANCE_TOL:
+        if c.distance > door.width + CONTACT_DISTANCE_TOL:
             return c.t_start, (
                 f"contact {i} touches the {face} face {c.distance:.3f} m from the hinge, past "
                 f"the panel's free edge ([door] width = {door.width:g} m)"
@@ -676,7 +680,7 @@ def _schedule_fault(scene: Scene, contacts: tuple[Contact, ...]) -> tuple[float,
                 f"a handle on its start side only ([door] handles = {door.handles!r}): that "
                 "face can only be pushed"
             )
-        if c.mode == "grasp" and abs(c.distance - door.handle_distance) > GRASP_DISTANCE_TOL:
+        if c.mode == "grasp" and abs(c.distance - door.handle_distance) > CONTACT_DISTANCE_TOL:
             return c.t_start, (
                 f"contact {i} grasps the {face} face {c.distance:.3f} m from the hinge, but the "
                 f"handle is {door.handle_distance:.3f} m from it ([door] handle_distance)"

@@ -49,8 +49,7 @@ def scene_manipulator(scene: Scene) -> Manipulator:
     mount = (float(robot.arm_mount[0]), float(robot.arm_mount[1]))
     shape = robot.shape
     if not shape.is_disc and base.footprint is None:
-        hx, hy = base.base.length / 2, base.base.width / 2
-        husky = {(hx, hy), (-hx, hy), (-hx, -hy), (hx, -hy)}
+        husky = base.box_outline.vertices
         if {(round(x, 9), round(y, 9)) for x, y in shape.vertices} == {
             (round(x, 9), round(y, 9)) for x, y in husky
         }:
@@ -266,11 +265,11 @@ def door_inertia(mass: float, width: float, height: float, thickness: float) -> 
 
 def _handle_bars(door: Door, side: float, bar_half: float) -> list[str]:
     """The handle's bars (a bar on each face, or on the start-side face only: ``[door]
-    handles``) and the stand-offs that join them to the panel, in the handle's body frame."""
+    handles``) and the stand-offs that join them to the panel, in the handle's body frame;
+    ``side`` is the start-side face's sign across the panel."""
     hoff, rgba = door.handle_offset, 'rgba="0.8 0.8 0.85 1"'
-    faces = [f for f in ("start_side", "goal_side") if door.has_handle(f)]
     out = []
-    for face in faces:
+    for face in door.handle_faces:
         y = (side if face == "start_side" else -side) * hoff
         out.append(
             f'    <geom name="handle_bar_{face}" class="env" type="cylinder" '

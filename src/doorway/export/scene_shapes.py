@@ -82,9 +82,7 @@ def door_shapes(scene: Scene, w: WorldSettings | None = None) -> list[Shape]:
         (0.62, 0.44, 0.27),
     )
     out = [panel]
-    for face in ("start_side", "goal_side"):  # a bar on each face that has one ([door] handles)
-        if not d.has_handle(face):
-            continue
+    for face in d.handle_faces:  # a bar on each face that has one ([door] handles)
         side = scene.start_side * (1 if face == "start_side" else -1)
         T = _pose((d.handle_distance, side * d.handle_offset, d.handle_height))
         out.append(Shape("cylinder", (0.015, 0.12), T, (0.8, 0.8, 0.85)))
