@@ -19,7 +19,7 @@ from doorway.benchmark import (
     write_family_scene,
 )
 from doorway.cli import main
-from doorway.scene import load_scene, parse_scene
+from doorway.scene import DEFAULT_STEPS, load_scene, parse_scene
 
 
 @pytest.fixture(scope="module")
@@ -95,7 +95,7 @@ def test_family_covers_the_categories_the_issue_names(family):
             assert r.shape.contains(r.arm_mount, margin=f.mount_inset - 1e-9) or (
                 robot_kind(s) != "polygon"
             )
-        assert s.planner.steps == 100
+        assert s.planner.steps == DEFAULT_STEPS == 50
         d_start = abs(s.side_of_wall((s.start.x, s.start.y)))
         d_goal = abs(s.side_of_wall((s.goal.x, s.goal.y)))
         assert f.start_distance[0] - 1e-9 <= d_start <= f.start_distance[1] + 1e-9

@@ -48,10 +48,12 @@ def test_rigid_motion_of_scene_gives_the_moved_plan(examples_dir, name):
     a, b = plan(scene), plan(moved)
     assert a.status == b.status == "solved", (a.message, b.message)
     expected_xy = rotate(np.column_stack([a.x, a.y]), angle) + np.asarray(shift)
-    np.testing.assert_allclose(np.column_stack([b.x, b.y]), expected_xy, atol=1e-4)
-    np.testing.assert_allclose(b.theta_base, a.theta_base + angle, atol=1e-4)
-    np.testing.assert_allclose(b.theta_door, a.theta_door + angle, atol=1e-4)
-    np.testing.assert_allclose(b.t, a.t, atol=1e-4)
+    # the guesses agree to 0.1 mm (test_guess); the two NLPs are solved to the first attempt's
+    # tolerance (1e-4) along different rounding paths: 0.5 mm apart on pull-left at 50 knots
+    np.testing.assert_allclose(np.column_stack([b.x, b.y]), expected_xy, atol=1e-3)
+    np.testing.assert_allclose(b.theta_base, a.theta_base + angle, atol=1e-3)
+    np.testing.assert_allclose(b.theta_door, a.theta_door + angle, atol=1e-3)
+    np.testing.assert_allclose(b.t, a.t, atol=1e-6)
 
 
 def _copy(p: Plan, **arrays) -> Plan:
@@ -99,7 +101,7 @@ def test_cli_plan_writes_verified_plan_and_figure(examples_dir, tmp_path, capsys
     assert main(["verify", str(scene_file), str(out)]) == 0
     # tamper: drive faster than allowed -> verify exits 1 and names the check
     data = json.loads(out.read_text())
-    data["controls"]["v"][10] = 5.0
+    data["controls"]["v"][3] = 1.0  # (max_speed 0.6; early, far from the door and walls)
     bad = tmp_path / "bad.json"
     bad.write_text(json.dumps(data))
     capsys.readouterr()
@@ -117,7 +119,7 @@ def test_cli_plan_reports_solver_failure_and_exits_1(examples_dir, tmp_path, cap
     text = (
         (examples_dir / "push-left.toml")
         .read_text()
-        .replace("steps = 100", "steps = 100\nmax_iterations = 3")
+        .replace("[planner]\n", "[planner]\nmax_iterations = 3\n")
     )
     f = tmp_path / "short.toml"
     f.write_text(text)
@@ -224,3 +226,20 @@ def test_the_door_waits_for_the_arm_to_reach_the_handle(objective):
     early = p.t <= REACH_TIME - 1e-4
     assert early.sum() >= 2
     np.testing.assert_allclose(p.theta_door[early], scene.door.closed_angle, atol=1e-6)
+
+
+def test_the_midpoint_attempt_keeps_the_arm_off_the_wall_between_knots():
+    """scene-0349 of `bench --n 500 --seed 0` (a push, the UR10 on a rectangle) at the default
+    50 knots: the knots-only NLP lets the wrist-1 disc sweep 4 mm into the wall between two
+    knots, which the verifier rejects; the midpoint attempt holds the arm's clearance rows at
+    every interval's midpoint too and verifies. Before those rows every attempt failed."""
+    from doorway.benchmark import generate_scenes
+
+    scene = generate_scenes(350, 0)[349]
+    assert scene.robot.arm_radius > 0.0 and scene.planner.steps == 50
+    p = plan(scene)
+    assert p.status == "solved", p.message
+    assert verify(scene, p).check("arm").ok
+    first, *_, last = p.solver["attempts"]
+    assert not first["midpoint_clearance"] and not first["verified"]
+    assert last["midpoint_clearance"] and last["verified"]

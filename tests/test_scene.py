@@ -80,8 +80,8 @@ def test_example_units_are_converted() -> None:
     assert math.isclose(scene.door.closed_angle, math.pi / 2, abs_tol=TOL)
     assert math.isclose(scene.door.swing, -math.pi / 2, abs_tol=TOL)
     assert scene.bounds == ((-2.5, 2.5), (-1.5, 1.5))
-    assert scene.planner.steps == 100
-    assert math.isclose(scene.planner.dt, 0.2)
+    assert scene.planner.steps == 50
+    assert math.isclose(scene.planner.dt, 0.4)
     omni = load_scene(EXAMPLES_DIR / "pull-omni.toml")
     assert omni.robot.drive == "omni"
     assert len(omni.obstacles) == 1

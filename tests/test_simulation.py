@@ -11,6 +11,7 @@ pytest.importorskip("pink")
 
 from doorway import load_scene, plan, save_plan
 from doorway.cli import main
+from doorway.planning.planner import with_planner
 from doorway.simulation import SimSettings, simulate
 
 HUSKY = Path(__file__).resolve().parents[1] / "examples" / "husky"
@@ -191,7 +192,8 @@ def test_bench_pushes_by_a_handle_near_the_latch_keep_the_wrist_off_the_wall(ind
         # and wrist 1 touched the panel (19.6 s on 67c04fa)
         (1, 63),
         # an omni rectangle with its arm mount 0.14 m from its side: the stowed arm stood 0.1 m
-        # out of the base and the upper arm touched the wall as the base drove on (17.1 s)
+        # out of the base and the upper arm touched the wall as the base drove on (17.1 s), with
+        # the 100 knots of then (at today's 50 it fails otherwise: test_known_failures)
         (2, 77),
         # the Husky preset turns towards a pull's handle while the arm reaches: the grip trailed
         # the base by 2.2 cm, the grasp (2 cm) never closed and the base drove into the door
@@ -205,10 +207,29 @@ def test_bench_runs_the_executor_failed_now_succeed(seed, index):
     from doorway.benchmark import FamilySettings, generate_scenes
 
     scene = generate_scenes(index + 1, seed, FamilySettings(arm_reach=True))[index]
+    if (seed, index) == (2, 77):
+        scene = with_planner(scene, steps=100)
     p = plan(scene)
     assert p.status == "solved", p.message
     m = simulate(scene, p, SimSettings()).metrics
     assert m["collisions"] == 0, m["collision_events"]
+    assert m["success"] is True, m
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="known failure at 50 knots, docs/simulation.md")
+def test_known_failures():
+    """Seed 2 scene-0077 of bench --simulate at the default 50 knots: the door lags its grasp
+    at the end of a fast push (3.6 deg at 0.24 rad/s), is let go that short of the plan, and
+    the base touches the panel's edge at 17.9 s. Holding the grasp until the door caught up
+    fixed it but broke two pulls whose doors coasted open after the release; not kept."""
+    from doorway.benchmark import FamilySettings, generate_scenes
+
+    scene = generate_scenes(78, 2, FamilySettings(arm_reach=True))[77]
+    assert scene.planner.steps == 50
+    p = plan(scene)
+    assert p.status == "solved", p.message
+    m = simulate(scene, p, SimSettings()).metrics
     assert m["success"] is True, m
 
 

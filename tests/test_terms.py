@@ -54,10 +54,13 @@ def test_rows_follow_the_order_of_the_terms():
         "reach",
         "speed",
         "clearance_mid",
+        "arm_clearance_mid",
+        "wrist_clearance_mid",
     ]
     middle = ["dynamics", "clearance", "bounds", "reach", "contact_side", "arm_clearance",
               "wrist_clearance", "arm_side"]  # fmt: skip
-    assert _stage_names(tp, 5) == [*middle, "door_range", "speed", "clearance_mid"]
+    mid = ["clearance_mid", "arm_clearance_mid", "wrist_clearance_mid"]
+    assert _stage_names(tp, 5) == [*middle, "door_range", "speed", *mid]
     assert _stage_names(tp, 12) == [*middle[1:], "goal", "door_open"]
     # clearance: each of 2 covering discs against the panel, 2 walls, 2 jamb faces and 1 disc
     assert tp.g_names.count("clearance") == 2 * 6 * 12  # 2 discs x (panel, 2 walls, 2 faces, 1)

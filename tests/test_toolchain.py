@@ -4,6 +4,7 @@
 import json
 import math
 import xml.etree.ElementTree as ET
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -376,3 +377,17 @@ def test_json_output_carries_the_error_of_bad_input(capsys):
     assert main(["robots", "husky-ur1O", "--json"]) == 2
     out = json.loads(capsys.readouterr().out)
     assert out["exit_code"] == 2 and "did you mean 'husky-ur10'" in out["error"]
+
+
+def test_replay_grid_ignores_the_rounding_of_the_plans_last_time(husky_plan):
+    """50 steps of 0.48 s end at 24.000000000000018 s: the 20 Hz replay is still 481 samples
+    0.05 s apart (it was 482, every sample shifted off the plan's 0.05 s times)."""
+    from doorway.export.replay import replay_from_plan
+
+    _, plan, _ = husky_plan
+    assert plan.t[-1] == pytest.approx(24.0)
+    rounded = replace(plan, t=plan.t * ((24.0 + 1.8e-14) / plan.t[-1]))
+    assert rounded.t[-1] > 24.0
+    replay = replay_from_plan(rounded)
+    assert len(replay.t) == 481
+    np.testing.assert_allclose(np.diff(replay.t), 0.05, atol=1e-9)

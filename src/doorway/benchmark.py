@@ -29,9 +29,9 @@ from .exceptions import DoorwayError, SceneError
 from .planning.planner import plan as make_plan
 from .planning.planner import with_planner
 from .planning.solvers import SUCCESS_STATUSES
-from .scene import Scene, dumps_toml, load_scene, parse_scene
+from .scene import DEFAULT_STEPS, Scene, dumps_toml, load_scene, parse_scene
 
-STEPS = 100  # [-] horizon N of every generated scene
+STEPS = DEFAULT_STEPS  # [-] horizon N of every generated scene (the planner's default)
 BASELINE = "paper"
 
 

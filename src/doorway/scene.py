@@ -28,6 +28,7 @@ FORMULATIONS = tuple(_FORMULATIONS)
 SOLVERS = ("auto", "ipopt", "fatrop")  # auto: Fatrop first, IPOPT as the fallback
 OBJECTIVES = ("effort", "time")
 MAX_STEPS = 5000  # [-] largest horizon N accepted
+DEFAULT_STEPS = 50  # [-] horizon N when [planner] steps is not given (see docs/formulation.md)
 DEFAULT_HANDLE_HEIGHT = 0.95  # [m] lever height; ADA 2010 sec. 404.2.7 allows 0.865-1.22 m
 HANDLE_HEIGHT_RANGE = (0.865, 1.22)  # [m] ADA 2010 sec. 404.2.7 operable parts
 DEFAULT_HANDLE_OFFSET = 0.09  # [m] a lever's grip axis off the panel's mid-plane
@@ -196,7 +197,7 @@ class Pose:
 @dataclass(frozen=True)
 class PlannerSettings:
     duration: float = 20.0  # [s] horizon length T
-    steps: int = 100  # horizon steps N
+    steps: int = DEFAULT_STEPS  # horizon steps N
     formulation: str = "robust"  # "robust" (default) or "paper" (faithful baseline)
     solver: str = "auto"  # "auto" (Fatrop, then IPOPT fallbacks), "ipopt" or "fatrop"
     max_iterations: int = 3000  # IPOPT iterations
@@ -625,7 +626,7 @@ def parse_scene(
     pt = top.table("planner", {})
     settings = PlannerSettings(
         duration=pt.number("duration", 20.0, low=0.0, low_open=True, unit="s"),
-        steps=pt.integer("steps", 100, low=10, high=MAX_STEPS),
+        steps=pt.integer("steps", DEFAULT_STEPS, low=10, high=MAX_STEPS),
         formulation=pt.choice("formulation", FORMULATIONS, "robust"),
         solver=pt.choice("solver", SOLVERS, "auto"),
         max_iterations=pt.integer("max_iterations", 3000, low=1, high=MAX_ITERATIONS),

@@ -27,6 +27,9 @@ Metric = float | int | None  # a summary number in VerificationReport.metrics
 
 # ---- tolerances ------------------------------------------------------------------------------
 MIN_SUBSTEPS = 10  # [-] fewest fine-grid sub-steps per knot interval that verify() samples
+MAX_FINE_SUBSTEPS = 1000  # [-] cap of the sub-steps so chosen (a plan of one 1000 s step)
+MAX_SAMPLE_INTERVAL = 0.04  # [s] longest fine-grid sub-step verify() samples: a coarse plan
+# (long knot intervals) gets more sub-steps, so the check does not coarsen with the plan
 TIME_ORIGIN_TOL = 1e-9  # [s] allowed |t[0]|
 START_POSITION_TOL = 1e-3  # [m] knot 0 position vs the scene's start position
 START_HEADING_TOL = 1e-3  # [rad] knot 0 heading vs the start heading, modulo 2 pi
@@ -331,33 +334,44 @@ def interpolate(
 
 
 def verify(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> VerificationReport:
-    """Check ``plan`` against ``scene``; the fine grid uses max(substeps, MIN_SUBSTEPS) sub-steps.
+    """Check ``plan`` against ``scene`` on a fine grid of :func:`fine_substeps` sub-steps per
+    interval (at least ``substeps`` and :data:`MIN_SUBSTEPS`, none longer than 0.04 s).
 
     Raises ValueError only for a structurally broken plan (array lengths, missing controls);
     every other defect, NaN included, is reported as a failing check.
     """
     _require_consistent(plan)
+    substeps = fine_substeps(plan, substeps)
     results = [
         check_time(plan),
         check_start_pose(scene, plan),
         check_goal(scene, plan),
         check_door_opened(scene, plan),
         check_door_range(scene, plan),
-        check_clearance(scene, plan, max(int(substeps), MIN_SUBSTEPS)),
-        check_reach(scene, plan, max(int(substeps), MIN_SUBSTEPS)),
-        check_arm(scene, plan, max(int(substeps), MIN_SUBSTEPS)),
-        check_contact(scene, plan, max(int(substeps), MIN_SUBSTEPS)),
+        check_clearance(scene, plan, substeps),
+        check_reach(scene, plan, substeps),
+        check_arm(scene, plan, substeps),
+        check_contact(scene, plan, substeps),
         *check_rate_limits(scene, plan),
         check_kinematics(scene, plan),
         check_side_slip(scene, plan),
-        check_bounds(scene, plan, max(int(substeps), MIN_SUBSTEPS)),
-        check_doorway(scene, plan, max(int(substeps), MIN_SUBSTEPS)),
-        check_panel_sweep(scene, plan, max(int(substeps), MIN_SUBSTEPS)),
+        check_bounds(scene, plan, substeps),
+        check_doorway(scene, plan, substeps),
+        check_panel_sweep(scene, plan, substeps),
     ]
     metrics: dict[str, Metric] = {}
     for _, m in results:
         metrics.update(m)
     return VerificationReport(tuple(c for c, _ in results), metrics)
+
+
+def fine_substeps(plan: Plan, substeps: int = MIN_SUBSTEPS) -> int:
+    """Sub-steps per knot interval of :func:`verify`'s fine grid: at least ``substeps`` and
+    :data:`MIN_SUBSTEPS`, and enough that no sub-step is longer than :data:`MAX_SAMPLE_INTERVAL`."""
+    dt = np.diff(np.asarray(plan.t, dtype=float))
+    longest = float(np.max(dt)) if dt.size and np.all(np.isfinite(dt)) else 0.0
+    needed = math.ceil(longest / MAX_SAMPLE_INTERVAL - 1e-9) if longest > 0.0 else 0
+    return max(int(substeps), MIN_SUBSTEPS, min(needed, MAX_FINE_SUBSTEPS))
 
 
 Result = tuple[Check, dict[str, Metric]]

@@ -186,7 +186,9 @@ def replay_from_plan(plan: Plan, rate_hz: float = 20.0) -> Replay:
         raise DoorwayError(f"replay rate {rate_hz:g} Hz must be in [1, 1000]")
     ref = Reference(plan)
     t0, t1 = float(plan.t[0]), float(plan.t[-1])
-    n = max(2, math.ceil((t1 - t0) * rate_hz) + 1)
+    # (less a rounding allowance: a 24 s plan of 50 steps of 0.48 s ends at 24.000000000000018 s,
+    # which must give the same 20 Hz grid as 24 s, not one sample more and every sample shifted)
+    n = max(2, math.ceil((t1 - t0) * rate_hz - 1e-6) + 1)
     t = np.linspace(t0, t1, n)
     points = [ref.at(float(ti)) for ti in t]
     base = np.array([(p.x, p.y, p.theta) for p in points])

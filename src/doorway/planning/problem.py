@@ -98,6 +98,9 @@ def problem_for(st: Structure) -> Problem:
         add(motion.SPEED)
     if form.midpoint_clearance:
         add(clearance.midpoint_clearance(form, st.cover, st.obstacles))
+        if st.arm:
+            add(grasp.ARM_CLEARANCE_MID)
+            add(grasp.WRIST_CLEARANCE_MID)
     add(costs.effort(wts, st.drive))
     if form.reach == "penalty":
         add(grasp.manipulation(form))

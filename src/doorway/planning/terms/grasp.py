@@ -15,6 +15,8 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from typing import Any
 
 import casadi as ca
 
@@ -92,35 +94,46 @@ def manipulation(form: Formulation) -> Term:
     return cost("manipulation", penalty, STEPS, (*HANDLE, REACH_LIMITS))
 
 
-def _arm(s: Stage, p) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
+KNOT, MIDPOINT = "knot", "midpoint"  # where in a stage the arm is placed: at its knot, or at
+# the state half a step on (the rows of the midpoint attempt, as clearance_mid for the base)
+
+
+def _state(s: Stage, at: str) -> ca.SX:
+    """The physical state of the stage's knot or of its interval's midpoint."""
+    if at == KNOT:
+        return s.xp
+    return s.shared("midpoint_state", lambda: s.step(s.xp, s.uk, 0.5 * s.dt))
+
+
+def _arm(s: Stage, p, at: str = KNOT) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
     """(face normal, mount, mount - grip point, wrist) of the planar arm, once per stage."""
 
     def build() -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
-        xp = s.xp
+        xp = _state(s, at)
         normal = p["face_sign"] * ca.vertcat(-ca.sin(xp[3]), ca.cos(xp[3]))
         m, h = body_point(xp, p["arm_mount"]), handle_of(xp, p) + p["handle_offset"] * normal
         d = m - h
         wrist = h + ARM_HAND_LENGTH * d / ca.sqrt(ca.dot(d, d) + 1e-6)
         return normal, m, d, wrist
 
-    return s.shared("arm", build)
+    return s.shared(("arm", at), build)
 
 
-def _wrist_point(s: Stage, p) -> ca.SX:
+def _wrist_point(s: Stage, p, at: str = KNOT) -> ca.SX:
     """The wrist-1 centre of the planar arm [m]."""
-    _, m, d, _ = _arm(s, p)
+    _, m, d, _ = _arm(s, p, at)
     u = d / ca.sqrt(ca.dot(d, d) + 1e-6)  # grip point -> mount
     left = ca.vertcat(-u[1], u[0])
     return m - d + WRIST_OFFSET[0] * u + WRIST_OFFSET[1] * left
 
 
-def _wrist_gaps(s: Stage, p) -> ca.SX:
+def _wrist_gaps(s: Stage, p, at: str = KNOT) -> ca.SX:
     """Clearance of the wrist-1 disc to the walls (mid-lines, half a wall's thickness more) and
     the jambs' end faces [m^2]. Not to the panel's face: the held panel's face is the arm cone's
     (``arm_side``) and the IK's; a disc kept off it made 5 of the 51 Husky pushes of the planning
     benchmark infeasible (the arm almost along the panel at the end of a push) that pass in
     physics."""
-    w, r = _wrist_point(s, p), p["wrist_clearance"]
+    w, r = _wrist_point(s, p, at), p["wrist_clearance"]
     rows = []
     for i in range(2):
         rows.append(door_clearance(w, p[f"wall{i}_a"], p[f"wall{i}_b"], r + p["wall_half"]))
@@ -128,11 +141,11 @@ def _wrist_gaps(s: Stage, p) -> ca.SX:
     return ca.vertcat(*rows)
 
 
-def _arm_gaps(s: Stage, p) -> ca.SX:
+def _arm_gaps(s: Stage, p, at: str = KNOT) -> ca.SX:
     """Clearance of the segment mount -> wrist to the corners of both jambs (the ends of their
     end faces: a segment that crosses a face passes within half the wall's thickness of one of
     its corners) [m^2]."""
-    _, m, _, wrist = _arm(s, p)
+    _, m, _, wrist = _arm(s, p, at)
     corners = [p[f"jamb{i}_{end}"] for i in range(2) for end in "ab"]
     return ca.vertcat(*[door_clearance(c, m, wrist, p["arm_clearance"]) for c in corners])
 
@@ -169,4 +182,25 @@ WRIST_CLEARANCE = constraint(
 )
 CONTACT_SIDE = constraint(
     "contact_side", _contact_side, 0.0, math.inf, PATH, _ARM_PARAMS, phase="manipulate"
+)
+
+
+def _on_moving_steps(gaps: Callable[[Stage, Any, str], ca.SX]) -> Callable[[Stage, Any], ca.SX]:
+    """``gaps`` at the interval's midpoint, on the steps in which the door moves (held)."""
+    return lambda s, p: s.moving * gaps(s, p, MIDPOINT)
+
+
+# the arm's clearance rows also at every interval's midpoint (the midpoint attempt): with 50
+# knots the wrist-1 disc swept up to 7 cm into a wall between two knots on 6 of the 98 arm
+# pushes of the planning benchmark
+ARM_CLEARANCE_MID = constraint(
+    "arm_clearance_mid", _on_moving_steps(_arm_gaps), 0.0, math.inf, STEPS, _ARM_PARAMS
+)
+WRIST_CLEARANCE_MID = constraint(
+    "wrist_clearance_mid",
+    _on_moving_steps(_wrist_gaps),
+    0.0,
+    math.inf,
+    STEPS,
+    (*_ARM_PARAMS, *WALLS, *WRIST),
 )
