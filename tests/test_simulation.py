@@ -217,7 +217,7 @@ def test_bench_runs_the_executor_failed_now_succeed(seed, index):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="known failure at 50 knots, docs/simulation.md")
+@pytest.mark.xfail(strict=True, reason="known failure at 50 knots, benchmarks/simulation.md")
 def test_known_failures():
     """Seed 2 scene-0077 of bench --simulate at the default 50 knots: the door lags its grasp
     at the end of a fast push (3.6 deg at 0.24 rad/s), is let go that short of the plan, and

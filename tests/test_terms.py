@@ -254,3 +254,34 @@ def test_the_bounds_rows_of_a_disc_base_and_of_the_paper(paper):
     inset = 0.0 if paper else scene.robot.radius + scene.robot.safety_margin
     expected = np.column_stack([x - x0, x1 - x, y - y0, y1 - y]) - inset
     np.testing.assert_allclose(rows, expected, atol=1e-12)
+
+
+def test_the_arm_rows_at_the_midpoints_are_the_knot_rows_half_a_step_on():
+    """arm_clearance_mid / wrist_clearance_mid: zero on the steps where the door is held; on a
+    step whose input is zero the half-step state is the knot's, so they equal the knot's rows;
+    with the guess's input they differ (they are taken half a step on)."""
+    import tomllib
+
+    from doorway.scene import parse_scene
+    from robot_scenes import H915
+
+    scene = parse_scene(tomllib.loads(H915), default_name="h915")
+    nlp = build_nlp(scene, three_phase_guess(scene, 1 / 16), ROBUST)
+    tp = nlp.template
+    names = np.array(tp.g_names)
+    g_of = ca.Function("g", [tp.w, tp.p], [tp.g])
+    moving = nlp.door_moving
+    w = nlp.w0.copy()
+    still = np.flatnonzero(moving)[1:-1]  # middle stages: knot k's rows and step k's rows
+    for k in still:
+        w[tp.control_cols(int(k))] = 0.0
+    g_still = np.asarray(g_of(w, nlp.p)).ravel()
+    g_guess = np.asarray(g_of(nlp.w0, nlp.p)).ravel()
+    for term, knot_term, size in (("wrist_clearance_mid", "wrist_clearance", 4),
+                                  ("arm_clearance_mid", "arm_clearance", 4)):  # fmt: skip
+        mid = g_still[names == term].reshape(tp.n_steps, size)
+        at_knot = g_still[names == knot_term].reshape(tp.n_steps, size)  # knots 1..N
+        assert np.all(mid[~moving] == 0.0)
+        np.testing.assert_allclose(mid[still], at_knot[still - 1], rtol=1e-12, atol=1e-12)
+        moved = g_guess[names == term].reshape(tp.n_steps, size)[still]
+        assert np.max(np.abs(moved - at_knot[still - 1])) > 1e-4

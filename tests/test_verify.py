@@ -19,6 +19,7 @@ from doorway.scene import Obstacle, Scene, load_scene
 from doorway.verify import (
     CLEARANCE_TOL,
     GOAL_TOL,
+    MAX_FINE_SAMPLES,
     MAX_SAMPLE_INTERVAL,
     MIN_SUBSTEPS,
     Check,
@@ -591,15 +592,21 @@ def test_verify_samples_at_least_min_substeps() -> None:
 def test_fine_grid_does_not_coarsen_with_long_intervals() -> None:
     """A plan of few, long intervals is sampled at least every MAX_SAMPLE_INTERVAL: a 1 s
     interval at 1 m/s passes a small obstacle between two of its 10 sub-steps (0.1 m apart,
-    within the 2 mm tolerance at both), and the 0.04 s grid finds the 4.8 mm overlap."""
+    within the 2 mm tolerance at both), and the 0.02 s grid finds the 4.8 mm overlap."""
     scene = push_left()  # start (-1.8, 0) heading +x, radius 0.3
     scene = replace(scene, obstacles=(Obstacle(center=(-1.75, 0.315), radius=0.02),))
     plan = build_plan(scene, [Segment(1.0, 1, v=1.0)])
-    assert fine_substeps(plan) == math.ceil(1.0 / MAX_SAMPLE_INTERVAL) == 25
+    assert fine_substeps(plan) == math.ceil(1.0 / MAX_SAMPLE_INTERVAL) == 50
     assert fine_substeps(plan, 80) == 80
     assert check_clearance(scene, plan, MIN_SUBSTEPS)[0].ok  # the old grid misses it
     clearance = verify(scene, plan).check("clearance")
     assert not clearance.ok and "obstacles[0]" in clearance.detail
     assert clearance.worst == pytest.approx(math.hypot(0.01, 0.315) - 0.32, abs=1e-6)
+    assert verify(scene, plan).metrics["fine_substeps"] == 50
     # a plan of the old default's steps (0.2 s) keeps the 10 sub-steps
     assert fine_substeps(straight_plan(scene, steps=100)) == MIN_SUBSTEPS
+    # a huge interval or many of them: the grid is capped, not an overflow or a memory blow-up
+    huge = replace(plan, t=np.array([0.0, 1e307]))
+    assert fine_substeps(huge) == MAX_FINE_SAMPLES
+    many = straight_plan(scene, duration=50000.0, steps=5000)  # 10 s intervals: 500 wanted
+    assert fine_substeps(many) == MAX_FINE_SAMPLES // 5000 == 200

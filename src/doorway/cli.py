@@ -410,8 +410,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--substeps",
         type=int,
         default=10,
-        help="fine-grid sub-steps per interval (default and minimum 10; more where a sub-step "
-        "would be longer than 0.04 s)",
+        help="fine-grid sub-steps per interval (default and minimum 10; raised for every "
+        "interval when the longest interval's sub-step would be longer than 0.02 s)",
     )
     pv.set_defaults(func=cmd_verify)
 

@@ -27,9 +27,10 @@ Metric = float | int | None  # a summary number in VerificationReport.metrics
 
 # ---- tolerances ------------------------------------------------------------------------------
 MIN_SUBSTEPS = 10  # [-] fewest fine-grid sub-steps per knot interval that verify() samples
-MAX_FINE_SUBSTEPS = 1000  # [-] cap of the sub-steps so chosen (a plan of one 1000 s step)
-MAX_SAMPLE_INTERVAL = 0.04  # [s] longest fine-grid sub-step verify() samples: a coarse plan
-# (long knot intervals) gets more sub-steps, so the check does not coarsen with the plan
+MAX_SAMPLE_INTERVAL = 0.02  # [s] longest fine-grid sub-step verify() samples: a plan of long
+# knot intervals gets more sub-steps (the same count on every interval, from the longest), so
+# the check keeps the density 10 sub-steps of 0.2 s gave (the examples at 100 or 120 knots)
+MAX_FINE_SAMPLES = 1_000_000  # [-] cap of N * sub-steps so chosen (never below MIN_SUBSTEPS)
 TIME_ORIGIN_TOL = 1e-9  # [s] allowed |t[0]|
 START_POSITION_TOL = 1e-3  # [m] knot 0 position vs the scene's start position
 START_HEADING_TOL = 1e-3  # [rad] knot 0 heading vs the start heading, modulo 2 pi
@@ -335,7 +336,7 @@ def interpolate(
 
 def verify(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> VerificationReport:
     """Check ``plan`` against ``scene`` on a fine grid of :func:`fine_substeps` sub-steps per
-    interval (at least ``substeps`` and :data:`MIN_SUBSTEPS`, none longer than 0.04 s).
+    interval (at least ``substeps`` and :data:`MIN_SUBSTEPS`, none longer than 0.02 s).
 
     Raises ValueError only for a structurally broken plan (array lengths, missing controls);
     every other defect, NaN included, is reported as a failing check.
@@ -359,7 +360,7 @@ def verify(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> Verificati
         check_doorway(scene, plan, substeps),
         check_panel_sweep(scene, plan, substeps),
     ]
-    metrics: dict[str, Metric] = {}
+    metrics: dict[str, Metric] = {"fine_substeps": substeps}  # per interval, as sampled
     for _, m in results:
         metrics.update(m)
     return VerificationReport(tuple(c for c, _ in results), metrics)
@@ -369,9 +370,10 @@ def fine_substeps(plan: Plan, substeps: int = MIN_SUBSTEPS) -> int:
     """Sub-steps per knot interval of :func:`verify`'s fine grid: at least ``substeps`` and
     :data:`MIN_SUBSTEPS`, and enough that no sub-step is longer than :data:`MAX_SAMPLE_INTERVAL`."""
     dt = np.diff(np.asarray(plan.t, dtype=float))
+    cap = max(MIN_SUBSTEPS, MAX_FINE_SAMPLES // max(dt.size, 1))
     longest = float(np.max(dt)) if dt.size and np.all(np.isfinite(dt)) else 0.0
-    needed = math.ceil(longest / MAX_SAMPLE_INTERVAL - 1e-9) if longest > 0.0 else 0
-    return max(int(substeps), MIN_SUBSTEPS, min(needed, MAX_FINE_SUBSTEPS))
+    needed = math.ceil(min(longest / MAX_SAMPLE_INTERVAL, cap) - 1e-9) if longest > 0.0 else 0
+    return max(int(substeps), MIN_SUBSTEPS, needed)
 
 
 Result = tuple[Check, dict[str, Metric]]

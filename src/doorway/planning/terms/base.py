@@ -11,7 +11,7 @@ stage by iterating them in the order they were added (that order is the order of
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Hashable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -232,11 +232,17 @@ class Stage:
         self.uk = uk
         self.dt = core["dt_nominal"] * self.rel
 
-    def shared(self, key: str, build: Callable[[], Any]) -> Any:
+    def shared(self, key: Hashable, build: Callable[[], Any]) -> Any:
         """``build()`` once per stage: one expression used by several terms (e.g. the arm's)."""
         if key not in self._shared:
             self._shared[key] = build()
         return self._shared[key]
+
+    @property
+    def midpoint(self) -> ca.SX:
+        """The physical state half a step on from the knot (the exact step of the held input),
+        for the rows the midpoint attempt adds; on stages with an input only."""
+        return self.shared("midpoint_state", lambda: self.step(self.xp, self.uk, 0.5 * self.dt))
 
 
 def body_point(xp: ca.SX, offset: ca.SX) -> ca.SX:

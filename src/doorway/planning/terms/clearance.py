@@ -154,7 +154,7 @@ def midpoint_clearance(form: Formulation, covers: int, discs: int) -> Term:
     paper = form.clearance == "paper"
 
     def at_midpoint(s: Stage, p) -> ca.SX:
-        return covering_discs(s.step(s.xp, s.uk, 0.5 * s.dt), p, covers, discs, paper)
+        return covering_discs(s.midpoint, p, covers, discs, paper)
 
     return constraint("clearance_mid", at_midpoint, 0.0, math.inf, STEPS, _params(covers, discs))
 

@@ -100,9 +100,7 @@ KNOT, MIDPOINT = "knot", "midpoint"  # where in a stage the arm is placed: at it
 
 def _state(s: Stage, at: str) -> ca.SX:
     """The physical state of the stage's knot or of its interval's midpoint."""
-    if at == KNOT:
-        return s.xp
-    return s.shared("midpoint_state", lambda: s.step(s.xp, s.uk, 0.5 * s.dt))
+    return s.xp if at == KNOT else s.midpoint
 
 
 def _arm(s: Stage, p, at: str = KNOT) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
