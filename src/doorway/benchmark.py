@@ -550,9 +550,18 @@ def _map(passes: list[list[tuple[str, str, str]]], workers: int) -> Iterable[dic
         ctx.set_forkserver_preload(["doorway.benchmark"])
     else:
         ctx = multiprocessing.get_context("spawn")
-    with ctx.Pool(workers, initializer=_worker_signals) as pool:
+    pool = ctx.Pool(workers, initializer=_worker_signals)
+    try:
         for jobs in passes:
             yield from pool.imap_unordered(_worker, jobs, chunksize=1)
+    except BaseException:  # Ctrl-C, an error, a consumer that stops early: stop the workers
+        pool.terminate()
+        raise
+    # not terminate(), which `with Pool` calls: the main process takes the task queue's lock
+    # and signals the workers, and one idle worker was left waiting on that lock for ever
+    # (once in about 15 runs of `doorway bench`, 2026-12-17: every row in, the command hung)
+    pool.close()  # the workers leave on the end-of-tasks sentinels
+    pool.join()
 
 
 def _worker_signals() -> None:
