@@ -367,8 +367,10 @@ def verify(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> Verificati
 
 
 def fine_substeps(plan: Plan, substeps: int = MIN_SUBSTEPS) -> int:
-    """Sub-steps per knot interval of :func:`verify`'s fine grid: at least ``substeps`` and
-    :data:`MIN_SUBSTEPS`, and enough that no sub-step is longer than :data:`MAX_SAMPLE_INTERVAL`."""
+    """Sub-steps per knot interval of :func:`verify`'s fine grid, the same on every interval:
+    at least ``substeps`` and :data:`MIN_SUBSTEPS`, and enough that no sub-step of the longest
+    interval is longer than :data:`MAX_SAMPLE_INTERVAL` - that part capped so that the grid has
+    at most :data:`MAX_FINE_SAMPLES` samples (N times the sub-steps)."""
     dt = np.diff(np.asarray(plan.t, dtype=float))
     cap = max(MIN_SUBSTEPS, MAX_FINE_SAMPLES // max(dt.size, 1))
     longest = float(np.max(dt)) if dt.size and np.all(np.isfinite(dt)) else 0.0
