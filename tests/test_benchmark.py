@@ -142,6 +142,27 @@ def test_small_benchmark_verifies_every_scene(tmp_path, capsys):
         assert scene.door_type == r["door_type"]
     assert (out / "benchmark.png").stat().st_size > 10_000
     assert "| default | all | 20 |" in (out / "summary.md").read_text()
+    assert {r["contacts"] for r in rows} == {"grasp"}  # every door opened by one grasp
+
+
+def test_a_benchmark_of_switches_writes_the_key_into_the_pull_scenes_only(tmp_path, capsys):
+    out = tmp_path / "bench"
+    code = main(["bench", "--n", "6", "--seed", "0", "-o", str(out), "--workers", "1",
+                 "--contacts", "switch"])  # fmt: skip
+    text = capsys.readouterr()
+    assert code in (0, 1), text.out + text.err
+    with (out / "results.csv").open() as fh:
+        rows = list(csv.DictReader(fh))
+    kinds = set()
+    for r in rows:
+        scene = load_scene(out / "scenes" / f"{r['scene']}.toml")
+        pull = scene.door_type == "pull"
+        assert scene.planner.contacts == ("switch" if pull else "auto")
+        if r["verified"] == "true":
+            assert r["contacts"] == ("grasp+grasp" if pull else "grasp")
+        kinds.add(scene.door_type)
+    assert kinds == {"push", "pull"}
+    assert "contacts switch" in (out / "summary.md").read_text()
 
 
 def test_duration_lower_bound_is_path_over_speed_plus_swing_over_door_rate(examples_dir):

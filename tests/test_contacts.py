@@ -155,6 +155,10 @@ def test_simulate_refuses_a_schedule_it_cannot_execute():
     assert _grasp_window(plan, w) == w  # no schedule: the door's motion
     plan.contacts = single_grasp((w[0] + 0.5, w[1]), 0.8)
     assert _grasp_window(plan, w) == (w[0] + 0.5, w[1])
+    # a switch of handles is executed as a schedule of grasps, a push is refused
+    plan.contacts = (Contact(w[0], 5.0, "grasp", "start_side", 0.8),
+                     Contact(6.0, w[1], "grasp", "goal_side", 0.8))  # fmt: skip
+    assert _grasp_window(plan, w) == [(w[0], 5.0, 1), (6.0, w[1], -1)]
     plan.contacts = (Contact(w[0], 5.0, "grasp", "start_side", 0.8),
                      Contact(6.0, w[1], "push", "goal_side", 0.4))  # fmt: skip
     with pytest.raises(PlanFileError, match="grasp start_side, push goal_side"):

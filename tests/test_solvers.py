@@ -13,6 +13,7 @@ from doorway.planning.formulation import ROBUST
 from doorway.planning.guess import three_phase_guess
 from doorway.planning.planner import plan, with_planner
 from doorway.planning.problem import structure_of
+from doorway.planning.terms.base import N_PHASES
 from doorway.planning.transcription import build_nlp, template
 from doorway.scene import load_scene
 
@@ -190,7 +191,8 @@ def test_no_door_angle_constraint_can_only_hold_with_equality(examples_dir):
     free = np.zeros(tp.n_steps + 1, dtype=bool)
     free[k0 + 1 : k0 + n_man] = True
     stage = nlp.p[tp.n_global_params :].reshape(tp.n_steps + 1, tp.n_stage_params)
-    np.testing.assert_array_equal(stage[:, -2].astype(bool), free)  # (the last: base held)
+    interior = N_PHASES + 2  # the column of PHASES[1] (after the one-hot phase, moving, PHASES[0])
+    np.testing.assert_array_equal(stage[:, interior].astype(bool), free)
     rows = g[names == "door_range"]  # one per middle knot, k = 1 .. N-1
     assert np.all(nlp.lbg[names == "door_range"] == -0.5)
     assert np.all(nlp.ubg[names == "door_range"] == 0.5)

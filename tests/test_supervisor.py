@@ -54,11 +54,11 @@ class StandInWorld:
 class Driver:
     """A supervisor on a stand-in world, stepped at the control rate."""
 
-    def __init__(self, handles: str = "both", **settings) -> None:
+    def __init__(self, handles: str = "both", window=WINDOW, **settings) -> None:
         self.world = StandInWorld(handles)
         self.released: list[float] = []
         self.sup = Supervisor(
-            self.world, WINDOW, DT, SimSettings(**settings), on_release=self._released
+            self.world, window, DT, SimSettings(**settings), on_release=self._released
         )
         self.i = 0
         self.t = 0.0
@@ -109,6 +109,45 @@ def test_push_goes_through_the_phases_and_switches_the_grasp_once():
     assert off[k[Phase.APPROACH] : k[Phase.HOLD]].all()
     assert not off[k[Phase.HOLD] + 1 : k[Phase.RELEASE]].any()
     assert off[k[Phase.RELEASE] :].all()
+
+
+def test_a_schedule_of_two_grasps_changes_bars_on_the_plan_clock():
+    # a planned contact switch: the start-side bar, released and stowed, then the goal-side bar
+    # reached for pregrasp_time before its grasp; the plan clock never stops
+    schedule = [(4.0, 8.0, 1), (14.0, 17.0, -1)]
+    drive = Driver(window=schedule)  # the bar change of the unplanned kind stays on, unused
+    sup, world = drive.sup, drive.world
+    world.face = -1.0  # the base behind the start-side face: no unplanned bar change either
+    drive.run(lambda s: s.mode.phase is Phase.EXIT and s.next_grasp == 2)
+    assert phases(sup) == [Phase.READY, Phase.APPROACH, Phase.GRASP, Phase.HOLD, Phase.RELEASE,
+                           Phase.EXIT, Phase.APPROACH, Phase.GRASP, Phase.HOLD, Phase.RELEASE,
+                           Phase.EXIT]  # fmt: skip
+    holds = [t for t, p in sup.history if p is Phase.HOLD]
+    releases = [t for t, p in sup.history if p is Phase.RELEASE]
+    approaches = [t for t, p in sup.history if p is Phase.APPROACH]
+    assert holds == [pytest.approx(4.0 - DT), pytest.approx(14.0 - DT, abs=1.5 * DT)]
+    assert releases == [pytest.approx(8.0, abs=1.5 * DT), pytest.approx(17.0, abs=1.5 * DT)]
+    assert approaches[1] == pytest.approx(14.0 - 3.0, abs=1.5 * DT)
+    assert world.switches == [(True, 1), (False, 1), (True, -1), (False, 1)]
+    assert sup.regrasps == 0 and not sup.paused
+    assert sup.plan_time == pytest.approx(drive.t + DT)
+
+
+def test_the_next_grasp_of_a_schedule_waits_for_a_plan_clock_that_stood_still():
+    # the first hold lags (the clock stands still 2 s): the second grasp's times are plan times,
+    # so the arm reaches for it 2 s later in simulated time, and closes it then
+    schedule = [(4.0, 8.0, 1), (14.0, 17.0, -1)]
+    drive = Driver(window=schedule, regrasp=False)
+    sup = drive.sup
+    drive.run(lambda s: s.mode.phase is Phase.HOLD)
+    for _ in range(round(2.0 / DT)):
+        drive.step(planned=1.0)  # the door 1 rad behind the plan: the clock waits
+    assert drive.t - sup.plan_time == pytest.approx(2.0, abs=1.5 * DT)
+    drive.run(lambda s: s.mode.phase is Phase.EXIT and s.next_grasp == 2)
+    holds = [t for t, p in sup.history if p is Phase.HOLD]
+    approaches = [t for t, p in sup.history if p is Phase.APPROACH]
+    assert approaches[1] == pytest.approx(14.0 - 3.0 + 2.0, abs=2.5 * DT)
+    assert holds[1] == pytest.approx(14.0 - DT + 2.0, abs=2.5 * DT)
 
 
 def test_a_door_behind_the_plan_stops_the_plan_clock_only_while_grasped():

@@ -71,8 +71,10 @@ def test_each_term_sees_only_the_parameters_it_declares():
     problem = problem_for(Structure(ROBUST, "unicycle", 12, 0))
     reach = next(t for t in problem.terms if t.name == "reach")
     visible = problem.symbols(reach)
-    assert {"hinge", "handle_distance", "arm_mount", "reach_mid", "swing"} <= set(visible)
+    assert {"hinge", "arm_mount", "reach_mid", "swing"} <= set(visible)
     assert "wall0_a" not in visible and "goal" not in visible
+    # the contact point along the panel is the knot's (a per-stage parameter), not the scene's
+    assert "handle_distance" not in visible
 
 
 def test_parameters_are_packed_by_name(examples_dir):

@@ -256,7 +256,7 @@ def test_an_arm_lying_along_the_pushed_panel_is_refused_at_its_time(husky915):
     bad = _with_knot(plan, k, *_base_at_mount(scene, mount, float(plan.theta_base[k])))
     check, metrics = check_arm(scene, bad)
     assert not check.ok
-    assert "from the grasped face's normal" in check.detail
+    assert "from the contacted face's normal" in check.detail
     assert f"t = {plan.t[k]:.2f} s" in check.detail
     assert metrics["max_arm_face_angle_deg"] == pytest.approx(80.0, abs=1e-6)
 

@@ -273,6 +273,7 @@ class BenchmarkSettings:
     baseline: bool = False  # also plan every scene with the paper-faithful formulation
     solver: str = "auto"
     objective: str = "effort"  # [planner] objective written into every scene
+    contacts: str = "auto"  # [planner] contacts written into every scene
     simulate: bool = False  # also execute every verified plan in MuJoCo (doorway simulate)
 
 
@@ -309,6 +310,7 @@ COLUMNS = (
     "duration_strict_lower_bound_s",
     "min_clearance_m",
     "reach_violation_m",
+    "contacts",
     "message",
 )
 BASELINE_COLUMNS = ("solved", "verified", "solve_time_s", "iterations", "message")
@@ -321,6 +323,7 @@ SIM_COLUMNS = (
     "obstacles",
     "verified",
     "solve_time_s",
+    "contacts",
     "success",
     "first_contact",
     "first_contact_t_s",
@@ -385,9 +388,16 @@ def run_one(path: str, solver: str = "auto") -> dict[str, Any]:
         "duration_strict_lower_bound_s": duration_strict_lower_bound(scene, p.x, p.y),
         "min_clearance_m": ver.get("min_clearance_m"),
         "reach_violation_m": ver.get("max_reach_violation_m"),
+        "contacts": schedule_name(p),
         "message": p.message,
     }
     return row
+
+
+def schedule_name(p) -> str:
+    """The plan's contact schedule in a word: "grasp" (one start-side grasp), "grasp+grasp" (a
+    switch to the goal-side handle), "grasp+push"; "-" without a door motion."""
+    return "+".join(c.mode for c in p.contacts) or "-"
 
 
 def run_simulated(path: str, solver: str = "auto") -> dict[str, Any]:
@@ -405,6 +415,7 @@ def run_simulated(path: str, solver: str = "auto") -> dict[str, Any]:
         "obstacles": len(scene.obstacles),
         "verified": p.status == "solved",
         "solve_time_s": p.solve_time_s,
+        "contacts": schedule_name(p),
         "success": False,
         "message": p.message,
     }
@@ -497,6 +508,10 @@ def run_benchmark(
     for scene in generate_scenes(settings.n, settings.seed, family):
         if settings.objective != "effort":
             scene = with_planner(scene, objective=settings.objective)
+        if settings.contacts == "grasp" or (
+            settings.contacts == "switch" and scene.door_type == "pull"
+        ):  # a push door has one schedule (a switch there is refused as bad input)
+            scene = with_planner(scene, contacts=settings.contacts)
         path = scene_dir / f"{scene.name}.toml"
         write_family_scene(scene, path)
         paths.append(str(path))
@@ -615,7 +630,7 @@ def summary_markdown(result: BenchmarkResult) -> str:
     rows, st = result.rows, result.settings
     lines = [
         f"scenes: {len(rows)} (seed {st.seed}), solver {st.solver}, objective {st.objective}, "
-        f"wall time {result.wall_time_s:.0f} s",
+        f"contacts {st.contacts}, wall time {result.wall_time_s:.0f} s",
         "",
         "| planner | subset | scenes | converged | verified | time p50 [ms] | time p95 [ms] "
         "| time max [ms] |",
@@ -700,7 +715,7 @@ def simulation_summary(result: BenchmarkResult, command: str | None = None) -> s
     rows, st = result.rows, result.settings
     cmd = command or f"doorway bench --simulate --n {st.n} --seed {st.seed}" + (
         f" --workers {st.workers}" if st.workers else ""
-    )
+    ) + (f" --contacts {st.contacts}" if st.contacts != "auto" else "")
     lines = [
         f"Command: `{cmd}`. Machine: {machine()}, 1-minute load average "
         f"{os.getloadavg()[0]:.1f} at the end. Wall time {result.wall_time_s:.0f} s. Success: "

@@ -23,7 +23,7 @@ from . import toolchain_cli as toolchain
 from .exceptions import DoorwayError, UsageError
 from .plan import Plan, PlanFileError, load_plan, refuse_other_robot, save_plan
 from .planning.formulation import FORMULATIONS
-from .scene import OBJECTIVES, SOLVERS, Scene, load_scene
+from .scene import CONTACT_PLANS, OBJECTIVES, SOLVERS, Scene, load_scene
 
 
 def _print_plan_summary(scene: Scene, plan: Plan) -> None:
@@ -455,6 +455,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     pb.add_argument("--objective", choices=list(OBJECTIVES), default="effort")
     pb.add_argument(
+        "--contacts",
+        choices=list(CONTACT_PLANS),
+        default="auto",
+        help="[planner] contacts of every scene: auto (default: one grasp, on a pull door a "
+        "contact switch when that fails), grasp (one grasp only), switch (pull doors: the "
+        "switch only)",
+    )
+    pb.add_argument(
         "--simulate",
         action="store_true",
         help="also execute every verified plan in MuJoCo, headless (needs the 'sim' extra; "
@@ -515,6 +523,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
         baseline=args.baseline,
         solver=args.solver,
         objective=args.objective,
+        contacts=args.contacts,
         simulate=args.simulate,
     )
     if args.simulate and args.baseline:

@@ -3,8 +3,10 @@
 A plan carries its schedule as a list of :class:`Contact` records (the ``"contacts"`` key of
 the plan JSON). ``start_side`` is the panel face that looks at the start when the door is
 closed, ``goal_side`` the other one; ``distance`` is the contact point's distance from the
-hinge along the panel [m]. The planner of this version writes one ``grasp`` of the
-``start_side`` handle, from the door's first motion to its last; the verifier checks the schedule
+hinge along the panel [m]. The planner writes one ``grasp`` of the ``start_side`` handle, from
+the door's first motion to its last, or on a pull door a switch: that grasp, then a ``grasp`` of
+the ``goal_side`` handle (a ``push`` of that face on a door without one,
+:mod:`doorway.planning.switch_guess`). The verifier checks the schedule
 on its own fine grid (:func:`doorway.verify.check_contact`): a grasp is made at the handle of a
 face that has one (``[door] handles``); the door moves only during a contact; the contact point
 stays within reach of the arm mount, and the mount on the side of the panel that the contacted

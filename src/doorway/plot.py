@@ -173,11 +173,15 @@ def _body_point(p: tuple[float, float], pose: tuple[float, float, float]) -> tup
     return (pose[0] + c * p[0] - s * p[1], pose[1] + s * p[0] + c * p[1])
 
 
-def _grip_point(scene: Scene, theta_door: float) -> tuple[float, float]:
-    """The handle pushed ``handle_offset`` off the panel on the start side: where the arm holds
-    it (the verifier's planar arm model) [m]."""
+def _grip_point(
+    scene: Scene, theta_door: float, face: int = 1, push: bool = False
+) -> tuple[float, float]:
+    """The handle pushed ``handle_offset`` off the panel on the start side (``face`` +1) or the
+    goal side (-1), or for a push the face itself: where the arm touches the door (the
+    verifier's planar arm model) [m]."""
     hx, hy = scene.door.handle(theta_door)
-    off = scene.start_side * scene.door.handle_offset
+    d = scene.door
+    off = face * scene.start_side * (0.5 * d.thickness if push else d.handle_offset)
     return (hx - off * math.sin(theta_door), hy + off * math.cos(theta_door))
 
 
@@ -358,7 +362,12 @@ def _draw_arm(ax: Axes, scene: Scene, plan: Plan, knots: tuple[int, int] | None)
         return view
     reach_knots = _snapshot_knots(*knots, N_REACH_SNAPSHOTS)
     r_min, r_max = robot.reach
-    for i, k in enumerate(reach_knots):
+    drawn = 0
+    for k in reach_knots:
+        held = [c for c in plan.contacts if c.covers(np.array(plan.t[k]))]
+        if plan.contacts and not held:
+            continue  # between two contacts (a switch) the arm holds nothing
+        i, drawn = drawn, drawn + 1
         pose = (float(plan.x[k]), float(plan.y[k]), float(plan.theta_base[k]))
         m = _body_point(robot.arm_mount, pose)
         ax.add_patch(
@@ -376,7 +385,13 @@ def _draw_arm(ax: Axes, scene: Scene, plan: Plan, knots: tuple[int, int] | None)
                 label=f"reach [{r_min:g}, {r_max:g}] m" if i == 0 else None,
             )
         )
-        g = _grip_point(scene, float(plan.theta_door[k]))
+        c = held[0] if held else None
+        g = _grip_point(
+            scene,
+            float(plan.theta_door[k]),
+            1 if c is None else c.face_sign,
+            c is not None and c.mode == "push",
+        )
         if robot.arm_radius > 0.0:
             ax.add_patch(
                 Polygon(
@@ -596,15 +611,17 @@ def _limits(ax: Axes, bound: float, values: np.ndarray, label: str | None = None
 def _draw_contacts(ax: Axes, plan: Plan) -> None:
     """The plan's contact schedule on the opening axes: lines at t_start and t_end, and beside
     them the mode, the face and the contact point's distance from the hinge (after t_end,
-    where the door stands still; before t_start for a contact late in the plan)."""
+    where the door stands still; before t_start for a contact late in the plan), one above
+    the other when there are several (a contact switch)."""
     t_end = float(plan.t[-1])
-    for c in plan.contacts:
+    n = len(plan.contacts)
+    for i, c in enumerate(plan.contacts):
         ax.axvline(c.t_start, color=C_CONTACT, lw=1.0, ls="-.", zorder=1)
         ax.axvline(c.t_end, color=C_CONTACT, lw=1.0, ls="-.", zorder=1)
         late = c.t_end > 0.6 * t_end
         ax.annotate(
             f"{c.mode}: {c.face.replace('_', '-')} face,\n{c.distance:.2f} m from the hinge",
-            xy=(c.t_start if late else c.t_end, 0.5),
+            xy=(c.t_start if late else c.t_end, 0.5 if n == 1 else 0.75 - 0.5 * i / (n - 1)),
             xytext=(-4 if late else 4, 0),
             textcoords="offset points",
             xycoords=("data", "axes fraction"),

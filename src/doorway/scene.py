@@ -27,6 +27,8 @@ DRIVES = ("unicycle", "omni")
 FORMULATIONS = tuple(_FORMULATIONS)
 SOLVERS = ("auto", "ipopt", "fatrop")  # auto: Fatrop first, IPOPT as the fallback
 OBJECTIVES = ("effort", "time")
+CONTACT_PLANS = ("auto", "grasp", "switch")  # [planner] contacts: which contact schedules the
+# planner tries on a pull door (one grasp, then a switch; one grasp only; a switch only)
 MAX_STEPS = 5000  # [-] largest horizon N accepted
 DEFAULT_STEPS = 50  # [-] horizon N when [planner] steps is not given (see docs/formulation.md)
 DEFAULT_HANDLE_HEIGHT = 0.95  # [m] lever height; ADA 2010 sec. 404.2.7 allows 0.865-1.22 m
@@ -202,6 +204,7 @@ class PlannerSettings:
     solver: str = "auto"  # "auto" (Fatrop, then IPOPT fallbacks), "ipopt" or "fatrop"
     max_iterations: int = 3000  # IPOPT iterations
     objective: str = "effort"  # "effort" (fixed duration T) or "time" (as fast as allowed, <= T)
+    contacts: str = "auto"  # pull doors: "auto" (one grasp, else a switch), "grasp", "switch"
 
     @property
     def dt(self) -> float:
@@ -301,6 +304,7 @@ class Scene:
                 "solver": self.planner.solver,
                 "max_iterations": self.planner.max_iterations,
                 "objective": self.planner.objective,
+                "contacts": self.planner.contacts,
             },
         }
         if self.bounds is not None:
@@ -347,7 +351,15 @@ _SCHEMA: dict[str, tuple[str, ...]] = {
     "goal": ("pose",),
     "bounds": ("x", "y"),
     "obstacles": ("center", "radius"),
-    "planner": ("duration", "steps", "formulation", "solver", "max_iterations", "objective"),
+    "planner": (
+        "duration",
+        "steps",
+        "formulation",
+        "solver",
+        "max_iterations",
+        "objective",
+        "contacts",
+    ),
 }
 
 
@@ -631,7 +643,15 @@ def parse_scene(
         solver=pt.choice("solver", SOLVERS, "auto"),
         max_iterations=pt.integer("max_iterations", 3000, low=1, high=MAX_ITERATIONS),
         objective=pt.choice("objective", OBJECTIVES, "effort"),
+        contacts=pt.choice("contacts", CONTACT_PLANS, "auto"),
     )
+    if settings.contacts == "switch" and settings.formulation != "robust":
+        pt.fail(
+            "contacts",
+            "switch",
+            f'needs formulation = "robust" (the paper\'s formulation holds one contact); '
+            f'formulation = "{settings.formulation}"',
+        )
     if settings.objective == "time" and settings.formulation != "robust":
         pt.fail(
             "objective",
@@ -662,6 +682,13 @@ def parse_scene(
         name=name,
     )
     _check_poses(scene, top)
+    if settings.contacts == "switch" and scene.door_type != "pull":
+        pt.fail(
+            "contacts",
+            "switch",
+            "needs a pull door (a contact switch opens a pull door from its far face); this "
+            'door is a push door: use contacts = "auto" or "grasp"',
+        )
     return scene
 
 

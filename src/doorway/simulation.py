@@ -292,7 +292,7 @@ class _Run:
         # servos do not spring back by what the grasp held them off their targets
         self.supervisor = Supervisor(
             world,
-            window,
+            self.window,
             self.dt,
             s,
             on_release=lambda: self.arm.sync(world.arm_q()),
@@ -415,7 +415,8 @@ class _Run:
             self.scene, self.plan, s, self.world, series, self.contacts, self.max_ee_error
         )
         grasp_at, release_at = sup.entered(Phase.HOLD), sup.entered(Phase.RELEASE)
-        t_grasp, t_release = self.window
+        w = self.window  # one grasp, or the schedule's grasps: from the first to the last
+        t_grasp, t_release = (w[0][0], w[-1][1]) if isinstance(w, list) else w
         metrics.update(
             {
                 "solver_failures": self.ik_failures + self.tracker_failures,
@@ -434,6 +435,7 @@ class _Run:
                 "grasp_time_s": None if grasp_at is None else round(grasp_at, 3),
                 "release_time_s": None if release_at is None else round(release_at, 3),
                 "planned_door_window_s": [round(t_grasp, 3), round(t_release, 3)],
+                "grasps": sup.closings,
                 "regrasps": sup.regrasps,
                 "regrasp_events": sup.regrasp_events,
                 "paused_s": round(max(sim_time - sup.plan_time, 0.0), 3),  # never "-0.0"
@@ -448,20 +450,27 @@ class _Run:
         return SimResult(metrics, series, None if video is None else Path(video))
 
 
-def _grasp_window(plan: Plan, motion: tuple[float, float]) -> tuple[float, float]:
-    """(grasp, release) times [s]: the plan's one start-side grasp, or its door motion when the
-    plan has no contact schedule. Other schedules are refused: this executor holds one handle."""
+def _grasp_window(
+    plan: Plan, motion: tuple[float, float]
+) -> tuple[float, float] | list[tuple[float, float, int]]:
+    """(grasp, release) times [s] of the plan's one start-side grasp (its door motion when the
+    plan has no contact schedule), or its schedule of grasps ``[(grasp, release, face)]`` (face
+    +1 the start-side handle, -1 the goal-side one). A push contact is refused: this executor
+    holds handles."""
     contacts = plan.contacts
     if not contacts:
         return motion
-    c = contacts[0]
-    if len(contacts) > 1 or (c.mode, c.face) != ("grasp", "start_side"):
+    pushes = [c for c in contacts if c.mode != "grasp"]
+    if pushes:
         kinds = ", ".join(f"{k.mode} {k.face}" for k in contacts)
         raise PlanFileError(
-            f"plan '{plan.scene}': contacts = [{kinds}]: doorway simulate executes one grasp of "
-            "the start-side handle; plan it again with this version of doorway"
+            f"plan '{plan.scene}': contacts = [{kinds}]: doorway simulate executes grasps of "
+            'the handles, not a push; plan it with [door] handles = "both" (the goal-side '
+            'face is then grasped) or with [planner] contacts = "grasp"'
         )
-    return c.t_start, c.t_end
+    if len(contacts) == 1 and contacts[0].face == "start_side":
+        return contacts[0].t_start, contacts[0].t_end
+    return [(c.t_start, c.t_end, c.face_sign) for c in contacts]
 
 
 class _Video:

@@ -13,9 +13,11 @@ plan's door angle and decides three things:
 The phases, in order (docs/simulation.md, "Arm phases"): READY (stowed) until
 ``pregrasp_time`` before the plan moves the door; APPROACH to a pre-grasp pose ``standoff`` back
 from the handle; GRASP onto it, closing the grasp within ``grasp_distance``; HOLD, pushing or
-pulling the door along the plan; on pull doors BRAKE (the door held still) and REGRASP (round
-the free edge onto the other face's bar), both on a paused plan clock, then HOLD again; RELEASE
-once the plan stops moving the door (grasp open, gripper backs off); EXIT (arm stowed).
+pulling the door along the plan; RELEASE once the plan's grasp ends (grasp open, gripper backs
+off); EXIT (arm stowed). A planned schedule of grasps (a contact switch) goes from EXIT back to
+APPROACH for its next grasp, on the plan clock. Without one, on pull doors BRAKE (the door held
+still) and REGRASP (round the free edge onto the other face's bar), both on a paused plan clock,
+then HOLD again, change bars when the base is about to pass behind the held face.
 """
 
 from __future__ import annotations
@@ -137,17 +139,19 @@ class Command:
 class Supervisor:
     """Phases, contact and plan clock of one execution (see the module's docstring).
 
-    ``window`` is the plan's door motion ``(t_grasp, t_release)`` in plan time; ``dt`` the
-    control period; ``on_release()`` runs whenever a grasp opens (the simulator restarts the
-    IK's integration from the measured joints there); ``stowed`` [rad] is the arm's posture
-    in EXIT (default ``STOWED``; the simulator turns it over the base,
+    ``window`` is the plan's grasp ``(t_grasp, t_release)`` in plan time, or its schedule of
+    grasps ``[(t_grasp, t_release, face), ...]`` (face +1 the start-side bar, -1 the other):
+    after each release the arm stows, and ``pregrasp_time`` before the next grasp it reaches for
+    that bar; ``dt`` the control period; ``on_release()`` runs whenever a grasp opens (the
+    simulator restarts the IK's integration from the measured joints there); ``stowed`` [rad]
+    is the arm's posture in EXIT (default ``STOWED``; the simulator turns it over the base,
     :func:`doorway.robots.stowed_posture`).
     """
 
     def __init__(
         self,
         world: World,
-        window: tuple[float, float],
+        window: tuple[float, float] | list[tuple[float, float, int]],
         dt: float,
         settings: SimSettings,
         on_release: Callable[[], None] = lambda: None,
@@ -156,7 +160,10 @@ class Supervisor:
         self.world = world
         self.stowed = _STOWED if stowed is None else np.array(stowed, dtype=float)
         self.stowed.setflags(write=False)
-        self.t_grasp, self.t_release = window
+        grasps = window if isinstance(window, list) else [window]
+        self.grasps = [(float(g[0]), float(g[1]), int(g[2]) if len(g) > 2 else 1) for g in grasps]
+        self.t_grasp, self.t_release, self.face = self.grasps[0]  # t_grasp in simulated time
+        self.next_grasp = 1  # index of the grasp after the current one
         self.dt = dt
         self.s = settings
         self.on_release = on_release
@@ -165,6 +172,7 @@ class Supervisor:
         self.plan_time = 0.0  # [s] the plan clock
         self.paused = False  # the plan clock stood still at the last step: stop the base
         self.approach = 0.0  # [rad] turn of the grasp about the bar (see World.handle_pose)
+        self.closings = 0  # times a grasp closed (a bar change's or a schedule's next too)
         self.regrasps = 0  # bar changes started
         self.regrasp_events: list[dict[str, float]] = []  # requested, released, grasped/gave up
         self._act = {
@@ -207,6 +215,7 @@ class Supervisor:
             self.on_release()
         if mode.contact and not kept:
             self.world.set_grasp(True, mode.face)
+            self.closings += 1
         if mode.phase is not old.phase:
             self.history.append((t, mode.phase))
         self.mode = mode
@@ -220,14 +229,14 @@ class Supervisor:
 
     def _ready(self, t: float, pose: np.ndarray, door: float, planned: float) -> Command:
         if t >= self.t_grasp - self.s.pregrasp_time:
-            self._enter(Mode(Phase.APPROACH, t), t)
+            self._enter(Mode(Phase.APPROACH, t, self.face), t)
             return self._approach(t, pose, door, planned)
         return Command(panel=door)  # the arm keeps the posture it started in
 
     def _pregrasp(self, t: float, door: float) -> Pose:
         """The standoff pose, closing in on the handle over the last half of the reach."""
         s = self.s
-        p, R = self.world.handle_pose(door)
+        p, R = self.world.handle_pose(door, 0.0, self.face)
         back = float(np.clip((self.t_grasp - t) / (0.5 * s.pregrasp_time), 0.0, 1.0))
         return p - R[:, 2] * s.standoff * back, R
 
@@ -235,7 +244,7 @@ class Supervisor:
         # onto the handle for the second half of the reach, and in time to close the grasp
         onto = min(self.t_grasp - 0.5 * self.s.pregrasp_time, self.t_grasp - self.dt)
         if t >= onto:
-            self._enter(Mode(Phase.GRASP, t), t)
+            self._enter(Mode(Phase.GRASP, t, self.face), t)
             return self._grasp(t, pose, door, planned)
         # the hand is kept off the panel until it holds the handle (its fingers swept the panel
         # of a door whose handle is near the free edge)
@@ -243,8 +252,8 @@ class Supervisor:
 
     def _grasp(self, t: float, pose: np.ndarray, door: float, planned: float) -> Command:
         grip = self._pregrasp(t, door)
-        if t >= self.t_grasp - self.dt and self._gap(1) < self.s.grasp_distance:
-            self._enter(Mode(Phase.HOLD, t, 1, contact=True), t)
+        if t >= self.t_grasp - self.dt and self._gap(self.face) < self.s.grasp_distance:
+            self._enter(Mode(Phase.HOLD, t, self.face, contact=True), t)
             return Command(panel=door, grip=grip)
         return Command(panel=door, grip=grip, gripper_off_panel=True)
 
@@ -262,6 +271,7 @@ class Supervisor:
             self._enter(replace(mode, contact=True), t)
         if (
             s.regrasp
+            and len(self.grasps) == 1  # a planned schedule changes bars on the plan clock
             and w.scene.door.has_handle("goal_side")  # [door] handles: no bar to change to
             and face == 1
             and self.mode.contact
@@ -324,6 +334,14 @@ class Supervisor:
         )
 
     def _exit(self, t: float, pose: np.ndarray, door: float, planned: float) -> Command:
+        if self.next_grasp < len(self.grasps):  # the schedule's next grasp, on the plan clock
+            start, end, face = self.grasps[self.next_grasp]
+            if self.plan_time >= start - self.s.pregrasp_time:
+                self.next_grasp += 1
+                self.t_grasp = start + (t - self.plan_time)  # in simulated time
+                self.t_release, self.face, self.approach = end, face, 0.0
+                self._enter(Mode(Phase.APPROACH, t, face), t)
+                return self._approach(t, pose, door, planned)
         return Command(panel=door, posture=self.stowed, gripper_off_panel=True)
 
 

@@ -723,11 +723,12 @@ def _door_moving(plan: Plan) -> Array:
 
 
 def check_arm(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> Result:
-    """The planar arm (segment arm mount -> grip point, ``arm_radius`` thick) while the door
-    moves: clear of both walls (slabs ``[wall] thickness`` thick) up to the wrist
-    (ARM_HAND_LENGTH before the grip point), within ARM_FACE_MAX_ANGLE of
-    the grasped face's normal (on that face's side: a shallower arm lays the forearm on the
-    panel), and its wrist-1 disc (WRIST_1_CENTRE, WRIST_1_RADIUS) clear of the walls.
+    """The planar arm (segment arm mount -> contact point, ``arm_radius`` thick) while the door
+    moves, on the face of the schedule's contact at each sample: clear of both walls (slabs
+    ``[wall] thickness`` thick) up to the wrist (ARM_HAND_LENGTH before the contact point),
+    within ARM_FACE_MAX_ANGLE of the contacted face's normal (on that face's side: a shallower
+    arm lays the forearm on the panel), and its wrist-1 disc (WRIST_1_CENTRE, WRIST_1_RADIUS)
+    clear of the walls.
 
     worst = the smaller of the jamb and the wrist-1 clearance [m]; the angle is reported in the
     detail and metrics.
@@ -743,11 +744,11 @@ def check_arm(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> Result:
     t, x, y, heading, door = interpolate(plan, substeps)
     sel = _moving_samples(moving, len(t), substeps)
     geo = _door_geometry(scene)
-    normal = _start_side(scene) * np.column_stack(
-        [-np.sin(door[sel]), np.cos(door[sel])]
-    )  # grasped face
+    face, along, offset = _contact_faces(scene, plan, t[sel])
+    normal = face[:, None] * np.column_stack([-np.sin(door[sel]), np.cos(door[sel])])  # held face
     m = _body_point(robot.arm_mount, x[sel], y[sel], heading[sel])
-    h = _handle(scene, door[sel]) + scene.door.handle_offset * normal  # the grip point
+    panel = np.column_stack([np.cos(door[sel]), np.sin(door[sel])])
+    h = geo["hinge"] + along[:, None] * panel + offset[:, None] * normal  # grip (or push) point
     d = m - h
     wrist = h + ARM_HAND_LENGTH * d / np.maximum(np.linalg.norm(d, axis=-1, keepdims=True), 1e-12)
     half = 0.5 * scene.wall_thickness
@@ -772,12 +773,12 @@ def check_arm(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> Result:
         ok = False
         t_worst = float(t[sel[k]])
         detail = (
-            f"the arm is {angle[k]:.1f} deg from the grasped face's normal at "
+            f"the arm is {angle[k]:.1f} deg from the contacted face's normal at "
             f"t = {t_worst:.2f} s (allowed {ARM_FACE_MAX_ANGLE_DEG:g} deg): it would lie "
             "along the panel"
         )
     elif ok:
-        detail += f"; at most {angle[k]:.1f} deg from the grasped face's normal"
+        detail += f"; at most {angle[k]:.1f} deg from the contacted face's normal"
     wrist_gap = _wrist_1_gaps(scene, geo, m, h)
     i = _worst_index(wrist_gap, largest=False)
     metrics["min_wrist_clearance_m"] = float(wrist_gap[i])
@@ -793,6 +794,26 @@ def check_arm(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> Result:
             worst_gap, t_worst = float(wrist_gap[i]), float(t[sel[i]])
     check = Check("arm", bool(ok), worst_gap, -CLEARANCE_TOL, "m", _time(t_worst), detail)
     return check, metrics
+
+
+def _contact_faces(scene: Scene, plan: Plan, t: Array) -> tuple[Array, Array, Array]:
+    """At plan times ``t`` (S,) where the door moves: the sign of the contacted face's normal
+    (-sin, cos) of the panel angle, the contact point's distance from the hinge along the panel
+    [m], and its offset off the panel's mid-plane [m] (a grasp's grip point stands ``[door]
+    handle_offset`` off, a push touches the face); the start-side handle where no contact of
+    the schedule covers a time (check_contact reports those)."""
+    side, door = _start_side(scene), scene.door
+    face = np.full(t.shape, side)
+    along = np.full(t.shape, door.handle_distance)
+    offset = np.full(t.shape, door.handle_offset)
+    taken = np.zeros(t.shape, dtype=bool)
+    for c in plan.contacts:
+        now = c.covers(t) & ~taken
+        face[now] = side * c.face_sign
+        along[now] = c.distance
+        offset[now] = 0.5 * door.thickness if c.mode == "push" else door.handle_offset
+        taken |= now
+    return face, along, offset
 
 
 def _wrist_1_gaps(scene: Scene, geo: dict[str, Any], mount: Array, grip: Array) -> Array:

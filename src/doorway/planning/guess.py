@@ -37,12 +37,35 @@ DOOR_PHASE_SLACK = 1.15  # [-] the manipulation phase gets at least this times t
 
 
 @dataclass(frozen=True)
+class GuessContact:
+    """One contact of a guess's schedule: held from knot ``first`` to knot ``last`` (the door
+    moves on the steps between), then the base stands still ``release`` steps (the gripper
+    lets go and backs off)."""
+
+    first: int
+    last: int
+    mode: str = "grasp"  # "grasp" or "push" (doorway.contacts.MODES)
+    face: str = "start_side"  # "start_side" or "goal_side"
+    release: int = 0
+
+
+@dataclass(frozen=True)
 class Guess:
     states: np.ndarray  # (N+1, 4)
     controls: np.ndarray  # (N, nu)
     t: np.ndarray  # (N+1,) [s]
     phases: tuple[int, int, int]  # intervals in approach, manipulate, exit (sum N)
     release: int = 0  # the first this many steps of the exit phase hold the base still
+    contacts: tuple[GuessContact, ...] = ()  # the schedule; () is one start-side grasp over the
+    # manipulation phase, released for ``release`` steps
+
+    @property
+    def schedule(self) -> tuple[GuessContact, ...]:
+        """The contacts, in order (one start-side grasp when none are given)."""
+        if self.contacts:
+            return self.contacts
+        n_app, n_man, _ = self.phases
+        return (GuessContact(n_app, n_app + n_man, release=self.release),)
 
 
 def straight_line_guess(scene: Scene, goal_heading: float) -> Guess:
@@ -439,9 +462,11 @@ class _ArcScorer:
         infl: float,
         reach_pad: float,
         inside: InBounds | None,
+        face: int | None = None,
     ) -> None:
         door, robot = scene.door, scene.robot
-        self.theta, self.side, self.inside = theta, scene.start_side, inside
+        side = scene.start_side if face is None else face  # the held face's normal's sign
+        self.theta, self.side, self.inside = theta, side, inside
         self.hx, self.hy = door.hinge
         s = np.linspace(0.0, 1.0, len(theta))
         self.w1 = np.clip(1.0 - 2.0 * s, 0.0, None)  # weight of the start value
@@ -465,7 +490,7 @@ class _ArcScorer:
             self.segments.append((a[0], a[1], b[0] - a[0], b[1] - a[1]))
         self.discs = [(o.center[0], o.center[1], o.radius + infl) for o in scene.obstacles]
         self.infl = infl
-        self.normal = (-math.sin(door.closed_angle), math.cos(door.closed_angle))
+        self.normal = (-math.sin(theta[0]), math.cos(theta[0]))  # the panel where it is taken
         # a footprint's covering discs (off-centre ones only: the centre is scored as a point),
         # placed along the path's tangent, the heading the guess then drives with
         cover = robot.cover
@@ -566,7 +591,8 @@ class _ArcScorer:
 
     def score(self, params: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(score, worst margin, end point) of each candidate: feasible ones rank by margin
-        (capped) and length; the grasp must be taken from the start's side of the closed door."""
+        (capped) and length; the contact must be taken from the side of the held face (the start
+        side of the closed door, unless another face is given)."""
         x, y = self.points(params)
         worst = self.margins(x, y)
         grasp = (x[:, 0] - self.hx) * self.normal[0] + (y[:, 0] - self.hy) * self.normal[1]
@@ -636,6 +662,8 @@ def _manipulation_arcs(
     count: int = 4,
     effort: float = 1.0,
     seed: int = 0,
+    angles: tuple[float, float] | None = None,
+    face: int | None = None,
 ) -> Iterator[tuple[np.ndarray, bool | None]]:
     """Up to ``count`` feasible base paths (samples, 2) while the door swings, best first, each
     with whether the base backs along it.
@@ -644,45 +672,27 @@ def _manipulation_arcs(
     best few mutually distinct candidates (their end points at least 0.4 m apart), maximising the
     worst margin; feasible candidates are ranked by margin (capped) and length. Several are kept
     because the approach or the exit path of the best one may be blocked. Everything is in
-    hinge-relative polar coordinates, so the result moves with the scene.
+    hinge-relative polar coordinates, so the result moves with the scene. ``angles`` (from, to)
+    [rad] is the part of the swing (default: closed to open) and ``face`` the sign of the held
+    face's normal (default: the start side's), for one contact of a schedule with a switch.
     """
     door, robot = scene.door, scene.robot
-    theta = door.closed_angle + np.linspace(0.0, 1.0, samples) * door.swing
+    if angles is None:
+        theta = door.closed_angle + np.linspace(0.0, 1.0, samples) * door.swing
+    else:
+        theta = angles[0] + np.linspace(0.0, 1.0, samples) * (angles[1] - angles[0])
     rho_lo, rho_hi = infl, door.handle_distance + robot.r_max
     rng = np.random.default_rng(seed)
-    scorer = _ArcScorer(scene, theta, infl, reach_pad, inside)
-    if scene.door_type == "push" and scorer.offsets:
+    scorer = _ArcScorer(scene, theta, infl, reach_pad, inside, face)
+    if scene.door_type == "push" and scorer.offsets and angles is None:
         straight = _straight_push(scene, scorer)
         if straight is not None:
             yield straight
-    score = scorer.score
 
     def search(
         lo: np.ndarray, hi: np.ndarray, refine: int, avoid: list[np.ndarray], keep: int
     ) -> list[tuple[float, float, np.ndarray]]:
-        """Random pool, then local refinement of the best ``keep`` distinct candidates."""
-        u = rng.random((max(64, int(4096 * effort)), 6))
-        u[:, :3] **= 2  # more candidates close to the hinge, where narrow doors need them
-        cands = lo + (hi - lo) * u
-        s, worst, ends = score(cands)
-        picked: list[int] = []
-        for i in np.argsort(-s):
-            if len(picked) == keep:
-                break
-            taken = [ends[j] for j in picked] + avoid
-            if all(np.linalg.norm(ends[i] - e) > 0.4 for e in taken):
-                picked.append(int(i))
-        out = []
-        for i in picked:
-            best, best_s, w = cands[i], float(s[i]), float(worst[i])
-            for scale in (0.3, 0.1, 0.03, 0.01, 0.003):
-                trial = np.clip(best + scale * (hi - lo) * rng.standard_normal((refine, 6)), lo, hi)
-                ts, tw, _ = score(trial)
-                if ts.max() > best_s:
-                    j = int(np.argmax(ts))
-                    best, best_s, w = trial[j], float(ts[j]), float(tw[j])
-            out.append((best_s, w, scorer.path(best)))
-        return out
+        return _arc_search(scorer, rng, effort, (lo, hi), refine, avoid, keep)
 
     rho = [rho_lo] * 3, [rho_hi] * 3
     # first: beta > 0 throughout, the base on one side of the panel (the usual way to hold a
@@ -721,6 +731,43 @@ def _manipulation_arcs(
             f"initial guess (best margin {best_w:+.3f} m); it is blocked by "
             f"{scorer.binding(best_path)}"
         )
+
+
+def _arc_search(
+    scorer: _ArcScorer,
+    rng: np.random.Generator,
+    effort: float,
+    box: tuple[np.ndarray, np.ndarray],
+    refine: int,
+    avoid: list[np.ndarray],
+    keep: int,
+) -> list[tuple[float, float, np.ndarray]]:
+    """(score, worst margin, path) of the best ``keep`` arc candidates within ``box`` (lower,
+    upper parameters): a random pool drawn from ``rng``, then local refinement of the best
+    mutually distinct ones (end points 0.4 m apart, and from those in ``avoid``)."""
+    lo, hi = box
+    u = rng.random((max(64, int(4096 * effort)), 6))
+    u[:, :3] **= 2  # more candidates close to the hinge, where narrow doors need them
+    cands = lo + (hi - lo) * u
+    s, worst, ends = scorer.score(cands)
+    picked: list[int] = []
+    for i in np.argsort(-s):
+        if len(picked) == keep:
+            break
+        taken = [ends[j] for j in picked] + avoid
+        if all(np.linalg.norm(ends[i] - e) > 0.4 for e in taken):
+            picked.append(int(i))
+    out = []
+    for i in picked:
+        best, best_s, w = cands[i], float(s[i]), float(worst[i])
+        for scale in (0.3, 0.1, 0.03, 0.01, 0.003):
+            trial = np.clip(best + scale * (hi - lo) * rng.standard_normal((refine, 6)), lo, hi)
+            ts, tw, _ = scorer.score(trial)
+            if ts.max() > best_s:
+                j = int(np.argmax(ts))
+                best, best_s, w = trial[j], float(ts[j]), float(tw[j])
+        out.append((best_s, w, scorer.path(best)))
+    return out
 
 
 def _free_path(

@@ -11,6 +11,13 @@ converges and passes :func:`doorway.verify`:
 4. the thorough guess and IPOPT's default start;
 5. the thorough guess from another random seed (another arc), IPOPT's default start.
 
+On a pull door, when none of these verifies, the planner tries a *contact switch*
+(:mod:`doorway.planning.switch_guess`): pull the start-side handle part-way, let go, go round
+the free edge and open the door on from its goal-side face (its handle, or a push when
+``[door] handles = "start_side"``), at each of ``SWITCH_FRACTIONS`` of the swing with the
+quick guess and Fatrop, then the thorough guess and IPOPT. ``[planner] contacts = "grasp"``
+never switches, ``"switch"`` only switches.
+
 That is ``solver = "auto"`` (the default); ``"ipopt"`` or ``"fatrop"`` uses that backend for every
 attempt (attempts that would repeat an earlier one are skipped). The paper formulation makes one
 attempt (straight-line guess, IPOPT defaults), as in the paper.
@@ -24,7 +31,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, replace
 
-from ..contacts import single_grasp
+from ..contacts import Contact, single_grasp
 from ..exceptions import DoorwayError, PlanningError
 from ..kinematics import door_motion_window, unwrap_near
 from ..plan import CONTROL_NAMES, Plan
@@ -33,6 +40,7 @@ from ..verify import VerificationReport, verify
 from .formulation import FORMULATIONS, Formulation
 from .guess import Guess, straight_line_guess, three_phase_guess
 from .solvers import BACKENDS, SolverResult, solve_nlp
+from .switch_guess import SWITCH_FRACTIONS, switch_guess
 from .transcription import build_nlp
 
 
@@ -56,6 +64,12 @@ CASCADE: tuple[Attempt, ...] = (
     Attempt(guess_effort=1 / 16, guess_seed=0, warm=True, max_iterations=300, solver="ipopt"),
     Attempt(guess_effort=1.0, guess_seed=0, warm=False, solver="ipopt"),
     Attempt(guess_effort=1.0, guess_seed=1, warm=False, solver="ipopt"),
+)
+# a pull with a contact switch, at each of SWITCH_FRACTIONS: the quick guess with Fatrop, then
+# the thorough guess with IPOPT
+SWITCH_CASCADE: tuple[Attempt, ...] = (
+    _QUICK,
+    Attempt(guess_effort=1.0, guess_seed=0, warm=False, solver="ipopt"),
 )
 
 
@@ -89,67 +103,112 @@ def plan(
         attempts = cascade or CASCADE
     log: list[dict] = []
     out: Plan | None = None
-    error: PlanningError | None = None
+    tried: dict[bool, Plan] = {}  # the last plan of the one grasp (False) and of the switch
+    why: dict[bool, str] = {}  # and why each failed
     seen: set[tuple] = set()
     verify_s = 0.0  # [s] spent in the verifier (reported apart, not in solve_time_s)
-    guesses: dict[tuple[float, int], Guess | PlanningError] = {}  # one search per effort, seed
-    for attempt in attempts:
+    guesses: dict[tuple, Guess | PlanningError] = {}  # one search per schedule, effort, seed
+    for fraction, attempt in _runs(scene, form, attempts):
         ta = time.perf_counter()
-        gkey = (attempt.guess_effort, attempt.guess_seed)
+        gkey = (fraction, attempt.guess_effort, attempt.guess_seed)
         if gkey not in guesses:
             try:
-                guesses[gkey] = _guess(scene, form, attempt)
+                guesses[gkey] = _guess(scene, form, attempt, fraction)
             except PlanningError as exc:
                 guesses[gkey] = exc
-                log.append({"guess": "failed", "message": str(exc), "time_s": _since(ta)})
+                entry = {"guess": "failed", "message": str(exc), "time_s": _since(ta)}
+                log.append(entry if fraction is None else {**entry, "switch_fraction": fraction})
         guess = guesses[gkey]
         if isinstance(guess, PlanningError):  # failed above; later attempts on it are skipped
-            error = guess
+            why[fraction is not None] = str(guess)
             continue
         name = backend_for(attempt, backend)
         form_k = form
         if form.midpoint_clearance and not attempt.midpoint_clearance:
             form_k = replace(form, midpoint_clearance=False)
-        start = (guess.phases, guess.states.tobytes(), attempt.warm, attempt.max_iterations)
+        start = (guess.phases, guess.contacts, guess.states.tobytes(), attempt.warm,
+                 attempt.max_iterations)  # fmt: skip
         key = (*start, name, attempt.tolerance, form_k)
         if key in seen:  # the same start as an earlier attempt: nothing new to learn
             continue
         seen.add(key)
-        nlp = build_nlp(scene, guess, form_k)
-        cap = scene.planner.max_iterations
-        if attempt.max_iterations is not None:
-            cap = min(cap, attempt.max_iterations)
-        result = solve_nlp(nlp, name, cap, verbose, warm=attempt.warm, tolerance=attempt.tolerance)
-        t, states, controls = nlp.unpack(result.w)
-        candidate = _plan_record(scene, form, t, states, controls, result)
-        tv = time.perf_counter()
-        report = verify(scene, candidate)
-        verify_s += _since(tv)
-        candidate.verification = report.to_dict()
-        candidate.message = _failure_message(result, report)
-        if result.found and report.ok:
-            candidate.status = "solved"
-        log.append(_attempt_log(attempt, form_k, result, report, _since(ta), _since(tv)))
-        out = candidate
+        candidate, entry = _attempt(scene, form, form_k, guess, attempt, name, verbose)
+        verify_s += entry["verify_time_s"]
+        entry["time_s"] = _since(ta)
+        if fraction is not None:
+            entry["switch_fraction"] = fraction
+        log.append(entry)
         if candidate.status == "solved":
+            out = candidate
             break
-    if out is None:
-        assert error is not None
-        out = _failed_plan(scene, form, backend_for(attempts[0], backend), str(error))
+        tried[fraction is not None] = candidate
+        why[fraction is not None] = candidate.message
+    if out is None:  # the one grasp's last plan; the switch's only when the grasp made none
+        out = tried.get(False) or tried.get(True)
+        if out is None:
+            reason = why.get(False) or why[True]
+            out = _failed_plan(scene, form, backend_for(attempts[0], backend), reason)
+        if False in why and True in why:  # both failed: say why each did
+            out.message = f"{why[False]}; with a contact switch: {why[True]}"
     out.solver["attempts"] = log
     out.solver["verify_time_s"] = verify_s
     out.solve_time_s = _since(t0) - verify_s
     return out
 
 
-def _guess(scene: Scene, form: Formulation, attempt: Attempt) -> Guess:
+def _runs(
+    scene: Scene, form: Formulation, attempts: tuple[Attempt, ...]
+) -> list[tuple[float | None, Attempt]]:
+    """(switch fraction, attempt) in the order they are tried: the one-grasp cascade (fraction
+    None), then on a pull door in the robust formulation the switch cascade at each of
+    SWITCH_FRACTIONS; ``[planner] contacts`` = "grasp" leaves out the switch, "switch" the one
+    grasp (on a push door it changes nothing)."""
+    grasp = [(None, a) for a in attempts]
+    if form.guess != "three-phase" or scene.door_type != "pull":
+        return grasp
+    switch = [(f, a) for f in SWITCH_FRACTIONS for a in SWITCH_CASCADE]
+    choice = scene.planner.contacts
+    return grasp if choice == "grasp" else switch if choice == "switch" else grasp + switch
+
+
+def _attempt(
+    scene: Scene,
+    form: Formulation,
+    form_k: Formulation,
+    guess: Guess,
+    attempt: Attempt,
+    name: str,
+    verbose: bool,
+) -> tuple[Plan, dict]:
+    """One solve from ``guess`` and its verification: (plan, log entry)."""
+    nlp = build_nlp(scene, guess, form_k)
+    cap = scene.planner.max_iterations
+    if attempt.max_iterations is not None:
+        cap = min(cap, attempt.max_iterations)
+    result = solve_nlp(nlp, name, cap, verbose, warm=attempt.warm, tolerance=attempt.tolerance)
+    t, states, controls = nlp.unpack(result.w)
+    candidate = _plan_record(scene, form, t, states, controls, result, guess)
+    tv = time.perf_counter()
+    report = verify(scene, candidate)
+    verify_s = _since(tv)
+    candidate.verification = report.to_dict()
+    candidate.message = _failure_message(result, report)
+    if result.found and report.ok:
+        candidate.status = "solved"
+    return candidate, _attempt_log(attempt, form_k, result, report, 0.0, verify_s)
+
+
+def _guess(scene: Scene, form: Formulation, attempt: Attempt, fraction: float | None) -> Guess:
+    if fraction is not None:  # a pull with a contact switch at this part of the swing
+        mode = "grasp" if scene.door.has_handle("goal_side") else "push"
+        return switch_guess(scene, attempt.guess_effort, attempt.guess_seed, fraction, mode)
     if form.guess == "three-phase":
         return three_phase_guess(scene, attempt.guess_effort, attempt.guess_seed)
     goal_heading = unwrap_near(scene.goal.heading, scene.start.heading)
     return straight_line_guess(scene, goal_heading)
 
 
-def _plan_record(scene, form, t, states, controls, result: SolverResult) -> Plan:
+def _plan_record(scene, form, t, states, controls, result: SolverResult, guess: Guess) -> Plan:
     names = CONTROL_NAMES[scene.robot.drive]
     plan = Plan(
         scene=scene.name,
@@ -166,8 +225,13 @@ def _plan_record(scene, form, t, states, controls, result: SolverResult) -> Plan
         solver=result.as_dict(),
         robot=scene.robot.to_dict(),
     )
-    # the start-side handle held from the door's first motion to its last (doorway.contacts)
-    plan.contacts = single_grasp(door_motion_window(plan), scene.door.handle_distance)
+    if guess.contacts:  # the guess's schedule at the knots' times
+        d = scene.door.handle_distance
+        plan.contacts = tuple(
+            Contact(float(t[c.first]), float(t[c.last]), c.mode, c.face, d) for c in guess.contacts
+        )
+    else:  # the start-side handle held from the door's first motion to its last
+        plan.contacts = single_grasp(door_motion_window(plan), scene.door.handle_distance)
     return plan
 
 

@@ -30,6 +30,7 @@ class Structure:
     cover: int = 1  # covering discs of the base footprint (1: a disc base)
     arm: bool = False  # the planar arm model (mount -> handle with the link radius) while grasping
     vertices: int = 0  # footprint polygon corners the [bounds] rows hold (0: a disc, or no box)
+    push: bool = False  # the contact schedule has a push (set from the guess's: build_nlp)
 
     @property
     def phased(self) -> bool:
@@ -84,6 +85,8 @@ def problem_for(st: Structure) -> Problem:
         add(grasp.ARM_CLEARANCE)
         add(grasp.WRIST_CLEARANCE)
         add(grasp.ARM_SIDE)
+    if st.push:
+        add(grasp.PUSH_ONLY)
     if st.sigma_rows:
         add(motion.DOOR_RANGE)
     if form.terminal == "quadratic":

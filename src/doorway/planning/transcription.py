@@ -31,7 +31,7 @@ phase ``e_k`` a parameter. With ``objective = "effort"`` every step is ``T / N``
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cached_property, lru_cache
 from typing import TYPE_CHECKING
 
@@ -43,15 +43,20 @@ from ..scene import Scene
 from .formulation import PHASE_DT_RANGE, PHASE_DT_RANGE_TIME, Formulation
 from .model import CoupledModel
 from .problem import Structure, problem_for, structure_of
-from .terms.base import N_PHASES, PHASES, STAGE_KINDS, Parameters, Problem, SceneData, Stage
+from .terms.base import (
+    BASE_HELD,
+    CONTACT,
+    N_PHASES,
+    N_STAGE_PARAMS,
+    STAGE_KINDS,
+    Parameters,
+    Problem,
+    SceneData,
+    Stage,
+)
 
 if TYPE_CHECKING:  # a type only: the guess's code does not decide the NLP's
     from .guess import Guess
-
-# per-stage parameters, one column per knot: one-hot phase of the step, the door moves on the
-# step, the indicator of each of PHASES at the knot, and the base is held on the step (the
-# release, see guess.Guess.release)
-N_STAGE_PARAMS = N_PHASES + 2 + len(PHASES)
 
 
 @dataclass
@@ -360,6 +365,8 @@ def control_limits(scene: Scene) -> tuple[float, ...]:
 def build_nlp(scene: Scene, guess: Guess, form: Formulation) -> NLP:
     """The NLP of ``scene`` in ``form``: the cached template plus this scene's numbers."""
     st = structure_of(scene, form)
+    if st.phased and any(c.mode == "push" for c in guess.schedule):
+        st = replace(st, push=True)  # the push_only rows
     tp = template(st)
     N, T = st.steps, scene.planner.duration
     goal_heading = unwrap_near(
@@ -368,8 +375,8 @@ def build_nlp(scene: Scene, guess: Guess, form: Formulation) -> NLP:
     )
     limits = control_limits(scene)
     values = tp.params.values(SceneData(scene, guess, form, goal_heading, limits))
-    stage, phase_of_step, moving, manip_knots = _stage_parameters(st, guess)
-    held = stage[:N, -1].astype(bool)
+    stage, phase_of_step, moving, manip_knots = _stage_parameters(st, guess, scene)
+    held = stage[:N, BASE_HELD].astype(bool)
     values["stage"] = stage
     p = tp.params.pack(values)
     door = scene.door
@@ -393,28 +400,59 @@ def build_nlp(scene: Scene, guess: Guess, form: Formulation) -> NLP:
 
 
 def _stage_parameters(
-    st: Structure, guess: Guess
+    st: Structure, guess: Guess, scene: Scene
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(per-stage parameters (N+1, N_STAGE_PARAMS), phase of each step, door moving on each step,
-    knots of the manipulation phase) from the guess's phases (all zeros when not phased)."""
+    knots of the contacts) from the guess's phases and contact schedule (not phased: no phase,
+    the door free on every step, the start-side handle at every knot)."""
     N = st.steps
     stage = np.zeros((N + 1, N_STAGE_PARAMS))  # one row per knot
+    schedule = guess.schedule if st.phased else ()
+    _contact_columns(stage, schedule, scene)
     if not st.phased:
         return stage, np.zeros(N, dtype=int), np.ones(N, dtype=bool), np.zeros(0, dtype=int)
     counts = np.array(guess.phases, dtype=int)
     phase_of_step = np.repeat(np.arange(N_PHASES), counts)
-    k0 = guess.phases[0]
-    manip_knots = np.arange(k0, k0 + guess.phases[1] + 1)
     manip = np.zeros(N + 1, dtype=bool)
-    manip[manip_knots] = True
-    moving = manip[:-1] & manip[1:]  # the door is held outside the manipulation phase
+    moving = np.zeros(N, dtype=bool)
+    for c in schedule:
+        manip[c.first : c.last + 1] = True
+        moving[c.first : c.last] = True  # the door is held outside the contacts
+        stage[c.last : c.last + c.release, BASE_HELD] = 1.0  # the release: the base is held
     stage[:N, :N_PHASES] = np.eye(N_PHASES)[phase_of_step]
     stage[:N, N_PHASES] = moving
-    stage[:, N_PHASES + 1] = manip  # PHASES[0]: the manipulation phase's knots
-    stage[1:N, N_PHASES + 2] = moving[:-1] & moving[1:]  # PHASES[1]: both steps around move
-    k_exit = k0 + guess.phases[1]
-    stage[k_exit : k_exit + guess.release, -1] = 1.0  # the release: the base is held
-    return stage, phase_of_step, moving, manip_knots
+    stage[:, N_PHASES + 1] = manip  # PHASES[0]: the contacts' knots
+    # PHASES[1]: the knots strictly inside the opening, where sigma is not pinned to 0 or 1 by
+    # door_closed / door_open through the held steps: both steps around move, and between two
+    # contacts of a switch every knot (the door stands part-open there)
+    inside = np.zeros(N + 1, dtype=bool)
+    inside[1:N] = moving[:-1] & moving[1:]
+    inside[schedule[0].last : schedule[-1].first + 1] = True
+    stage[:, N_PHASES + 2] = inside
+    stage[N, BASE_HELD] = 0.0
+    return stage, phase_of_step, moving, np.flatnonzero(manip)
+
+
+def _contact_columns(stage: np.ndarray, schedule, scene: Scene) -> None:
+    """The contact of every knot (Stage.contact): each contact's values over its knots, and
+    before, between and after them those of the next contact (the last one's after it), where
+    the rows that use them are off; no schedule: the start-side handle everywhere."""
+    door = scene.door
+    push_offset = 0.5 * door.thickness  # a push touches the face itself
+
+    def values(c) -> list[float]:
+        sign = scene.start_side * (1.0 if c.face == "start_side" else -1.0)
+        offset = push_offset if c.mode == "push" else door.handle_offset
+        return [sign, door.handle_distance, offset, float(c.mode == "push")]
+
+    if not schedule:
+        stage[:, CONTACT:] = [scene.start_side, door.handle_distance, door.handle_offset, 0.0]
+        return
+    k = 0
+    for c in schedule:
+        stage[k : c.last + 1, CONTACT:] = values(c)
+        k = c.last + 1
+    stage[k:, CONTACT:] = values(schedule[-1])
 
 
 def _initial_point(

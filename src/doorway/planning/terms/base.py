@@ -37,6 +37,16 @@ STEPS = (FIRST, MIDDLE)  # the knots with an input (all but the last)
 PATH = (MIDDLE, LAST)  # the knots after the start (the start is a fixed, checked pose)
 PHASES = ("manipulate", "manipulate_interior")  # knots of the manipulation phase (both ends
 # included), and the knots strictly inside it
+# The per-stage parameters, one column per knot: the one-hot phase of the step, the door moves
+# on the step, the indicator of each of PHASES at the knot, the base is held on the step (the
+# release, see guess.Guess.release), then the contact of the knot (doorway.contacts): its face
+# (+1 the start side, -1 the other, times the scene's start side: the sign of the face's normal
+# (-sin, cos) of the panel angle), its point's distance from the hinge along the panel [m], the
+# point's offset off the panel's mid-plane towards that face [m], and 1 for a push (0: a grasp)
+BASE_HELD = N_PHASES + 1 + len(PHASES)
+CONTACT = BASE_HELD + 1
+CONTACT_FIELDS = ("face_sign", "distance", "offset", "push")
+N_STAGE_PARAMS = CONTACT + len(CONTACT_FIELDS)
 
 
 @dataclass(frozen=True)
@@ -219,7 +229,10 @@ class Stage:
         self.x, self.u, self.x_next = x, u, x_next
         self.onehot, self.moving = ps[:N_PHASES], ps[N_PHASES]
         self.indicator = {PHASES[0]: ps[N_PHASES + 1], PHASES[1]: ps[N_PHASES + 2]}
-        self.base_held = ps[N_PHASES + 1 + len(PHASES)]  # the base stands still on the step
+        self.base_held = ps[BASE_HELD]  # the base stands still on the step
+        # the knot's contact: the sign of its face's normal, its point along the panel [m], off
+        # the mid-plane [m], a push (1) or a grasp (0)
+        self.contact = {f: ps[CONTACT + i] for i, f in enumerate(CONTACT_FIELDS)}
         self.xp = ca.vertcat(x[:3], core["closed_angle"] + core["swing"] * x[3])
         self._shared: dict[str, Any] = {}
         if kind == LAST:

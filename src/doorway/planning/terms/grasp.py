@@ -38,9 +38,8 @@ ARM_HAND_LENGTH = 0.2  # [m] grip point to wrist: the arm segment kept off the j
 
 HANDLE = (
     HINGE,
-    Param("handle_distance", 1, lambda d: d.scene.door.handle_distance),
     Param("arm_mount", 2, lambda d: d.scene.robot.arm_mount),  # base frame; reach is from it
-)
+)  # the contact's point along the panel, its face and offset are the knot's (Stage.contact)
 
 
 def _reach_band(d: SceneData) -> tuple[float, float]:
@@ -58,25 +57,25 @@ REACH_LIMITS = Param("reach_limits", 2, lambda d: [d.scene.robot.r_min, d.scene.
 ARM = (
     Param("arm_clearance", 1, lambda d: d.scene.robot.arm_radius + ARM_MARGIN),  # [m]
     Param("arm_cos_max", 1, lambda d: math.cos(ARM_FACE_ANGLE)),  # largest arm-to-normal angle
-    Param("face_sign", 1, lambda d: float(d.scene.start_side)),  # the grasped face: +/- normal
-    Param("handle_offset", 1, lambda d: d.scene.door.handle_offset),  # grip point off mid-plane
 )
 
 
-def handle_of(xp: ca.SX, p) -> ca.SX:
-    """The handle at the door angle of ``xp`` (paper eq. 3) [m]."""
-    return p["hinge"] + p["handle_distance"] * ca.vertcat(ca.cos(xp[3]), ca.sin(xp[3]))
+def handle_of(s: Stage, xp: ca.SX, p) -> ca.SX:
+    """The knot's contact point on the panel's mid-line at the door angle of ``xp`` (paper eq. 3:
+    the handle) [m]."""
+    return p["hinge"] + s.contact["distance"] * ca.vertcat(ca.cos(xp[3]), ca.sin(xp[3]))
 
 
-def handle_d_sq(xp: ca.SX, p) -> ca.SX:
-    """Arm mount to handle, squared (paper eq. 4 with the mount for the base centre) [m^2]."""
-    diff = body_point(xp, p["arm_mount"]) - handle_of(xp, p)
+def handle_d_sq(s: Stage, xp: ca.SX, p) -> ca.SX:
+    """Arm mount to the contact point, squared (paper eq. 4 with the mount for the base
+    centre) [m^2]."""
+    diff = body_point(xp, p["arm_mount"]) - handle_of(s, xp, p)
     return ca.dot(diff, diff)
 
 
 def _reach(s: Stage, p) -> ca.SX:
-    """The mount-to-handle distance squared, scaled so the annulus is [-1, 1]."""
-    return (handle_d_sq(s.xp, p) - p["reach_mid"]) * p["reach_inv_half"]
+    """The mount-to-contact distance squared, scaled so the annulus is [-1, 1]."""
+    return (handle_d_sq(s, s.xp, p) - p["reach_mid"]) * p["reach_inv_half"]
 
 
 REACH = constraint("reach", _reach, -1.0, 1.0, EVERY, (*HANDLE, *REACH_BAND), phase="manipulate")
@@ -88,7 +87,7 @@ def manipulation(form: Formulation) -> Term:
     def penalty(s: Stage, p) -> ca.SX:
         lim = p["reach_limits"]
         return form.weights.manipulation * manipulation_penalty(
-            handle_d_sq(s.xp, p), s.model.door_rate(s.uk), lim[0], lim[1], form.penalty_smoothing
+            handle_d_sq(s, s.xp, p), s.model.door_rate(s.uk), lim[0], lim[1], form.penalty_smoothing
         )
 
     return cost("manipulation", penalty, STEPS, (*HANDLE, REACH_LIMITS))
@@ -108,8 +107,9 @@ def _arm(s: Stage, p, at: str = KNOT) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
 
     def build() -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
         xp = _state(s, at)
-        normal = p["face_sign"] * ca.vertcat(-ca.sin(xp[3]), ca.cos(xp[3]))
-        m, h = body_point(xp, p["arm_mount"]), handle_of(xp, p) + p["handle_offset"] * normal
+        c = s.contact
+        normal = c["face_sign"] * ca.vertcat(-ca.sin(xp[3]), ca.cos(xp[3]))
+        m, h = body_point(xp, p["arm_mount"]), handle_of(s, xp, p) + c["offset"] * normal
         d = m - h
         wrist = h + ARM_HAND_LENGTH * d / ca.sqrt(ca.dot(d, d) + 1e-6)
         return normal, m, d, wrist
@@ -181,6 +181,15 @@ WRIST_CLEARANCE = constraint(
 CONTACT_SIDE = constraint(
     "contact_side", _contact_side, 0.0, math.inf, PATH, _ARM_PARAMS, phase="manipulate"
 )
+
+
+def _push_only(s: Stage, p) -> ca.SX:
+    """A push moves the door only away from the pusher: the pushed face's normal times the
+    door's rate, on the steps of a push (the face moves along -normal) [-, u scaled]."""
+    return s.moving * s.contact["push"] * s.contact["face_sign"] * s.u[s.model.nu - 1]
+
+
+PUSH_ONLY = constraint("push_only", _push_only, -math.inf, 0.0, STEPS)
 
 
 def _on_moving_steps(gaps: Callable[[Stage, Any, str], ca.SX]) -> Callable[[Stage, Any], ca.SX]:

@@ -1,0 +1,205 @@
+"""The planned contact switch: a pull door opened by two contacts, planned in one NLP, checked by
+the verifier's contact rules, and executed by the simulator as a schedule of grasps."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from doorway.contacts import Contact
+from doorway.exceptions import SceneError
+from doorway.planning.planner import plan as make_plan
+from doorway.planning.planner import with_planner
+from doorway.planning.switch_guess import switch_guess
+from doorway.scene import load_scene
+from doorway.verify import check_arm, check_contact, verify
+
+CORRIDOR = Path(__file__).parents[1] / "src" / "doorway" / "examples" / "husky"
+CORRIDOR = CORRIDOR / "husky-pull-corridor.toml"
+
+
+@pytest.fixture(scope="module")
+def corridor():
+    """(scene, plan) of the Husky pulling a 0.915 m door from a 1.6 m corridor."""
+    scene = load_scene(CORRIDOR)
+    return scene, make_plan(scene)
+
+
+def _front(scene, plan, contact: Contact) -> np.ndarray:
+    """Arm mount in front of ``contact``'s face at the plan's knots within it [m]."""
+    k = (plan.t >= contact.t_start - 1e-9) & (plan.t <= contact.t_end + 1e-9)
+    th, door = plan.theta_base[k], plan.theta_door[k]
+    mx, my = scene.robot.arm_mount
+    m = np.column_stack([plan.x[k] + np.cos(th) * mx - np.sin(th) * my,
+                         plan.y[k] + np.sin(th) * mx + np.cos(th) * my])  # fmt: skip
+    sign = scene.start_side * contact.face_sign
+    normal = sign * np.column_stack([-np.sin(door), np.cos(door)])
+    return np.sum(normal * (m - np.array(scene.door.hinge)), axis=1)
+
+
+def test_a_pull_from_a_corridor_switches_to_the_goal_side_handle(corridor):
+    # the bug: with one grasp a Husky could not pull a 0.915 m door from a 1.6 m corridor (it
+    # needs the pocket beside the open panel); the plan failed
+    scene, plan = corridor
+    assert plan.status == "solved", plan.message
+    assert verify(scene, plan).ok
+    first, second = plan.contacts
+    assert (first.mode, first.face, second.mode, second.face) == (
+        "grasp", "start_side", "grasp", "goal_side"
+    )  # fmt: skip
+    assert first.t_end < second.t_start
+    # the door stands still between the contacts and ends open
+    k = (plan.t > first.t_end + 1e-9) & (plan.t < second.t_start - 1e-9)
+    assert np.ptp(plan.theta_door[k]) < 1e-9
+    opened = abs(plan.theta_door[k][0] - scene.door.closed_angle) / abs(scene.door.swing)
+    assert 0.3 < opened < 0.95
+    assert plan.theta_door[-1] == pytest.approx(scene.door.open_angle, abs=1e-3)
+    # each contact is held from the side its face looks at
+    for c in plan.contacts:
+        assert _front(scene, plan, c).min() >= 0.04
+    attempts = plan.solver["attempts"]
+    assert any(a.get("switch_fraction") for a in attempts)
+    # with one grasp only, the same scene fails
+    one = make_plan(with_planner(scene, contacts="grasp"))
+    assert one.status == "failed"
+
+
+def test_the_verifier_holds_each_contact_to_its_own_face(corridor):
+    scene, plan = corridor
+    first, second = plan.contacts
+    assert check_arm(scene, plan)[0].ok
+    # the second contact called a start-side grasp: the mount is behind that face
+    wrong = replace(plan, contacts=(first, replace(second, face="start_side")))
+    check, _ = check_contact(scene, wrong)
+    assert not check.ok and "behind the start-side face" in check.detail
+    assert check.time_s >= second.t_start - 0.05
+    # and the arm model on that face lies along or through the panel
+    assert not check_arm(scene, wrong)[0].ok
+
+
+def test_a_door_without_a_far_handle_is_pushed_on(corridor):
+    scene, _ = corridor
+    one = replace(scene, door=replace(scene.door, handles="start_side"))
+    plan = make_plan(with_planner(one, contacts="switch"))
+    assert plan.status == "solved", plan.message
+    first, second = plan.contacts
+    assert (first.mode, second.mode, second.face) == ("grasp", "push", "goal_side")
+    report = verify(one, plan)
+    assert report.ok
+    # a push only pushes: the pushed face moves away from the mount
+    k = np.searchsorted(plan.t, second.t_start + 1e-9)
+    rate = plan.controls["omega_door"][k - 1 : np.searchsorted(plan.t, second.t_end - 1e-9)]
+    assert np.all(one.start_side * second.face_sign * rate <= 1e-9)
+    pulled = plan.controls["omega_door"].copy()
+    toward = -0.1 * one.start_side * second.face_sign  # the pushed face toward the mount
+    pulled[k - 1] = -pulled[k - 1] if abs(pulled[k - 1]) > 1e-3 else toward
+    tampered = replace(plan, controls={**plan.controls, "omega_door": pulled})
+    check, _ = check_contact(one, tampered)
+    assert not check.ok and "a push contact pulls the door" in check.detail
+
+
+def test_the_switch_guess_moves_with_the_scene(corridor):
+    scene, _ = corridor
+    # without the corridor (bounds do not rotate) the way round is longer: 30 s
+    scene = with_planner(replace(scene, bounds=None), duration=30.0)
+    guess = switch_guess(scene, 1 / 16, 0, 0.7)
+    moved = scene.transformed(0.6, (1.0, -2.0))
+    again = switch_guess(moved, 1 / 16, 0, 0.7)
+    c, s = np.cos(0.6), np.sin(0.6)
+    xy = guess.states[:, :2] @ np.array([[c, s], [-s, c]]) + np.array([1.0, -2.0])
+    np.testing.assert_allclose(again.states[:, :2], xy, atol=1e-6)
+    np.testing.assert_allclose(again.states[:, 2:], guess.states[:, 2:] + 0.6, atol=1e-6)
+    assert again.contacts == guess.contacts
+    first, second = guess.contacts
+    assert first.last + first.release < second.first  # released, then round the edge
+
+
+def test_an_unknown_contacts_setting_names_the_key(tmp_path):
+    path = tmp_path / "bad.toml"
+    path.write_text(
+        CORRIDOR.read_text().replace("steps = 50", 'steps = 50\ncontacts = "sometimes"')
+    )
+    with pytest.raises(SceneError, match="contacts") as exc:
+        load_scene(path)
+    assert "sometimes" in str(exc.value) and "switch" in str(exc.value)
+
+
+def test_the_push_only_rows_hold_on_the_push_steps_only(corridor):
+    import casadi as ca
+
+    from doorway.planning.formulation import ROBUST
+    from doorway.planning.transcription import build_nlp
+
+    scene, _ = corridor
+    one = replace(scene, door=replace(scene.door, handles="start_side"))
+    guess = switch_guess(one, 1.0, 0, 0.7, "push")
+    nlp = build_nlp(one, guess, ROBUST)
+    tp, names = nlp.template, np.array(nlp.g_names)
+    w = nlp.w0.copy()
+    w[tp.door_rate_cols] = 0.5  # the door opening at half its rate limit on every step
+    g = np.asarray(ca.Function("g", [tp.w, tp.p], [tp.g])(w, nlp.p)).ravel()
+    rows = g[names == "push_only"]  # one per step
+    pushed = guess.contacts[1]
+    expected = np.zeros(tp.n_steps)
+    expected[pushed.first : pushed.last] = 0.5 * -one.start_side  # the goal-side face's sign
+    np.testing.assert_allclose(rows, expected, atol=1e-12)
+    assert np.all(nlp.ubg[names == "push_only"] == 0.0)
+    # a schedule of grasps has no such rows
+    held = build_nlp(scene, switch_guess(scene, 1.0, 0, 0.7), ROBUST)
+    assert "push_only" not in held.g_names
+
+
+@pytest.mark.parametrize("name", ["pull-left", "push-right"])
+def test_a_one_grasp_schedule_gives_the_per_stage_parameters_of_before(name):
+    # the schedule generalises the per-stage parameters; for one grasp they must stay what
+    # they were (the one-hot phase, the door moving on the steps of the manipulation phase,
+    # its knots, its interior, the release's held base) and the contact is the start-side
+    # handle at every knot
+    from doorway.planning.formulation import ROBUST
+    from doorway.planning.guess import three_phase_guess
+    from doorway.planning.terms.base import CONTACT, N_PHASES
+    from doorway.planning.transcription import build_nlp
+
+    scene = load_scene(Path(__file__).parents[1] / "examples" / f"{name}.toml")
+    guess = three_phase_guess(scene, 1 / 16)
+    nlp = build_nlp(scene, guess, ROBUST)
+    tp = nlp.template
+    stage = nlp.p[tp.n_global_params :].reshape(tp.n_steps + 1, tp.n_stage_params)
+    n, (k0, n_man, _) = tp.n_steps, guess.phases
+    manip = np.zeros(n + 1, dtype=bool)
+    manip[k0 : k0 + n_man + 1] = True
+    moving = manip[:-1] & manip[1:]
+    phase = np.repeat(np.arange(N_PHASES), guess.phases)
+    np.testing.assert_array_equal(stage[:n, :N_PHASES], np.eye(N_PHASES)[phase])
+    np.testing.assert_array_equal(stage[:n, N_PHASES], moving)
+    np.testing.assert_array_equal(stage[:, N_PHASES + 1], manip)
+    np.testing.assert_array_equal(stage[1:n, N_PHASES + 2], moving[:-1] & moving[1:])
+    held = np.zeros(n, dtype=bool)
+    held[k0 + n_man : k0 + n_man + guess.release] = True
+    np.testing.assert_array_equal(stage[:n, N_PHASES + 3], held)
+    door = scene.door
+    np.testing.assert_array_equal(
+        stage[:, CONTACT:], np.tile([scene.start_side, door.handle_distance,
+                                     door.handle_offset, 0.0], (n + 1, 1))
+    )  # fmt: skip
+    assert "push_only" not in nlp.g_names
+
+
+@pytest.mark.parametrize(
+    ("example", "extra", "why"),
+    [
+        ("push-left", 'contacts = "switch"', "needs a pull door"),
+        ("pull-left", 'contacts = "switch"\nformulation = "paper"', 'needs formulation = "robust"'),
+    ],
+)
+def test_a_switch_where_none_can_be_planned_is_refused(tmp_path, example, extra, why):
+    text = (Path(__file__).parents[1] / "examples" / f"{example}.toml").read_text()
+    assert "[planner]\n" in text
+    path = tmp_path / "bad.toml"
+    path.write_text(text.replace("[planner]\n", f"[planner]\n{extra}\n", 1))
+    with pytest.raises(SceneError, match="contacts") as exc:
+        load_scene(path)
+    assert why in str(exc.value) and "switch" in str(exc.value)
