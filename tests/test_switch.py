@@ -60,6 +60,7 @@ def test_a_pull_from_a_corridor_switches_to_the_goal_side_handle(corridor):
     # each contact is held from the side its face looks at
     for c in plan.contacts:
         assert _front(scene, plan, c).min() >= 0.04
+
     attempts = plan.solver["attempts"]
     assert any(a.get("switch_fraction") for a in attempts)
     # with one grasp only, the same scene fails
@@ -147,9 +148,10 @@ def test_the_push_only_rows_hold_on_the_push_steps_only(corridor):
     expected[pushed.first : pushed.last] = 0.5 * -one.start_side  # the goal-side face's sign
     np.testing.assert_allclose(rows, expected, atol=1e-12)
     assert np.all(nlp.ubg[names == "push_only"] == 0.0)
-    # a schedule of grasps has no such rows
+    # a schedule of grasps has no such rows; both keep the reach at the midpoints too
     held = build_nlp(scene, switch_guess(scene, 1.0, 0, 0.7), ROBUST)
     assert "push_only" not in held.g_names
+    assert "reach_mid" in held.g_names and "reach_mid" in nlp.g_names
 
 
 @pytest.mark.parametrize("name", ["pull-left", "push-right"])
@@ -185,7 +187,7 @@ def test_a_one_grasp_schedule_gives_the_per_stage_parameters_of_before(name):
         stage[:, CONTACT:], np.tile([scene.start_side, door.handle_distance,
                                      door.handle_offset, 0.0], (n + 1, 1))
     )  # fmt: skip
-    assert "push_only" not in nlp.g_names
+    assert "push_only" not in nlp.g_names and "reach_mid" not in nlp.g_names
 
 
 @pytest.mark.parametrize(

@@ -31,6 +31,7 @@ class Structure:
     arm: bool = False  # the planar arm model (mount -> handle with the link radius) while grasping
     vertices: int = 0  # footprint polygon corners the [bounds] rows hold (0: a disc, or no box)
     push: bool = False  # the contact schedule has a push (set from the guess's: build_nlp)
+    switch: bool = False  # the schedule has more than one contact (set from the guess's)
 
     @property
     def phased(self) -> bool:
@@ -104,6 +105,8 @@ def problem_for(st: Structure) -> Problem:
         if st.arm:
             add(grasp.ARM_CLEARANCE_MID)
             add(grasp.WRIST_CLEARANCE_MID)
+        if st.switch:
+            add(grasp.REACH_MID)
     add(costs.effort(wts, st.drive))
     if form.reach == "penalty":
         add(grasp.manipulation(form))

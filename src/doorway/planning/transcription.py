@@ -365,8 +365,9 @@ def control_limits(scene: Scene) -> tuple[float, ...]:
 def build_nlp(scene: Scene, guess: Guess, form: Formulation) -> NLP:
     """The NLP of ``scene`` in ``form``: the cached template plus this scene's numbers."""
     st = structure_of(scene, form)
-    if st.phased and any(c.mode == "push" for c in guess.schedule):
-        st = replace(st, push=True)  # the push_only rows
+    if st.phased and len(guess.schedule) > 1:  # a switch: its rows (push_only, reach_mid)
+        push = any(c.mode == "push" for c in guess.schedule)
+        st = replace(st, push=push, switch=True)
     tp = template(st)
     N, T = st.steps, scene.planner.duration
     goal_heading = unwrap_near(

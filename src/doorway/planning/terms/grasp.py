@@ -81,6 +81,17 @@ def _reach(s: Stage, p) -> ca.SX:
 REACH = constraint("reach", _reach, -1.0, 1.0, EVERY, (*HANDLE, *REACH_BAND), phase="manipulate")
 
 
+def _reach_mid(s: Stage, p) -> ca.SX:
+    """The scaled reach at the interval's midpoint, on the steps in which the door moves."""
+    return s.moving * (handle_d_sq(s, s.midpoint, p) - p["reach_mid"]) * p["reach_inv_half"]
+
+
+# the reach also at every interval's midpoint (the midpoint attempt of a contact switch): the
+# distance dipped 3-7 mm below r_min between two knots of the second contact on 4 of 54 forced
+# switches of bench --simulate --seed 0 (the knots keep REACH_MARGIN, 1 cm)
+REACH_MID = constraint("reach_mid", _reach_mid, -1.0, 1.0, STEPS, (*HANDLE, *REACH_BAND))
+
+
 def manipulation(form: Formulation) -> Term:
     """The paper's C_manip (eq. 6) weighted by w_m, on every step."""
 
