@@ -131,10 +131,10 @@ class _Route:
     reverse: bool | None  # the base backs along the arc (None: either way round)
 
 
-def _route(world: Scene, scene: Scene, effort: float, seed: int) -> _Route:
-    """The first manipulation arc (lazily searched, best first) that the approach and the exit
-    reach without collision, in ``scene`` (``world`` in the door's frame); with the guess's
-    buffer first and, on a tight door, again with the bare planner margins."""
+def route_margins(world: Scene, scene: Scene) -> tuple[InBounds | None, float, float]:
+    """(the [bounds] test in the door's frame or None, the guess's inflation [m], its reach
+    pad [m]) of ``world`` (``scene`` is it in the door's frame): the margins a guess's route
+    keeps beyond the planner's."""
     robot, door = world.robot, scene.door
     hinge, phi = np.array(world.door.hinge), world.door.closed_angle
     body = robot.cover.radius  # [m] the footprint's half-width, about: the planner keeps the
@@ -150,6 +150,15 @@ def _route(world: Scene, scene: Scene, effort: float, seed: int) -> _Route:
     slack = 0.5 * gap - (robot.clearance_radius)
     infl = robot.clearance_radius + min(GUESS_BUFFER, 0.3 * slack)
     reach_pad = min(0.03, 0.25 * (robot.r_max - robot.r_min))
+    return inside, infl, reach_pad
+
+
+def _route(world: Scene, scene: Scene, effort: float, seed: int) -> _Route:
+    """The first manipulation arc (lazily searched, best first) that the approach and the exit
+    reach without collision, in ``scene`` (``world`` in the door's frame); with the guess's
+    buffer first and, on a tight door, again with the bare planner margins."""
+    robot, door = world.robot, scene.door
+    inside, infl, reach_pad = route_margins(world, scene)
     start = np.array([scene.start.x, scene.start.y])
     goal = np.array([scene.goal.x, scene.goal.y])
     error: PlanningError | None = None
@@ -257,11 +266,8 @@ def _knots(
     robot, door = scene.robot, scene.door
     n_app, n_man, n_exit, n_hold = counts
     n_drive = n_exit - n_hold
-    arc = route.arc
-    s = np.linspace(0.0, 1.0, n_man + 1)
-    arc_s = np.linspace(0.0, 1.0, len(arc))
-    pts_man = np.column_stack([np.interp(s, arc_s, arc[:, 0]), np.interp(s, arc_s, arc[:, 1])])
-    door_man = door.closed_angle + s * door.swing
+    pts_man = arc_points(route.arc, n_man)
+    door_man = door.closed_angle + np.linspace(0.0, 1.0, n_man + 1) * door.swing
     if robot.drive == "unicycle":
         # drive straight and turn in place: knots that a unicycle can actually connect
         frac = NOMINAL_SPEED_FRACTION
@@ -286,6 +292,12 @@ def _knots(
     xy = np.vstack([pts_app, pts_man[1:], pts_exit[1:]])
     heading = np.concatenate([head_app, head_man[1:], head_exit[1:]])
     return xy, heading, door_man
+
+
+def arc_points(arc: np.ndarray, count: int) -> np.ndarray:
+    """``count + 1`` knots along an arc sampled at evenly spaced door angles."""
+    s, arc_s = np.linspace(0.0, 1.0, count + 1), np.linspace(0.0, 1.0, len(arc))
+    return np.column_stack([np.interp(s, arc_s, arc[:, 0]), np.interp(s, arc_s, arc[:, 1])])
 
 
 def _phase_counts(

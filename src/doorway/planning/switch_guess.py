@@ -31,20 +31,20 @@ from ..scene import Scene
 from .formulation import REACH_TIME, RELEASE_TIME
 from .guess import (
     DOOR_PHASE_SLACK,
-    GUESS_BUFFER,
     NOMINAL_SPEED_FRACTION,
     Guess,
     GuessContact,
     _controls_from_states,
     _drive_and_turn,
     _free_path,
-    _in_bounds,
     _length,
     _manipulation_arcs,
     _path_headings,
     _resample,
     _segment_headings,
     _tangent,
+    arc_points,
+    route_margins,
 )
 
 SWITCH_FRACTIONS = (0.7, 0.55)  # [-] parts of the swing pulled before the switch, tried in order
@@ -102,16 +102,7 @@ def _switch_route(
     """The first pull arc, transit and opening arc that join without collision (``scene`` is
     ``world`` in the door's frame); with the guess's buffer first, then the bare margins."""
     robot, door = world.robot, scene.door
-    hinge, phi = np.array(world.door.hinge), world.door.closed_angle
-    body = robot.cover.radius
-
-    def in_world_bounds(p: np.ndarray, inset: float) -> np.ndarray:
-        return _in_bounds(world, rotate(p, phi) + hinge, inset + body)
-
-    inside = None if world.bounds is None else in_world_bounds
-    gap = door.width * min(1.0, math.sin(min(abs(door.swing), 0.5 * math.pi)))
-    infl = robot.clearance_radius + min(GUESS_BUFFER, 0.3 * (0.5 * gap - robot.clearance_radius))
-    reach_pad = min(0.03, 0.25 * (robot.r_max - robot.r_min))
+    inside, infl, reach_pad = route_margins(world, scene)
     start = np.array([scene.start.x, scene.start.y])
     goal = np.array([scene.goal.x, scene.goal.y])
     side = scene.start_side
@@ -234,8 +225,8 @@ def _knots(
     n_app, n_pull, n_hold, n_transit, n_push, _, n_exit = counts
     h_start = world.start.heading - world.door.closed_angle
     h_goal = unwrap_near(world.goal.heading - world.door.closed_angle, h_start)
-    pull = _arc_points(route.pull, n_pull)
-    push = _arc_points(route.push, n_push)
+    pull = arc_points(route.pull, n_pull)
+    push = arc_points(route.push, n_push)
     frac = NOMINAL_SPEED_FRACTION
     rates = (frac * robot.max_speed, frac * robot.max_turn_rate)
     if robot.drive == "unicycle":
@@ -287,12 +278,6 @@ def _knots(
         ]
     )
     return xy, heading, angles
-
-
-def _arc_points(arc: np.ndarray, count: int) -> np.ndarray:
-    """``count + 1`` knots along an arc sampled at evenly spaced door angles."""
-    s, arc_s = np.linspace(0.0, 1.0, count + 1), np.linspace(0.0, 1.0, len(arc))
-    return np.column_stack([np.interp(s, arc_s, arc[:, 0]), np.interp(s, arc_s, arc[:, 1])])
 
 
 def _arc_heading(pts: np.ndarray, reverse: bool | None, before: np.ndarray, h: float) -> float:

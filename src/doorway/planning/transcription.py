@@ -430,7 +430,6 @@ def _stage_parameters(
     inside[1:N] = moving[:-1] & moving[1:]
     inside[schedule[0].last : schedule[-1].first + 1] = True
     stage[:, N_PHASES + 2] = inside
-    stage[N, BASE_HELD] = 0.0
     return stage, phase_of_step, moving, np.flatnonzero(manip)
 
 
