@@ -182,6 +182,26 @@ def test_hinge_side_is_seen_from_the_start_facing_the_door(examples_dir):
     assert _hinge_side(moved) == "right"
 
 
+def test_a_repeated_benchmark_reports_the_warm_run_and_keeps_the_first(tmp_path, capsys):
+    """--repeat 2: each scene planned twice in its worker; the row is the second run's, which
+    built nothing (its structure was declared and its solver loaded by the first run), and the
+    first run's times are kept beside it."""
+    out = tmp_path / "bench"
+    code = main(["bench", "--n", "3", "--seed", "0", "-o", str(out), "--workers", "1",
+                 "--repeat", "2"])  # fmt: skip
+    text = capsys.readouterr()
+    assert code == 0, text.out + text.err
+    with (out / "results.csv").open() as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == 3
+    for r in rows:
+        assert float(r["build_time_s"]) == 0.0 and float(r["declare_time_s"]) == 0.0
+        assert float(r["first_solve_time_s"]) > 0.0 and float(r["first_build_time_s"]) >= 0.0
+    assert "planned 2 times in its worker" in (out / "summary.md").read_text()
+    assert main(["bench", "--simulate", "--repeat", "2", "--n", "1", "-o", str(tmp_path)]) == 2
+    assert "--repeat 2" in capsys.readouterr().err
+
+
 def test_simulate_and_baseline_together_is_a_usage_error(tmp_path, capsys):
     assert main(["bench", "--simulate", "--baseline", "--n", "1", "-o", str(tmp_path)]) == 2
     assert "--simulate and --baseline" in capsys.readouterr().err

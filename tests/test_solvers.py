@@ -47,6 +47,18 @@ def test_scenes_of_one_structure_share_the_template_and_the_built_solver(example
     assert again.solver["attempts"][0]["build_time_s"] == 0.0  # nothing built for this scene
 
 
+def test_declaring_a_new_structure_is_counted_once_as_its_build(examples_dir):
+    """A new structure's template is declared once per process (~30 ms for a footprint with an
+    arm): the NLP says so, the planner counts it in the attempt's build time (with the solver's
+    build or load), and a second scene of the structure declares nothing."""
+    scene = with_planner(load_scene(examples_dir / "push-left.toml"), steps=17)  # a new N
+    guess = three_phase_guess(scene, 1 / 16)
+    first = build_nlp(scene, guess, ROBUST)
+    again = build_nlp(scene, guess, ROBUST)
+    assert first.declare_time_s > 0.0 and again.declare_time_s == 0.0
+    assert first.template is again.template
+
+
 def test_a_different_obstacle_count_is_another_structure(examples_dir):
     from dataclasses import replace
 

@@ -275,6 +275,7 @@ class BenchmarkSettings:
     objective: str = "effort"  # [planner] objective written into every scene
     contacts: str = "auto"  # [planner] contacts written into every scene
     simulate: bool = False  # also execute every verified plan in MuJoCo (doorway simulate)
+    repeat: int = 1  # [-] plan each scene this many times in its worker; the last one's row
 
 
 @dataclass
@@ -302,6 +303,7 @@ COLUMNS = (
     "solve_time_s",
     "verify_time_s",
     "build_time_s",
+    "declare_time_s",
     "iterations",
     "cost",
     "attempts",
@@ -376,9 +378,15 @@ def run_one(path: str, solver: str = "auto") -> dict[str, Any]:
         "verified": p.status == "solved",
         "solve_time_s": p.solve_time_s,
         "verify_time_s": p.solver.get("verify_time_s", 0.0),
-        # [s] of solve_time_s spent building solvers (compiling a new structure, or loading it)
+        # [s] of solve_time_s spent on new structures, once per structure and worker process:
+        # declaring the template, compiling the solver (or loading it from the cache)
         "build_time_s": float(
             sum(a.get("build_time_s", 0.0) for a in p.solver.get("attempts", []))
+        ),
+        # [s] of build_time_s that declared templates (counted in the planning time until
+        # 2026-12-22)
+        "declare_time_s": float(
+            sum(a.get("declare_time_s", 0.0) for a in p.solver.get("attempts", []))
         ),
         "iterations": sum(a.get("iterations", 0) for a in p.solver.get("attempts", [])),
         "attempts": len(p.solver.get("attempts", [])),
@@ -391,6 +399,19 @@ def run_one(path: str, solver: str = "auto") -> dict[str, Any]:
         "contacts": schedule_name(p),
         "message": p.message,
     }
+    return row
+
+
+def run_repeated(path: str, solver: str = "auto", repeat: int = 1) -> dict[str, Any]:
+    """:func:`run_one` ``repeat`` times in this process: the last row, warm (its scene's
+    structures declared and their solvers loaded by the first run), with the first run's
+    planning time beside it (``first_solve_time_s``, ``first_build_time_s``)."""
+    first = row = run_one(path, solver)
+    for _ in range(repeat - 1):
+        row = run_one(path, solver)
+    if repeat > 1:
+        row["first_solve_time_s"] = first["solve_time_s"]
+        row["first_build_time_s"] = first["build_time_s"]
     return row
 
 
@@ -469,12 +490,14 @@ def _hinge_side(scene: Scene) -> str:
     return "left" if ex * left[0] + ey * left[1] < 0 else "right"
 
 
-def _worker(job: tuple[str, str, str]) -> dict[str, Any]:
-    path, solver, kind = job
+def _worker(job: tuple[str, str, str, int]) -> dict[str, Any]:
+    path, solver, kind, repeat = job
     try:
         if kind == "simulate":
             return run_simulated(path, solver)
-        return run_baseline(path) if kind == "baseline" else run_one(path, solver)
+        if kind == "baseline":
+            return run_baseline(path)
+        return run_repeated(path, solver, repeat)
     except Exception as exc:  # a crash is a failed row with its reason, never a lost row
         name = Path(path).stem
         if kind == "baseline":
@@ -520,9 +543,9 @@ def run_benchmark(
     # scene with the baseline, so neither disturbs the other's timing (interleaved, the
     # baseline's long IPOPT runs evicted the default planner from the caches: +38 % median)
     kind = "simulate" if settings.simulate else "plan"
-    passes = [[(p, settings.solver, kind) for p in paths]]
+    passes = [[(p, settings.solver, kind, settings.repeat) for p in paths]]
     if settings.baseline:
-        passes.append([(p, settings.solver, "baseline") for p in paths])
+        passes.append([(p, settings.solver, "baseline", 1) for p in paths])
     total = sum(len(jobs) for jobs in passes)
     t0 = time.perf_counter()
     by_scene: dict[str, dict[str, Any]] = {}
@@ -550,7 +573,7 @@ def run_benchmark(
     return result
 
 
-def _map(passes: list[list[tuple[str, str, str]]], workers: int) -> Iterable[dict[str, Any]]:
+def _map(passes: list[list[tuple[str, str, str, int]]], workers: int) -> Iterable[dict[str, Any]]:
     """Rows of every job, pass after pass (a pass ends before the next one starts)."""
     if workers <= 1:
         for jobs in passes:
@@ -593,6 +616,8 @@ def _leave(signum: int, frame: object) -> None:
 
 def write_csv(rows: list[dict[str, Any]], path: Path, baseline: bool) -> Path:
     cols = list(COLUMNS) + ([f"baseline_{c}" for c in BASELINE_COLUMNS] if baseline else [])
+    if rows and "first_solve_time_s" in rows[0]:  # --repeat: the first (cold) run's times too
+        cols += ["first_solve_time_s", "first_build_time_s"]
     return write_rows(rows, path, cols)
 
 
@@ -630,7 +655,13 @@ def summary_markdown(result: BenchmarkResult) -> str:
     rows, st = result.rows, result.settings
     lines = [
         f"scenes: {len(rows)} (seed {st.seed}), solver {st.solver}, objective {st.objective}, "
-        f"contacts {st.contacts}, wall time {result.wall_time_s:.0f} s",
+        f"contacts {st.contacts}, wall time {result.wall_time_s:.0f} s"
+        + (
+            f"; each scene planned {st.repeat} times in its worker, the last (warm) run "
+            "reported (the first's time: first_solve_time_s)"
+            if st.repeat > 1
+            else ""
+        ),
         "",
         "| planner | subset | scenes | converged | verified | time p50 [ms] | time p95 [ms] "
         "| time max [ms] |",
@@ -695,8 +726,9 @@ def build_lines(rows: list[dict[str, Any]]) -> list[str]:
     paid = [r["scene"] for r, b in zip(rows, build, strict=True) if b > BUILD_PAID_S]
     lines = [
         "",
-        f"solver builds (compiling a new NLP structure, once per machine and worker; loading it "
-        f"from the cache): {build.sum():.1f} s in all, inside the times above; "
+        f"solver builds (declaring a new NLP structure and compiling it, once per machine, or "
+        f"loading it from the cache, once per worker): {build.sum():.1f} s in all, inside the "
+        f"times above; "
         f"{len(paid)} of {len(rows)} runs paid more than {1e3 * BUILD_PAID_S:.0f} ms"
         + (f" ({', '.join(paid[:8])}{', ...' if len(paid) > 8 else ''})" if paid else ""),
     ]

@@ -463,6 +463,14 @@ def build_parser() -> argparse.ArgumentParser:
         "switch only)",
     )
     pb.add_argument(
+        "--repeat",
+        type=_positive_int,
+        default=1,
+        help="plan each scene this many times in its worker and report the last, warm run "
+        "(its structures declared and their solvers loaded by the first; the first run's "
+        "time is kept in first_solve_time_s); default 1",
+    )
+    pb.add_argument(
         "--simulate",
         action="store_true",
         help="also execute every verified plan in MuJoCo, headless (needs the 'sim' extra; "
@@ -525,10 +533,15 @@ def cmd_bench(args: argparse.Namespace) -> int:
         objective=args.objective,
         contacts=args.contacts,
         simulate=args.simulate,
+        repeat=args.repeat,
     )
     if args.simulate and args.baseline:
         print("doorway bench: error: --simulate and --baseline do not go together; run them "
               "apart", file=sys.stderr)  # fmt: skip
+        return 2
+    if args.simulate and args.repeat > 1:
+        print(f"doorway bench: error: --repeat {args.repeat} times the planner only; it does "
+              "not go with --simulate (drop one of them)", file=sys.stderr)  # fmt: skip
         return 2
     if args.simulate:
         _require_sim()

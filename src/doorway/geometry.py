@@ -39,11 +39,19 @@ def segment_distance_xy(
 ) -> NDArray[np.float64]:
     """Distance from points (x, y) to the segments [a, a + d], by components (arrays or floats,
     broadcast); a zero-length segment is its point."""
+    return np.sqrt(segment_distance_sq_xy(x, y, ax, ay, dx, dy))
+
+
+def segment_distance_sq_xy(
+    x: NDArray, y: NDArray, ax: Any, ay: Any, dx: Any, dy: Any
+) -> NDArray[np.float64]:
+    """The square of :func:`segment_distance_xy` [m^2] (a minimum over many segments needs one
+    square root, not one per segment)."""
     wx, wy = x - ax, y - ay
     den = dx * dx + dy * dy
     t = np.minimum(np.maximum((wx * dx + wy * dy) / np.maximum(den, 1e-300), 0.0), 1.0)
     ex, ey = wx - t * dx, wy - t * dy
-    return np.sqrt(ex * ex + ey * ey)
+    return ex * ex + ey * ey
 
 
 def _orientation(p: NDArray, q: NDArray, r: NDArray) -> NDArray:

@@ -23,7 +23,13 @@ import numpy as np
 import numpy.random  # imported here, not lazily inside the first plan
 
 from ..exceptions import PlanningError
-from ..geometry import points_segments_distance, rotate, segment_distance_xy, segments_distance
+from ..geometry import (
+    points_segments_distance,
+    rotate,
+    segment_distance_sq_xy,
+    segment_distance_xy,
+    segments_distance,
+)
 from ..kinematics import unwrap_near
 from ..scene import Scene
 from .formulation import REACH_TIME, RELEASE_TIME
@@ -85,18 +91,22 @@ def straight_line_guess(scene: Scene, goal_heading: float) -> Guess:
     return Guess(states, _controls_from_states(scene, states, t), t, (0, n, 0))
 
 
-def three_phase_guess(scene: Scene, effort: float = 1.0, seed: int = 0) -> Guess:
+def three_phase_guess(
+    scene: Scene, effort: float = 1.0, seed: int = 0, straight_push: bool = True
+) -> Guess:
     """Collision-free approach / manipulate / exit guess (see module docstring).
 
     The geometry is worked out in the door's own frame (hinge at the origin, closed panel along
     +x) and mapped back, so a rotated and translated scene gets exactly the moved guess.
     ``effort`` scales the size of the random arc search (1 is thorough, ~0.15 s; the planner's
-    first attempt uses 1/16) and ``seed`` seeds it (the planner's last fallback uses another).
+    first attempt uses 1/16) and ``seed`` seeds it (the planner's fallbacks use others).
+    ``straight_push`` False leaves out the straight push of a long footprint (it does not depend
+    on the seed, so a fallback that wants another start must leave it out).
     """
     world = scene
     hinge, phi = np.array(world.door.hinge), world.door.closed_angle
     canon = world.transformed(-phi, tuple(-rotate(hinge, -phi)))  # canonical; bounds dropped
-    route = _route(world, canon, effort, seed)
+    route = _route(world, canon, effort, seed, straight_push)
     heads = _route_headings(world, canon, route)
     counts = _knot_counts(world, canon, route, heads)
     xy, heading, door_man = _knots(canon, route, heads, counts)
@@ -153,7 +163,9 @@ def route_margins(world: Scene, scene: Scene) -> tuple[InBounds | None, float, f
     return inside, infl, reach_pad
 
 
-def _route(world: Scene, scene: Scene, effort: float, seed: int) -> _Route:
+def _route(
+    world: Scene, scene: Scene, effort: float, seed: int, straight_push: bool = True
+) -> _Route:
     """The first manipulation arc (lazily searched, best first) that the approach and the exit
     reach without collision, in ``scene`` (``world`` in the door's frame); with the guess's
     buffer first and, on a tight door, again with the bare planner margins."""
@@ -166,7 +178,7 @@ def _route(world: Scene, scene: Scene, effort: float, seed: int) -> _Route:
         try:
             # the arcs are searched lazily: the alternatives only when the first is blocked
             for arc, reverse in _manipulation_arcs(
-                scene, *margins, inside, effort=effort, seed=seed
+                scene, *margins, inside, effort=effort, seed=seed, straight_push=straight_push
             ):
                 try:
                     approach = _free_path(
@@ -530,7 +542,10 @@ class _ArcScorer:
     def margins(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Worst margin (C,) of each candidate to reach, panel, walls, discs and bounds [m],
         driving it forward or backing, whichever is better."""
-        return np.max([self.pointwise(x, y, reverse=r).min(axis=1) for r in self.orientations], 0)
+        psi, inside = self._heading(x, y, None), self._inside(x, y)
+        return np.max(
+            [self._pointwise(x, y, psi, r, inside).min(axis=1) for r in self.orientations], 0
+        )
 
     def reverse(self, path: np.ndarray, heading: float | None = None) -> bool | None:
         """Whether the base does better backing along ``path`` (S, 2) than driving forward
@@ -547,12 +562,31 @@ class _ArcScorer:
         """Margin (C, S) of every sample to reach, panel, walls, discs and bounds [m]; the
         footprint's heading is the path's tangent (turned half round when ``reverse``) unless
         ``heading`` [rad] is given."""
-        oriented = self.mount is not None or bool(self.offsets)  # else the heading is moot
-        if oriented:
-            if heading is None:
-                psi = np.arctan2(np.gradient(y, axis=1), np.gradient(x, axis=1))
-            else:
-                psi = np.full(x.shape, heading)
+        return self._pointwise(x, y, self._heading(x, y, heading), reverse, self._inside(x, y))
+
+    def _heading(self, x: np.ndarray, y: np.ndarray, heading: float | None) -> np.ndarray | None:
+        """The footprint's heading at every sample [rad] (None when the heading is moot: a
+        centred mount and a footprint covered by one centred disc)."""
+        if self.mount is None and not self.offsets:
+            return None
+        if heading is None:  # along the path's tangent
+            return np.arctan2(np.gradient(y, axis=1), np.gradient(x, axis=1))
+        return np.full(x.shape, heading)
+
+    def _inside(self, x: np.ndarray, y: np.ndarray) -> np.ndarray | None:
+        """Whether each sample keeps inside [bounds] (None: no box)."""
+        return None if self.inside is None else self.inside(np.stack([x, y], axis=-1), 0.02)
+
+    def _pointwise(
+        self,
+        x: np.ndarray,
+        y: np.ndarray,
+        psi: np.ndarray | None,
+        reverse: bool,
+        inside: np.ndarray | None,
+    ) -> np.ndarray:
+        """:meth:`pointwise` from the headings ``psi`` and the bounds mask ``inside``."""
+        if psi is not None:
             c, sn = np.cos(psi + math.pi * reverse), np.sin(psi + math.pi * reverse)
 
         def placed(o: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
@@ -570,15 +604,17 @@ class _ArcScorer:
             ys.append(py)
         if xs:
             margin = np.minimum(margin, self._clearance(np.stack(xs), np.stack(ys)).min(axis=0))
-        if self.inside is not None:
-            margin = np.where(self.inside(np.stack([x, y], axis=-1), 0.02), margin, -1.0)
+        if inside is not None:
+            margin = np.where(inside, margin, -1.0)
         return margin
 
     def _clearance(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-        """Margin of disc centres (x, y) to the panel, walls and obstacles [m]."""
-        margin = np.full(x.shape, np.inf)
+        """Margin of disc centres (x, y) to the panel, walls and obstacles [m]. The segments'
+        distances stay squared up to their minimum (one square root, the same numbers)."""
+        sq = np.full(x.shape, np.inf)
         for ax, ay, dx, dy in self.segments:  # point to segment [a, a + d]
-            margin = np.minimum(margin, segment_distance_xy(x, y, ax, ay, dx, dy) - self.infl)
+            sq = np.minimum(sq, segment_distance_sq_xy(x, y, ax, ay, dx, dy))
+        margin = np.sqrt(sq) - self.infl
         for cx, cy, r in self.discs:
             margin = np.minimum(margin, np.sqrt((x - cx) ** 2 + (y - cy) ** 2) - r)
         return margin
@@ -676,6 +712,7 @@ def _manipulation_arcs(
     seed: int = 0,
     angles: tuple[float, float] | None = None,
     face: int | None = None,
+    straight_push: bool = True,
 ) -> Iterator[tuple[np.ndarray, bool | None]]:
     """Up to ``count`` feasible base paths (samples, 2) while the door swings, best first, each
     with whether the base backs along it.
@@ -687,6 +724,8 @@ def _manipulation_arcs(
     hinge-relative polar coordinates, so the result moves with the scene. ``angles`` (from, to)
     [rad] is the part of the swing (default: closed to open) and ``face`` the sign of the held
     face's normal (default: the start side's), for one contact of a schedule with a switch.
+    On a push door a footprint with off-centre covering discs first gets the straight push
+    (:func:`_straight_push`) unless ``straight_push`` is False.
     """
     door, robot = scene.door, scene.robot
     if angles is None:
@@ -696,7 +735,7 @@ def _manipulation_arcs(
     rho_lo, rho_hi = infl, door.handle_distance + robot.r_max
     rng = np.random.default_rng(seed)
     scorer = _ArcScorer(scene, theta, infl, reach_pad, inside, face)
-    if scene.door_type == "push" and scorer.offsets and angles is None:
+    if straight_push and scene.door_type == "push" and scorer.offsets and angles is None:
         straight = _straight_push(scene, scorer)
         if straight is not None:
             yield straight

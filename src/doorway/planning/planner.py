@@ -9,7 +9,12 @@ converges and passes :func:`doorway.verify`:
 2. the same with the clearance also at every interval's midpoint;
 3. the same guess, IPOPT started warm;
 4. the thorough guess and IPOPT's default start;
-5. the thorough guess from another random seed (another arc), IPOPT's default start.
+5. the thorough guess from another random seed (another arc) and without the straight push of a
+   long footprint (which does not depend on the seed), IPOPT's default start;
+6. restarts: the thorough guess from ``RESTART_SEEDS`` (other arcs, no straight push), Fatrop
+   started warm as in the first attempts (a fifth of IPOPT's time on these NLPs).
+
+Scenes that verify in an earlier attempt never pay for the later ones.
 
 On a pull door, when none of these verifies, the planner tries a *contact switch*
 (:mod:`doorway.planning.switch_guess`): pull the start-side handle part-way, let go, go round
@@ -55,15 +60,22 @@ class Attempt:
     solver: str = "fatrop"  # backend under solver = "auto" (IPOPT when Fatrop is missing)
     tolerance: float = 1e-6  # the backend's overall NLP tolerance
     midpoint_clearance: bool = True  # False: clearance at the knots only (d_s covers the rest)
+    straight_push: bool = True  # False: the guess leaves out the straight push (see guess.py)
+    restart: bool = False  # a random restart: its failure does not replace an earlier one's
 
 
 _QUICK = Attempt(guess_effort=1 / 16, guess_seed=0, warm=True, max_iterations=300, tolerance=1e-4)
+RESTART_SEEDS = (2, 3)  # the cascade's last attempts: random restarts of the thorough guess
 CASCADE: tuple[Attempt, ...] = (
     replace(_QUICK, midpoint_clearance=False),
     _QUICK,
     Attempt(guess_effort=1 / 16, guess_seed=0, warm=True, max_iterations=300, solver="ipopt"),
     Attempt(guess_effort=1.0, guess_seed=0, warm=False, solver="ipopt"),
-    Attempt(guess_effort=1.0, guess_seed=1, warm=False, solver="ipopt"),
+    Attempt(guess_effort=1.0, guess_seed=1, warm=False, solver="ipopt", straight_push=False),
+    *(
+        replace(_QUICK, guess_effort=1.0, guess_seed=k, straight_push=False, restart=True)
+        for k in RESTART_SEEDS
+    ),
 )
 # a pull with a contact switch, at each of SWITCH_FRACTIONS: the quick guess with Fatrop, then
 # the thorough guess with IPOPT
@@ -110,7 +122,7 @@ def plan(
     guesses: dict[tuple, Guess | PlanningError] = {}  # one search per schedule, effort, seed
     for fraction, attempt in _runs(scene, form, attempts):
         ta = time.perf_counter()
-        gkey = (fraction, attempt.guess_effort, attempt.guess_seed)
+        gkey = (fraction, attempt.guess_effort, attempt.guess_seed, attempt.straight_push)
         if gkey not in guesses:
             try:
                 guesses[gkey] = _guess(scene, form, attempt, fraction)
@@ -119,8 +131,10 @@ def plan(
                 entry = {"guess": "failed", "message": str(exc), "time_s": _since(ta)}
                 log.append(entry if fraction is None else {**entry, "switch_fraction": fraction})
         guess = guesses[gkey]
+        switching = fraction is not None
         if isinstance(guess, PlanningError):  # failed above; later attempts on it are skipped
-            why[fraction is not None] = str(guess)
+            if not attempt.restart or switching not in why:
+                why[switching] = str(guess)
             continue
         name = backend_for(attempt, backend)
         form_k = form
@@ -141,8 +155,9 @@ def plan(
         if candidate.status == "solved":
             out = candidate
             break
-        tried[fraction is not None] = candidate
-        why[fraction is not None] = candidate.message
+        if not attempt.restart or switching not in tried:  # the main attempts' failure
+            tried[switching] = candidate
+            why[switching] = candidate.message
     if out is None:  # the one grasp's last plan; the switch's only when the grasp made none
         out = tried.get(False) or tried.get(True)
         if out is None:
@@ -195,7 +210,12 @@ def _attempt(
     candidate.message = _failure_message(result, report)
     if result.found and report.ok:
         candidate.status = "solved"
-    return candidate, _attempt_log(attempt, form_k, result, report, 0.0, verify_s)
+    entry = _attempt_log(attempt, form_k, result, report, 0.0, verify_s)
+    # a new structure's one-time costs: its solver's build (or load) and its template's
+    # declaration, both once per structure and process
+    entry["declare_time_s"] = nlp.declare_time_s
+    entry["build_time_s"] += nlp.declare_time_s
+    return candidate, entry
 
 
 def _guess(scene: Scene, form: Formulation, attempt: Attempt, fraction: float | None) -> Guess:
@@ -203,7 +223,9 @@ def _guess(scene: Scene, form: Formulation, attempt: Attempt, fraction: float | 
         mode = "grasp" if scene.door.has_handle("goal_side") else "push"
         return switch_guess(scene, attempt.guess_effort, attempt.guess_seed, fraction, mode)
     if form.guess == "three-phase":
-        return three_phase_guess(scene, attempt.guess_effort, attempt.guess_seed)
+        return three_phase_guess(
+            scene, attempt.guess_effort, attempt.guess_seed, attempt.straight_push
+        )
     goal_heading = unwrap_near(scene.goal.heading, scene.start.heading)
     return straight_line_guess(scene, goal_heading)
 
@@ -258,6 +280,7 @@ def _attempt_log(
     return {
         "guess_effort": attempt.guess_effort,
         "guess_seed": attempt.guess_seed,
+        "straight_push": attempt.straight_push,
         "warm": attempt.warm,
         "solver": result.name,
         "midpoint_clearance": form.midpoint_clearance,  # of the NLP actually solved

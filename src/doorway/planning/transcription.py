@@ -31,6 +31,7 @@ phase ``e_k`` a parameter. With ``objective = "effort"`` every step is ``T / N``
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, field, replace
 from functools import cached_property, lru_cache
 from typing import TYPE_CHECKING
@@ -140,6 +141,9 @@ class NLP:
     closed_angle: float = 0.0  # [rad] theta_door = closed_angle + swing * sigma
     swing: float = 1.0  # [rad]
     control_limits: np.ndarray = field(default_factory=lambda: np.ones(0))  # u = limits * u_scaled
+    # [s] declaring the structure's template in this call (0 when an earlier call had): once
+    # per structure and process, like loading its compiled solver (see build_nlp)
+    declare_time_s: float = 0.0
 
     @property
     def n_steps(self) -> int:
@@ -368,7 +372,9 @@ def build_nlp(scene: Scene, guess: Guess, form: Formulation) -> NLP:
     if st.phased and len(guess.schedule) > 1:  # a switch: its rows (push_only, reach_mid)
         push = any(c.mode == "push" for c in guess.schedule)
         st = replace(st, push=push, switch=True)
+    misses, t0 = template.cache_info().misses, time.perf_counter()
     tp = template(st)
+    declared = time.perf_counter() - t0 if template.cache_info().misses > misses else 0.0
     N, T = st.steps, scene.planner.duration
     goal_heading = unwrap_near(
         scene.goal.heading,
@@ -397,6 +403,7 @@ def build_nlp(scene: Scene, guess: Guess, form: Formulation) -> NLP:
         closed_angle=door.closed_angle,
         swing=door.swing,
         control_limits=np.array(limits),
+        declare_time_s=declared,
     )
 
 
