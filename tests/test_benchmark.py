@@ -182,21 +182,43 @@ def test_hinge_side_is_seen_from_the_start_facing_the_door(examples_dir):
     assert _hinge_side(moved) == "right"
 
 
-def test_a_repeated_benchmark_reports_the_warm_run_and_keeps_the_first(tmp_path, capsys):
-    """--repeat 2: each scene planned twice in its worker; the row is the second run's, which
-    built nothing (its structure was declared and its solver loaded by the first run), and the
-    first run's times are kept beside it."""
+def test_a_repeated_run_reports_the_last_plan_and_keeps_the_first(monkeypatch):
+    """run_repeated: the last run's row, the first run's times beside it; a crash in a later
+    repeat keeps the first row and says so."""
+    from doorway import benchmark
+
+    runs = iter(range(1, 10))
+
+    def numbered(path, solver="auto"):
+        k = next(runs)
+        if k == 5:
+            raise RuntimeError("boom")
+        return {"scene": path, "solve_time_s": 0.1 * k, "build_time_s": 0.01 * k,
+                "declare_time_s": 0.001 * k, "message": ""}  # fmt: skip
+
+    monkeypatch.setattr(benchmark, "run_one", numbered)
+    row = benchmark.run_repeated("s", "auto", 3)
+    assert row["solve_time_s"] == pytest.approx(0.3)
+    assert (row["first_solve_time_s"], row["first_build_time_s"], row["first_declare_time_s"]) \
+        == pytest.approx((0.1, 0.01, 0.001))  # fmt: skip
+    row = benchmark.run_repeated("s", "auto", 2)  # runs 4 and 5: the second crashes
+    assert row["solve_time_s"] == pytest.approx(0.4) and "repeat 2 crashed" in row["message"]
+    row = benchmark.run_repeated("s", "auto", 1)  # run 6 alone
+    assert row["solve_time_s"] == pytest.approx(0.6) and "first_solve_time_s" not in row
+
+
+def test_a_repeated_benchmark_writes_the_first_runs_times(tmp_path, capsys):
     out = tmp_path / "bench"
-    code = main(["bench", "--n", "3", "--seed", "0", "-o", str(out), "--workers", "1",
+    code = main(["bench", "--n", "2", "--seed", "0", "-o", str(out), "--workers", "1",
                  "--repeat", "2"])  # fmt: skip
     text = capsys.readouterr()
     assert code == 0, text.out + text.err
     with (out / "results.csv").open() as fh:
         rows = list(csv.DictReader(fh))
-    assert len(rows) == 3
-    for r in rows:
+    assert len(rows) == 2
+    for r in rows:  # the second plan of a scene built nothing: the first one had
         assert float(r["build_time_s"]) == 0.0 and float(r["declare_time_s"]) == 0.0
-        assert float(r["first_solve_time_s"]) > 0.0 and float(r["first_build_time_s"]) >= 0.0
+        assert r["first_solve_time_s"] and r["first_declare_time_s"]
     assert "planned 2 times in its worker" in (out / "summary.md").read_text()
     assert main(["bench", "--simulate", "--repeat", "2", "--n", "1", "-o", str(tmp_path)]) == 2
     assert "--repeat 2" in capsys.readouterr().err

@@ -146,7 +146,7 @@ def test_pull_plans_hold_the_handle_from_the_front(name):
     assert (c.t_start, c.t_end) == pytest.approx(_window(plan))
 
 
-def test_simulate_refuses_a_schedule_it_cannot_execute():
+def test_simulate_executes_every_schedule_as_its_supervisor_reads_it():
     pytest.importorskip("mujoco")
     from doorway.simulation import _grasp_window
 
@@ -155,14 +155,14 @@ def test_simulate_refuses_a_schedule_it_cannot_execute():
     assert _grasp_window(plan, w) == w  # no schedule: the door's motion
     plan.contacts = single_grasp((w[0] + 0.5, w[1]), 0.8)
     assert _grasp_window(plan, w) == (w[0] + 0.5, w[1])
-    # a switch of handles is executed as a schedule of grasps, a push is refused
+    # a switch of handles is a schedule of grasps; a push (refused until 2026-12-22) is a
+    # contact of the schedule too, with its point on the face
     plan.contacts = (Contact(w[0], 5.0, "grasp", "start_side", 0.8),
                      Contact(6.0, w[1], "grasp", "goal_side", 0.8))  # fmt: skip
-    assert _grasp_window(plan, w) == [(w[0], 5.0, 1), (6.0, w[1], -1)]
+    assert _grasp_window(plan, w) == [(w[0], 5.0, 1, "grasp", 0.8), (6.0, w[1], -1, "grasp", 0.8)]
     plan.contacts = (Contact(w[0], 5.0, "grasp", "start_side", 0.8),
                      Contact(6.0, w[1], "push", "goal_side", 0.4))  # fmt: skip
-    with pytest.raises(PlanFileError, match="grasp start_side, push goal_side"):
-        _grasp_window(plan, w)
+    assert _grasp_window(plan, w)[1] == (6.0, w[1], -1, "push", 0.4)
 
 
 @pytest.mark.parametrize("name", ["pull-left", "pull-omni", "husky/husky-pull"])

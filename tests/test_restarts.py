@@ -11,15 +11,21 @@ Fatrop restart from the thorough guess of seed 2 verifies.
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 import pytest
 
 from doorway import plan
 from doorway.benchmark import generate_scenes
+from doorway.planning import solvers
 from doorway.planning.guess import _ArcScorer, three_phase_guess
 from doorway.planning.planner import CASCADE, RESTART_SEEDS
 
-FAMILY = {s.name: s for s in generate_scenes(231, 0)}
+
+@lru_cache(maxsize=1)
+def family() -> dict:
+    return {s.name: s for s in generate_scenes(231, 0)}
 
 
 def test_the_cascade_ends_with_other_starts():
@@ -30,7 +36,7 @@ def test_the_cascade_ends_with_other_starts():
 
 
 def test_without_the_straight_push_another_seed_is_another_guess():
-    scene = FAMILY["scene-0230"]
+    scene = family()["scene-0230"]
     straight = [three_phase_guess(scene, 1.0, seed).states for seed in (0, 1)]
     np.testing.assert_array_equal(*straight)  # the straight push does not depend on the seed
     arcs = [three_phase_guess(scene, 1.0, seed, straight_push=False).states for seed in (0, 1)]
@@ -38,13 +44,41 @@ def test_without_the_straight_push_another_seed_is_another_guess():
     assert not np.array_equal(arcs[0], arcs[1])
 
 
-@pytest.mark.parametrize("name", ["scene-0230", "scene-0061"])
-def test_the_scenes_the_cascade_could_not_plan_now_verify(name):
-    result = plan(FAMILY[name])
+@pytest.mark.skipif("fatrop" not in solvers.BACKENDS, reason="casadi without Fatrop")
+@pytest.mark.parametrize(
+    "name, seed, backend", [("scene-0230", 1, "ipopt"), ("scene-0061", 2, "fatrop")]
+)
+def test_the_scenes_the_cascade_could_not_plan_now_verify(name, seed, backend):
+    """scene-0230 by the fifth attempt (seed 1, no straight push, IPOPT), scene-0061 by the
+    first restart (seed 2, Fatrop); the attempts before them still fail."""
+    result = plan(family()[name])
     assert result.status == "solved", result.message
-    last = result.solver["attempts"][-1]
+    attempts = result.solver["attempts"]
+    last = attempts[-1]
     assert last["verified"] and not last["straight_push"]
-    assert len(result.solver["attempts"]) >= 5  # the first four attempts still fail here
+    assert (last["guess_seed"], last["solver"]) == (seed, backend)
+    assert not any(a.get("return_status") in ("Solve_Succeeded", "SOLVER_RET_SUCCESS")
+                   and a["verified"] for a in attempts[:-1])  # fmt: skip
+
+
+def test_a_restart_does_not_replace_the_main_attempts_failure(examples_dir):
+    """When every attempt fails, the plan and message are the main attempts' (the restarts'
+    starts are other guesses of the same scene, and their failure says less)."""
+    from dataclasses import replace
+
+    from doorway.planning.planner import _QUICK
+    from doorway.scene import load_scene
+
+    scene = load_scene(examples_dir / "push-left.toml")
+    starved = replace(_QUICK, max_iterations=1)
+    restart = replace(starved, max_iterations=2, guess_effort=1.0, guess_seed=2, restart=True,
+                      straight_push=False)  # fmt: skip
+    result = plan(scene, cascade=(starved, restart))
+    assert result.status == "failed" and len(result.solver["attempts"]) == 2
+    first, then = (a["iterations"] for a in result.solver["attempts"])
+    assert first < then  # (Fatrop reports one iteration more than its cap)
+    assert f"after {first} iterations" in result.message  # the first attempt's, not the restart's
+    assert result.solver["iterations"] == first
 
 
 def test_the_squared_segment_distances_give_the_same_margins():
@@ -53,7 +87,7 @@ def test_the_squared_segment_distances_give_the_same_margins():
     from doorway.geometry import segment_distance_xy
 
     rng = np.random.default_rng(1)
-    for scene in list(FAMILY.values())[:30]:
+    for scene in list(family().values())[:30]:
         theta = scene.door.closed_angle + np.linspace(0.0, 1.0, 24) * scene.door.swing
         scorer = _ArcScorer(scene, theta, scene.robot.clearance_radius, 0.05, None)
         hx, hy = scene.door.hinge

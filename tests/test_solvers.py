@@ -47,16 +47,27 @@ def test_scenes_of_one_structure_share_the_template_and_the_built_solver(example
     assert again.solver["attempts"][0]["build_time_s"] == 0.0  # nothing built for this scene
 
 
-def test_declaring_a_new_structure_is_counted_once_as_its_build(examples_dir):
+def test_declaring_a_new_structure_is_counted_once_as_its_build(examples_dir, monkeypatch):
     """A new structure's template is declared once per process (~30 ms for a footprint with an
     arm): the NLP says so, the planner counts it in the attempt's build time (with the solver's
     build or load), and a second scene of the structure declares nothing."""
-    scene = with_planner(load_scene(examples_dir / "push-left.toml"), steps=17)  # a new N
+    from functools import lru_cache
+
+    from doorway.planning import transcription
+
+    # an empty template cache of its own, whatever the session declared before
+    monkeypatch.setattr(transcription, "template", lru_cache(8)(template.__wrapped__))
+    scene = load_scene(examples_dir / "push-left.toml")
     guess = three_phase_guess(scene, 1 / 16)
     first = build_nlp(scene, guess, ROBUST)
     again = build_nlp(scene, guess, ROBUST)
     assert first.declare_time_s > 0.0 and again.declare_time_s == 0.0
     assert first.template is again.template
+    monkeypatch.setattr(transcription, "template", lru_cache(8)(template.__wrapped__))
+    attempt = plan(scene).solver["attempts"][0]
+    assert attempt["declare_time_s"] > 0.0
+    assert attempt["build_time_s"] >= attempt["declare_time_s"]
+    assert plan(scene).solver["attempts"][0]["declare_time_s"] == 0.0
 
 
 def test_a_different_obstacle_count_is_another_structure(examples_dir):

@@ -32,6 +32,10 @@ class StandInWorld:
     def handle_pose(self, door, approach=0.0, face=1):
         return np.array([0.8 * math.cos(door), 0.8 * math.sin(door), 1.0]), np.eye(3)
 
+    def push_pose(self, door, face, distance, depth=0.0):
+        self.pushed_at = (door, face, distance, depth)
+        return np.array([distance * math.cos(door), distance * math.sin(door), 1.0]), np.eye(3)
+
     def approach_angle(self, door, xy, limit, face=1):
         return 0.0
 
@@ -131,6 +135,37 @@ def test_a_schedule_of_two_grasps_changes_bars_on_the_plan_clock():
     assert world.switches == [(True, 1), (False, 1), (True, -1), (False, 1)]
     assert sup.regrasps == 0 and not sup.paused
     assert sup.plan_time == pytest.approx(drive.t + DT)
+
+
+def test_a_planned_push_presses_the_face_on_the_plan_clock_without_a_grasp():
+    # a pull door without a goal-side handle: the start-side bar, then a push of the goal-side
+    # face 0.6 m from the hinge; the push makes no grasp equality, keeps the hand on the panel,
+    # aims at the plan's door (at most max_door_lead ahead) pressed push_depth into the face
+    schedule = [(4.0, 8.0, 1, "grasp", 0.8), (14.0, 17.0, -1, "push", 0.6)]
+    drive = Driver(window=schedule)
+    sup, world = drive.sup, drive.world
+    world.face = -1.0
+    drive.run(lambda s: s.mode.phase is Phase.PUSH)
+    assert sup.entered(Phase.PUSH) == pytest.approx(14.0 - DT, abs=1.5 * DT)
+    assert sup.pushing and sup.on_the_face and not sup.paused
+    command = drive.step(planned=0.4, door=0.3)  # the door behind the plan by 0.1 rad
+    assert command.pushing and not command.gripper_off_panel and not sup.paused
+    assert world.pushed_at == pytest.approx((0.4, -1, 0.6, SimSettings().push_depth))
+    commands = drive.run(lambda s: s.mode.phase is Phase.EXIT and s.next_grasp == 2)
+    assert phases(sup)[-3:] == [Phase.PUSH, Phase.RELEASE, Phase.EXIT]
+    assert phases(sup).count(Phase.HOLD) == 1 and not sup.pushing and not sup.on_the_face
+    assert world.switches == [(True, 1), (False, 1), (False, 1)]  # no grasp for the push
+    released = [t for t, p in sup.history if p is Phase.RELEASE][-1]
+    assert released == pytest.approx(17.0, abs=1.5 * DT)
+    assert not any(c.pushing for c in commands[-5:])
+    # a pushed door that lags more than max_door_lag does not stop the plan clock (a held one
+    # does): the base drives on and the hand with it; the aim is at most max_door_lead ahead
+    lag = Driver(window=schedule)
+    lag.world.face = -1.0
+    lag.run(lambda s: s.mode.phase is Phase.PUSH)
+    lag.step(planned=1.0, door=0.0)
+    assert not lag.sup.paused
+    assert lag.world.pushed_at[0] == pytest.approx(SimSettings().max_door_lead)
 
 
 def test_the_next_grasp_of_a_schedule_waits_for_a_plan_clock_that_stood_still():

@@ -102,6 +102,42 @@ def test_a_door_without_a_far_handle_is_pushed_on(corridor):
     assert not check.ok and "a push contact pulls the door" in check.detail
 
 
+@pytest.mark.parametrize("hinge", ["left", "right"])
+def test_a_planned_push_is_executed_as_a_contact_on_the_plan_clock(hinge, tmp_path):
+    """examples/husky/husky-pull-corridor-push.toml (no goal-side handle) and its mirror image:
+    the planned push of the goal-side face is executed, not refused (exit 2 until 2026-12-22):
+    one grasp closes (the start-side handle), the fingertips then push the door open the rest
+    of the way without a grasp, the plan clock never stops, and nothing but the gripper touches
+    the door (on the right, the coasting panel touched a backing fingertip 0.06 s after the
+    push until the hand's release from a push was allowed to touch the face it pushed)."""
+    pytest.importorskip("mujoco")
+    pytest.importorskip("pink")
+    from doorway.simulation import SimSettings, simulate
+
+    path = CORRIDOR.with_name("husky-pull-corridor-push.toml")
+    if hinge == "right":  # mirrored about the corridor's axis
+        text = path.read_text().replace("hinge = [0.0, -0.4575]", "hinge = [0.0, 0.4575]")
+        text = text.replace("_angle_deg = 90.0", "_angle_deg = -90.0")
+        path = tmp_path / "right.toml"
+        path.write_text(text)
+    scene = load_scene(path)
+    assert (scene.door.hinge[1] > 0) == (hinge == "right")
+    plan = make_plan(with_planner(scene, contacts="switch"))  # the switch alone: 2.5 s
+    assert plan.status == "solved", plan.message
+    assert [c.mode for c in plan.contacts] == ["grasp", "push"]
+    push = plan.contacts[1]
+    result = simulate(scene, plan, SimSettings())
+    m, series = result.metrics, result.series
+    assert m["success"] is True, m
+    assert m["collisions"] == 0 and m["paused_s"] == 0.0 and m["grasps"] == 1
+    door = np.degrees(np.abs(series["door"] - scene.door.closed_angle))
+    at = np.interp([push.t_start, push.t_end + 1.0], series["t"], door)
+    assert at[1] - at[0] > 10.0  # the push opened it on (from about 70 to about 90 deg)
+    assert np.all(series["grasped"][series["t"] > push.t_start - 1.0] == 0.0)  # by contact
+    ((t0, t1),) = m["push_windows_s"]  # the supervisor's push phase, on the plan's times
+    assert t0 == pytest.approx(push.t_start, abs=0.1) and t1 == pytest.approx(push.t_end, abs=0.1)
+
+
 def test_the_switch_guess_moves_with_the_scene(corridor):
     scene, _ = corridor
     # without the corridor (bounds do not rotate) the way round is longer: 30 s

@@ -405,13 +405,19 @@ def run_one(path: str, solver: str = "auto") -> dict[str, Any]:
 def run_repeated(path: str, solver: str = "auto", repeat: int = 1) -> dict[str, Any]:
     """:func:`run_one` ``repeat`` times in this process: the last row, warm (its scene's
     structures declared and their solvers loaded by the first run), with the first run's
-    planning time beside it (``first_solve_time_s``, ``first_build_time_s``)."""
+    planning time beside it (``first_solve_time_s``, ``first_build_time_s``,
+    ``first_declare_time_s``)."""
     first = row = run_one(path, solver)
-    for _ in range(repeat - 1):
-        row = run_one(path, solver)
+    for k in range(2, repeat + 1):
+        try:
+            row = run_one(path, solver)
+        except Exception as exc:  # keep the first run's row, say which repeat crashed
+            row = {**first, "message": f"{first['message']} (repeat {k} crashed: {exc!r})"}
+            break
     if repeat > 1:
         row["first_solve_time_s"] = first["solve_time_s"]
         row["first_build_time_s"] = first["build_time_s"]
+        row["first_declare_time_s"] = first["declare_time_s"]
     return row
 
 
@@ -616,8 +622,8 @@ def _leave(signum: int, frame: object) -> None:
 
 def write_csv(rows: list[dict[str, Any]], path: Path, baseline: bool) -> Path:
     cols = list(COLUMNS) + ([f"baseline_{c}" for c in BASELINE_COLUMNS] if baseline else [])
-    if rows and "first_solve_time_s" in rows[0]:  # --repeat: the first (cold) run's times too
-        cols += ["first_solve_time_s", "first_build_time_s"]
+    if any("first_solve_time_s" in r for r in rows):  # --repeat: the first run's times too
+        cols += ["first_solve_time_s", "first_build_time_s", "first_declare_time_s"]
     return write_rows(rows, path, cols)
 
 
@@ -726,9 +732,9 @@ def build_lines(rows: list[dict[str, Any]]) -> list[str]:
     paid = [r["scene"] for r, b in zip(rows, build, strict=True) if b > BUILD_PAID_S]
     lines = [
         "",
-        f"solver builds (declaring a new NLP structure and compiling it, once per machine, or "
-        f"loading it from the cache, once per worker): {build.sum():.1f} s in all, inside the "
-        f"times above; "
+        f"solver builds (declaring a new NLP structure, once per worker; compiling it, once per "
+        f"machine, or loading it from the cache, once per worker): {build.sum():.1f} s in all, "
+        f"inside the times above; "
         f"{len(paid)} of {len(rows)} runs paid more than {1e3 * BUILD_PAID_S:.0f} ms"
         + (f" ({', '.join(paid[:8])}{', ...' if len(paid) > 8 else ''})" if paid else ""),
     ]

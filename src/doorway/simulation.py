@@ -40,7 +40,7 @@ from typing import Any
 import numpy as np
 
 from .arm_controller import ArmController, ArmSettings
-from .exceptions import DoorwayError, PlanFileError
+from .exceptions import DoorwayError
 from .feedforward_tracker import FeedforwardSettings, FeedforwardTracker
 from .plan import Plan
 from .planning.formulation import REACH_TIME
@@ -70,6 +70,7 @@ class SimSettings:
     # reaching (the planner's REACH_TIME: robust plans never move the door earlier)
     standoff: float = 0.10  # [m] pre-grasp distance back from the handle along the approach
     grasp_distance: float = 0.02  # [m] grip point to handle distance that closes the grasp
+    push_depth: float = 0.01  # [m] a push's grip target lies this far into the pushed face
     max_door_lead: float = 0.15  # [rad] IK door target ahead of the measured door angle
     max_door_lag: float = 0.12  # [rad] door behind the plan by more: the plan clock waits
     max_pause: float = 20.0  # [s] most simulated time beyond the plan's end (plan clock waits)
@@ -137,7 +138,8 @@ class _ContactCounter:
     """Counts forbidden contacts (robot geom against environment geom) as episodes.
 
     An episode of a geom pair starts with its first contact and ends once the pair has been
-    apart for ``gap`` seconds; the gripper on the handle is allowed.
+    apart for ``gap`` seconds; the gripper on the handle is allowed, and on the panel while the
+    plan pushes it and the hand backs off it (``update(..., pushing=True)``).
     """
 
     def __init__(self, world: World, gap: float = 0.1) -> None:
@@ -149,6 +151,7 @@ class _ContactCounter:
             i for i in range(m.ngeom) if m.body_rootid[m.geom_bodyid[i]] == robot_root
         )
         self.allowed = {(g, h) for g in world.gripper_geoms for h in world.handle_geoms}
+        self.pushed = {(g, world.panel_geom) for g in world.gripper_geoms}
         self.gap = gap
         self.last_seen: dict[tuple[int, int], float] = {}
         self.open_event: dict[tuple[int, int], dict[str, Any]] = {}
@@ -160,14 +163,14 @@ class _ContactCounter:
 
         self._name = name
 
-    def update(self, data, t: float) -> None:
+    def update(self, data, t: float, pushing: bool = False) -> None:
         for c in data.contact[: data.ncon]:
             g1, g2 = int(c.geom1), int(c.geom2)
             r1, r2 = g1 in self.robot_geoms, g2 in self.robot_geoms
             if r1 == r2 or c.dist > 0:
                 continue
             pair = (g1, g2) if r1 else (g2, g1)
-            if pair in self.allowed:
+            if pair in self.allowed or (pushing and pair in self.pushed):
                 continue
             last = self.last_seen.get(pair)
             if last is None or t - last > self.gap:
@@ -324,7 +327,7 @@ class _Run:
         # on (odometry): aimed at the measured pose, the grip point lags a moving base by a
         # period's motion and more. Not while it holds the handle: there it would push the door
         # ahead of the plan by that motion (measured: 4 deg instead of 2.6 at the end of a push)
-        lookahead = 0.0 if world.grasped else s.ik_lookahead
+        lookahead = 0.0 if world.grasped or self.supervisor.pushing else s.ik_lookahead
         ahead = pose + lookahead * self.dt * world.base_velocity()
         ik_grip, ik_error = self._arm(command, ahead, door)
         # 6. physics until the next control time
@@ -332,7 +335,7 @@ class _Run:
         for _ in range(self.substeps):
             self._mj_step(m, d)
             if d.ncon:
-                self.contacts.update(d, float(d.time))
+                self.contacts.update(d, float(d.time), pushing=self.supervisor.on_the_face)
         self._record(ref, ik_grip, ik_error)
         return door
 
@@ -351,7 +354,7 @@ class _Run:
 
     def _arm(self, command: Command, pose: np.ndarray, door: float) -> tuple[np.ndarray, float]:
         """Aim the IK as the supervisor says, step it, send the joint targets to the servos."""
-        arm, held = self.arm, self.world.grasped
+        arm, held = self.arm, self.world.grasped or command.pushing
         if command.grip is not None:
             arm.set_ee_target(*command.grip)
         elif command.posture is not None:
@@ -436,6 +439,7 @@ class _Run:
                 "release_time_s": None if release_at is None else round(release_at, 3),
                 "planned_door_window_s": [round(t_grasp, 3), round(t_release, 3)],
                 "grasps": sup.closings,
+                "push_windows_s": _windows(sup.history, Phase.PUSH, sim_time),
                 "regrasps": sup.regrasps,
                 "regrasp_events": sup.regrasp_events,
                 "paused_s": round(max(sim_time - sup.plan_time, 0.0), 3),  # never "-0.0"
@@ -450,27 +454,28 @@ class _Run:
         return SimResult(metrics, series, None if video is None else Path(video))
 
 
+def _windows(history: list, phase: Phase, end: float) -> list[list[float]]:
+    """[[entered, left], ...] [s] of simulated time for each stay in ``phase``."""
+    out = []
+    for (t, p), nxt in zip(history, [*history[1:], (end, None)], strict=True):
+        if p is phase:
+            out.append([round(t, 3), round(nxt[0], 3)])
+    return out
+
+
 def _grasp_window(
     plan: Plan, motion: tuple[float, float]
-) -> tuple[float, float] | list[tuple[float, float, int]]:
+) -> tuple[float, float] | list[tuple[float, float, int, str, float]]:
     """(grasp, release) times [s] of the plan's one start-side grasp (its door motion when the
-    plan has no contact schedule), or its schedule of grasps ``[(grasp, release, face)]`` (face
-    +1 the start-side handle, -1 the goal-side one). A push contact is refused: this executor
-    holds handles."""
+    plan has no contact schedule), or its schedule of contacts ``[(start, end, face, mode,
+    distance)]`` (face +1 the start-side face, -1 the goal-side one; mode "grasp" of that
+    face's handle or "push" of the face, ``distance`` [m] from the hinge)."""
     contacts = plan.contacts
     if not contacts:
         return motion
-    pushes = [c for c in contacts if c.mode != "grasp"]
-    if pushes:
-        kinds = ", ".join(f"{k.mode} {k.face}" for k in contacts)
-        raise PlanFileError(
-            f"plan '{plan.scene}': contacts = [{kinds}]: doorway simulate executes grasps of "
-            'the handles, not a push; plan it with [door] handles = "both" (the goal-side '
-            'face is then grasped) or with [planner] contacts = "grasp"'
-        )
-    if len(contacts) == 1 and contacts[0].face == "start_side":
+    if len(contacts) == 1 and contacts[0].face == "start_side" and contacts[0].mode == "grasp":
         return contacts[0].t_start, contacts[0].t_end
-    return [(c.t_start, c.t_end, c.face_sign) for c in contacts]
+    return [(c.t_start, c.t_end, c.face_sign, c.mode, c.distance) for c in contacts]
 
 
 class _Video:
@@ -621,6 +626,8 @@ def plot_tracking(result: SimResult, scene: Scene, path: Path) -> None:
     ax.plot(sr["t"], np.degrees((sr["door"] - door.closed_angle) * sign), label="executed")
     ax.fill_between(sr["t"], 0, 1, where=sr["grasped"] > 0.5, color="tab:green", alpha=0.15,
                     transform=ax.get_xaxis_transform(), label="grasped")  # fmt: skip
+    for k, (t0, t1) in enumerate(result.metrics.get("push_windows_s", [])):
+        ax.axvspan(t0, t1, color="tab:orange", alpha=0.15, label=None if k else "pushed")
     ax.set_xlabel("t [s]")
     ax.set_ylabel("door opening [deg]")
     ax.legend(fontsize=8)

@@ -14,8 +14,10 @@ The phases, in order (docs/simulation.md, "Arm phases"): READY (stowed) until
 ``pregrasp_time`` before the plan moves the door; APPROACH to a pre-grasp pose ``standoff`` back
 from the handle; GRASP onto it, closing the grasp within ``grasp_distance``; HOLD, pushing or
 pulling the door along the plan; RELEASE once the plan's grasp ends (grasp open, gripper backs
-off); EXIT (arm stowed). A planned schedule of grasps (a contact switch) goes from EXIT back to
-APPROACH for its next grasp, on the plan clock. Without one, on pull doors BRAKE (the door held
+off); EXIT (arm stowed). A planned schedule of contacts (a contact switch) goes from EXIT back
+to APPROACH for its next contact, on the plan clock; a planned push is PUSH instead of GRASP
+and HOLD: the fingertips pressed on the face at the planned point, no equality, the door moved
+by the contact alone. Without one, on pull doors BRAKE (the door held
 still) and REGRASP (round the free edge onto the other face's bar), both on a paused plan clock,
 then HOLD again, change bars when the base is about to pass behind the held face.
 """
@@ -45,13 +47,14 @@ class Phase(Enum):
     APPROACH = "approach"  # to the pre-grasp pose, standoff back from the handle
     GRASP = "grasp"  # onto the handle; the grasp closes within grasp_distance
     HOLD = "hold"  # the arm moves the door along the plan through the grasp
+    PUSH = "push"  # the fingertips press the face at the planned point (no grasp equality)
     BRAKE = "brake"  # bar change, first: the door held still until it stops (clock paused)
     REGRASP = "regrasp"  # bar change: round the free edge onto the other bar (clock paused)
     RELEASE = "release"  # grasp open, the gripper backs off the handle
     EXIT = "exit"  # arm stowed while the base drives on
 
 
-_HELD = frozenset({Phase.HOLD, Phase.BRAKE, Phase.REGRASP})  # the phases the release ends
+_HELD = frozenset({Phase.HOLD, Phase.BRAKE, Phase.REGRASP, Phase.PUSH})  # the release ends them
 _PAUSED = frozenset({Phase.BRAKE, Phase.REGRASP})  # the plan clock stands still
 
 
@@ -134,18 +137,20 @@ class Command:
     grip: Pose | None = None  # grip point target; None: no grip task
     posture: np.ndarray | None = None  # without a grip target: stow into it (None: as it is)
     gripper_off_panel: bool = False  # keep the hand (wrist 3, palm, fingertips) off the panel too
+    pushing: bool = False  # the hand presses the panel: the arm moves it, as a held one
 
 
 class Supervisor:
     """Phases, contact and plan clock of one execution (see the module's docstring).
 
     ``window`` is the plan's grasp ``(t_grasp, t_release)`` in plan time, or its schedule of
-    grasps ``[(t_grasp, t_release, face), ...]`` (face +1 the start-side bar, -1 the other):
-    after each release the arm stows, and ``pregrasp_time`` before the next grasp it reaches for
-    that bar; ``dt`` the control period; ``on_release()`` runs whenever a grasp opens (the
-    simulator restarts the IK's integration from the measured joints there); ``stowed`` [rad]
-    is the arm's posture in EXIT (default ``STOWED``; the simulator turns it over the base,
-    :func:`doorway.robots.stowed_posture`).
+    contacts ``[(t_grasp, t_release, face[, mode, distance]), ...]`` (face +1 the start-side
+    face, -1 the other; mode "grasp" of that face's bar, the default, or "push" of the face
+    ``distance`` [m] from the hinge): after each release the arm stows, and ``pregrasp_time``
+    before the next contact it reaches for it; ``dt`` the control period; ``on_release()``
+    runs whenever a grasp opens (the simulator restarts the IK's integration from the measured
+    joints there); ``stowed`` [rad] is the arm's posture in EXIT (default ``STOWED``; the
+    simulator turns it over the base, :func:`doorway.robots.stowed_posture`).
     """
 
     def __init__(
@@ -161,9 +166,10 @@ class Supervisor:
         self.stowed = _STOWED if stowed is None else np.array(stowed, dtype=float)
         self.stowed.setflags(write=False)
         grasps = window if isinstance(window, list) else [window]
-        self.grasps = [(float(g[0]), float(g[1]), int(g[2]) if len(g) > 2 else 1) for g in grasps]
-        self.t_grasp, self.t_release, self.face = self.grasps[0]  # t_grasp in simulated time
-        self.next_grasp = 1  # index of the grasp after the current one
+        self.grasps = [_contact(g, world) for g in grasps]
+        # the current contact: t_grasp in simulated time, t_release in plan time
+        self.t_grasp, self.t_release, self.face, self.kind, self.distance = self.grasps[0]
+        self.next_grasp = 1  # index of the contact after the current one
         self.dt = dt
         self.s = settings
         self.on_release = on_release
@@ -180,6 +186,7 @@ class Supervisor:
             Phase.APPROACH: self._approach,
             Phase.GRASP: self._grasp,
             Phase.HOLD: self._hold,
+            Phase.PUSH: self._push,
             Phase.BRAKE: self._brake,
             Phase.REGRASP: self._regrasp,
             Phase.RELEASE: self._release,
@@ -194,6 +201,9 @@ class Supervisor:
         if self.mode.phase in _HELD and self.plan_time >= self.t_release:
             self._enter(Mode(Phase.RELEASE, t, self.mode.face), t)
         command = self._act[self.mode.phase](t, pose, door, planned_door)
+        # a held door that lags stops the plan clock (the arm catches up with the plan); a pushed
+        # one does not: the base drives on with the plan and the hand on with it (stopped, an
+        # arm at the end of its reach pushed no further: a feed-forward run waited for ever)
         lagging = self.mode.contact and abs(planned_door - door) > self.s.max_door_lag
         self.paused = self.mode.phase in _PAUSED or lagging
         if not self.paused:
@@ -233,10 +243,28 @@ class Supervisor:
             return self._approach(t, pose, door, planned)
         return Command(panel=door)  # the arm keeps the posture it started in
 
+    @property
+    def pushing(self) -> bool:
+        """The hand presses the panel in a planned push."""
+        return self.mode.phase is Phase.PUSH
+
+    @property
+    def on_the_face(self) -> bool:
+        """The gripper may touch the panel: in a planned push, and while it backs off the face
+        it pushed (the coasting panel follows the fingertips for a few milliseconds)."""
+        return self.pushing or (self.mode.phase is Phase.RELEASE and self.kind == "push")
+
+    def _target(self, door: float) -> Pose:
+        """The grasp of the current contact's bar, or the point its push presses."""
+        if self.kind == "push":
+            return self.world.push_pose(door, self.face, self.distance)
+        return self.world.handle_pose(door, 0.0, self.face)
+
     def _pregrasp(self, t: float, door: float) -> Pose:
-        """The standoff pose, closing in on the handle over the last half of the reach."""
+        """The standoff pose, closing in on the handle (or the pushed point) over the last half
+        of the reach."""
         s = self.s
-        p, R = self.world.handle_pose(door, 0.0, self.face)
+        p, R = self._target(door)
         back = float(np.clip((self.t_grasp - t) / (0.5 * s.pregrasp_time), 0.0, 1.0))
         return p - R[:, 2] * s.standoff * back, R
 
@@ -252,6 +280,11 @@ class Supervisor:
 
     def _grasp(self, t: float, pose: np.ndarray, door: float, planned: float) -> Command:
         grip = self._pregrasp(t, door)
+        if self.kind == "push":  # on the face at the planned time: press it from now on
+            if t >= self.t_grasp - self.dt:
+                self._enter(Mode(Phase.PUSH, t, self.face), t)
+                return self._push(t, pose, door, planned)
+            return Command(panel=door, grip=grip, gripper_off_panel=True)
         if t >= self.t_grasp - self.dt and self._gap(self.face) < self.s.grasp_distance:
             self._enter(Mode(Phase.HOLD, t, self.face, contact=True), t)
             return Command(panel=door, grip=grip)
@@ -287,6 +320,15 @@ class Supervisor:
             self._enter(replace(self.mode, phase=Phase.BRAKE, since=t, way=way), t)
             self.regrasps += 1
         return Command(panel=aim, grip=grip)
+
+    def _push(self, t: float, pose: np.ndarray, door: float, planned: float) -> Command:
+        # as a held door: the IK aims at the face where the plan takes it (at most
+        # max_door_lead ahead of the measured panel), pressed push_depth into it; the panel
+        # moves on the fingertips' contact, and lags or coasts where the plan's would not
+        s = self.s
+        aim = door + float(np.clip(planned - door, -s.max_door_lead, s.max_door_lead))
+        grip = self.world.push_pose(aim, self.face, self.distance, s.push_depth)
+        return Command(panel=aim, grip=grip, pushing=True)
 
     def _brake(self, t: float, pose: np.ndarray, door: float, planned: float) -> Command:
         # follow the door without lead (it slows down on the hinge friction) so that it does not
@@ -327,19 +369,23 @@ class Supervisor:
         if t - mode.since >= s.backoff_time:
             self._enter(Mode(Phase.EXIT, t, mode.face), t)
             return self._exit(t, pose, door, planned)
-        p, R = self.world.handle_pose(door, self.approach, mode.face)
+        if self.kind == "push":
+            p, R = self.world.push_pose(door, mode.face, self.distance)
+        else:
+            p, R = self.world.handle_pose(door, self.approach, mode.face)
         backed = min(1.0, (t - mode.since) / s.backoff_time)
         return Command(
             panel=door, grip=(p - R[:, 2] * s.standoff * backed, R), gripper_off_panel=True
         )
 
     def _exit(self, t: float, pose: np.ndarray, door: float, planned: float) -> Command:
-        if self.next_grasp < len(self.grasps):  # the schedule's next grasp, on the plan clock
-            start, end, face = self.grasps[self.next_grasp]
+        if self.next_grasp < len(self.grasps):  # the schedule's next contact, on the plan clock
+            start, end, face, kind, distance = self.grasps[self.next_grasp]
             if self.plan_time >= start - self.s.pregrasp_time:
                 self.next_grasp += 1
                 self.t_grasp = start + (t - self.plan_time)  # in simulated time
                 self.t_release, self.face, self.approach = end, face, 0.0
+                self.kind, self.distance = kind, distance
                 self._enter(Mode(Phase.APPROACH, t, face), t)
                 return self._approach(t, pose, door, planned)
         return Command(panel=door, posture=self.stowed, gripper_off_panel=True)
@@ -347,6 +393,17 @@ class Supervisor:
 
 _STOWED = np.array(STOWED)
 _STOWED.setflags(write=False)
+
+
+def _contact(g: tuple, world: World) -> tuple[float, float, int, str, float]:
+    """(start [s], end [s], face, mode, distance [m]) of one contact of the schedule; a grasp
+    without a mode or distance is of the handle."""
+    face = int(g[2]) if len(g) > 2 else 1
+    kind = str(g[3]) if len(g) > 3 else "grasp"
+    if kind not in ("grasp", "push"):
+        raise ValueError(f"contact mode {kind!r} is neither 'grasp' nor 'push'")
+    distance = float(g[4]) if len(g) > 4 else world.scene.door.handle_distance
+    return float(g[0]), float(g[1]), face, kind, distance
 
 
 def _way(mode: Mode) -> BarChange:

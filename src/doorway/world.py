@@ -128,6 +128,7 @@ class World:
         self.handle_geoms = frozenset(
             i for i in range(m.ngeom) if m.geom_bodyid[i] == m.body("door_handle").id
         )
+        self.panel_geom = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "door_panel")
 
     # ---- state ---------------------------------------------------------------------------
     def set_base_pose(self, x: float, y: float, theta: float) -> None:
@@ -208,6 +209,23 @@ class World:
         x = np.array([0.0, 0.0, -1.0])
         R = np.column_stack([x, np.cross(z, x), z])
         return p, R
+
+    def push_pose(
+        self, door_angle: float, face: int, distance: float, depth: float = 0.0
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """World position and rotation of the grip point pushing face ``face`` (as in
+        :meth:`handle_pose`) ``distance`` [m] from the hinge at the handle's height: on the
+        face's surface, ``depth`` [m] into the panel (the press), the approach into the face."""
+        door = self.scene.door
+        side = float(self.scene.start_side)
+        c, sn = math.cos(door_angle), math.sin(door_angle)
+        along = np.array([c, sn, 0.0])
+        out = face * side * np.array([-sn, c, 0.0])  # the face's outward normal
+        p = np.array([*door.hinge, 0.0]) + distance * along
+        p += (0.5 * door.thickness - depth) * out
+        p[2] = door.handle_height
+        z, x = -out, np.array([0.0, 0.0, -1.0])
+        return p, np.column_stack([x, np.cross(z, x), z])
 
     def approach_angle(
         self, door_angle: float, base_xy: np.ndarray, limit: float, face: int = 1

@@ -36,6 +36,7 @@ from .formulation import REACH_TIME, RELEASE_TIME
 
 GUESS_BUFFER = 0.04  # [m] extra clearance the guess keeps beyond R_base + d_s (at most)
 InBounds = Callable[[np.ndarray, float], np.ndarray]  # (points (..., 2), inset [m]) -> mask
+BOUNDS_INSET = 0.02  # [m] the arc search keeps the base's centre this far inside [bounds] too
 STRAIGHT_PUSH_STEP = 0.15  # [m] farthest the straight push's base moves per door-angle sample
 NOMINAL_SPEED_FRACTION = 0.6  # [-] fraction of the speed limits used to allocate time to phases
 DOOR_PHASE_SLACK = 1.15  # [-] the manipulation phase gets at least this times the time the door
@@ -575,7 +576,9 @@ class _ArcScorer:
 
     def _inside(self, x: np.ndarray, y: np.ndarray) -> np.ndarray | None:
         """Whether each sample keeps inside [bounds] (None: no box)."""
-        return None if self.inside is None else self.inside(np.stack([x, y], axis=-1), 0.02)
+        if self.inside is None:
+            return None
+        return self.inside(np.stack([x, y], axis=-1), BOUNDS_INSET)
 
     def _pointwise(
         self,
@@ -633,7 +636,8 @@ class _ArcScorer:
         for i, (cx, cy, r) in enumerate(self.discs):
             gap = float((np.hypot(x - cx, y - cy) - r).min())
             named.append((gap, f"obstacles[{i}]: move or shrink it ([[obstacles]] center, radius)"))
-        if self.inside is not None and not self.inside(np.stack([x, y], axis=-1), 0.02).all():
+        inside = self._inside(x, y)
+        if inside is not None and not inside.all():
             named.append((-1.0, "[bounds]: the box is too tight for the base; widen x or y"))
         return min(named, key=lambda m: m[0])[1]
 

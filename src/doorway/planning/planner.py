@@ -61,7 +61,8 @@ class Attempt:
     tolerance: float = 1e-6  # the backend's overall NLP tolerance
     midpoint_clearance: bool = True  # False: clearance at the knots only (d_s covers the rest)
     straight_push: bool = True  # False: the guess leaves out the straight push (see guess.py)
-    restart: bool = False  # a random restart: its failure does not replace an earlier one's
+    restart: bool = False  # a random restart: its failed plan and message replace an earlier
+    # attempt's only when no earlier attempt made a plan (its guess failed)
 
 
 _QUICK = Attempt(guess_effort=1 / 16, guess_seed=0, warm=True, max_iterations=300, tolerance=1e-4)

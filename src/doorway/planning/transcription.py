@@ -193,7 +193,10 @@ class StageRows:
         return self.names.index(name) if name in self.names else -1
 
 
-@lru_cache(maxsize=64)
+# more than the structures `doorway bench --n 500` meets (106 with and without the midpoint
+# clearance, switch variants besides): an evicted template is declared again, and its time
+# billed as a build again (declare_time_s)
+@lru_cache(maxsize=192)
 def template(structure: Structure) -> Template:
     """Declare the paper's NLP (eqs. 11-15) for one structure, scene data as parameters.
 
