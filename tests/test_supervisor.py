@@ -151,13 +151,20 @@ def test_a_planned_push_presses_the_face_on_the_plan_clock_without_a_grasp():
     command = drive.step(planned=0.4, door=0.3)  # the door behind the plan by 0.1 rad
     assert command.pushing and not command.gripper_off_panel and not sup.paused
     assert world.pushed_at == pytest.approx((0.4, -1, 0.6, SimSettings().push_depth))
+    drive.run(lambda s: s.mode.phase is Phase.RELEASE, planned=0.4)
+    released_at = sup.mode.since
+    assert sup.on_the_face  # the panel may still touch the hand just after the push
+    drive.step(planned=0.4, door=0.5)  # the released panel coasts on
+    assert world.pushed_at[0] == pytest.approx(0.0)  # backs off where the push left the face
+    drive.run(lambda s: drive.t - released_at > 0.5, planned=0.4)
+    assert sup.on_the_face  # for the whole release
     commands = drive.run(lambda s: s.mode.phase is Phase.EXIT and s.next_grasp == 2)
     assert phases(sup)[-3:] == [Phase.PUSH, Phase.RELEASE, Phase.EXIT]
     assert phases(sup).count(Phase.HOLD) == 1 and not sup.pushing and not sup.on_the_face
     assert world.switches == [(True, 1), (False, 1), (False, 1)]  # no grasp for the push
     released = [t for t, p in sup.history if p is Phase.RELEASE][-1]
     assert released == pytest.approx(17.0, abs=1.5 * DT)
-    assert not any(c.pushing for c in commands[-5:])
+    assert not any(c.pushing for c in commands)
     # a pushed door that lags more than max_door_lag does not stop the plan clock (a held one
     # does): the base drives on and the hand with it; the aim is at most max_door_lead ahead
     lag = Driver(window=schedule)

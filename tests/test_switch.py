@@ -116,7 +116,9 @@ def test_a_planned_push_is_executed_as_a_contact_on_the_plan_clock(hinge, tmp_pa
 
     path = CORRIDOR.with_name("husky-pull-corridor-push.toml")
     if hinge == "right":  # mirrored about the corridor's axis
-        text = path.read_text().replace("hinge = [0.0, -0.4575]", "hinge = [0.0, 0.4575]")
+        text = path.read_text()
+        assert text.count("hinge = [0.0, -0.4575]") == 1 and text.count("_angle_deg = 90.0") == 2
+        text = text.replace("hinge = [0.0, -0.4575]", "hinge = [0.0, 0.4575]")
         text = text.replace("_angle_deg = 90.0", "_angle_deg = -90.0")
         path = tmp_path / "right.toml"
         path.write_text(text)
@@ -136,6 +138,22 @@ def test_a_planned_push_is_executed_as_a_contact_on_the_plan_clock(hinge, tmp_pa
     assert np.all(series["grasped"][series["t"] > push.t_start - 1.0] == 0.0)  # by contact
     ((t0, t1),) = m["push_windows_s"]  # the supervisor's push phase, on the plan's times
     assert t0 == pytest.approx(push.t_start, abs=0.1) and t1 == pytest.approx(push.t_end, abs=0.1)
+    assert m["pushes_missed"] == []  # the fingertips touched the face in the push
+
+
+def test_a_run_whose_planned_push_never_touches_the_door_fails():
+    """The released door coasts to 73 deg, past the 72 deg (0.8 of the swing) that counts as
+    open: without its push the run would pass for a success. With the push's target 0.3 m off
+    the face the fingertips never touch it, and the run fails on the missed push."""
+    pytest.importorskip("mujoco")
+    pytest.importorskip("pink")
+    from doorway.simulation import SimSettings, simulate
+
+    scene = load_scene(CORRIDOR.with_name("husky-pull-corridor-push.toml"))
+    plan = make_plan(with_planner(scene, contacts="switch"))
+    m = simulate(scene, plan, SimSettings(push_depth=-0.3)).metrics
+    assert m["pushes_missed"] == [1] and m["success"] is False
+    assert m["door_opened"] and m["collisions"] == 0  # nothing else would have failed it
 
 
 def test_the_switch_guess_moves_with_the_scene(corridor):

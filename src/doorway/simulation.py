@@ -152,6 +152,7 @@ class _ContactCounter:
         )
         self.allowed = {(g, h) for g in world.gripper_geoms for h in world.handle_geoms}
         self.pushed = {(g, world.panel_geom) for g in world.gripper_geoms}
+        self.pushes_touched: set[int] = set()  # schedule indices of pushes the hand touched
         self.gap = gap
         self.last_seen: dict[tuple[int, int], float] = {}
         self.open_event: dict[tuple[int, int], dict[str, Any]] = {}
@@ -163,14 +164,18 @@ class _ContactCounter:
 
         self._name = name
 
-    def update(self, data, t: float, pushing: bool = False) -> None:
+    def update(self, data, t: float, pushing: bool = False, push_index: int | None = None) -> None:
         for c in data.contact[: data.ncon]:
             g1, g2 = int(c.geom1), int(c.geom2)
             r1, r2 = g1 in self.robot_geoms, g2 in self.robot_geoms
             if r1 == r2 or c.dist > 0:
                 continue
             pair = (g1, g2) if r1 else (g2, g1)
-            if pair in self.allowed or (pushing and pair in self.pushed):
+            if pushing and pair in self.pushed:
+                if push_index is not None:
+                    self.pushes_touched.add(push_index)
+                continue
+            if pair in self.allowed:
                 continue
             last = self.last_seen.get(pair)
             if last is None or t - last > self.gap:
@@ -335,7 +340,8 @@ class _Run:
         for _ in range(self.substeps):
             self._mj_step(m, d)
             if d.ncon:
-                self.contacts.update(d, float(d.time), pushing=self.supervisor.on_the_face)
+                sup = self.supervisor
+                self.contacts.update(d, float(d.time), sup.on_the_face, sup.push_index)
         self._record(ref, ik_grip, ik_error)
         return door
 
@@ -417,7 +423,11 @@ class _Run:
         metrics = _metrics(
             self.scene, self.plan, s, self.world, series, self.contacts, self.max_ee_error
         )
-        grasp_at, release_at = sup.entered(Phase.HOLD), sup.entered(Phase.RELEASE)
+        first = sup.entered(Phase.HOLD), sup.entered(Phase.PUSH)  # the first contact made
+        grasp_at = min((x for x in first if x is not None), default=None)
+        release_at = sup.entered(Phase.RELEASE)
+        planned_pushes = [i for i, g in enumerate(sup.grasps) if g[3] == "push"]
+        missed = sorted(set(planned_pushes) - self.contacts.pushes_touched)
         w = self.window  # one grasp, or the schedule's grasps: from the first to the last
         t_grasp, t_release = (w[0][0], w[-1][1]) if isinstance(w, list) else w
         metrics.update(
@@ -440,6 +450,9 @@ class _Run:
                 "planned_door_window_s": [round(t_grasp, 3), round(t_release, 3)],
                 "grasps": sup.closings,
                 "push_windows_s": _windows(sup.history, Phase.PUSH, sim_time),
+                # planned pushes in which the fingertips never touched the panel: a run that
+                # opened the door without its planned push did not execute the plan
+                "pushes_missed": missed,
                 "regrasps": sup.regrasps,
                 "regrasp_events": sup.regrasp_events,
                 "paused_s": round(max(sim_time - sup.plan_time, 0.0), 3),  # never "-0.0"
@@ -450,6 +463,7 @@ class _Run:
             and metrics["goal_error_m"] <= s.goal_tolerance
             and metrics["collisions"] == 0
             and grasp_at is not None
+            and not missed
         )
         return SimResult(metrics, series, None if video is None else Path(video))
 

@@ -15,11 +15,12 @@ The phases, in order (docs/simulation.md, "Arm phases"): READY (stowed) until
 from the handle; GRASP onto it, closing the grasp within ``grasp_distance``; HOLD, pushing or
 pulling the door along the plan; RELEASE once the plan's grasp ends (grasp open, gripper backs
 off); EXIT (arm stowed). A planned schedule of contacts (a contact switch) goes from EXIT back
-to APPROACH for its next contact, on the plan clock; a planned push is PUSH instead of GRASP
-and HOLD: the fingertips pressed on the face at the planned point, no equality, the door moved
-by the contact alone. Without one, on pull doors BRAKE (the door held
-still) and REGRASP (round the free edge onto the other face's bar), both on a paused plan clock,
-then HOLD again, change bars when the base is about to pass behind the held face.
+to APPROACH for its next contact, on the plan clock; a planned push goes through GRASP onto
+the face and then PUSH instead of HOLD: the fingertips pressed on the face at the planned
+point, no equality, the door moved by the contact alone. Without a schedule, on pull doors
+BRAKE (the door held still) and REGRASP (round the free edge onto the other face's bar), both
+on a paused plan clock, then HOLD again, change bars when the base is about to pass behind the
+held face.
 """
 
 from __future__ import annotations
@@ -156,7 +157,7 @@ class Supervisor:
     def __init__(
         self,
         world: World,
-        window: tuple[float, float] | list[tuple[float, float, int]],
+        window: tuple[float, float] | list[tuple],
         dt: float,
         settings: SimSettings,
         on_release: Callable[[], None] = lambda: None,
@@ -170,6 +171,7 @@ class Supervisor:
         # the current contact: t_grasp in simulated time, t_release in plan time
         self.t_grasp, self.t_release, self.face, self.kind, self.distance = self.grasps[0]
         self.next_grasp = 1  # index of the contact after the current one
+        self.release_door = 0.0  # [rad] the panel's angle when the last push ended
         self.dt = dt
         self.s = settings
         self.on_release = on_release
@@ -199,6 +201,7 @@ class Supervisor:
         """Decide at simulated time ``t`` from the measured ``pose`` and ``door`` angle and the
         plan's door angle at the plan clock; then advance the plan clock unless it waits."""
         if self.mode.phase in _HELD and self.plan_time >= self.t_release:
+            self.release_door = door
             self._enter(Mode(Phase.RELEASE, t, self.mode.face), t)
         command = self._act[self.mode.phase](t, pose, door, planned_door)
         # a held door that lags stops the plan clock (the arm catches up with the plan); a pushed
@@ -249,10 +252,19 @@ class Supervisor:
         return self.mode.phase is Phase.PUSH
 
     @property
+    def push_index(self) -> int | None:
+        """Index in the schedule of the push under way (None: no push)."""
+        return self.next_grasp - 1 if self.pushing else None
+
+    @property
     def on_the_face(self) -> bool:
-        """The gripper may touch the panel: in a planned push, and while it backs off the face
-        it pushed (the coasting panel follows the fingertips for a few milliseconds)."""
-        return self.pushing or (self.mode.phase is Phase.RELEASE and self.kind == "push")
+        """The gripper may touch the panel: in a planned push, and in the release after it
+        (``backoff_time``) while the fingertips leave the face they pushed. Measured: the
+        coasting panel followed a backing fingertip for 6 ms on the right-hinged corridor;
+        on seed 0 scene-0034 of benchmarks/pushes.py the panel touched the backing fingers
+        0.12 s after the push for 0.33 s, 0.8 mm deep, with the door at its stop."""
+        leaving = self.mode.phase is Phase.RELEASE and self.kind == "push"
+        return self.pushing or leaving
 
     def _target(self, door: float) -> Pose:
         """The grasp of the current contact's bar, or the point its push presses."""
@@ -369,8 +381,8 @@ class Supervisor:
         if t - mode.since >= s.backoff_time:
             self._enter(Mode(Phase.EXIT, t, mode.face), t)
             return self._exit(t, pose, door, planned)
-        if self.kind == "push":
-            p, R = self.world.push_pose(door, mode.face, self.distance)
+        if self.kind == "push":  # off the face where the push left it (the panel coasts on)
+            p, R = self.world.push_pose(self.release_door, mode.face, self.distance)
         else:
             p, R = self.world.handle_pose(door, self.approach, mode.face)
         backed = min(1.0, (t - mode.since) / s.backoff_time)
@@ -401,7 +413,9 @@ def _contact(g: tuple, world: World) -> tuple[float, float, int, str, float]:
     face = int(g[2]) if len(g) > 2 else 1
     kind = str(g[3]) if len(g) > 3 else "grasp"
     if kind not in ("grasp", "push"):
-        raise ValueError(f"contact mode {kind!r} is neither 'grasp' nor 'push'")
+        raise ValueError(
+            f"contact {g!r} of the schedule: mode {kind!r} is neither 'grasp' nor 'push'"
+        )
     distance = float(g[4]) if len(g) > 4 else world.scene.door.handle_distance
     return float(g[0]), float(g[1]), face, kind, distance
 

@@ -249,6 +249,11 @@ class SimRecorder:
         t = np.asarray(self.t)
         grasped = np.asarray(self.grasped)
         executed = intervals(t, grasped, "grasp", "simulation")
+        executed += [  # the supervisor's push phases (no grasp flag: the hand only touches)
+            {"kind": "push", "start_s": t0, "end_s": t1, "source": "simulation"}
+            for t0, t1 in metrics.get("push_windows_s", [])
+        ]
+        executed.sort(key=lambda c: c["start_s"])
         forbidden = [
             {
                 "kind": "collision",
