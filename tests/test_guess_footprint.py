@@ -171,3 +171,29 @@ def test_the_arc_scorer_scores_all_covering_discs_at_once_as_one_at_a_time():
             )
             checked += 1
     assert checked >= 10
+
+
+def test_an_omni_base_with_its_arm_off_centre_falls_back_to_a_unicycle_guess():
+    """`doorway bench --n 500 --seed 1` scene-0311: an omni rectangle with its arm mount 0.14 m
+    off the centre pushing a 0.96 m door held 0.86 m from the hinge. The omni guess keeps the
+    mount's offset inside the reach annulus both ways round (a 0.18 m band), found no arc and
+    the scene failed; the unicycle's guess (the base along its path, the mount with that
+    heading) holds the handle, and the omni plan from it verifies."""
+    from doorway.benchmark import generate_scenes
+
+    scene = generate_scenes(312, 1)[311]
+    assert scene.robot.drive == "omni" and math.hypot(*scene.robot.arm_mount) > 0.1
+    guess = three_phase_guess(scene, 1 / 16, 0)
+    assert guess.controls.shape[1] == 4  # an omni base's controls (vx, vy, omega, door)
+    states = _manipulation(scene, guess)
+    door, robot = scene.door, scene.robot
+    c, s = np.cos(states[:, 2]), np.sin(states[:, 2])
+    mx, my = robot.arm_mount
+    mount = states[:, :2] + np.column_stack([c * mx - s * my, s * mx + c * my])
+    handle = np.array(door.hinge) + door.handle_distance * np.column_stack(
+        [np.cos(states[:, 3]), np.sin(states[:, 3])]
+    )
+    reach = np.hypot(*(mount - handle).T)
+    assert reach.min() >= robot.r_min - 0.02 and reach.max() <= robot.r_max + 0.02
+    result = plan(scene)
+    assert result.status == "solved", result.message

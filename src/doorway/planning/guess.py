@@ -17,7 +17,7 @@ from __future__ import annotations
 import itertools
 import math
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import numpy.random  # imported here, not lazily inside the first plan
@@ -107,7 +107,21 @@ def three_phase_guess(
     world = scene
     hinge, phi = np.array(world.door.hinge), world.door.closed_angle
     canon = world.transformed(-phi, tuple(-rotate(hinge, -phi)))  # canonical; bounds dropped
-    route = _route(world, canon, effort, seed, straight_push)
+    try:
+        route = _route(world, canon, effort, seed, straight_push)
+    except PlanningError as first:
+        if world.robot.drive != "omni" or math.hypot(*world.robot.arm_mount) < 1e-9:
+            raise
+        # an omni base with its arm off the centre: its guess turns the base evenly from the
+        # start's heading to the goal's whatever the path, so the arc search keeps the mount's
+        # offset inside the reach annulus both ways round; where that leaves no arc, the guess
+        # is a unicycle's (the base along its path, the mount placed with that heading), which
+        # an omni base can drive as well
+        world, canon = _as_unicycle(world), _as_unicycle(canon)
+        try:
+            route = _route(world, canon, effort, seed, straight_push)
+        except PlanningError:
+            raise first from None
     heads = _route_headings(world, canon, route)
     counts = _knot_counts(world, canon, route, heads)
     xy, heading, door_man = _knots(canon, route, heads, counts)
@@ -127,8 +141,13 @@ def three_phase_guess(
     states = np.column_stack([xy, heading, theta_door])
     n, T = world.planner.steps, world.planner.duration
     t = np.linspace(0.0, T, n + 1)
-    controls = _controls_from_states(world, states, t)
+    controls = _controls_from_states(scene, states, t)  # the scene's own drive
     return Guess(states, controls, t, (n_app, n_man, n_exit), n_hold)
+
+
+def _as_unicycle(scene: Scene) -> Scene:
+    """``scene`` with its robot's drive a unicycle's (for an omni base's fallback guess)."""
+    return replace(scene, robot=replace(scene.robot, drive="unicycle"))
 
 
 @dataclass(frozen=True)
