@@ -85,6 +85,18 @@ def offset_mount_push():
     )
 
 
+def _mount_to_handle(scene, guess) -> np.ndarray:
+    """Arm mount to handle distance at the guess's manipulation knots [m]."""
+    states = _manipulation(scene, guess)
+    c, s = np.cos(states[:, 2]), np.sin(states[:, 2])
+    mx, my = scene.robot.arm_mount
+    mount = states[:, :2] + np.column_stack([c * mx - s * my, s * mx + c * my])
+    handle = np.array(scene.door.hinge) + scene.door.handle_distance * np.column_stack(
+        [np.cos(states[:, 3]), np.sin(states[:, 3])]
+    )
+    return np.hypot(*(mount - handle).T)
+
+
 def _manipulation(scene, guess):
     a, m, _ = guess.phases
     return guess.states[a : a + m + 1]
@@ -114,19 +126,11 @@ def test_a_narrow_push_guess_moves_the_base_continuously_and_plans():
 def test_the_guess_holds_the_handle_from_the_arm_mount(make):
     scene = make()
     guess = three_phase_guess(scene, 1 / 16, 0)
-    states = _manipulation(scene, guess)
-    door, robot = scene.door, scene.robot
-    c, s = np.cos(states[:, 2]), np.sin(states[:, 2])
-    mx, my = robot.arm_mount
-    mount = states[:, :2] + np.column_stack([c * mx - s * my, s * mx + c * my])
-    handle = np.array(door.hinge) + door.handle_distance * np.column_stack(
-        [np.cos(states[:, 3]), np.sin(states[:, 3])]
-    )
-    reach = np.hypot(*(mount - handle).T)
+    reach, robot = _mount_to_handle(scene, guess), scene.robot
     tolerance = 0.02  # [m] the guess samples the arc coarser than the knots
     assert reach.min() >= robot.r_min - tolerance
     assert reach.max() <= robot.r_max + tolerance
-    assert math.isfinite(float(states.sum()))
+    assert math.isfinite(float(_manipulation(scene, guess).sum()))
 
 
 def test_the_offset_mount_push_plans():
@@ -185,15 +189,7 @@ def test_an_omni_base_with_its_arm_off_centre_falls_back_to_a_unicycle_guess():
     assert scene.robot.drive == "omni" and math.hypot(*scene.robot.arm_mount) > 0.1
     guess = three_phase_guess(scene, 1 / 16, 0)
     assert guess.controls.shape[1] == 4  # an omni base's controls (vx, vy, omega, door)
-    states = _manipulation(scene, guess)
-    door, robot = scene.door, scene.robot
-    c, s = np.cos(states[:, 2]), np.sin(states[:, 2])
-    mx, my = robot.arm_mount
-    mount = states[:, :2] + np.column_stack([c * mx - s * my, s * mx + c * my])
-    handle = np.array(door.hinge) + door.handle_distance * np.column_stack(
-        [np.cos(states[:, 3]), np.sin(states[:, 3])]
-    )
-    reach = np.hypot(*(mount - handle).T)
+    reach, robot = _mount_to_handle(scene, guess), scene.robot
     assert reach.min() >= robot.r_min - 0.02 and reach.max() <= robot.r_max + 0.02
     result = plan(scene)
     assert result.status == "solved", result.message
