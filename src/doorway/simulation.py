@@ -332,7 +332,7 @@ class _Run:
         # on (odometry): aimed at the measured pose, the grip point lags a moving base by a
         # period's motion and more. Not while it holds the handle: there it would push the door
         # ahead of the plan by that motion (measured: 4 deg instead of 2.6 at the end of a push)
-        lookahead = 0.0 if world.grasped or self.supervisor.pushing else s.ik_lookahead
+        lookahead = 0.0 if world.grasped or command.pushing else s.ik_lookahead
         ahead = pose + lookahead * self.dt * world.base_velocity()
         ik_grip, ik_error = self._arm(command, ahead, door)
         # 6. physics until the next control time

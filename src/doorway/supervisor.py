@@ -266,17 +266,18 @@ class Supervisor:
         leaving = self.mode.phase is Phase.RELEASE and self.kind == "push"
         return self.pushing or leaving
 
-    def _target(self, door: float) -> Pose:
-        """The grasp of the current contact's bar, or the point its push presses."""
+    def _target(self, door: float, face: int, approach: float = 0.0) -> Pose:
+        """The grasp of face ``face``'s bar (turned ``approach`` about it), or, in a planned
+        push, the point of that face it presses."""
         if self.kind == "push":
-            return self.world.push_pose(door, self.face, self.distance)
-        return self.world.handle_pose(door, 0.0, self.face)
+            return self.world.push_pose(door, face, self.distance)
+        return self.world.handle_pose(door, approach, face)
 
     def _pregrasp(self, t: float, door: float) -> Pose:
         """The standoff pose, closing in on the handle (or the pushed point) over the last half
         of the reach."""
         s = self.s
-        p, R = self._target(door)
+        p, R = self._target(door, self.face)
         back = float(np.clip((self.t_grasp - t) / (0.5 * s.pregrasp_time), 0.0, 1.0))
         return p - R[:, 2] * s.standoff * back, R
 
@@ -381,10 +382,9 @@ class Supervisor:
         if t - mode.since >= s.backoff_time:
             self._enter(Mode(Phase.EXIT, t, mode.face), t)
             return self._exit(t, pose, door, planned)
-        if self.kind == "push":  # off the face where the push left it (the panel coasts on)
-            p, R = self.world.push_pose(self.release_door, mode.face, self.distance)
-        else:
-            p, R = self.world.handle_pose(door, self.approach, mode.face)
+        # off a pushed face where the push left it (the panel coasts on), off a bar as it is
+        at = self.release_door if self.kind == "push" else door
+        p, R = self._target(at, mode.face, self.approach)
         backed = min(1.0, (t - mode.since) / s.backoff_time)
         return Command(
             panel=door, grip=(p - R[:, 2] * s.standoff * backed, R), gripper_off_panel=True

@@ -197,18 +197,7 @@ class World:
         handle of any (measured or planned) door angle.
         """
         door = self.scene.door
-        side = float(self.scene.start_side)
-        c, sn = math.cos(door_angle), math.sin(door_angle)
-        along = np.array([c, sn, 0.0])
-        normal = np.array([-sn, c, 0.0])  # the panel's +y (the wall normal when closed)
-        hinge = np.array([*door.hinge, 0.0])
-        out = face * side * normal  # the face's outward normal
-        p = hinge + door.handle_distance * along + door.handle_offset * out
-        p[2] = door.handle_height
-        z = -math.cos(approach) * out - math.sin(approach) * along
-        x = np.array([0.0, 0.0, -1.0])
-        R = np.column_stack([x, np.cross(z, x), z])
-        return p, R
+        return self._face_pose(door_angle, face, door.handle_distance, door.handle_offset, approach)
 
     def push_pose(
         self, door_angle: float, face: int, distance: float, depth: float = 0.0
@@ -216,16 +205,28 @@ class World:
         """World position and rotation of the grip point pushing face ``face`` (as in
         :meth:`handle_pose`) ``distance`` [m] from the hinge at the handle's height: on the
         face's surface, ``depth`` [m] into the panel (the press), the approach into the face."""
+        offset = 0.5 * self.scene.door.thickness - depth
+        return self._face_pose(door_angle, face, distance, offset)
+
+    def _face_pose(
+        self, door_angle: float, face: int, distance: float, offset: float, approach: float = 0.0
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The grip frame ``distance`` [m] along the panel from the hinge and ``offset`` [m] out
+        of its mid-plane on face ``face``, at the handle's height, turned ``approach`` [rad]
+        about the vertical (see :meth:`handle_pose`)."""
         door = self.scene.door
         side = float(self.scene.start_side)
         c, sn = math.cos(door_angle), math.sin(door_angle)
         along = np.array([c, sn, 0.0])
-        out = face * side * np.array([-sn, c, 0.0])  # the face's outward normal
-        p = np.array([*door.hinge, 0.0]) + distance * along
-        p += (0.5 * door.thickness - depth) * out
+        normal = np.array([-sn, c, 0.0])  # the panel's +y (the wall normal when closed)
+        hinge = np.array([*door.hinge, 0.0])
+        out = face * side * normal  # the face's outward normal
+        p = hinge + distance * along + offset * out
         p[2] = door.handle_height
-        z, x = -out, np.array([0.0, 0.0, -1.0])
-        return p, np.column_stack([x, np.cross(z, x), z])
+        z = -math.cos(approach) * out - math.sin(approach) * along
+        x = np.array([0.0, 0.0, -1.0])
+        R = np.column_stack([x, np.cross(z, x), z])
+        return p, R
 
     def approach_angle(
         self, door_angle: float, base_xy: np.ndarray, limit: float, face: int = 1
