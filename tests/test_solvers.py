@@ -13,7 +13,7 @@ from doorway.planning.formulation import ROBUST
 from doorway.planning.guess import three_phase_guess
 from doorway.planning.planner import plan, with_planner
 from doorway.planning.problem import structure_of
-from doorway.planning.terms.base import N_PHASES
+from doorway.planning.terms.base import MOVING
 from doorway.planning.transcription import build_nlp, template
 from doorway.scene import load_scene
 
@@ -101,7 +101,7 @@ def test_parameters_carry_the_scene_so_one_template_plans_a_moved_scene(examples
 @pytest.mark.parametrize("name", ["push-left", "pull-right"])
 def test_time_objective_is_faster_and_still_verified(examples_dir, name):
     from doorway.benchmark import duration_strict_lower_bound
-    from doorway.planning.formulation import REACH_TIME
+    from doorway.planning.formulation import REACH_TIME, RELEASE_TIME
 
     scene = load_scene(examples_dir / f"{name}.toml")
     fast = plan(with_planner(scene, objective="time"))
@@ -112,6 +112,11 @@ def test_time_objective_is_faster_and_still_verified(examples_dir, name):
     assert fast.duration < 0.7 * slow.duration
     assert fast.contacts[0].t_start >= REACH_TIME - 1e-6
     assert fast.duration >= duration_strict_lower_bound(scene, fast.x, fast.y)
+    if scene.door_type == "pull":  # the base stands still RELEASE_TIME after the door's last
+        # motion (until 2026-12-22 the release shared the exit's step: 1.5 s on pull-right)
+        after = fast.t >= fast.contacts[0].t_end - 1e-9
+        after &= fast.t <= fast.contacts[0].t_end + RELEASE_TIME - 1e-6
+        assert np.ptp(fast.x[after]) < 1e-6 and np.ptp(fast.y[after]) < 1e-6
 
 
 def test_time_objective_needs_the_robust_formulation(examples_dir, tmp_path):
@@ -214,7 +219,7 @@ def test_no_door_angle_constraint_can_only_hold_with_equality(examples_dir):
     free = np.zeros(tp.n_steps + 1, dtype=bool)
     free[k0 + 1 : k0 + n_man] = True
     stage = nlp.p[tp.n_global_params :].reshape(tp.n_steps + 1, tp.n_stage_params)
-    interior = N_PHASES + 2  # the column of PHASES[1] (after the one-hot phase, moving, PHASES[0])
+    interior = MOVING + 2  # the column of PHASES[1] (after the one-hot piece, moving, PHASES[0])
     np.testing.assert_array_equal(stage[:, interior].astype(bool), free)
     rows = g[names == "door_range"]  # one per middle knot, k = 1 .. N-1
     assert np.all(nlp.lbg[names == "door_range"] == -0.5)

@@ -81,10 +81,16 @@ def test_the_verifier_holds_each_contact_to_its_own_face(corridor):
     assert not check_arm(scene, wrong)[0].ok
 
 
-def test_a_door_without_a_far_handle_is_pushed_on(corridor):
+@pytest.fixture(scope="module")
+def pushed(corridor):
+    """(scene, plan) of the corridor's door without a goal-side handle: a switch to a push."""
     scene, _ = corridor
     one = replace(scene, door=replace(scene.door, handles="start_side"))
-    plan = make_plan(with_planner(one, contacts="switch"))
+    return one, make_plan(with_planner(one, contacts="switch"))
+
+
+def test_a_door_without_a_far_handle_is_pushed_on(pushed):
+    one, plan = pushed
     assert plan.status == "solved", plan.message
     first, second = plan.contacts
     assert (first.mode, second.mode, second.face) == ("grasp", "push", "goal_side")
@@ -100,6 +106,75 @@ def test_a_door_without_a_far_handle_is_pushed_on(corridor):
     tampered = replace(plan, controls={**plan.controls, "omega_door": pulled})
     check, _ = check_contact(one, tampered)
     assert not check.ok and "a push contact pulls the door" in check.detail
+
+
+def test_the_switching_times_and_the_push_point_are_decision_variables(pushed):
+    # until 2026-12-22 every step of an effort plan was T / N, so each contact began and ended
+    # on a knot of the guess's grid, and a push was always at the handle's distance
+    from doorway.planning.formulation import (
+        PUSH_EDGE_MARGIN,
+        PUSH_NEAREST,
+        REACH_TIME,
+        RELEASE_TIME,
+    )
+    from doorway.verify import check_reach
+
+    scene, plan = pushed
+    first, second = plan.contacts
+    T, step = scene.planner.duration, scene.planner.duration / scene.planner.steps
+    events = np.array([first.t_start, first.t_end, second.t_start, second.t_end])
+    assert np.abs(events / step - np.round(events / step)).max() > 0.05  # off the T / N grid
+    assert plan.t[-1] == pytest.approx(T, abs=1e-6)  # the pieces share the fixed duration
+    # each piece keeps the time the arm needs: to reach, to let go, to reach again from stowed
+    assert first.t_start >= REACH_TIME - 1e-6
+    assert second.t_start - first.t_end >= RELEASE_TIME + REACH_TIME - 1e-6
+    still = (plan.t >= first.t_end - 1e-9) & (plan.t <= first.t_end + RELEASE_TIME - 1e-6)
+    assert np.ptp(plan.x[still]) < 1e-6 and np.ptp(plan.y[still]) < 1e-6  # the release
+    # the push's point is the NLP's: within its range on the panel's face, held near the
+    # handle's distance by its cost (push_point)
+    width = scene.door.width
+    assert PUSH_NEAREST * width - 1e-6 <= second.distance <= width - PUSH_EDGE_MARGIN + 1e-6
+    assert abs(second.distance - scene.door.handle_distance) < 0.01
+    # the verifier measures the reach to the contact's own point (it measured to the handle)
+    assert check_reach(scene, plan)[0].ok
+    far = replace(plan, contacts=(first, replace(second, distance=0.1)))
+    check, _ = check_reach(scene, far)
+    assert not check.ok and second.t_start - 0.05 <= check.time_s <= second.t_end + 0.05
+
+
+def test_a_switch_nlp_carries_the_pieces_steps_and_the_push_point(corridor):
+    import casadi as ca
+
+    from doorway.planning.formulation import ROBUST
+    from doorway.planning.transcription import build_nlp
+
+    scene, _ = corridor
+    one = replace(scene, door=replace(scene.door, handles="start_side"))
+    guess = switch_guess(one, 1.0, 0, 0.7, "push")
+    assert guess.piece_kinds == ("approach", "contact", "release", "transit", "contact",
+                                 "release", "exit")  # fmt: skip
+    nlp = build_nlp(one, guess, ROBUST)
+    tp, names = nlp.template, np.array(nlp.g_names)
+    assert tp.tau_cols.size == 7 and tp.push_col == tp.tau_cols[-1] + 1
+    row = names == "duration"  # the pieces share T exactly (objective = "effort")
+    assert nlp.lbg[row] == nlp.ubg[row] == tp.n_steps
+    g = np.asarray(ca.Function("g", [tp.w, tp.p], [tp.g])(nlp.w0, nlp.p)).ravel()
+    assert g[row] == pytest.approx(tp.n_steps)  # the guess's steps: every tau 1
+    # one least-time row per piece, met by the guess
+    assert np.sum(names == "piece_times") == 7 and np.all(g[names == "piece_times"] >= -1e-9)
+    # the push point starts at the handle's distance, where its cost is 0; elsewhere the cost
+    # is weights.push_point per m^2 of the distance from the handle's
+    assert nlp.push_distance(nlp.w0) == pytest.approx(one.door.handle_distance)
+    f = ca.Function("f", [tp.w, tp.p], [tp.f])
+    _, span = nlp.push_span
+    w = nlp.w0.copy()
+    w[tp.push_col] += 0.1 / span  # 10 cm further along the panel
+    assert nlp.push_distance(w) == pytest.approx(one.door.handle_distance + 0.1)
+    extra = float(f(w, nlp.p)) - float(f(nlp.w0, nlp.p))
+    assert extra == pytest.approx(ROBUST.weights.push_point * 0.1**2, rel=1e-9)
+    # a switch of two grasps has no push point
+    held = build_nlp(scene, switch_guess(scene, 1.0, 0, 0.7), ROBUST)
+    assert held.template.push_col == -1 and held.push_distance(held.w0) is None
 
 
 @pytest.mark.parametrize("hinge", ["left", "right"])
@@ -216,7 +291,7 @@ def test_a_one_grasp_schedule_gives_the_per_stage_parameters_of_before(name):
     # handle at every knot
     from doorway.planning.formulation import ROBUST
     from doorway.planning.guess import three_phase_guess
-    from doorway.planning.terms.base import CONTACT, N_PHASES
+    from doorway.planning.terms.base import BASE_HELD, CONTACT, MOVING, N_PIECES
     from doorway.planning.transcription import build_nlp
 
     scene = load_scene(Path(__file__).parents[1] / "examples" / f"{name}.toml")
@@ -228,19 +303,25 @@ def test_a_one_grasp_schedule_gives_the_per_stage_parameters_of_before(name):
     manip = np.zeros(n + 1, dtype=bool)
     manip[k0 : k0 + n_man + 1] = True
     moving = manip[:-1] & manip[1:]
-    phase = np.repeat(np.arange(N_PHASES), guess.phases)
-    np.testing.assert_array_equal(stage[:n, :N_PHASES], np.eye(N_PHASES)[phase])
-    np.testing.assert_array_equal(stage[:n, N_PHASES], moving)
-    np.testing.assert_array_equal(stage[:, N_PHASES + 1], manip)
-    np.testing.assert_array_equal(stage[1:n, N_PHASES + 2], moving[:-1] & moving[1:])
+    pieces = len(guess.pieces)
+    phase = np.repeat(np.arange(pieces), guess.pieces)
+    # one contact: its pieces are the three phases, the exit split at the end of a release
+    n_exit = guess.phases[2] - guess.release
+    assert guess.pieces == (*guess.phases[:2], *((guess.release,) if guess.release else ()), n_exit)
+    np.testing.assert_array_equal(stage[:n, :pieces], np.eye(pieces)[phase])
+    np.testing.assert_array_equal(stage[:, pieces:N_PIECES], 0.0)  # a switch's pieces
+    np.testing.assert_array_equal(stage[:n, MOVING], moving)
+    np.testing.assert_array_equal(stage[:, MOVING + 1], manip)
+    np.testing.assert_array_equal(stage[1:n, MOVING + 2], moving[:-1] & moving[1:])
     held = np.zeros(n, dtype=bool)
     held[k0 + n_man : k0 + n_man + guess.release] = True
-    np.testing.assert_array_equal(stage[:n, N_PHASES + 3], held)
+    np.testing.assert_array_equal(stage[:n, BASE_HELD], held)
     door = scene.door
     np.testing.assert_array_equal(
         stage[:, CONTACT:], np.tile([scene.start_side, door.handle_distance,
-                                     door.handle_offset, 0.0], (n + 1, 1))
+                                     door.handle_offset, 0.0, 0.0], (n + 1, 1))
     )  # fmt: skip
+    assert tp.nx == 4 and tp.tau_cols.size == 0 and tp.push_col == -1  # the steps are T / N
     assert "push_only" not in nlp.g_names and "reach_mid" not in nlp.g_names
 
 

@@ -14,6 +14,7 @@ from hypothesis import strategies as st
 from doorway.planning import solvers
 from doorway.planning.formulation import ROBUST
 from doorway.planning.guess import three_phase_guess
+from doorway.planning.terms.base import MOVING
 from doorway.planning.transcription import build_nlp
 from doorway.scene import Door, Obstacle, _distance_to_swing, load_scene
 from doorway.verify import verify
@@ -229,14 +230,15 @@ def test_door_rate_is_free_only_in_the_manipulation_phase(examples_dir, name):
     guess = three_phase_guess(scene)
     nlp = build_nlp(scene, guess, ROBUST)
     _, n_man, _ = guess.phases
-    np.testing.assert_array_equal(nlp.phase_of_step, np.repeat([0, 1, 2], guess.phases))
+    pieces = guess.pieces  # the phases, a pull's exit split at the end of its release
+    np.testing.assert_array_equal(nlp.phase_of_step, np.repeat(np.arange(len(pieces)), pieces))
     np.testing.assert_array_equal(nlp.door_moving, np.repeat([False, True, False], guess.phases))
     tp = nlp.template
     # bounds are constants of the structure; the phases live in the per-stage parameters
     stage = tp.params.slots["stage"]
     per_knot = nlp.p[stage[0] : stage[0] + stage[1]].reshape(nlp.n_steps + 1, -1)
-    np.testing.assert_array_equal(per_knot[:-1, 3], nlp.door_moving)
-    reach_on = per_knot[:, 4] > 0
+    np.testing.assert_array_equal(per_knot[:-1, MOVING], nlp.door_moving)
+    reach_on = per_knot[:, MOVING + 1] > 0
     assert reach_on.sum() == n_man + 1  # every manipulation knot, both ends included
     np.testing.assert_array_equal(np.flatnonzero(reach_on), nlp.reach_knots)
     assert all(nlp.g_names[r] == "reach" for r in tp.reach_rows)

@@ -152,13 +152,27 @@ def _door_geometry(scene: Scene) -> dict[str, Any]:
     return {"hinge": hinge, "e": e, "n": n, "walls": walls, "range": (lo, hi)}
 
 
-def _handle(scene: Scene, angle: Array) -> Array:
-    """Handle positions (..., 2) for panel angles ``angle`` [m]."""
+def _handle(scene: Scene, angle: Array, along: Array | float | None = None) -> Array:
+    """Handle positions (..., 2) for panel angles ``angle`` [m]; with ``along``, the points
+    that far from the hinge on the panel's mid-line instead (a contact's) [m]."""
     door = scene.door
     angle = np.asarray(angle, dtype=float)
-    return np.asarray(door.hinge, dtype=float) + door.handle_distance * np.stack(
+    along = door.handle_distance if along is None else np.asarray(along, dtype=float)[..., None]
+    return np.asarray(door.hinge, dtype=float) + along * np.stack(
         [np.cos(angle), np.sin(angle)], axis=-1
     )
+
+
+def _contact_points(scene: Scene, plan: Plan, t: Array) -> Array:
+    """Distance from the hinge [m] of the point the robot touches at times ``t`` [s]: that of
+    the plan's contact covering the time, the handle's where none does (or without a
+    schedule)."""
+    along = np.full(np.shape(t), scene.door.handle_distance)
+    taken = np.zeros(np.shape(t), dtype=bool)
+    for c in plan.contacts:
+        now = c.covers(np.asarray(t)) & ~taken
+        along[now], taken = c.distance, taken | now
+    return along
 
 
 def _outline(scene: Scene, x: Array, y: Array, heading: Array) -> Array | None:
@@ -557,7 +571,7 @@ def check_reach(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> Resul
     moving = _door_moving(plan)
 
     mount = robot.arm_mount
-    knot_handles = _handle(scene, plan.theta_door)
+    knot_handles = _handle(scene, plan.theta_door, _contact_points(scene, plan, plan.t))
     knot_mounts = _body_point(mount, plan.x, plan.y, plan.theta_base)
     knot_out = _outside_reach(scene, np.linalg.norm(knot_mounts - knot_handles, axis=-1))
     away = ~(knot_out <= REACH_TOL)
@@ -578,7 +592,7 @@ def check_reach(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> Resul
 
     t, x, y, heading, door = interpolate(plan, substeps)
     sel = _moving_samples(moving, len(t), substeps)
-    handles = _handle(scene, door[sel])
+    handles = _handle(scene, door[sel], _contact_points(scene, plan, t[sel]))
     dist = np.linalg.norm(_body_point(mount, x[sel], y[sel], heading[sel]) - handles, axis=-1)
     off = _outside_reach(scene, dist)
     j = _worst_index(off, largest=True)

@@ -20,6 +20,9 @@ class Weights:
     terminal_heading: float = 20.0  # [cost] per (1 - cos heading error) (robust)
     terminal_position: float = 100.0  # [cost] / [m^2] inside the goal box (robust)
     time: float = 10.0  # [cost] / [s] of plan duration ([planner] objective = "time")
+    push_point: float = 1000.0  # [cost] / [m^2] a push's point away from the handle's distance
+    # (free, the point went to the ends of its range and 10 of 54 forced pushes failed in
+    # physics, against 3-4 at the handle; benchmarks/simulation.md)
 
 
 @dataclass(frozen=True)
@@ -101,3 +104,8 @@ WRIST_OFFSET = (0.25, 0.12)  # [m] grip point -> the disc's centre: back along g
 WRIST_RADIUS = 0.07  # [m]
 PHASE_DT_RANGE = (0.25, 1.6)  # [-] each phase's step may shrink/stretch to this times T/N
 PHASE_DT_RANGE_TIME = (0.02, 1.6)  # [-] the same with objective = "time" (duration <= T)
+PUSH_NEAREST = 0.65  # [-] a push's free point is at least this fraction of the panel's width
+# from the hinge (nearer, the same door torque needs more force and the panel's turn moves the
+# point less per radian, leaving the fingertips more to slip)
+PUSH_EDGE_MARGIN = 0.05  # [m] and at least this far from the free edge (the fingertip pad,
+# ~3 cm across, stays on the face while the panel turns under it)

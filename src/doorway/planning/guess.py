@@ -74,6 +74,26 @@ class Guess:
         n_app, n_man, _ = self.phases
         return (GuessContact(n_app, n_app + n_man, release=self.release),)
 
+    @property
+    def piece_kinds(self) -> tuple[str, ...]:
+        """What each piece between the schedule's events is (see :attr:`pieces`)."""
+        kinds = ["approach"]
+        for j, c in enumerate(self.schedule):
+            kinds += ["contact", *(["release"] if c.release else [])]
+            kinds.append("transit" if j + 1 < len(self.schedule) else "exit")
+        return tuple(kinds)
+
+    @property
+    def pieces(self) -> tuple[int, ...]:
+        """Steps of each piece between the schedule's events: the approach, then per contact
+        the contact, its release (when it has one) and the way on (to the next contact, or the
+        exit)."""
+        events = [0]
+        for c in self.schedule:
+            events += [c.first, c.last, *([c.last + c.release] if c.release else [])]
+        events.append(len(self.controls))
+        return tuple(int(b - a) for a, b in itertools.pairwise(events))
+
 
 def straight_line_guess(scene: Scene, goal_heading: float) -> Guess:
     """The paper-style guess: every state interpolated linearly from start to goal."""

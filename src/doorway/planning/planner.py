@@ -203,7 +203,8 @@ def _attempt(
         cap = min(cap, attempt.max_iterations)
     result = solve_nlp(nlp, name, cap, verbose, warm=attempt.warm, tolerance=attempt.tolerance)
     t, states, controls = nlp.unpack(result.w)
-    candidate = _plan_record(scene, form, t, states, controls, result, guess)
+    pushed_at = nlp.push_distance(result.w)  # a push's point, when it is a decision variable
+    candidate = _plan_record(scene, form, t, states, controls, result, guess, pushed_at)
     tv = time.perf_counter()
     report = verify(scene, candidate)
     verify_s = _since(tv)
@@ -231,7 +232,9 @@ def _guess(scene: Scene, form: Formulation, attempt: Attempt, fraction: float | 
     return straight_line_guess(scene, goal_heading)
 
 
-def _plan_record(scene, form, t, states, controls, result: SolverResult, guess: Guess) -> Plan:
+def _plan_record(
+    scene, form, t, states, controls, result: SolverResult, guess: Guess, pushed_at=None
+) -> Plan:
     names = CONTROL_NAMES[scene.robot.drive]
     plan = Plan(
         scene=scene.name,
@@ -248,10 +251,17 @@ def _plan_record(scene, form, t, states, controls, result: SolverResult, guess: 
         solver=result.as_dict(),
         robot=scene.robot.to_dict(),
     )
-    if guess.contacts:  # the guess's schedule at the knots' times
-        d = scene.door.handle_distance
+    if guess.contacts:  # the guess's schedule at the solution's knot times
+        handle = scene.door.handle_distance
         plan.contacts = tuple(
-            Contact(float(t[c.first]), float(t[c.last]), c.mode, c.face, d) for c in guess.contacts
+            Contact(
+                float(t[c.first]),
+                float(t[c.last]),
+                c.mode,
+                c.face,
+                pushed_at if c.mode == "push" and pushed_at is not None else handle,
+            )
+            for c in guess.contacts
         )
     else:  # the start-side handle held from the door's first motion to its last
         plan.contacts = single_grasp(door_motion_window(plan), scene.door.handle_distance)

@@ -32,6 +32,7 @@ class Structure:
     vertices: int = 0  # footprint polygon corners the [bounds] rows hold (0: a disc, or no box)
     push: bool = False  # the contact schedule has a push (set from the guess's: build_nlp)
     switch: bool = False  # the schedule has more than one contact (set from the guess's)
+    n_pieces: int = 0  # pieces of the guess's schedule (Guess.pieces; set with free steps)
 
     @property
     def phased(self) -> bool:
@@ -39,9 +40,22 @@ class Structure:
 
     @property
     def free_phases(self) -> bool:
-        """The phase step lengths are free (constant states tau) only when the duration is
-        costed; with the duration fixed to T the steps are T/N, the phases sized by the guess."""
-        return self.phased and self.objective == "time"
+        """The pieces' step lengths are free (constant states tau) when the duration is costed,
+        and for a contact switch, whose switching times are then decision variables (the
+        duration fixed to T: the pieces share it). Otherwise the steps are T/N, the pieces sized
+        by the guess."""
+        return self.phased and (self.objective == "time" or self.switch)
+
+    @property
+    def pieces(self) -> int:
+        """How many free piece steps tau there are (the guess's pieces: 3 for a push, 4 for a
+        pull with its release, 7 for a switch); 0 when the steps are T/N."""
+        return self.n_pieces if self.free_phases else 0
+
+    @property
+    def push_point(self) -> bool:
+        """A push's point along the panel is a decision variable (a constant state s_push)."""
+        return self.phased and self.push
 
     @property
     def sigma_rows(self) -> bool:
@@ -73,9 +87,10 @@ def problem_for(st: Structure) -> Problem:
     if st.sigma_rows:
         add(motion.DOOR_CLOSED)
     if st.free_phases:
-        add(motion.duration(st.steps))
-        add(motion.APPROACH_TIME)
-        add(costs.time(wts))
+        add(motion.duration(st.steps, st.pieces, exact=st.objective != "time"))
+        add(motion.piece_times(st.pieces))
+        if st.objective == "time":
+            add(costs.time(wts, st.pieces))
     add(clearance.clearance(form, st.cover, st.obstacles))
     if st.bounded:
         add(clearance.bounds(form, st.vertices))
@@ -88,6 +103,8 @@ def problem_for(st: Structure) -> Problem:
         add(grasp.ARM_SIDE)
     if st.push:
         add(grasp.PUSH_ONLY)
+    if st.push_point:
+        add(grasp.push_point(wts))
     if st.sigma_rows:
         add(motion.DOOR_RANGE)
     if form.terminal == "quadratic":

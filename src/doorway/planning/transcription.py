@@ -22,10 +22,13 @@ Layout, stage by stage (what a structure-exploiting solver such as Fatrop expect
 ``dyn_k = x_{k+1} - F(x_k, u_k)`` closes the gap to the next stage and ``path_k`` depends on
 ``(x_k, u_k)`` only; three stage functions (first, middle, last; ``Template.stages``) produce
 them from the terms, and :mod:`doorway.planning.codegen` maps their derivatives over the
-horizon. With ``objective = "time"`` the three phase step lengths (approach, manipulate, exit)
-are carried as constant states ``tau`` (``tau_{k+1} = tau_k``), the standard way to give a
-stage-wise solver a global variable; step k uses ``dt_k = (T / N) e_k . tau_k`` with the one-hot
-phase ``e_k`` a parameter. With ``objective = "effort"`` every step is ``T / N``.
+horizon. With ``objective = "time"``, and for a contact switch under either objective, the
+step lengths of the schedule's pieces (approach, each contact, its release, the way on;
+``Guess.pieces``) are carried as constant states ``tau`` (``tau_{k+1} = tau_k``), the standard
+way to give a stage-wise solver a global variable; step k uses ``dt_k = (T / N) e_k . tau_k``
+with the one-hot piece ``e_k`` a parameter, so the switching times are decision variables. A
+push's point along the panel is one more constant state, ``s_push``. Otherwise (one contact,
+``objective = "effort"``) every step is ``T / N``.
 """
 
 from __future__ import annotations
@@ -47,7 +50,8 @@ from .problem import Structure, problem_for, structure_of
 from .terms.base import (
     BASE_HELD,
     CONTACT,
-    N_PHASES,
+    MOVING,
+    N_PIECES,
     N_STAGE_PARAMS,
     STAGE_KINDS,
     Parameters,
@@ -55,6 +59,7 @@ from .terms.base import (
     SceneData,
     Stage,
 )
+from .terms.grasp import push_span
 
 if TYPE_CHECKING:  # a type only: the guess's code does not decide the NLP's
     from .guess import Guess
@@ -70,11 +75,12 @@ class Template:
     params: Parameters
     g_names: list[str]
     equality: list[bool]  # per row of g: an equality constraint
-    nx: int  # stage state size (4, plus the three phase steps when they are free: "time")
+    nx: int  # stage state size (4, plus the pieces' steps when free, plus a push's point)
     nu: int
     reach_rows: np.ndarray  # row of g of the reach constraint at knot k, (N+1,), -1 if none
     door_rate_cols: np.ndarray  # index in w of omega_door of step k, (N,)
-    tau_cols: np.ndarray  # index in w of the phase steps at knot 0, (3,) or empty
+    tau_cols: np.ndarray  # index in w of the pieces' steps at knot 0, (3,), (5,) or empty
+    push_col: int  # index in w of a push's point s_push at knot 0 (-1: none)
     lbw: np.ndarray  # bounds of w and g: constants of the structure
     ubw: np.ndarray
     lbg: np.ndarray
@@ -133,11 +139,12 @@ class NLP:
     lbg: np.ndarray
     ubg: np.ndarray
     w0: np.ndarray
-    phase_of_step: np.ndarray  # (N,) phase index of every step (zeros when not phased)
-    fixed_dt: float  # [s] T / N: the step when not phased, the unit of tau when phased
+    phase_of_step: np.ndarray  # (N,) piece index of every step (zeros when not phased)
+    fixed_dt: float  # [s] T / N: the step when not free, the unit of tau when free
     reach_knots: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
     door_moving: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))  # (N,)
     base_held: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))  # (N,)
+    push_span: tuple[float, float] = (0.0, 0.0)  # [m] a free push point: lo + span * s_push
     closed_angle: float = 0.0  # [rad] theta_door = closed_angle + swing * sigma
     swing: float = 1.0  # [rad]
     control_limits: np.ndarray = field(default_factory=lambda: np.ones(0))  # u = limits * u_scaled
@@ -171,6 +178,13 @@ class NLP:
             step = np.full(n, self.fixed_dt)
         t = np.concatenate([[0.0], np.cumsum(step)])
         return t, states, controls
+
+    def push_distance(self, wopt: np.ndarray) -> float | None:
+        """A push's point from the hinge along the panel [m] in a solution (None: not free)."""
+        if self.template.push_col < 0:
+            return None
+        lo, span = self.push_span
+        return float(lo + span * np.asarray(wopt, dtype=float).ravel()[self.template.push_col])
 
 
 @dataclass
@@ -211,7 +225,7 @@ def template(structure: Structure) -> Template:
     N = structure.steps
     model = CoupledModel(structure.drive)
     nu = model.nu
-    nx = model.nx + (N_PHASES if structure.free_phases else 0)
+    nx = model.nx + structure.pieces + int(structure.push_point)
     problem = problem_for(structure)
     P = problem.params
     n_global = P.size
@@ -256,7 +270,8 @@ def template(structure: Structure) -> Template:
         nu=nu,
         reach_rows=reach_rows,
         door_rate_cols=np.arange(N) * (nx + nu) + nx + nu - 1,
-        tau_cols=np.arange(model.nx, nx),  # empty unless the phase steps are free
+        tau_cols=np.arange(model.nx, model.nx + structure.pieces),  # empty unless free
+        push_col=model.nx + structure.pieces if structure.push_point else -1,
         lbw=lbw,
         ubw=ubw,
         lbg=lbg_a,
@@ -283,7 +298,8 @@ def _stage(
         core,
         symbols,
         phased=structure.phased,
-        free_phases=structure.free_phases,
+        pieces=structure.pieces,
+        push_point=structure.push_point,
     )
     rows, cost = StageRows(), ca.SX(0)
     for term in problem.terms:
@@ -301,7 +317,8 @@ def _stage(
 
 def _variable_bounds(structure: Structure, nx: int, nu: int) -> tuple[np.ndarray, np.ndarray]:
     """Bounds on w, constants of the structure: the scaled controls in [-1, 1], sigma in [0, 1]
-    (rows instead where phased, see below), the phase steps tau in their range.
+    (rows instead where phased, see below), the pieces' steps tau in their range, a push's point
+    s_push in [0, 1].
 
     Phased, sigma has no variable bounds (except at the last knot under a quadratic terminal
     cost, where it may end anywhere in [0, 1]): where the door is held the dynamics pin it to
@@ -312,10 +329,10 @@ def _variable_bounds(structure: Structure, nx: int, nu: int) -> tuple[np.ndarray
     """
     N, inf = structure.steps, math.inf
     terminal = structure.formulation.terminal
-    n_tau = nx - CoupledModel.nx
+    n_tau, n_push = structure.pieces, int(structure.push_point)
     shortest = PHASE_DT_RANGE_TIME[0] if structure.objective == "time" else PHASE_DT_RANGE[0]
-    x_lb = [-inf, -inf, -inf, 0.0] + [shortest] * n_tau
-    x_ub = [inf, inf, inf, 1.0] + [PHASE_DT_RANGE[1]] * n_tau
+    x_lb = [-inf, -inf, -inf, 0.0] + [shortest] * n_tau + [0.0] * n_push
+    x_ub = [inf, inf, inf, 1.0] + [PHASE_DT_RANGE[1]] * n_tau + [1.0] * n_push
     lbw, ubw = [], []
     for k in range(N + 1):
         lo, hi = list(x_lb), list(x_ub)
@@ -375,6 +392,8 @@ def build_nlp(scene: Scene, guess: Guess, form: Formulation) -> NLP:
     if st.phased and len(guess.schedule) > 1:  # a switch: its rows (push_only, reach_mid)
         push = any(c.mode == "push" for c in guess.schedule)
         st = replace(st, push=push, switch=True)
+    if st.free_phases:
+        st = replace(st, n_pieces=len(guess.pieces))
     misses, t0 = template.cache_info().misses, time.perf_counter()
     tp = template(st)
     declared = time.perf_counter() - t0 if template.cache_info().misses > misses else 0.0
@@ -390,6 +409,7 @@ def build_nlp(scene: Scene, guess: Guess, form: Formulation) -> NLP:
     values["stage"] = stage
     p = tp.params.pack(values)
     door = scene.door
+    span = push_span(scene)
     return NLP(
         template=tp,
         p=p,
@@ -397,11 +417,12 @@ def build_nlp(scene: Scene, guess: Guess, form: Formulation) -> NLP:
         ubw=tp.ubw.copy(),
         lbg=tp.lbg.copy(),
         ubg=tp.ubg.copy(),
-        w0=_initial_point(tp, scene, guess, limits, moving, held),
+        w0=_initial_point(tp, scene, guess, limits, moving, held, span),
         phase_of_step=phase_of_step,
         fixed_dt=T / N,
         reach_knots=manip_knots,
         door_moving=moving,
+        push_span=span,
         base_held=held,
         closed_angle=door.closed_angle,
         swing=door.swing,
@@ -422,24 +443,24 @@ def _stage_parameters(
     _contact_columns(stage, schedule, scene)
     if not st.phased:
         return stage, np.zeros(N, dtype=int), np.ones(N, dtype=bool), np.zeros(0, dtype=int)
-    counts = np.array(guess.phases, dtype=int)
-    phase_of_step = np.repeat(np.arange(N_PHASES), counts)
+    counts = np.array(guess.pieces, dtype=int)
+    phase_of_step = np.repeat(np.arange(counts.size), counts)  # the piece of each step
     manip = np.zeros(N + 1, dtype=bool)
     moving = np.zeros(N, dtype=bool)
     for c in schedule:
         manip[c.first : c.last + 1] = True
         moving[c.first : c.last] = True  # the door is held outside the contacts
         stage[c.last : c.last + c.release, BASE_HELD] = 1.0  # the release: the base is held
-    stage[:N, :N_PHASES] = np.eye(N_PHASES)[phase_of_step]
-    stage[:N, N_PHASES] = moving
-    stage[:, N_PHASES + 1] = manip  # PHASES[0]: the contacts' knots
+    stage[:N, :N_PIECES] = np.eye(N_PIECES)[phase_of_step]
+    stage[:N, MOVING] = moving
+    stage[:, MOVING + 1] = manip  # PHASES[0]: the contacts' knots
     # PHASES[1]: the knots strictly inside the opening, where sigma is not pinned to 0 or 1 by
     # door_closed / door_open through the held steps: both steps around move, and between two
     # contacts of a switch every knot (the door stands part-open there)
     inside = np.zeros(N + 1, dtype=bool)
     inside[1:N] = moving[:-1] & moving[1:]
     inside[schedule[0].last : schedule[-1].first + 1] = True
-    stage[:, N_PHASES + 2] = inside
+    stage[:, MOVING + 2] = inside
     return stage, phase_of_step, moving, np.flatnonzero(manip)
 
 
@@ -449,14 +470,16 @@ def _contact_columns(stage: np.ndarray, schedule, scene: Scene) -> None:
     the rows that use them are off; no schedule: the start-side handle everywhere."""
     door = scene.door
     push_offset = 0.5 * door.thickness  # a push touches the face itself
+    lo, span = push_span(scene)
 
     def values(c) -> list[float]:
         sign = scene.start_side * (1.0 if c.face == "start_side" else -1.0)
-        offset = push_offset if c.mode == "push" else door.handle_offset
-        return [sign, door.handle_distance, offset, float(c.mode == "push")]
+        if c.mode == "push":  # its point lo + span * s_push, free along the panel
+            return [sign, lo, push_offset, 1.0, span]
+        return [sign, door.handle_distance, door.handle_offset, 0.0, 0.0]
 
     if not schedule:
-        stage[:, CONTACT:] = [scene.start_side, door.handle_distance, door.handle_offset, 0.0]
+        stage[:, CONTACT:] = [scene.start_side, door.handle_distance, door.handle_offset, 0.0, 0.0]
         return
     k = 0
     for c in schedule:
@@ -472,12 +495,17 @@ def _initial_point(
     limits: tuple[float, ...],
     moving: np.ndarray,
     held: np.ndarray,
+    span: tuple[float, float],
 ) -> np.ndarray:
-    """The guess in the scaled variables (sigma, u / u_max; the phase steps tau at T / N)."""
+    """The guess in the scaled variables (sigma, u / u_max; the pieces' steps tau at T / N, a
+    push's point at the handle's distance)."""
     N, door = tp.n_steps, scene.door
     sigma = np.clip((guess.states[:, 3] - door.closed_angle) / door.swing, 0.0, 1.0)
     states = np.ones((N + 1, tp.nx))
     states[:, :3], states[:, 3] = guess.states[:, :3], sigma
+    if tp.push_col >= 0:
+        lo, width = span
+        states[:, tp.push_col] = np.clip((door.handle_distance - lo) / max(width, 1e-9), 0, 1)
     controls = np.clip(guess.controls / np.array(limits), -1.0, 1.0)
     w0 = np.concatenate([np.hstack([states[:N], controls]).ravel(), states[N]])
     w0[tp.door_rate_cols[~moving]] = 0.0

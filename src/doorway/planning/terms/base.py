@@ -26,6 +26,12 @@ if TYPE_CHECKING:
     from ..guess import Guess
 
 N_PHASES = 3  # approach, manipulate, exit
+# The pieces of the horizon between the contact schedule's events (each contact's first and last
+# knot, and the end of its release): the approach, then per contact the contact, its release
+# (a pull's) and the way on (to the next contact, or the exit; guess.Guess.pieces). With free
+# piece steps (Structure.free_phases) each piece has its own step tau, a constant state.
+MAX_CONTACTS = 2
+N_PIECES = 3 * MAX_CONTACTS + 1
 
 # The kinds of stage (one CasADi function each): the start knot with the first step, a knot with
 # its step, and the last knot. Which knots form each phase is a per-stage parameter, so a term
@@ -37,15 +43,18 @@ STEPS = (FIRST, MIDDLE)  # the knots with an input (all but the last)
 PATH = (MIDDLE, LAST)  # the knots after the start (the start is a fixed, checked pose)
 PHASES = ("manipulate", "manipulate_interior")  # knots of the manipulation phase (both ends
 # included), and the knots strictly inside it
-# The per-stage parameters, one column per knot: the one-hot phase of the step, the door moves
+# The per-stage parameters, one column per knot: the one-hot piece of the step, the door moves
 # on the step, the indicator of each of PHASES at the knot, the base is held on the step (the
 # release, see guess.Guess.release), then the contact of the knot (doorway.contacts): its face
 # (+1 the start side, -1 the other, times the scene's start side: the sign of the face's normal
 # (-sin, cos) of the panel angle), its point's distance from the hinge along the panel [m], the
-# point's offset off the panel's mid-plane towards that face [m], and 1 for a push (0: a grasp)
-BASE_HELD = N_PHASES + 1 + len(PHASES)
+# point's offset off the panel's mid-plane towards that face [m], 1 for a push (0: a grasp), and
+# the span [m] over which the point is free (a push's point, Structure.push_point: the point is
+# distance + span * the state s_push in [0, 1]; 0 where it is fixed)
+MOVING = N_PIECES
+BASE_HELD = N_PIECES + 1 + len(PHASES)
 CONTACT = BASE_HELD + 1
-CONTACT_FIELDS = ("face_sign", "distance", "offset", "push")
+CONTACT_FIELDS = ("face_sign", "distance", "offset", "push", "span")
 N_STAGE_PARAMS = CONTACT + len(CONTACT_FIELDS)
 
 
@@ -209,7 +218,9 @@ class Stage:
     ``uk`` the physical input (the door rate zeroed where the door is held, the base's inputs
     during the release), ``dt`` the step and
     ``rel`` the step in units of ``T / N``. ``indicator[phase]`` is the per-knot indicator of a
-    phase (see :data:`PHASES`), ``onehot`` the step's phase, ``moving`` whether the door moves.
+    phase (see :data:`PHASES`), ``onehot`` the step's piece, ``moving`` whether the door moves.
+    ``tau`` are the free pieces' steps (constant states, ``pieces`` of them; empty when the steps
+    are T / N); ``contact["distance"]`` is the knot's contact point, a push's free one included.
     """
 
     def __init__(
@@ -221,25 +232,30 @@ class Stage:
         symbols: Sequence[ca.SX],
         *,
         phased: bool,
-        free_phases: bool,
+        pieces: int = 0,
+        push_point: bool = False,
     ) -> None:
         x, u, x_next, ps = symbols
         self.kind, self.model, self.step = kind, model, step
-        self.phased, self.free_phases = phased, free_phases
+        self.phased, self.free_phases = phased, pieces > 0
         self.x, self.u, self.x_next = x, u, x_next
-        self.onehot, self.moving = ps[:N_PHASES], ps[N_PHASES]
-        self.indicator = {PHASES[0]: ps[N_PHASES + 1], PHASES[1]: ps[N_PHASES + 2]}
+        self.onehot, self.moving = ps[:N_PIECES], ps[MOVING]
+        self.indicator = {PHASES[0]: ps[MOVING + 1], PHASES[1]: ps[MOVING + 2]}
         self.base_held = ps[BASE_HELD]  # the base stands still on the step
+        self.tau = x[model.nx : model.nx + pieces]  # the free pieces' steps, in units of T / N
         # the knot's contact: the sign of its face's normal, its point along the panel [m], off
-        # the mid-plane [m], a push (1) or a grasp (0)
+        # the mid-plane [m], a push (1) or a grasp (0); a push's free point from its state
         self.contact = {f: ps[CONTACT + i] for i, f in enumerate(CONTACT_FIELDS)}
+        self.push_state = x[model.nx + pieces] if push_point else None  # s_push in [0, 1]
+        if push_point:
+            self.contact["distance"] += self.contact["span"] * self.push_state
         self.xp = ca.vertcat(x[:3], core["closed_angle"] + core["swing"] * x[3])
         self._shared: dict[str, Any] = {}
         if kind == LAST:
             return
         nu = model.nu
         uk = u * core["control_limits"]  # physical input
-        self.rel = ca.dot(self.onehot, x[model.nx :]) if free_phases else 1.0  # step / (T / N)
+        self.rel = ca.dot(self.onehot[:pieces], self.tau) if pieces else 1.0  # step / (T / N)
         if phased:  # the door is held outside the manipulation, the base during the release
             uk = ca.vertcat((1.0 - self.base_held) * uk[: nu - 1], self.moving * uk[nu - 1])
         self.uk = uk

@@ -10,7 +10,7 @@ import casadi as ca
 
 from ..formulation import GOAL_BOX, Weights
 from .base import FIRST, LAST, STEPS, Param, Stage, Term, constraint, cost
-from .motion import PHASE_COUNTS, steps_total
+from .motion import piece_counts, steps_total
 
 GOAL = Param(  # x, y, heading (unwrapped near the guess's end), open door angle
     "goal",
@@ -34,13 +34,13 @@ def effort(weights: Weights, drive: str) -> Term:
     return cost("effort", quadratic_effort, STEPS)
 
 
-def time(weights: Weights) -> Term:
+def time(weights: Weights, pieces: int) -> Term:
     """objective = "time": the plan's duration, ``weights.time`` per second."""
     return cost(
         "time",
         lambda s, p: weights.time * p["dt_nominal"] * steps_total(s, p),
         [FIRST],
-        [PHASE_COUNTS],
+        [piece_counts(pieces)],
     )
 
 

@@ -20,8 +20,28 @@ from typing import Any
 
 import casadi as ca
 
-from ..formulation import REACH_MARGIN, WRIST_OFFSET, WRIST_RADIUS, Formulation
-from .base import EVERY, PATH, STEPS, Param, SceneData, Stage, Term, body_point, constraint, cost
+from ..formulation import (
+    PUSH_EDGE_MARGIN,
+    PUSH_NEAREST,
+    REACH_MARGIN,
+    WRIST_OFFSET,
+    WRIST_RADIUS,
+    Formulation,
+    Weights,
+)
+from .base import (
+    EVERY,
+    FIRST,
+    PATH,
+    STEPS,
+    Param,
+    SceneData,
+    Stage,
+    Term,
+    body_point,
+    constraint,
+    cost,
+)
 from .clearance import FACES, HINGE, WALLS
 from .equations import door_clearance, manipulation_penalty
 
@@ -222,3 +242,34 @@ WRIST_CLEARANCE_MID = constraint(
     STEPS,
     (*_ARM_PARAMS, *WALLS, *WRIST),
 )
+
+
+def push_span(scene) -> tuple[float, float]:
+    """(nearest, span) [m] of a push's free point from the hinge: from PUSH_NEAREST of the
+    panel's width to PUSH_EDGE_MARGIN short of its free edge (the point is nearest + span *
+    s_push, s_push in [0, 1] a constant state)."""
+    width = scene.door.width
+    lo = PUSH_NEAREST * width
+    return lo, max(width - PUSH_EDGE_MARGIN - lo, 0.0)
+
+
+def _push_preferred(d: SceneData, weight: float) -> list[float]:
+    """(weight * span^2, the handle's distance in s_push): the cost of s_push's distance
+    from the handle's, in the scaled variable."""
+    lo, span = push_span(d.scene)
+    if span <= 0.0:
+        return [0.0, 0.0]
+    return [weight * span**2, (d.scene.door.handle_distance - lo) / span]
+
+
+def push_point(weights: Weights) -> Term:
+    """A push's free point costs ``weights.push_point`` per m^2 away from the handle's
+    distance (where a person would push, and where doorway's hand is measured to push well:
+    docs/formulation.md, "Contact switch")."""
+    prm = Param("push_preferred", 2, lambda d: _push_preferred(d, weights.push_point))
+
+    def miss(s: Stage, p) -> ca.SX:
+        v = p["push_preferred"]
+        return v[0] * (s.push_state - v[1]) ** 2
+
+    return cost("push_point", miss, [FIRST], (prm,))

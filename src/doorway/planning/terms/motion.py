@@ -12,12 +12,44 @@ import math
 
 import casadi as ca
 
-from ..formulation import REACH_TIME
-from .base import FIRST, LAST, MIDDLE, STEPS, Param, Stage, Term, constraint
+from ..formulation import REACH_TIME, RELEASE_TIME
+from .base import FIRST, LAST, MIDDLE, STEPS, Param, SceneData, Stage, Term, constraint
 
 START = Param("start", 3, lambda d: [d.scene.start.x, d.scene.start.y, d.scene.start.heading])
 INV_SWING = Param("inv_swing", 1, lambda d: 1.0 / d.scene.door.swing)
-PHASE_COUNTS = Param("phase_counts", 3, lambda d: [float(n) for n in d.guess.phases])
+
+
+def piece_counts(pieces: int) -> Param:
+    """The steps of each piece of the guess (Guess.pieces), ``pieces`` of them."""
+    return Param("piece_counts", pieces, lambda d: [float(n) for n in d.guess.pieces])
+
+
+# the least time the robot needs in a piece of the schedule (Guess.piece_kinds) [s]: the arm
+# reaches the first contact, lets go of a contact, and reaches the next one from stowed
+PIECE_LEAST_TIME = {"approach": REACH_TIME, "release": RELEASE_TIME, "transit": REACH_TIME}
+
+
+# in a contact switch, pieces that may stretch but not shrink below the guess's time: the
+# guess gives each swing its time at SWITCH_DOOR_RATE of the door's rate limit, and the way round
+# the free edge the drive at nominal speed and then REACH_TIME (the arm stays stowed while the
+# base goes round). Squeezed to the times above, 3 of 54 forced pushes of benchmarks/pushes.py
+# that had succeeded failed in physics (the arm reaching round the edge as the base drove, a
+# swing pushed faster than the door followed)
+GUESS_PACED = ("contact", "transit")
+
+
+def _piece_needs(d: SceneData) -> list[float]:
+    """Per piece, the least duration as the row ``count * tau >= least`` in units of T / N:
+    (count, least), the count at least 1 (a row of an empty piece stays a row)."""
+    dt = d.scene.planner.duration / d.scene.planner.steps
+    switch = len(d.guess.schedule) > 1
+    rows = []
+    for n, kind in zip(d.guess.pieces, d.guess.piece_kinds, strict=True):
+        least = PIECE_LEAST_TIME.get(kind, 0.0) / dt
+        if switch and kind in GUESS_PACED:
+            least = max(least, float(n))  # tau >= 1
+        rows += [max(n, 1), least]
+    return rows
 
 
 def _dynamics(s: Stage, p) -> ca.SX:
@@ -30,8 +62,8 @@ def _dynamics(s: Stage, p) -> ca.SX:
 
 
 def steps_total(s: Stage, p) -> ca.SX:
-    """The plan's duration in units of T / N: phase counts times the phase steps tau."""
-    return s.shared("duration", lambda: ca.dot(p["phase_counts"], s.x[s.model.nx :]))
+    """The plan's duration in units of T / N: piece counts times the pieces' steps tau."""
+    return s.shared("duration", lambda: ca.dot(p["piece_counts"], s.tau))
 
 
 DYNAMICS = constraint("dynamics", _dynamics, 0.0, 0.0, STEPS, [INV_SWING])
@@ -46,23 +78,21 @@ DOOR_RANGE = constraint(
 SPEED = constraint("speed", lambda s, p: s.u[0] ** 2 + s.u[1] ** 2, -math.inf, 1.0, STEPS)
 
 
-def _approach_steps(s: Stage, p) -> ca.SX:
-    """The approach phase's duration in units of T / N: its count times its step tau."""
-    return p["phase_counts"][0] * s.x[s.model.nx]
+def piece_times(pieces: int) -> Term:
+    """With free piece steps: each piece lasts at least what the robot needs in it
+    (PIECE_LEAST_TIME), one row per piece."""
+    needs = Param("piece_needs", 2 * pieces, _piece_needs)
+
+    def rows(s: Stage, p) -> ca.SX:
+        v = ca.reshape(p["piece_needs"], 2, pieces)
+        return v[0, :].T * s.tau - v[1, :].T
+
+    return constraint("piece_times", rows, 0.0, math.inf, [FIRST], [needs])
 
 
-# with free phases: the approach lasts at least REACH_TIME (the arm reaches the handle first);
-# in units of T / N, the core parameter dt_nominal
-APPROACH_TIME = constraint(
-    "approach_time",
-    lambda s, p: _approach_steps(s, p) - REACH_TIME / p["dt_nominal"],
-    0.0,
-    math.inf,
-    [FIRST],
-    [PHASE_COUNTS],
-)
-
-
-def duration(steps: int) -> Term:
-    """objective = "time": the duration is at most T = ``steps`` T / N (costed: costs.time)."""
-    return constraint("duration", steps_total, 0.0, float(steps), [FIRST], [PHASE_COUNTS])
+def duration(steps: int, pieces: int, exact: bool) -> Term:
+    """The plan's duration: at most T = ``steps`` T / N (objective = "time", costed: costs.time)
+    or exactly T (the pieces of a switch share the fixed duration)."""
+    upper = float(steps)
+    lower = upper if exact else 0.0
+    return constraint("duration", steps_total, lower, upper, [FIRST], [piece_counts(pieces)])
