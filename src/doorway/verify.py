@@ -163,18 +163,6 @@ def _handle(scene: Scene, angle: Array, along: Array | float | None = None) -> A
     )
 
 
-def _contact_points(scene: Scene, plan: Plan, t: Array) -> Array:
-    """Distance from the hinge [m] of the point the robot touches at times ``t`` [s]: that of
-    the plan's contact covering the time, the handle's where none does (or without a
-    schedule)."""
-    along = np.full(np.shape(t), scene.door.handle_distance)
-    taken = np.zeros(np.shape(t), dtype=bool)
-    for c in plan.contacts:
-        now = c.covers(np.asarray(t)) & ~taken
-        along[now], taken = c.distance, taken | now
-    return along
-
-
 def _outline(scene: Scene, x: Array, y: Array, heading: Array) -> Array | None:
     """World vertices (S, n, 2) of the footprint polygon at each sample; None for a disc base."""
     fp = scene.robot.footprint
@@ -571,7 +559,7 @@ def check_reach(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> Resul
     moving = _door_moving(plan)
 
     mount = robot.arm_mount
-    knot_handles = _handle(scene, plan.theta_door, _contact_points(scene, plan, plan.t))
+    knot_handles = _handle(scene, plan.theta_door, _contact_faces(scene, plan, plan.t)[1])
     knot_mounts = _body_point(mount, plan.x, plan.y, plan.theta_base)
     knot_out = _outside_reach(scene, np.linalg.norm(knot_mounts - knot_handles, axis=-1))
     away = ~(knot_out <= REACH_TOL)
@@ -592,14 +580,15 @@ def check_reach(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> Resul
 
     t, x, y, heading, door = interpolate(plan, substeps)
     sel = _moving_samples(moving, len(t), substeps)
-    handles = _handle(scene, door[sel], _contact_points(scene, plan, t[sel]))
+    handles = _handle(scene, door[sel], _contact_faces(scene, plan, t[sel])[1])
     dist = np.linalg.norm(_body_point(mount, x[sel], y[sel], heading[sel]) - handles, axis=-1)
     off = _outside_reach(scene, dist)
     j = _worst_index(off, largest=True)
     worst, tj = float(off[j]), float(t[sel[j]])
     ok = worst <= REACH_TOL and creep_ok
     who = "the base centre" if mount == (0.0, 0.0) else "the arm mount"
-    where = f"{who} is {dist[j]:.3f} m from the handle at t = {tj:.2f} s while the door moves"
+    point = "handle" if all(c.mode == "grasp" for c in plan.contacts) else "contact point"
+    where = f"{who} is {dist[j]:.3f} m from the {point} at t = {tj:.2f} s while the door moves"
     if ok:
         detail = f"within reach [{robot.r_min:g}, {robot.r_max:g}] m; closest to its edge: {where}"
     elif worst <= REACH_TOL:

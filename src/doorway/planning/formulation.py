@@ -102,7 +102,7 @@ REACH_TIME = 3.0  # [s] the door does not move before this (robust; the guess si
 # The disc below holds both to 0.19 m; the planner keeps terms.grasp.WRIST_MARGIN more.
 WRIST_OFFSET = (0.25, 0.12)  # [m] grip point -> the disc's centre: back along grip -> mount, left
 WRIST_RADIUS = 0.07  # [m]
-PHASE_DT_RANGE = (0.25, 1.6)  # [-] each phase's step may shrink/stretch to this times T/N
+PHASE_DT_RANGE = (0.25, 1.6)  # [-] each free piece's step may shrink/stretch to this times T/N
 PHASE_DT_RANGE_TIME = (0.02, 1.6)  # [-] the same with objective = "time" (duration <= T)
 PUSH_NEAREST = 0.65  # [-] a push's free point is at least this fraction of the panel's width
 # from the hinge (nearer, the same door torque needs more force and the panel's turn moves the

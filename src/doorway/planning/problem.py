@@ -48,9 +48,10 @@ class Structure:
 
     @property
     def pieces(self) -> int:
-        """How many free piece steps tau there are (the guess's pieces: 3 for a push, 4 for a
-        pull with its release, 7 for a switch); 0 when the steps are T/N."""
-        return self.n_pieces if self.free_phases else 0
+        """How many free piece steps tau there are: the guess's pieces (3 for one contact
+        without a release, a push door's; 4 with a pull's release; 7 for a switch), the three
+        phases when none are given; 0 when the steps are T/N."""
+        return (self.n_pieces or 3) if self.free_phases else 0
 
     @property
     def push_point(self) -> bool:

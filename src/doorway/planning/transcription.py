@@ -8,7 +8,7 @@ structure — start, goal, hinge, door size and swing, walls, discs, limits, hor
 manipulation phase lies — is a *parameter* ``p``, each declared by name by the terms that use
 it; the bounds ``lbw/ubw, lbg/ubg`` are constants of the structure.
 For that the variables are scaled: controls by their limits (``u / u_max`` in [-1, 1]), the door
-angle as the opening fraction ``sigma`` (0 closed, 1 open), the free phase steps by ``T / N``;
+angle as the opening fraction ``sigma`` (0 closed, 1 open), the free pieces' steps by ``T / N``;
 the start pose and the goal box are rows of ``g``, the reach annulus and the held door go through
 per-stage parameters. So :func:`template` builds the CasADi expressions once, :func:`build_nlp`
 only computes numbers, and a solver built from a template is reused for every scene (see
@@ -79,7 +79,7 @@ class Template:
     nu: int
     reach_rows: np.ndarray  # row of g of the reach constraint at knot k, (N+1,), -1 if none
     door_rate_cols: np.ndarray  # index in w of omega_door of step k, (N,)
-    tau_cols: np.ndarray  # index in w of the pieces' steps at knot 0, (3,), (5,) or empty
+    tau_cols: np.ndarray  # index in w of the pieces' steps at knot 0, (Structure.pieces,)
     push_col: int  # index in w of a push's point s_push at knot 0 (-1: none)
     lbw: np.ndarray  # bounds of w and g: constants of the structure
     ubw: np.ndarray

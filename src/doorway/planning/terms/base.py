@@ -25,7 +25,6 @@ if TYPE_CHECKING:
     from ..formulation import Formulation
     from ..guess import Guess
 
-N_PHASES = 3  # approach, manipulate, exit
 # The pieces of the horizon between the contact schedule's events (each contact's first and last
 # knot, and the end of its release): the approach, then per contact the contact, its release
 # (a pull's) and the way on (to the next contact, or the exit; guess.Guess.pieces). With free

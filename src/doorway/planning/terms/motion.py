@@ -56,8 +56,8 @@ def _dynamics(s: Stage, p) -> ca.SX:
     """x_{k+1} - F(x_k, u_k): the model's step, sigma integrated in units of the swing."""
     nxt = s.step(s.xp, s.uk, s.dt)
     x_next = ca.vertcat(nxt[:3], s.x[3] + s.dt * s.model.door_rate(s.uk) * p["inv_swing"])
-    if s.free_phases:  # the phase steps tau are constant states
-        x_next = ca.vertcat(x_next, s.x[s.model.nx :])
+    # the constant states (the pieces' steps tau, a push's point s_push; none when nx is 4)
+    x_next = ca.vertcat(x_next, s.x[s.model.nx :])
     return s.x_next - x_next
 
 
