@@ -2,6 +2,7 @@
 scene's robot (its [robot] outline and arm mount) and door (any width, its handle's height)."""
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -11,7 +12,7 @@ mujoco = pytest.importorskip("mujoco")
 from doorway.cli import example_scenes  # noqa: E402
 from doorway.manipulator import READY  # noqa: E402
 from doorway.scene import load_scene, parse_scene  # noqa: E402
-from doorway.world import World, WorldSettings, door_inertia  # noqa: E402
+from doorway.world import World, door_inertia  # noqa: E402
 
 HUSKY = sorted((example_scenes()[0].parent / "husky").glob("*.toml"))
 
@@ -35,7 +36,8 @@ def _drive_and_check(world, scene, steps: int = 1000) -> None:
 @pytest.mark.parametrize("path", example_scenes() + HUSKY, ids=lambda p: p.stem)
 def test_example_world_steps_without_warnings(path):
     scene = load_scene(path)
-    _drive_and_check(World(scene, WorldSettings(closer_stiffness=5.0)), scene)
+    scene = replace(scene, door=replace(scene.door, closer_stiffness=5.0))
+    _drive_and_check(World(scene), scene)
 
 
 def _scene(robot: dict, width: float = 1.0, **door) -> object:

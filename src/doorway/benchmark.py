@@ -18,6 +18,7 @@ import multiprocessing
 import os
 import signal
 import time
+import zlib
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -276,6 +277,9 @@ class BenchmarkSettings:
     contacts: str = "auto"  # [planner] contacts written into every scene
     simulate: bool = False  # also execute every verified plan in MuJoCo (doorway simulate)
     repeat: int = 1  # [-] plan each scene this many times in its worker; the last one's row
+    # with simulate: fault groups (doorway.faults tokens, "noise=0.02,0.035"), each executed on
+    # every scene beside a nominal group
+    faults: tuple[str, ...] = ()
 
 
 @dataclass
@@ -318,6 +322,10 @@ COLUMNS = (
 BASELINE_COLUMNS = ("solved", "verified", "solve_time_s", "iterations", "message")
 SIM_COLUMNS = (
     "scene",
+    "fault",
+    "fault_kind",
+    "fault_level",
+    "replan",
     "door_type",
     "robot",
     "drive",
@@ -338,6 +346,7 @@ SIM_COLUMNS = (
     "max_ee_error_m",
     "grasped",
     "regrasps",
+    "slips",
     "solver_failures",
     "sim_time_s",
     "real_time_factor",
@@ -427,14 +436,28 @@ def schedule_name(p) -> str:
     return "+".join(c.mode for c in p.contacts) or "-"
 
 
-def run_simulated(path: str, solver: str = "auto") -> dict[str, Any]:
-    """Plan, verify and (if verified) execute one scene file in MuJoCo headless; one row."""
+def run_simulated(
+    path: str, solver: str = "auto", fault: str = "", seed: int = 0
+) -> dict[str, Any]:
+    """Plan, verify and (if verified) execute one scene file in MuJoCo headless; one row.
+
+    ``fault``: one ``--faults`` token (empty: nominal), its draws seeded from ``seed`` and the
+    scene's name (the same whichever worker runs it)."""
+    from .faults import Faults, magnitude, parse_fault
     from .simulation import SimSettings, simulate
 
     scene = load_scene(path)
+    faults = Faults(
+        seed=zlib.crc32(f"{scene.name}/{seed}".encode()), **(parse_fault(fault) if fault else {})
+    )
+    kind, level = magnitude(faults)
     p = make_plan(scene, solver=solver)
     row: dict[str, Any] = {
         "scene": scene.name,
+        "fault": faults.label,
+        "fault_kind": kind,
+        "fault_level": level,
+        "replan": "off",  # receding-horizon replanning is not built yet (issue 12)
         "door_type": scene.door_type,
         "robot": robot_kind(scene),
         "drive": scene.robot.drive,
@@ -449,14 +472,14 @@ def run_simulated(path: str, solver: str = "auto") -> dict[str, Any]:
     if not row["verified"]:
         row["first_contact"] = "not verified"
         return row
-    m = simulate(scene, p, SimSettings()).metrics
+    m = simulate(scene, p, SimSettings(faults=faults)).metrics
     first = m["collision_events"][0] if m["collision_events"] else None
     row.update(
         success=m["success"],
         first_contact="-" if first is None else f"{first['robot']} / {first['environment']}",
         first_contact_t_s=None if first is None else first["t_s"],
         collisions=m["collisions"],
-        door_angle_deg=m["final_door_angle_deg"],
+        door_angle_deg=m["max_door_angle_deg"],  # the widest opening of the run
         door_swing_deg=m["door_swing_deg"],
         goal_error_m=m["goal_error_m"],
         max_base_error_m=m["max_base_error_m"],
@@ -464,6 +487,7 @@ def run_simulated(path: str, solver: str = "auto") -> dict[str, Any]:
         max_ee_error_m=m["max_ee_error_m"],
         grasped=m["grasp_time_s"] is not None,
         regrasps=m["regrasps"],
+        slips=m["slips"],
         solver_failures=m["solver_failures"],
         sim_time_s=m["sim_time_s"],
         real_time_factor=m["real_time_factor"],
@@ -496,11 +520,14 @@ def _hinge_side(scene: Scene) -> str:
     return "left" if ex * left[0] + ey * left[1] < 0 else "right"
 
 
-def _worker(job: tuple[str, str, str, int]) -> dict[str, Any]:
-    path, solver, kind, repeat = job
+Job = tuple[str, str, str, int, str, int]  # path, solver, kind, repeat, fault token, seed
+
+
+def _worker(job: Job) -> dict[str, Any]:
+    path, solver, kind, repeat, fault, seed = job
     try:
         if kind == "simulate":
-            return run_simulated(path, solver)
+            return run_simulated(path, solver, fault, seed)
         if kind == "baseline":
             return run_baseline(path)
         return run_repeated(path, solver, repeat)
@@ -510,6 +537,7 @@ def _worker(job: tuple[str, str, str, int]) -> dict[str, Any]:
             return {"scene": name, "baseline_verified": False, "baseline_message": repr(exc)}
         return {
             "scene": name,
+            "fault": fault or "nominal",
             "solved": False,
             "verified": False,
             "success": False,
@@ -549,28 +577,33 @@ def run_benchmark(
     # scene with the baseline, so neither disturbs the other's timing (interleaved, the
     # baseline's long IPOPT runs evicted the default planner from the caches: +38 % median)
     kind = "simulate" if settings.simulate else "plan"
-    passes = [[(p, settings.solver, kind, settings.repeat) for p in paths]]
+    groups = ["", *settings.faults] if settings.simulate else [""]
+    jobs = [(p, settings.solver, kind, settings.repeat, g, settings.seed) for p in paths
+            for g in groups]  # fmt: skip
+    passes: list[list[Job]] = [jobs]
     if settings.baseline:
-        passes.append([(p, settings.solver, "baseline", 1) for p in paths])
+        passes.append([(p, settings.solver, "baseline", 1, "", settings.seed) for p in paths])
     total = sum(len(jobs) for jobs in passes)
     t0 = time.perf_counter()
-    by_scene: dict[str, dict[str, Any]] = {}
+    by_scene: dict[tuple[str, str], dict[str, Any]] = {}  # (scene, fault) -> its row
     ok = 0
     for done, row in enumerate(_map(passes, workers), start=1):
-        by_scene.setdefault(row["scene"], {}).update(row)
+        by_scene.setdefault((row["scene"], row.get("fault", "nominal")), {}).update(row)
         ok += bool(row.get("success" if settings.simulate else "verified", False))
         if settings.simulate:  # runs are long: the rows so far are on disk at any time
-            write_rows(sorted(by_scene.values(), key=lambda r: r["scene"]),
-                       out / "results.csv", SIM_COLUMNS)  # fmt: skip
+            write_rows([by_scene[k] for k in sorted(by_scene)], out / "results.csv",
+                       SIM_COLUMNS)  # fmt: skip
         if progress:
             progress(done, total, ok, time.perf_counter() - t0)
     wall = time.perf_counter() - t0
-    rows = sorted(by_scene.values(), key=lambda r: r["scene"])
+    rows = [by_scene[k] for k in sorted(by_scene)]
     result = BenchmarkResult(rows, settings, wall)
     if settings.simulate:
         result.files["results"] = write_rows(rows, out / "results.csv", SIM_COLUMNS)
         result.files["summary"] = out / "summary.md"
         result.files["summary"].write_text(simulation_summary(result), encoding="utf-8")
+        if settings.faults:
+            result.files["figure"] = plot_faults(rows, out / "faults.png")
         return result
     result.files["results"] = write_csv(rows, out / "results.csv", settings.baseline)
     result.files["summary"] = out / "summary.md"
@@ -579,7 +612,7 @@ def run_benchmark(
     return result
 
 
-def _map(passes: list[list[tuple[str, str, str, int]]], workers: int) -> Iterable[dict[str, Any]]:
+def _map(passes: list[list[Job]], workers: int) -> Iterable[dict[str, Any]]:
     """Rows of every job, pass after pass (a pass ends before the next one starts)."""
     if workers <= 1:
         for jobs in passes:
@@ -753,7 +786,10 @@ def simulation_summary(result: BenchmarkResult, command: str | None = None) -> s
     rows, st = result.rows, result.settings
     cmd = command or f"doorway bench --simulate --n {st.n} --seed {st.seed}" + (
         f" --workers {st.workers}" if st.workers else ""
-    ) + (f" --contacts {st.contacts}" if st.contacts != "auto" else "")
+    ) + (f" --contacts {st.contacts}" if st.contacts != "auto" else "") + (
+        f" --faults {' '.join(st.faults)}" if st.faults else ""
+    )
+    all_rows, rows = rows, [r for r in rows if r.get("fault", "nominal") == "nominal"]
     lines = [
         f"Command: `{cmd}`. Machine: {machine()}, 1-minute load average "
         f"{os.getloadavg()[0]:.1f} at the end. Wall time {result.wall_time_s:.0f} s. Success: "
@@ -781,6 +817,8 @@ def simulation_summary(result: BenchmarkResult, command: str | None = None) -> s
         if rs:
             lines.append(line((f"**{door}**", "all", "all"), rs))
     lines.append(line(("**all**", "all", "all"), rows))
+    if st.faults:
+        lines += ["", *fault_table(all_rows)]
     failed = [r for r in rows if r.get("verified") and not r.get("success")]
     kinds: dict[str, int] = {}
     for r in failed:
@@ -796,6 +834,66 @@ def simulation_summary(result: BenchmarkResult, command: str | None = None) -> s
         lines += ["", "Plans not verified (not executed):", ""]
         lines += [f"- {r['scene']}: {r.get('message', '')}" for r in unverified]
     return "\n".join(lines) + "\n"
+
+
+def fault_table(rows: list[dict[str, Any]]) -> list[str]:
+    """Markdown lines: success per fault group (nominal first), the open-loop replay (replanning
+    is not built yet: every row's ``replan`` is "off")."""
+    lines = [
+        "Success per fault (the same scenes and plans; `replan` off: the plan replayed open "
+        "loop, the only mode built so far):",
+        "",
+        "| fault | replan | runs | verified | success | success of verified | slips |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    groups: dict[tuple[str, str], list[dict[str, Any]]] = {}
+    for r in rows:
+        groups.setdefault((r.get("fault", "nominal"), r.get("replan", "off")), []).append(r)
+    order = sorted(groups, key=lambda k: (k[0] != "nominal", k))
+    for fault, replan in order:
+        rs = groups[(fault, replan)]
+        ver = sum(bool(r.get("verified")) for r in rs)
+        ok = sum(bool(r.get("success")) for r in rs)
+        slips = sum(int(r.get("slips") or 0) for r in rs)
+        rate = f"{100 * ok / ver:.0f} %" if ver else "-"
+        lines.append(f"| {fault} | {replan} | {len(rs)} | {ver} | {ok} | {rate} | {slips} |")
+    return lines
+
+
+def plot_faults(rows: list[dict[str, Any]], path: Path) -> Path:
+    """Success rate (of verified plans) against each fault's magnitude, the nominal group at
+    the no-fault value of every panel."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .faults import KINDS, Faults
+
+    def rate(rs: list[dict[str, Any]]) -> float:
+        ver = [r for r in rs if r.get("verified")]
+        return 100.0 * sum(bool(r.get("success")) for r in ver) / len(ver) if ver else math.nan
+
+    nominal = rate([r for r in rows if r.get("fault_kind", "nominal") == "nominal"])
+    kinds = sorted({r.get("fault_kind") for r in rows} - {"nominal", None})
+    fig, axes = plt.subplots(1, max(1, len(kinds)), figsize=(3.2 * max(1, len(kinds)), 3.2),
+                             squeeze=False)  # fmt: skip
+    for ax, kind in zip(axes[0], kinds, strict=False):
+        levels = sorted({float(r["fault_level"]) for r in rows if r.get("fault_kind") == kind})
+        rates = [rate([r for r in rows if r.get("fault_kind") == kind
+                       and float(r["fault_level"]) == v]) for v in levels]  # fmt: skip
+        f = KINDS[kind]
+        x0 = float(getattr(Faults, f.fields[0]))
+        ax.plot([x0, *levels], [nominal, *rates], "o-")
+        ax.set_ylim(0, 105)
+        ax.set_xlabel(f"{kind} [{f.units[0]}]")
+        ax.grid(alpha=0.3)
+    axes[0][0].set_ylabel("success of verified plans [%]")
+    fig.suptitle("doorway bench --simulate --faults: success against fault magnitude (open loop)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
 
 
 def machine() -> str:

@@ -230,6 +230,18 @@ def _require_sim() -> None:
         ) from exc
 
 
+def _simulate_faults(args: argparse.Namespace):
+    """The :class:`~doorway.faults.Faults` of ``doorway simulate``'s fault options."""
+    from .faults import KINDS, Faults
+
+    values: dict[str, float | int] = {}
+    for kind in KINDS.values():
+        text = getattr(args, kind.name)
+        if text is not None:
+            values.update(kind.parse(text, f"{kind.flag} {text}"))
+    return Faults(seed=args.fault_seed, **values)
+
+
 def cmd_simulate(args: argparse.Namespace) -> int:
     if not _has_display():  # offscreen rendering needs a GL context without a window system
         os.environ.setdefault("MUJOCO_GL", "egl")
@@ -244,8 +256,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         )
     if not 5.0 <= args.control_rate <= 1000.0:
         raise UsageError(f"--control-rate {args.control_rate:g} must be in [5, 1000] Hz")
-    if not 0.0 <= args.noise <= 1.0:  # (also refuses nan and inf)
-        raise UsageError(f"--noise {args.noise:g} must be in [0, 1] m and rad")
+    faults = _simulate_faults(args)
     if args.output is not None:
         _check_output(args.output / "metrics.json", "-o")
     toolchain.check_simulate_options(args)
@@ -260,8 +271,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     settings = SimSettings(
         control_rate_hz=args.control_rate,
         tracker=args.tracker,
-        pose_noise=args.noise,
-        heading_noise=args.noise,
+        faults=faults,
     )
     live = _LiveViewer() if args.viewer else None
     callback = live.sync if live is not None else None
@@ -307,13 +317,15 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 def _print_run(m: dict) -> None:
     """The run's outcome in one line, and its first forbidden contacts."""
     print(
-        f"  {'success' if m['success'] else 'FAILED'}: door opened {m['final_door_angle_deg']:.1f}"
+        f"  {'success' if m['success'] else 'FAILED'}: door opened {m['max_door_angle_deg']:.1f}"
         f" deg of {m['door_swing_deg']:.0f}, goal error {m['goal_error_m']:.3f} m, "
         f"max base error {m['max_base_error_m']:.3f} m, max grip error "
         f"{m['max_ee_error_m']:.4f} m, {m['collisions']} collisions, "
         f"{m['solver_failures']} solver failures, tracker {m['tracker']}, "
         f"real-time factor {m['real_time_factor']} (simulated / wall time)"
     )
+    if m.get("faults", "nominal") != "nominal":
+        print(f"  faults: {m['faults']}; the grasp slipped {m['slips']} times")
     for event in m["collision_events"][:5]:
         print(
             f"  contact at t = {event['t_s']:.2f} s: {event['robot']} with "
@@ -325,13 +337,15 @@ def _failure(m: dict, goal_tolerance: float) -> str:
     """Why a run failed, from its metrics (``goal_tolerance`` [m])."""
     reasons = []
     if not m["door_opened"]:
-        reasons.append(f"door opened only {m['final_door_angle_deg']:.1f} deg")
+        reasons.append(f"door opened only {m['max_door_angle_deg']:.1f} deg")
     if m["goal_error_m"] > goal_tolerance:
         reasons.append(f"goal error {m['goal_error_m']:.3f} m > {goal_tolerance} m")
     if m["collisions"]:
         reasons.append(f"{m['collisions']} forbidden contacts")
     if m["grasp_time_s"] is None:
         reasons.append("the handle was never grasped")
+    if m.get("slips"):
+        reasons.append(f"the grasp slipped {m['slips']} times")
     return "; ".join(reasons)
 
 
@@ -476,6 +490,15 @@ def build_parser() -> argparse.ArgumentParser:
         help="also execute every verified plan in MuJoCo, headless (needs the 'sim' extra; "
         "reach annuli then from the UR10); exit 0 only if every run succeeds",
     )
+    pb.add_argument(
+        "--faults",
+        nargs="+",
+        metavar="KEY=VALUES",
+        help="with --simulate: also run every scene under each of these faults, one group each "
+        "(noise=M,RAD hinge=M,RAD handle=M damping=FACTOR closer=S slip=N delay=PERIODS "
+        "wheel_slip=FRACTION; a key twice is two levels); writes faults.png; the exit code "
+        "counts the nominal runs only",
+    )
     pb.set_defaults(func=cmd_bench)
     ps = sub.add_parser(
         "simulate",
@@ -498,8 +521,19 @@ def build_parser() -> argparse.ArgumentParser:
     ps.add_argument(
         "--control-rate", type=float, default=25.0, help="IK and tracker rate [Hz] (default 25)"
     )
-    ps.add_argument(
-        "--noise", type=float, default=0.0, help="localisation noise std [m and rad] (default 0)"
+    from .faults import KINDS
+
+    faults = ps.add_argument_group(
+        "faults", "the world and robot unlike the scene says (docs/faults.md; default: none)"
+    )
+    for kind in KINDS.values():
+        faults.add_argument(
+            kind.flag,
+            metavar=",".join(kind.units).upper().replace(" ", "_"),
+            help=f"{kind.help} [{', '.join(kind.units)}]",
+        )
+    faults.add_argument(
+        "--fault-seed", type=int, default=0, help="seed of the noise and of the offsets' signs"
     )
     toolchain.add_simulate_options(ps)  # issue 13: --mcap, --export-world, --quiet, --json
     ps.set_defaults(func=cmd_simulate)
@@ -534,7 +568,15 @@ def cmd_bench(args: argparse.Namespace) -> int:
         contacts=args.contacts,
         simulate=args.simulate,
         repeat=args.repeat,
+        faults=tuple(args.faults or ()),
     )
+    if args.faults and not args.simulate:
+        raise UsageError("--faults act on execution; give --simulate too")
+    if args.faults:
+        from .faults import parse_fault
+
+        for token in args.faults:
+            parse_fault(token)  # a bad one exits 2 before any work, naming it
     if args.simulate and args.baseline:
         print("doorway bench: error: --simulate and --baseline do not go together; run them "
               "apart", file=sys.stderr)  # fmt: skip
@@ -570,8 +612,9 @@ def cmd_bench(args: argparse.Namespace) -> int:
     print(result.files["summary"].read_text(encoding="utf-8"))
     for name, path in result.files.items():
         print(f"  {name}: {path}")
-    if args.simulate:
-        return 0 if all(r.get("success") for r in result.rows) else 1
+    if args.simulate:  # under faults, failures are the measurement: the nominal runs count
+        nominal = [r for r in result.rows if r.get("fault", "nominal") == "nominal"]
+        return 0 if all(r.get("success") for r in nominal) else 1
     return 0 if result.all_verified else 1
 
 

@@ -36,6 +36,11 @@ HANDLE_HEIGHT_RANGE = (0.865, 1.22)  # [m] ADA 2010 sec. 404.2.7 operable parts
 DEFAULT_HANDLE_OFFSET = 0.09  # [m] a lever's grip axis off the panel's mid-plane
 DEFAULT_DOOR_THICKNESS = 0.04  # [m] between interior (1-3/8 in) and commercial (1-3/4 in) leaves
 DOOR_THICKNESS_RANGE = (0.01, 0.1)  # [m]
+DEFAULT_DOOR_MASS = 20.0  # [kg] a solid-core interior leaf (hollow-core: ~10 kg, fire doors ~40-60)
+DEFAULT_DOOR_DAMPING = 2.0  # [N m s/rad] hinge viscous damping
+DEFAULT_DOOR_FRICTION = 1.0  # [N m] hinge dry friction (MuJoCo frictionloss)
+MAX_DOOR_MASS = 500.0  # [kg]
+MAX_DOOR_TORQUE = 500.0  # [N m] largest damping [N m s/rad], friction [N m] and closer [N m/rad]
 HANDLES = ("both", "start_side")  # [door] handles: a handle on each face, or on the start side
 # only (a door whose far side has a push plate or nothing: that side can only be pushed)
 DEFAULT_WALL_THICKNESS = 0.10  # [m] a stud wall with its boards (2x4 studs: 3.5 in + 2 x 1/2 in)
@@ -57,6 +62,10 @@ PHYSICAL_LIMITS: dict[str, tuple[float, str]] = {
     "max_door_rate": (20.0, "rad/s"),
     "closed_angle_deg": (3600.0, "deg"),
     "duration": (3600.0, "s"),
+    "mass": (MAX_DOOR_MASS, "kg"),
+    "damping": (MAX_DOOR_TORQUE, "N m s/rad"),
+    "friction": (MAX_DOOR_TORQUE, "N m"),
+    "closer_stiffness": (MAX_DOOR_TORQUE, "N m/rad"),
 }
 MAX_HEADING_DEG = 3600.0  # [deg] largest |heading| of [start] and [goal] pose
 
@@ -144,6 +153,21 @@ class Door:
     handle_offset: float = DEFAULT_HANDLE_OFFSET  # [m] grip point off the panel's mid-plane
     thickness: float = DEFAULT_DOOR_THICKNESS  # [m] the panel's thickness (a slab about its line)
     handles: str = "both"  # which faces have a handle: "both" or "start_side" (see HANDLES)
+    # the panel's physics (the simulator's; the planner's door is the paper's integrator)
+    mass: float = DEFAULT_DOOR_MASS  # [kg]
+    damping: float = DEFAULT_DOOR_DAMPING  # [N m s/rad] hinge viscous damping
+    friction: float = DEFAULT_DOOR_FRICTION  # [N m] hinge dry friction
+    closer_stiffness: float = 0.0  # [N m/rad] a closer spring towards closed; 0: none
+
+    @property
+    def physics(self) -> dict[str, float]:
+        """The [door] physics keys and their values (SI units)."""
+        return {
+            "mass": self.mass,
+            "damping": self.damping,
+            "friction": self.friction,
+            "closer_stiffness": self.closer_stiffness,
+        }
 
     def has_handle(self, face: str) -> bool:
         """Whether ``face`` ("start_side" or "goal_side") has a handle that can be grasped."""
@@ -293,7 +317,8 @@ class Scene:
                 "handle_offset": d.handle_offset,
                 "thickness": d.thickness,
                 "handles": d.handles,
-            },
+            }
+            | {k: v for k, v in d.physics.items() if v != getattr(Door, k)},
             "wall": {"extent": self.wall_extent, "thickness": self.wall_thickness},
             "start": {"pose": [self.start.x, self.start.y, math.degrees(self.start.heading)]},
             "goal": {"pose": [self.goal.x, self.goal.y, math.degrees(self.goal.heading)]},
@@ -345,6 +370,10 @@ _SCHEMA: dict[str, tuple[str, ...]] = {
         "handle_offset",
         "thickness",
         "handles",
+        "mass",
+        "damping",
+        "friction",
+        "closer_stiffness",
     ),
     "wall": ("extent", "thickness"),
     "start": ("pose",),
@@ -565,6 +594,16 @@ def parse_scene(
     lo_t, hi_t = DOOR_THICKNESS_RANGE
     thickness = dt_.number("thickness", DEFAULT_DOOR_THICKNESS, low=lo_t, high=hi_t, unit="m")
     handles = dt_.choice("handles", HANDLES, "both")
+    physics = {
+        "mass": dt_.number("mass", DEFAULT_DOOR_MASS, low=0.0, low_open=True,
+                           high=MAX_DOOR_MASS, unit="kg"),
+        "damping": dt_.number("damping", DEFAULT_DOOR_DAMPING, low=0.0, high=MAX_DOOR_TORQUE,
+                              unit="N m s/rad"),
+        "friction": dt_.number("friction", DEFAULT_DOOR_FRICTION, low=0.0, high=MAX_DOOR_TORQUE,
+                               unit="N m"),
+        "closer_stiffness": dt_.number("closer_stiffness", 0.0, low=0.0, high=MAX_DOOR_TORQUE,
+                                       unit="N m/rad"),
+    }  # fmt: skip
     # a door opened by less than 90 deg leaves the gap between its panel and the far jamb
     gap = width * math.sin(math.radians(min(abs(swing), 90.0)))
     if gap < min_width:
@@ -585,6 +624,7 @@ def parse_scene(
         handle_offset=handle_offset,
         thickness=thickness,
         handles=handles,
+        **physics,
     )
     closest = shape.inradius_at(robot.arm_mount) + robot.safety_margin
     if robot.r_max < closest:

@@ -5,7 +5,7 @@ base's collision shape, a UR10 at its ``arm_mount``).
 
 The loop (paper Sec. 3), at the control rate:
 
-1. localisation: the base pose from the simulator (optionally with Gaussian noise);
+1. localisation: the base pose from the simulator (with the noise of ``settings.faults``);
 2. door angle measurement: the hinge joint;
 3. base tracking: ``u, info = tracker.step(t, pose)`` (a :class:`~doorway.tracker.Tracker`: the
    NMPC tracker of :mod:`doorway.base_tracker` when installed, else
@@ -14,7 +14,13 @@ The loop (paper Sec. 3), at the control rate:
    target, the grasp equality and whether the plan clock runs;
 5. arm: Pink IK (:class:`~doorway.arm_controller.ArmController`) towards that target,
    integrated into joint targets for the arm's position servos;
-6. physics steps until the next control time.
+6. physics steps until the next control time (the commands ``faults.delay`` periods late, the
+   base's scaled by ``1 - faults.wheel_slip``; a grasp that carries more than
+   ``faults.slip_force`` breaks).
+
+The world MuJoCo simulates is ``settings.faults.world_scene(scene)`` (:mod:`doorway.faults`: a
+hinge, handle or door elsewhere or otherwise than the scene says); the planner, the supervisor
+and the IK know only ``scene``.
 
 Phases of the arm (:class:`~doorway.supervisor.Phase`): *ready* (stowed) until ``pregrasp_time``
 before the plan starts moving the door; *approach* and *grasp*: the grip point goes to a
@@ -41,6 +47,7 @@ import numpy as np
 
 from .arm_controller import ArmController, ArmSettings
 from .exceptions import DoorwayError
+from .faults import Faults
 from .feedforward_tracker import FeedforwardSettings, FeedforwardTracker
 from .plan import Plan
 from .planning.formulation import REACH_TIME
@@ -63,9 +70,8 @@ class SimSettings:
     tracker_rate_hz: float = 25.0  # [Hz] NMPC tracker re-solve rate (feedforward: control rate)
     tracker_horizon: int = 20  # [-] NMPC tracker horizon steps
     settle_time: float = 3.0  # [s] simulated after the plan's end
-    pose_noise: float = 0.0  # [m] standard deviation of localisation noise on x and y
-    heading_noise: float = 0.0  # [rad] standard deviation of localisation noise on the heading
-    seed: int = 0  # [-] noise generator seed
+    faults: Faults = field(default_factory=Faults)  # doorway.faults: noise, hinge error, ...
+    max_slips: int = 3  # [-] grasps again after this many slips (faults.slip_force), then gives up
     pregrasp_time: float = REACH_TIME  # [s] before the door's first motion the arm starts
     # reaching (the planner's REACH_TIME: robust plans never move the door earlier)
     standoff: float = 0.10  # [m] pre-grasp distance back from the handle along the approach
@@ -269,7 +275,7 @@ class _Run:
         import mujoco
 
         self.scene, self.plan, self.s = scene, plan, s
-        self.world = world = World(scene, s.world)
+        self.world = world = World(scene, s.world, physics=s.faults.world_scene(scene))
         m = world.model
         self.substeps = max(1, round(1.0 / s.control_rate_hz / m.opt.timestep))
         self.dt = self.substeps * m.opt.timestep  # [s] control period, whole physics steps
@@ -285,6 +291,7 @@ class _Run:
         world.set_arm_q(stowed)
         mujoco.mj_forward(m, world.data)
         self._mj_step = mujoco.mj_step
+        self.q_arm = np.array(stowed, dtype=float)  # the arm's joint targets [rad]
         self.arm = ArmController(
             scene,
             self.dt,
@@ -294,7 +301,11 @@ class _Run:
             panel_half_thickness=scene.door.thickness / 2,
             q_arm=stowed,
         )
-        self.rng = np.random.default_rng(s.seed)
+        self.rng = np.random.default_rng([s.faults.seed, 0])
+        # the commands on their way to the actuators (faults.delay control periods long)
+        self.pending: list[tuple[np.ndarray, np.ndarray]] = []
+        self.slips: list[float] = []  # [s] times the grasp slipped (faults.slip_force)
+        self.grasp_forces: list[float] = []  # [N] the grasp's force at each held control step
         self.contacts = _ContactCounter(world)
         # releasing a grasp restarts the IK's integration from the measured joints, so that the
         # servos do not spring back by what the grasp held them off their targets
@@ -320,8 +331,10 @@ class _Run:
         s, world = self.s, self.world
         # 1-2. measurements
         pose = world.base_pose()
-        if s.pose_noise > 0 or s.heading_noise > 0:
-            pose = pose + self.rng.normal(0.0, [s.pose_noise, s.pose_noise, s.heading_noise])
+        f = s.faults
+        if f.noise_position > 0 or f.noise_heading > 0:
+            sigma = [f.noise_position, f.noise_position, f.noise_heading]
+            pose = pose + self.rng.normal(0.0, sigma)
         door = world.door_angle()
         # 3. base tracker, on the plan clock
         self._drive(pose)
@@ -335,19 +348,40 @@ class _Run:
         lookahead = 0.0 if world.grasped or command.pushing else s.ik_lookahead
         ahead = pose + lookahead * self.dt * world.base_velocity()
         ik_grip, ik_error = self._arm(command, ahead, door)
+        self._actuate()
         # 6. physics until the next control time
         m, d = world.model, world.data
+        slip = f.slip_force
         for _ in range(self.substeps):
             self._mj_step(m, d)
             if d.ncon:
                 sup = self.supervisor
                 self.contacts.update(d, float(d.time), sup.on_the_face, sup.push_index)
+            if slip > 0 and world.grasped and world.grasp_force() > slip:
+                self.slips.append(float(d.time))
+                self.supervisor.slipped(float(d.time), give_up=len(self.slips) > s.max_slips)
+        if world.grasped:
+            self.grasp_forces.append(world.grasp_force())
         self._record(ref, ik_grip, ik_error)
         return door
 
+    def _actuate(self) -> None:
+        """Send this period's commands (``self.u`` and the arm's joint targets), or, with
+        ``faults.delay``, those of that many periods ago; the base's scaled by the wheel slip."""
+        world, f = self.world, self.s.faults
+        u = self.u
+        drive = np.array((u[0], 0.0, u[1]) if self.plan.drive == "unicycle" else u, dtype=float)
+        self.pending.append((drive * (1.0 - f.wheel_slip), self.q_arm.copy()))
+        if len(self.pending) <= f.delay:  # the first commands are still on their way
+            drive, q_arm = np.zeros(3), self.pending[0][1]
+        else:
+            drive, q_arm = self.pending.pop(0)
+        world.data.ctrl[world.drive_act] = drive
+        world.data.ctrl[world.arm_act] = q_arm
+
     def _drive(self, pose: np.ndarray) -> None:
         """The base command: the tracker's at its rate, zero while the plan clock stands still."""
-        world, clock = self.world, self.supervisor
+        clock = self.supervisor
         if clock.paused:
             self.u = (0.0,) * len(self.u)
         elif clock.plan_time + 1e-9 >= self.next_tracker:
@@ -355,8 +389,6 @@ class _Run:
             self.tracker_times.append(float(info.step_time_s))
             self.tracker_failures += 0 if info.success else 1
             self.next_tracker = clock.plan_time + self.tracker_period
-        u = self.u
-        world.data.ctrl[world.drive_act] = (u[0], 0.0, u[1]) if self.plan.drive == "unicycle" else u
 
     def _arm(self, command: Command, pose: np.ndarray, door: float) -> tuple[np.ndarray, float]:
         """Aim the IK as the supervisor says, step it, send the joint targets to the servos."""
@@ -384,7 +416,7 @@ class _Run:
         ik_error = float("nan") if target is None else float(np.linalg.norm(ik_grip - target))
         self.ik_times.append(step.solve_time_s)
         self.ik_failures += 0 if step.ok else 1
-        self.world.data.ctrl[self.world.arm_act] = step.q_arm
+        self.q_arm = np.asarray(step.q_arm, dtype=float)
         return ik_grip, ik_error
 
     def _record(self, ref: ReferencePoint, ik_grip: np.ndarray, ik_error: float) -> None:
@@ -454,6 +486,11 @@ class _Run:
                 # opened the door without its planned push did not execute the plan
                 "pushes_missed": missed,
                 "regrasps": sup.regrasps,
+                "faults": s.faults.label,
+                "slips": len(self.slips),
+                "grasp_force_n_p95": _p95(self.grasp_forces),
+                "grasp_force_n_max": round(max(self.grasp_forces, default=0.0), 2),
+                "slip_times_s": [round(t, 3) for t in self.slips[:20]],
                 "regrasp_events": sup.regrasp_events,
                 "paused_s": round(max(sim_time - sup.plan_time, 0.0), 3),  # never "-0.0"
             }
@@ -466,6 +503,10 @@ class _Run:
             and not missed
         )
         return SimResult(metrics, series, None if video is None else Path(video))
+
+
+def _p95(values: list[float]) -> float:
+    return round(float(np.percentile(values, 95)), 2) if values else 0.0
 
 
 def _windows(history: list, phase: Phase, end: float) -> list[list[float]]:
@@ -527,7 +568,10 @@ def _metrics(
     max_ee_error: float,
 ) -> dict[str, Any]:
     door = scene.door
-    opening = (series["door"][-1] - door.closed_angle) * math.copysign(1.0, door.swing)
+    sign = math.copysign(1.0, door.swing)
+    opening = (series["door"][-1] - door.closed_angle) * sign
+    # a door closer shuts the released door behind the robot: opened is the widest opening
+    widest = float(np.max((series["door"] - door.closed_angle) * sign))
     pos = np.column_stack([series["x"], series["y"]])
     ref = np.column_stack([series["x_ref"], series["y_ref"]])
     during = series["t"] <= plan.t[-1]
@@ -540,7 +584,8 @@ def _metrics(
         "drive": scene.robot.drive,
         "final_door_angle_deg": round(math.degrees(opening), 3),
         "door_swing_deg": round(math.degrees(abs(door.swing)), 3),
-        "door_opened": bool(opening >= s.open_fraction * abs(door.swing)),
+        "max_door_angle_deg": round(math.degrees(widest), 3),
+        "door_opened": bool(widest >= s.open_fraction * abs(door.swing)),
         "goal_error_m": round(goal_err, 4),
         "goal_heading_error_deg": round(math.degrees(abs(heading_err)), 3),
         "max_base_error_m": round(float(np.max(base_err[during])), 4),

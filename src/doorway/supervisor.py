@@ -183,6 +183,7 @@ class Supervisor:
         self.closings = 0  # times a grasp closed (a bar change's or a schedule's next too)
         self.regrasps = 0  # bar changes started
         self.regrasp_events: list[dict[str, float]] = []  # requested, released, grasped/gave up
+        self.slipped_at: float | None = None  # [s] the grasp slipped; GRASP closes it again
         self._act = {
             Phase.READY: self._ready,
             Phase.APPROACH: self._approach,
@@ -208,10 +209,25 @@ class Supervisor:
         # one does not: the base drives on with the plan and the hand on with it (stopped, an
         # arm at the end of its reach pushed no further: a feed-forward run waited for ever)
         lagging = self.mode.contact and abs(planned_door - door) > self.s.max_door_lag
-        self.paused = self.mode.phase in _PAUSED or lagging
+        self.paused = self.mode.phase in _PAUSED or lagging or self.slipped_at is not None
         if not self.paused:
             self.plan_time += self.dt
         return command
+
+    def slipped(self, t: float, give_up: bool = False) -> None:
+        """The grasp broke at ``t`` (a ``slip`` fault): grasp the same bar again on a paused
+        plan clock (GRASP), or, with ``give_up`` (too many slips), let go and stow."""
+        mode = self.mode
+        if give_up:
+            self.slipped_at = None
+            self.release_door = self.world.door_angle()
+            self.t_release = self.plan_time  # no contact of this grasp any more
+            self._enter(Mode(Phase.RELEASE, t, mode.face), t)
+            return
+        if not mode.contact:
+            return
+        self.slipped_at = t
+        self._enter(Mode(Phase.GRASP, t, mode.face), t)
 
     def entered(self, phase: Phase) -> float | None:
         """Simulated time the run first entered ``phase``; None if it never did."""
@@ -299,8 +315,11 @@ class Supervisor:
                 return self._push(t, pose, door, planned)
             return Command(panel=door, grip=grip, gripper_off_panel=True)
         if t >= self.t_grasp - self.dt and self._gap(self.face) < self.s.grasp_distance:
+            self.slipped_at = None
             self._enter(Mode(Phase.HOLD, t, self.face, contact=True), t)
             return Command(panel=door, grip=grip)
+        if self.slipped_at is not None and t - self.slipped_at > self.s.regrasp_timeout:
+            self.slipped(t, give_up=True)  # the hand never got back onto the bar
         return Command(panel=door, grip=grip, gripper_off_panel=True)
 
     def _hold(self, t: float, pose: np.ndarray, door: float, planned: float) -> Command:

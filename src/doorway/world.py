@@ -64,13 +64,11 @@ class WorldSettings:
     timestep: float = 0.002  # [s] MuJoCo integration step
     wall_height: float = 2.2  # [m]
     door_height: float = 2.0  # [m] panel height
-    door_mass: float = 20.0  # [kg]
-    hinge_damping: float = 2.0  # [N m s/rad]
-    hinge_friction: float = 1.0  # [N m] dry friction (MuJoCo frictionloss)
-    closer_stiffness: float = 0.0  # [N m/rad] door-closer spring towards closed; 0: none
     obstacle_height: float = 1.0  # [m]
     # the handle's height and its grip axis off the panel are the scene's [door] handle_height
-    # and handle_offset; the base's outline and the arm's mount its [robot] (scene_manipulator)
+    # and handle_offset, the panel's mass, hinge damping, friction and closer its [door] mass,
+    # damping, friction and closer_stiffness; the base's outline and the arm's mount its [robot]
+    # (scene_manipulator)
 
 
 class World:
@@ -84,13 +82,18 @@ class World:
         scene: Scene,
         settings: WorldSettings | None = None,
         robot: Manipulator | None = None,
+        physics: Scene | None = None,
     ) -> None:
         import mujoco
 
         self.scene = scene
+        # the scene MuJoCo simulates (doorway.faults: a door elsewhere than ``scene`` says);
+        # every accessor below that computes from geometry (handle_pose, face_distance, the
+        # door's absolute angle) uses ``scene``, as a robot knows only what it was told
+        self.physics = physics or scene
         self.settings = settings or WorldSettings()
         self.robot = robot = robot or scene_manipulator(scene)
-        self.xml = world_mjcf(scene, self.settings, robot)
+        self.xml = world_mjcf(self.physics, self.settings, robot)
         try:
             self.model = mujoco.MjModel.from_xml_string(self.xml)
         except ValueError as exc:  # a MuJoCo compile error is a bug of ours, say so
@@ -174,6 +177,19 @@ class World:
         else:
             for e in self.grasp_eqs.values():
                 self.data.eq_active[e] = 0
+
+    def grasp_force(self) -> float:
+        """[N] the force the active grasp equality carries (0 when nothing is grasped)."""
+        import mujoco
+
+        d = self.data
+        active = [e for e in self.grasp_eqs.values() if d.eq_active[e]]
+        if not active or d.nefc == 0:
+            return 0.0
+        rows = (d.efc_type[: d.nefc] == mujoco.mjtConstraint.mjCNSTR_EQUALITY) & np.isin(
+            d.efc_id[: d.nefc], active
+        )
+        return float(np.linalg.norm(d.efc_force[: d.nefc][rows]))
 
     def face_distance(self, door_angle: float, xy: np.ndarray) -> float:
         """Signed distance of ``xy`` from the panel's mid-plane, positive on the start-side
@@ -351,9 +367,11 @@ def world_mjcf(
         )
     extent = max(8.0, 2.0 * (scene.wall_extent + w))
     closer = (
-        f' stiffness="{_f(s.closer_stiffness)}" springref="0"' if s.closer_stiffness > 0 else ""
+        f' stiffness="{_f(door.closer_stiffness)}" springref="0"'
+        if door.closer_stiffness > 0
+        else ""
     )
-    m, hh = s.door_mass, s.door_height
+    m, hh = door.mass, s.door_height
     panel_inertia = _v(*door_inertia(m, w, hh, t))
     hoff = door.handle_offset
     handle_z = door.handle_height
@@ -361,8 +379,8 @@ def world_mjcf(
         [
             f'<body name="door" pos="{_v(hx, hy, 0.0)}" quat="{_yaw_quat(door.closed_angle)}">',
             f'  <joint name="door_hinge" type="hinge" axis="0 0 1" '
-            f'range="{_v(swing_lo - pad, swing_hi + pad)}" damping="{_f(s.hinge_damping)}" '
-            f'frictionloss="{_f(s.hinge_friction)}"{closer}/>',
+            f'range="{_v(swing_lo - pad, swing_hi + pad)}" damping="{_f(door.damping)}" '
+            f'frictionloss="{_f(door.friction)}"{closer}/>',
             f'  <inertial pos="{_v(w / 2, 0, panel_z)}" mass="{_f(m)}" '
             f'diaginertia="{panel_inertia}"/>',
             f'  <geom name="door_panel" class="env" type="box" pos="{_v(w / 2, 0, panel_z)}" '

@@ -1,0 +1,266 @@
+"""Faults (doorway.faults): parsed with errors that name them, applied to the simulated world
+only, and measured in MuJoCo: the closer's timing, the delayed commands, the grasp's slip."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from doorway.benchmark import fault_table, plot_faults
+from doorway.exceptions import UsageError
+from doorway.faults import (
+    KINDS,
+    Faults,
+    closer_for,
+    closing_time,
+    fault_groups,
+    magnitude,
+    parse_fault,
+    parse_faults,
+)
+from doorway.scene import load_scene, parse_scene
+from fuzzing import run_cli
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+HUSKY_PULL = EXAMPLES / "husky" / "husky-pull.toml"
+
+
+# ---- parsing ---------------------------------------------------------------------------------
+
+
+def test_a_label_parses_back_into_the_same_faults():
+    f = Faults(noise_position=0.02, noise_heading=0.035, hinge_offset=0.03, hinge_rotation=0.035,
+               handle_offset=0.02, damping_scale=3.0, closer_time=5.0, slip_force=60.0, delay=2,
+               wheel_slip=0.1)  # fmt: skip
+    assert parse_faults(f.label.split()) == f
+    assert Faults().label == "nominal" and Faults(seed=4).nominal
+    assert not f.nominal
+
+
+def test_one_noise_value_is_both_sigmas_and_a_missing_hinge_angle_is_zero():
+    assert parse_fault("noise=0.02") == {"noise_position": 0.02, "noise_heading": 0.02}
+    assert parse_fault("hinge=0.03") == {"hinge_offset": 0.03, "hinge_rotation": 0.0}
+
+
+def test_groups_are_nominal_then_one_per_token_and_know_their_magnitude():
+    groups = fault_groups(["noise=0.01", "noise=0.02,0.035", "delay=2"])
+    assert [magnitude(g) for g in groups] == [
+        ("nominal", 0.0), ("noise", 0.01), ("noise", 0.02), ("delay", 2.0)
+    ]  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    ("token", "named"),
+    [
+        ("nois=0.1", "'nois' is not a fault; did you mean 'noise'"),
+        ("noise", "write noise=VALUES"),
+        ("delay=1.5", "'1.5' is not an integer"),
+        ("hinge=1", "1 must be in [0, 0.5] m"),
+        ("closer=0", "0 must be in [0.5, 120] s"),
+        ("noise=1,2,3", "give 1 to 2 comma-separated"),
+        ("damping=nan", "nan must be in"),
+        ("slip=x", "'x' is not a number [N]"),
+    ],
+)
+def test_a_bad_fault_names_its_key_and_value(token, named):
+    with pytest.raises(UsageError) as err:
+        parse_fault(token)
+    assert named in str(err.value)
+    assert err.value.exit_code == 2
+
+
+@pytest.mark.parametrize(
+    ("argv", "named"),
+    [
+        (["simulate", str(HUSKY_PULL), "--delay", "-1"], "--delay -1: -1 must be in [0, 50]"),
+        (["simulate", str(HUSKY_PULL), "--closer", "abc"], "--closer abc: 'abc' is not a num"),
+        (["bench", "--n", "2", "--faults", "noise=0.1"], "give --simulate too"),
+        (["bench", "--n", "2", "--simulate", "--faults", "wheel=0.1"], "did you mean 'wheel_slip'"),
+    ],
+)
+def test_bad_fault_options_exit_2_naming_them(argv, named, tmp_path):
+    rc, _, err, _ = run_cli([*argv, *(["-o", str(tmp_path)] if argv[0] == "bench" else [])])
+    assert rc == 2, err
+    assert named in err
+
+
+# ---- the world that is simulated -------------------------------------------------------------
+
+
+def test_the_hinge_fault_moves_the_door_and_wall_by_its_magnitude_and_nothing_else():
+    scene = load_scene(HUSKY_PULL)
+    for seed in range(5):
+        true = Faults(hinge_offset=0.03, hinge_rotation=0.035, seed=seed).world_scene(scene)
+        moved = math.dist(true.door.hinge, scene.door.hinge)
+        assert moved == pytest.approx(0.03, abs=1e-12)
+        turn = true.door.closed_angle - scene.door.closed_angle
+        assert abs(turn) == pytest.approx(0.035, abs=1e-12)
+        # the rest of the world, the robot's start and goal are where the scene says
+        assert (true.start, true.goal, true.obstacles, true.robot) == (
+            scene.start, scene.goal, scene.obstacles, scene.robot
+        )  # fmt: skip
+        assert true.door.swing == scene.door.swing and true.door.width == scene.door.width
+
+
+def test_the_hinge_fault_draws_its_directions_from_the_seed():
+    scene = load_scene(HUSKY_PULL)
+    hinges = {Faults(hinge_offset=0.03, seed=s).world_scene(scene).door.hinge for s in range(6)}
+    assert len(hinges) == 6
+    again = Faults(hinge_offset=0.03, seed=3).world_scene(scene).door.hinge
+    assert again == Faults(hinge_offset=0.03, seed=3).world_scene(scene).door.hinge
+
+
+def test_handle_damping_and_closer_faults_change_the_simulated_door_only():
+    scene = load_scene(HUSKY_PULL)
+    d = scene.door
+    assert Faults().world_scene(scene) is scene
+    true = Faults(handle_offset=0.04, seed=1).world_scene(scene).door
+    assert abs(true.handle_distance - d.handle_distance) == pytest.approx(0.04)
+    true = Faults(damping_scale=3.0).world_scene(scene).door
+    assert (true.damping, true.friction) == pytest.approx((3 * d.damping, 3 * d.friction))
+    true = Faults(closer_time=5.0).world_scene(scene).door
+    assert true.closer_stiffness > 0 and true.damping >= d.damping
+
+
+def test_the_closers_time_is_its_own_ode_s():
+    k, c = closer_for(5.0, 20.0, 0.9, 0.04, 2.0, 1.0)
+    inertia = 20.0 * (0.9**2 + 0.04**2) / 12 + 20.0 * 0.45**2
+    assert closing_time(k, c, inertia, 1.0) == pytest.approx(5.0, rel=2e-3)
+    # the spring latches: at 12 deg it beats the friction twice over
+    assert k * math.radians(12.0) == pytest.approx(2.0, rel=1e-9)
+    # a door its own damping slows beyond the time keeps its damping
+    assert closer_for(1.0, 20.0, 0.9, 0.04, 200.0, 1.0)[1] == 200.0
+
+
+mujoco = pytest.importorskip("mujoco")
+
+
+def _released_at_90(scene, steps: int):
+    from doorway.world import World
+
+    world = World(scene, physics=Faults(closer_time=5.0).world_scene(scene))
+    world.set_base_pose(scene.start.x, scene.start.y, scene.start.heading)  # out of the sweep
+    world.data.qpos[world.door_qpos] = math.copysign(math.radians(90.0), scene.door.swing)
+    mujoco.mj_forward(world.model, world.data)
+    angles = []
+    for _ in range(steps):
+        mujoco.mj_step(world.model, world.data)
+        angles.append(abs(float(world.data.qpos[world.door_qpos])))
+    return world, np.array(angles)
+
+
+def test_a_closer_fault_closes_the_released_door_from_90_to_12_deg_in_its_time_in_mujoco():
+    scene = load_scene(HUSKY_PULL)
+    world, angles = _released_at_90(scene, 4000)  # 8 s
+    t12 = (np.argmax(angles <= math.radians(12.0)) + 1) * world.model.opt.timestep
+    assert angles[-1] <= math.radians(12.0)
+    assert t12 == pytest.approx(5.0, rel=0.1)  # MuJoCo's door against the closer's ODE
+    # the planner's world is unchanged: the belief keeps no closer
+    assert world.scene.door.closer_stiffness == 0.0
+
+
+# ---- [door] physics keys ---------------------------------------------------------------------
+
+
+def _door_scene(**door):
+    data = load_scene(HUSKY_PULL).to_toml_dict()
+    data["door"] |= door
+    return parse_scene(data)
+
+
+def test_door_physics_keys_reach_the_simulated_hinge_and_round_trip():
+    from doorway.world import World
+
+    scene = _door_scene(mass=30.0, damping=4.0, friction=0.5, closer_stiffness=8.0)
+    d = scene.door
+    assert (d.mass, d.damping, d.friction, d.closer_stiffness) == (30.0, 4.0, 0.5, 8.0)
+    assert parse_scene(scene.to_toml_dict()) == scene
+    m = World(scene).model
+    j = m.joint("door_hinge").id
+    assert m.dof_damping[m.jnt_dofadr[j]] == pytest.approx(4.0)
+    assert m.dof_frictionloss[m.jnt_dofadr[j]] == pytest.approx(0.5)
+    assert m.jnt_stiffness[j] == pytest.approx(8.0)
+    assert m.body("door").mass[0] == pytest.approx(30.0)
+    # defaults leave the file as it was
+    assert "mass" not in load_scene(HUSKY_PULL).to_toml_dict()["door"]
+
+
+@pytest.mark.parametrize(
+    ("key", "value", "why"),
+    [
+        ("mass", 0.0, "must be > 0 kg"),
+        ("damping", -1.0, "must be >= 0 N m s/rad"),
+        ("friction", "a", "must be a number [N m]"),
+        ("closer_stiffness", 1e4, "at most 500 N m/rad"),
+    ],
+)
+def test_a_bad_door_physics_key_is_named(key, value, why):
+    from doorway.exceptions import SceneError
+
+    with pytest.raises(SceneError) as err:
+        _door_scene(**{key: value})
+    assert f"[door] {key}" in str(err.value) or key in str(err.value)
+    assert why in str(err.value)
+
+
+# ---- the loop under faults -------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def husky_pull():
+    from doorway import plan
+
+    scene = load_scene(HUSKY_PULL)
+    return scene, plan(scene)
+
+
+def test_delayed_commands_reach_the_actuators_that_many_periods_late(husky_pull):
+    from doorway.simulation import SimSettings, _Run
+
+    scene, p = husky_pull
+    run = _Run(scene, p, SimSettings(faults=Faults(delay=3, wheel_slip=0.25)))
+    sent = []
+    for k in range(8):
+        run.u = (0.1 * (k + 1), 0.0) if p.drive == "unicycle" else (0.1 * (k + 1), 0.0, 0.0)
+        run.q_arm = np.full(6, 0.01 * k)
+        run._actuate()
+        ctrl = run.world.data.ctrl
+        sent.append((ctrl[run.world.drive_act][0], ctrl[run.world.arm_act][0]))
+    drive, arm = np.array(sent).T
+    assert drive[:3] == pytest.approx(0.0)  # nothing arrived yet
+    assert drive[3:] == pytest.approx(0.75 * 0.1 * np.arange(1, 6))  # k - 3, less the slip
+    assert arm[3:] == pytest.approx(0.01 * np.arange(0, 5))
+
+
+@pytest.mark.slow
+def test_a_grasp_that_slips_is_grasped_again_then_given_up_cleanly(husky_pull):
+    from doorway.simulation import SimSettings, simulate
+
+    scene, p = husky_pull
+    m = simulate(scene, p, SimSettings(faults=Faults(slip_force=60.0), max_slips=2)).metrics
+    assert m["slips"] == 3  # two grasps again, the third slip gives up
+    assert not m["success"]
+    assert m["faults"] == "slip=60"
+
+
+def test_the_fault_table_and_figure_of_a_sweep(tmp_path):
+    rows = []
+    for fault, kind, level, ok in [("nominal", "nominal", 0.0, [1, 1]),
+                                   ("noise=0.01,0.01", "noise", 0.01, [1, 0]),
+                                   ("noise=0.02,0.02", "noise", 0.02, [0, 0]),
+                                   ("delay=2", "delay", 2.0, [1, 1])]:  # fmt: skip
+        for i, s in enumerate(ok):
+            rows.append({"scene": f"s{i}", "fault": fault, "fault_kind": kind,
+                         "fault_level": level, "replan": "off", "verified": True,
+                         "success": bool(s), "slips": 0})  # fmt: skip
+    lines = fault_table(rows)
+    assert lines[4].startswith("| nominal | off | 2 | 2 | 2 | 100 %")
+    assert any(line.startswith("| noise=0.02,0.02 | off | 2 | 2 | 0 | 0 %") for line in lines)
+    path = plot_faults(rows, tmp_path / "faults.png")
+    assert path.stat().st_size > 10_000
+    assert set(KINDS) >= {"noise", "delay"}
+    assert replace(Faults(), delay=2).label == "delay=2"
