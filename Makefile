@@ -7,7 +7,7 @@ BIN    := $(VENV)/bin
 
 $(BIN)/doorway: pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e '.[dev,sim,ros,view]'
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e '.[dev,sim,ros,view,dask]'
 	touch $(BIN)/doorway
 
 demo: $(BIN)/doorway

@@ -237,12 +237,20 @@ def test_simulated_benchmark_executes_every_verified_plan(tmp_path, capsys):
 
     out = tmp_path / "sim"
     code = main(["bench", "--simulate", "--n", "2", "--seed", "0", "-o", str(out),
-                 "--workers", "2"])  # fmt: skip
+                 "--workers", "2", "--faults", "delay=1"])  # fmt: skip
     capsys.readouterr()
     with (out / "results.csv").open() as fh:
         rows = list(csv.DictReader(fh))
-    assert len(rows) == 2 and set(SIM_COLUMNS) <= set(rows[0])
-    assert code == (0 if all(r["success"] == "true" for r in rows) else 1)
+    # every scene nominal and under the fault, open loop
+    assert len(rows) == 4 and set(SIM_COLUMNS) <= set(rows[0])
+    assert sorted((r["scene"], r["fault"]) for r in rows) == sorted(
+        (s, f) for s in {r["scene"] for r in rows} for f in ("nominal", "delay=1")
+    )  # fmt: skip
+    assert {r["replan"] for r in rows} == {"off"}
+    nominal = [r for r in rows if r["fault"] == "nominal"]
+    assert code == (0 if all(r["success"] == "true" for r in nominal) else 1)
+    assert (out / "faults.png").stat().st_size > 10_000
+    assert "| delay=1 | off | 2 |" in (out / "summary.md").read_text()
     for r in rows:
         assert r["robot"] in {"disc", "polygon", "husky-ur10"}
         if r["verified"] == "true":  # executed: its outcome is measured
@@ -253,3 +261,33 @@ def test_simulated_benchmark_executes_every_verified_plan(tmp_path, capsys):
             assert float(r["door_angle_deg"]) >= 0.8 * float(r["door_swing_deg"])
     summary = (out / "summary.md").read_text()
     assert "| door type | robot | drive |" in summary and "doorway bench --simulate" in summary
+
+
+def test_a_dask_cluster_gives_the_rows_local_workers_give(tmp_path, capsys):
+    distributed = pytest.importorskip("distributed")
+    local, remote = tmp_path / "local", tmp_path / "dask"
+    argv = ["bench", "--n", "6", "--seed", "3"]
+    assert main([*argv, "-o", str(local), "--workers", "2"]) == 0
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, dashboard_address=None,
+                                  processes=True) as cluster:  # fmt: skip
+        assert main([*argv, "-o", str(remote), "--scheduler", cluster.scheduler_address]) == 0
+    capsys.readouterr()
+
+    def rows(folder):
+        with (folder / "results.csv").open() as fh:
+            timed = ("time_s",)  # the times differ from run to run, nothing else may
+            return [{k: v for k, v in r.items() if not k.endswith(timed)}
+                    for r in csv.DictReader(fh)]  # fmt: skip
+
+    assert rows(remote) == rows(local)
+    assert "on the Dask cluster at tcp://" in (remote / "summary.md").read_text()
+
+
+def test_a_bad_scheduler_address_exits_2_and_an_absent_one_1(tmp_path, capsys, monkeypatch):
+    assert main(["bench", "--n", "1", "-o", str(tmp_path), "--scheduler", "localhost"]) == 2
+    assert "tcp://HOST:PORT" in capsys.readouterr().err
+    pytest.importorskip("distributed")
+    monkeypatch.setattr("doorway.benchmark.DASK_TIMEOUT", "2s")
+    code = main(["bench", "--n", "1", "-o", str(tmp_path), "--scheduler", "tcp://127.0.0.1:9"])
+    assert code == 1
+    assert "cannot reach the Dask scheduler" in capsys.readouterr().err

@@ -264,3 +264,49 @@ def test_the_fault_table_and_figure_of_a_sweep(tmp_path):
     assert path.stat().st_size > 10_000
     assert set(KINDS) >= {"noise", "delay"}
     assert replace(Faults(), delay=2).label == "delay=2"
+
+
+# ---- the verifier's closer rule --------------------------------------------------------------
+
+
+def test_a_door_closer_fails_a_plan_that_lets_go_with_the_base_in_the_sweep(husky_pull):
+    from doorway.verify import check_closer, verify
+
+    scene, p = husky_pull
+    assert check_closer(scene, p)[0].ok  # no closer: nothing closes
+    closer = replace(scene, door=replace(scene.door, closer_stiffness=9.5))
+    check = next(c for c in verify(closer, p).checks if c.name == "closer")
+    assert not check.ok and "keep a contact" in check.detail
+    assert check.time_s is not None and check.time_s >= p.contacts[-1].t_end - 1e-9
+    # held to the plan's end, the door closes behind a base at the goal: clear of the sweep
+    held = replace(p, contacts=(replace(p.contacts[-1], t_end=float(p.t[-1])),))
+    assert check_closer(closer, held)[0].ok
+
+
+# ---- the hand's camera: the handle seen close up ------------------------------------------
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_the_sensed_handle_puts_the_belief_on_the_real_bar(seed):
+    from doorway.world import World
+
+    scene = load_scene(HUSKY_PULL)
+    # a pure turn about the hinge: the correction is the turn and the bar stays where it was
+    faults = Faults(hinge_rotation=0.035, seed=seed)
+    true = faults.world_scene(scene)
+    world = World(scene, physics=true)
+    mujoco.mj_forward(world.model, world.data)
+    raw = world.door_angle()
+    correction = world.sense_handle(1, raw)
+    assert correction == pytest.approx(true.door.closed_angle - scene.door.closed_angle, abs=1e-9)
+    assert world.handle_shift[1] == pytest.approx(np.zeros(3), abs=1e-9)
+    # a moved hinge and handle too: the belief's bar lands on the real one
+    true = Faults(hinge_offset=0.03, hinge_rotation=0.035, handle_offset=0.02,
+                  seed=seed).world_scene(scene)  # fmt: skip
+    world = World(scene, physics=true)
+    mujoco.mj_forward(world.model, world.data)
+    raw = world.door_angle()
+    correction = world.sense_handle(1, raw)
+    p, _ = world.handle_pose(raw + correction, 0.0, 1)
+    assert p == pytest.approx(world.handle_position(1), abs=1e-9)
+    assert abs(correction) < 0.1

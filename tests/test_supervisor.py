@@ -42,6 +42,10 @@ class StandInWorld:
     def face_distance(self, door, xy):
         return self.face
 
+    def sense_handle(self, face, door, sigma=0.0, rng=None):
+        self.sensed = (face, door)
+        return 0.0  # the door angle's correction [rad]: the bar is where the scene says
+
     def grip_position(self):
         return np.array([self.gap, 0.0, 0.0])
 

@@ -280,6 +280,7 @@ class BenchmarkSettings:
     # with simulate: fault groups (doorway.faults tokens, "noise=0.02,0.035"), each executed on
     # every scene beside a nominal group
     faults: tuple[str, ...] = ()
+    scheduler: str | None = None  # a Dask scheduler's address (tcp://HOST:PORT); None: local
 
 
 @dataclass
@@ -370,9 +371,15 @@ def duration_strict_lower_bound(scene: Scene, x: np.ndarray, y: np.ndarray) -> f
     return max(length / scene.robot.max_speed, abs(scene.door.swing) / scene.robot.max_door_rate)
 
 
-def run_one(path: str, solver: str = "auto") -> dict[str, Any]:
+def _scene(path: str | Scene) -> Scene:
+    """The scene of a job: a file's (local workers) or the scene itself (a Dask cluster's
+    workers, which need not share the file system: read by the client from the same file)."""
+    return path if isinstance(path, Scene) else load_scene(path)
+
+
+def run_one(path: str | Scene, solver: str = "auto") -> dict[str, Any]:
     """Plan (and verify) one scene file; one results row."""
-    scene = load_scene(path)
+    scene = _scene(path)
     p = make_plan(scene, solver=solver)
     ver = p.verification or {}
     row: dict[str, Any] = {
@@ -411,7 +418,7 @@ def run_one(path: str, solver: str = "auto") -> dict[str, Any]:
     return row
 
 
-def run_repeated(path: str, solver: str = "auto", repeat: int = 1) -> dict[str, Any]:
+def run_repeated(path: str | Scene, solver: str = "auto", repeat: int = 1) -> dict[str, Any]:
     """:func:`run_one` ``repeat`` times in this process: the last row, warm (its scene's
     structures declared and their solvers loaded by the first run), with the first run's
     planning time beside it (``first_solve_time_s``, ``first_build_time_s``,
@@ -437,7 +444,7 @@ def schedule_name(p) -> str:
 
 
 def run_simulated(
-    path: str, solver: str = "auto", fault: str = "", seed: int = 0
+    path: str | Scene, solver: str = "auto", fault: str = "", seed: int = 0
 ) -> dict[str, Any]:
     """Plan, verify and (if verified) execute one scene file in MuJoCo headless; one row.
 
@@ -446,7 +453,7 @@ def run_simulated(
     from .faults import Faults, magnitude, parse_fault
     from .simulation import SimSettings, simulate
 
-    scene = load_scene(path)
+    scene = _scene(path)
     faults = Faults(
         seed=zlib.crc32(f"{scene.name}/{seed}".encode()), **(parse_fault(fault) if fault else {})
     )
@@ -495,9 +502,9 @@ def run_simulated(
     return row
 
 
-def run_baseline(path: str) -> dict[str, Any]:
+def run_baseline(path: str | Scene) -> dict[str, Any]:
     """The paper's setup on one scene file: its formulation, a straight-line guess, IPOPT."""
-    scene = load_scene(path)
+    scene = _scene(path)
     b = make_plan(with_planner(scene, formulation=BASELINE, objective="effort"), solver="ipopt")
     return {
         "scene": scene.name,
@@ -532,7 +539,7 @@ def _worker(job: Job) -> dict[str, Any]:
             return run_baseline(path)
         return run_repeated(path, solver, repeat)
     except Exception as exc:  # a crash is a failed row with its reason, never a lost row
-        name = Path(path).stem
+        name = path.name if isinstance(path, Scene) else Path(path).stem
         if kind == "baseline":
             return {"scene": name, "baseline_verified": False, "baseline_message": repr(exc)}
         return {
@@ -587,7 +594,12 @@ def run_benchmark(
     t0 = time.perf_counter()
     by_scene: dict[tuple[str, str], dict[str, Any]] = {}  # (scene, fault) -> its row
     ok = 0
-    for done, row in enumerate(_map(passes, workers), start=1):
+    rows_in = (
+        _map(passes, workers)
+        if settings.scheduler is None
+        else _map_dask(passes, settings.scheduler)
+    )
+    for done, row in enumerate(rows_in, start=1):
         by_scene.setdefault((row["scene"], row.get("fault", "nominal")), {}).update(row)
         ok += bool(row.get("success" if settings.simulate else "verified", False))
         if settings.simulate:  # runs are long: the rows so far are on disk at any time
@@ -639,6 +651,36 @@ def _map(passes: list[list[Job]], workers: int) -> Iterable[dict[str, Any]]:
     # (once in about 15 runs of `doorway bench`, 2026-12-17: every row in, the command hung)
     pool.close()  # the workers leave on the end-of-tasks sentinels
     pool.join()
+
+
+DASK_TIMEOUT = "20s"  # how long the client tries to reach the scheduler
+
+
+def _map_dask(passes: list[list[Job]], address: str) -> Iterable[dict[str, Any]]:
+    """Rows of every job, pass after pass, computed on the Dask cluster at ``address``. The
+    client reads each scene file and sends the scene (the workers need doorway installed, not
+    the files); the rows are the same as local workers' (the scene is the same object)."""
+    try:
+        from distributed import Client, as_completed
+    except ImportError as exc:
+        raise DoorwayError(
+            f"--scheduler needs Dask's distributed ({exc}); pip install 'doorway[dask]'"
+        ) from exc
+    try:
+        client = Client(address, timeout=DASK_TIMEOUT)
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise DoorwayError(
+            f"cannot reach the Dask scheduler at {address} ({exc}); is it running "
+            "(`dask scheduler`, then `dask worker ADDRESS` on each machine)?"
+        ) from exc
+    try:
+        for jobs in passes:
+            remote = [(load_scene(j[0]), *j[1:]) for j in jobs]
+            futures = client.map(_worker, remote, pure=False)
+            for future in as_completed(futures):
+                yield future.result()
+    finally:
+        client.close()
 
 
 def _worker_signals() -> None:
@@ -695,6 +737,7 @@ def summary_markdown(result: BenchmarkResult) -> str:
     lines = [
         f"scenes: {len(rows)} (seed {st.seed}), solver {st.solver}, objective {st.objective}, "
         f"contacts {st.contacts}, wall time {result.wall_time_s:.0f} s"
+        + (f", on the Dask cluster at {st.scheduler}" if st.scheduler else "")
         + (
             f"; each scene planned {st.repeat} times in its worker, the last (warm) run "
             "reported (the first's time: first_solve_time_s)"
@@ -788,7 +831,7 @@ def simulation_summary(result: BenchmarkResult, command: str | None = None) -> s
         f" --workers {st.workers}" if st.workers else ""
     ) + (f" --contacts {st.contacts}" if st.contacts != "auto" else "") + (
         f" --faults {' '.join(st.faults)}" if st.faults else ""
-    )
+    ) + (f" --scheduler {st.scheduler}" if st.scheduler else "")
     all_rows, rows = rows, [r for r in rows if r.get("fault", "nominal") == "nominal"]
     lines = [
         f"Command: `{cmd}`. Machine: {machine()}, 1-minute load average "

@@ -11,6 +11,7 @@ import argparse
 import contextlib
 import math
 import os
+import re
 import signal
 import sys
 import tempfile
@@ -491,6 +492,13 @@ def build_parser() -> argparse.ArgumentParser:
         "reach annuli then from the UR10); exit 0 only if every run succeeds",
     )
     pb.add_argument(
+        "--scheduler",
+        metavar="tcp://HOST:PORT",
+        help="run the scenes on this Dask cluster instead of local worker processes (pip "
+        "install 'doorway[dask]'; start workers with `dask worker ADDRESS --nthreads 1`); "
+        "--workers is then the cluster's",
+    )
+    pb.add_argument(
         "--faults",
         nargs="+",
         metavar="KEY=VALUES",
@@ -569,7 +577,13 @@ def cmd_bench(args: argparse.Namespace) -> int:
         simulate=args.simulate,
         repeat=args.repeat,
         faults=tuple(args.faults or ()),
+        scheduler=args.scheduler,
     )
+    if args.scheduler is not None and not re.fullmatch(r"(tcp|tls|inproc|ws|wss)://\S+",
+                                                         args.scheduler):  # fmt: skip
+        raise UsageError(
+            f"--scheduler {args.scheduler!r}: give a Dask scheduler's address, tcp://HOST:PORT"
+        )
     if args.faults and not args.simulate:
         raise UsageError("--faults act on execution; give --simulate too")
     if args.faults:

@@ -75,6 +75,8 @@ class SimSettings:
     pregrasp_time: float = REACH_TIME  # [s] before the door's first motion the arm starts
     # reaching (the planner's REACH_TIME: robust plans never move the door earlier)
     standoff: float = 0.10  # [m] pre-grasp distance back from the handle along the approach
+    sense_handle: bool = True  # at the standoff the hand's camera locates the bar it grasps
+    handle_sensing_noise: float = 0.003  # [m] sigma per axis of that handle detection
     grasp_distance: float = 0.02  # [m] grip point to handle distance that closes the grasp
     push_depth: float = 0.01  # [m] a push's grip target lies this far into the pushed face
     max_door_lead: float = 0.15  # [rad] IK door target ahead of the measured door angle
@@ -335,7 +337,8 @@ class _Run:
         if f.noise_position > 0 or f.noise_heading > 0:
             sigma = [f.noise_position, f.noise_position, f.noise_heading]
             pose = pose + self.rng.normal(0.0, sigma)
-        door = world.door_angle()
+        # the hinge's encoder, corrected by where the hand's camera saw the handle (supervisor)
+        door = world.door_angle() + self.supervisor.door_offset
         # 3. base tracker, on the plan clock
         self._drive(pose)
         # 4. supervisor: phase, grasp, plan clock

@@ -184,6 +184,9 @@ class Supervisor:
         self.regrasps = 0  # bar changes started
         self.regrasp_events: list[dict[str, float]] = []  # requested, released, grasped/gave up
         self.slipped_at: float | None = None  # [s] the grasp slipped; GRASP closes it again
+        self.rng = np.random.default_rng([settings.faults.seed, 2])  # the handle's sensing noise
+        # [rad] added to the hinge encoder's angle: the panel where the sensed bar puts it
+        self.door_offset = 0.0
         self._act = {
             Phase.READY: self._ready,
             Phase.APPROACH: self._approach,
@@ -301,6 +304,14 @@ class Supervisor:
         # onto the handle for the second half of the reach, and in time to close the grasp
         onto = min(self.t_grasp - 0.5 * self.s.pregrasp_time, self.t_grasp - self.dt)
         if t >= onto:
+            if self.kind == "grasp" and self.s.sense_handle:
+                # close up, the hand's camera sees the bar: aim at it from here on
+                s = self.s
+                raw = door - self.door_offset
+                self.door_offset = self.world.sense_handle(
+                    self.face, raw, s.handle_sensing_noise, self.rng
+                )
+                door = raw + self.door_offset
             self._enter(Mode(Phase.GRASP, t, self.face), t)
             return self._grasp(t, pose, door, planned)
         # the hand is kept off the panel until it holds the handle (its fingers swept the panel

@@ -361,6 +361,7 @@ def verify(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> Verificati
         check_bounds(scene, plan, substeps),
         check_doorway(scene, plan, substeps),
         check_panel_sweep(scene, plan, substeps),
+        check_closer(scene, plan, substeps),
     ]
     metrics: dict[str, Metric] = {"fine_substeps": substeps}  # per interval, as sampled
     for _, m in results:
@@ -1080,6 +1081,62 @@ def check_panel_sweep(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) ->
     )
     check = Check("panel_sweep", bool(ok), worst, -CLEARANCE_TOL, "m", _time(t[k]), detail)
     return check, {"min_panel_obstacle_clearance_m": worst}
+
+
+CLOSER_ANGLES = 24  # [-] panel angles sampled between the release angle and closed
+
+
+def check_closer(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> Result:
+    """A door with a closer (``[door] closer_stiffness`` > 0) swings shut once it is let go:
+    after the schedule's last contact ends, the base keeps clear of the panel at every angle
+    between the angle it was let go at and closed, on the fine grid [m] (the door is never left
+    free while it would close on the robot's path).
+
+    worst = smallest clearance of the base to that swept panel after the release [m]."""
+    door = scene.door
+    if door.closer_stiffness <= 0.0:
+        check = Check("closer", True, math.inf, -CLEARANCE_TOL, "m", None, "no door closer")
+        return check, {"min_closer_clearance_m": None}
+    moving = _door_moving(plan)
+    if plan.contacts:
+        released = max(c.t_end for c in plan.contacts)
+    elif np.any(moving):
+        released = float(plan.t[np.flatnonzero(moving)[-1] + 1])
+    else:  # never opened: nothing to close
+        check = Check("closer", True, math.inf, -CLEARANCE_TOL, "m", None, "the door never moves")
+        return check, {"min_closer_clearance_m": None}
+    t, x, y, heading, angle = _sample_points(plan, substeps)
+    after = t >= released - 1e-9
+    at_release = float(np.interp(released, t[np.argsort(t)], angle[np.argsort(t)]))
+    angles = np.linspace(door.closed_angle, at_release, CLOSER_ANGLES)
+    hinge = np.asarray(door.hinge, dtype=float)
+    pose = (x[after], y[after], heading[after])
+    table = np.vstack(
+        [
+            _base_clearance(
+                scene, pose, hinge, hinge + door.width * np.array([math.cos(a), math.sin(a)]),
+                0.5 * door.thickness,
+            )
+            for a in angles
+        ]
+    )  # fmt: skip
+    if table.size == 0:
+        check = Check("closer", True, math.inf, -CLEARANCE_TOL, "m", None, "released at the end")
+        return check, {"min_closer_clearance_m": None}
+    flat = _worst_index(table.ravel(), largest=False)
+    i, k = divmod(flat, table.shape[1])
+    worst, tk = float(table[i, k]), float(t[after][k])
+    ok = worst >= -CLEARANCE_TOL
+    opened = math.degrees(abs(angles[i] - door.closed_angle))
+    detail = (
+        f"let go at t = {released:.2f} s, the closing panel keeps {worst:.3f} m from the base"
+        if ok
+        else f"the door is let go at t = {released:.2f} s and its closer swings it onto the base "
+        f"(at {opened:.0f} deg open, {-worst:.3f} m deep, base at t = {tk:.2f} s): keep a "
+        "contact until the base has cleared the panel's sweep"
+    )
+    check = Check("closer", bool(ok), worst, -CLEARANCE_TOL, "m", _time(tk), detail)
+    return check, {"min_closer_clearance_m": worst}
 
 
 def _sample_points(plan: Plan, substeps: int) -> tuple[Array, Array, Array, Array, Array]:

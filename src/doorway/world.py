@@ -91,6 +91,9 @@ class World:
         # every accessor below that computes from geometry (handle_pose, face_distance, the
         # door's absolute angle) uses ``scene``, as a robot knows only what it was told
         self.physics = physics or scene
+        # [m] where the robot has seen each bar (face +1, -1) off where the scene puts it: along
+        # the panel, out of it (kept 0), up (sense_handle; zero until the bar was looked at)
+        self.handle_shift = {1: np.zeros(3), -1: np.zeros(3)}
         self.settings = settings or WorldSettings()
         self.robot = robot = robot or scene_manipulator(scene)
         self.xml = world_mjcf(self.physics, self.settings, robot)
@@ -212,8 +215,39 @@ class World:
         Computed from the scene geometry, not from the simulator, so the IK can aim at the
         handle of any (measured or planned) door angle.
         """
+        door, shift = self.scene.door, self.handle_shift[face]
+        p, R = self._face_pose(
+            door_angle, face, door.handle_distance + shift[0], door.handle_offset + shift[1],
+            approach,
+        )  # fmt: skip
+        p[2] += shift[2]
+        return p, R
+
+    def sense_handle(
+        self,
+        face: int,
+        door_angle: float,
+        sigma: float = 0.0,
+        rng: np.random.Generator | None = None,
+    ) -> float:
+        """Look at bar ``face`` (a wrist camera's handle detection close up): its position in
+        the simulator plus Gaussian noise ``sigma`` [m] per axis. From it, keeping the hinge
+        where the scene puts it and the bar ``handle_offset`` off the panel: the bar's distance
+        from the hinge and its height, kept for every later :meth:`handle_pose`
+        (:attr:`handle_shift`), and the correction [rad] to add to the measured ``door_angle``
+        (the panel's angle that puts the bar where it was seen), returned."""
+        seen = self.handle_position(face)
+        if sigma > 0.0:
+            seen = seen + (rng or np.random.default_rng()).normal(0.0, sigma, 3)
         door = self.scene.door
-        return self._face_pose(door_angle, face, door.handle_distance, door.handle_offset, approach)
+        rel = seen[:2] - np.asarray(door.hinge, dtype=float)
+        offset = face * float(self.scene.start_side) * door.handle_offset  # along the normal
+        along = math.sqrt(max(float(rel @ rel) - offset * offset, 1e-6))
+        angle = math.atan2(rel[1], rel[0]) - math.atan2(offset, along)
+        self.handle_shift[face] = np.array(
+            [along - door.handle_distance, 0.0, seen[2] - door.handle_height]
+        )
+        return (angle - door_angle + math.pi) % (2.0 * math.pi) - math.pi
 
     def push_pose(
         self, door_angle: float, face: int, distance: float, depth: float = 0.0
