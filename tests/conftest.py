@@ -1,6 +1,11 @@
 """Shared fixtures: example scenes and their plans, solved once per test session."""
 
+import os
 from pathlib import Path
+
+# the planner's NLP libraries compiled at -O0: ~3 s per structure instead of ~8 s on 2 cores
+# (the suite builds ~45), solves ~1.3x slower; a library's key holds its flags (codegen)
+os.environ.setdefault("DOORWAY_CFLAGS", "-O0")
 
 import pytest
 

@@ -133,6 +133,18 @@ def test_the_library_name_follows_the_package_source(examples_dir, monkeypatch):
     assert codegen.library_path(nlp.template, "ipopt", cc) != now
 
 
+def test_the_library_name_follows_the_optimisation_flags(examples_dir, monkeypatch):
+    # the suite compiles at -O0 (conftest): a user's -O1 library must never be taken for it
+    _, nlp = _nlp(examples_dir, "push-left", ROBUST, {})
+    cc = codegen.compiler()
+    monkeypatch.delenv(codegen.OPTIMIZE_ENV, raising=False)
+    assert codegen.compiler_flags() == ("-O1", "-shared", "-fPIC")
+    default = codegen.library_path(nlp.template, "ipopt", cc)
+    monkeypatch.setenv(codegen.OPTIMIZE_ENV, "-O0 -g0")
+    assert codegen.compiler_flags() == ("-O0", "-g0", "-shared", "-fPIC")
+    assert codegen.library_path(nlp.template, "ipopt", cc) != default
+
+
 def test_the_cache_keeps_the_most_recently_used_libraries(examples_dir, tmp_path, monkeypatch):
     _, nlp = _nlp(examples_dir, "push-left", ROBUST, {})
     monkeypatch.setenv(codegen.CACHE_ENV, str(tmp_path))

@@ -187,6 +187,7 @@ EXPECTED_CHECKS = (
     "bounds",
     "doorway",
     "panel_sweep",
+    "closer",
 )
 
 

@@ -29,6 +29,7 @@ from pathlib import Path
 
 CACHE_ENV = "DOORWAY_CACHE"  # the cache directory (default ~/.cache/doorway)
 COMPILE_ENV = "DOORWAY_COMPILE"  # "0" disables compilation (CasADi's virtual machine instead)
+OPTIMIZE_ENV = "DOORWAY_CFLAGS"  # the planner NLPs' optimisation flags (default "-O1")
 STALE_PART_S = 3600.0  # [s] a .part file older than this is debris even if its pid is alive
 
 _fallback: Path | None = None  # this process's temporary cache (when the real one is unwritable)

@@ -86,6 +86,10 @@ class SimSettings:
     # pose this far ahead: the IK closes part of the grip's error each period (the posture task
     # pulls too), so one period left it 2.2 cm behind a base driving 0.3 m/s and turning
     # 0.45 rad/s, and the grasp (2 cm) never closed (seed 2 scene-0076 of bench --simulate)
+    hold_lookahead: float = 2.0  # [control periods] the same while it holds the handle: aimed
+    # at the measured pose, the arm's targets lag the moving base and the grasp carries the
+    # difference (husky-pull's grasp force at p95: 135 N with none, 80 N with one period, 35 N
+    # with two; every example still succeeds)
     max_approach: float = 1.0  # [rad] largest turn of the grasp about the handle bar (turned
     # further, the wrist's offset swings the wrist 1 link into a panel pulled towards the arm)
     approach_rate: float = 1.0  # [rad/s] how fast the grasp may turn about the bar
@@ -346,9 +350,15 @@ class _Run:
         command = self.supervisor.step(t, pose, door, ref.door)
         # 5. the arm's IK, while it reaches, for the base where it will be ik_lookahead periods
         # on (odometry): aimed at the measured pose, the grip point lags a moving base by a
-        # period's motion and more. Not while it holds the handle: there it would push the door
-        # ahead of the plan by that motion (measured: 4 deg instead of 2.6 at the end of a push)
-        lookahead = 0.0 if world.grasped or command.pushing else s.ik_lookahead
+        # period's motion and more. While it holds the handle, hold_lookahead periods: the
+        # grasp carries what the arm's targets lag; none while it pushes (the push's point
+        # would run ahead of the plan: 4 deg instead of 2.6 at the end of a push)
+        if command.pushing:
+            lookahead = 0.0
+        elif world.grasped:
+            lookahead = s.hold_lookahead
+        else:
+            lookahead = s.ik_lookahead
         ahead = pose + lookahead * self.dt * world.base_velocity()
         ik_grip, ik_error = self._arm(command, ahead, door)
         self._actuate()

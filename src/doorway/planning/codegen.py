@@ -45,9 +45,22 @@ from .transcription import Template
 CACHE_ENV = cache.CACHE_ENV  # the cache directory (default ~/.cache/doorway), see doorway.cache
 COMPILE_ENV = cache.COMPILE_ENV  # "0" disables compilation
 
-COMPILER_FLAGS = ("-O1", "-shared", "-fPIC")
+OPTIMIZE_ENV = cache.OPTIMIZE_ENV  # e.g. "-O0": compiles in 3 s instead of 8, solves ~1.3x slower
+OPTIMIZE_FLAGS = "-O1"  # the default: the planning benchmark's times are for these
+LIBRARY_FLAGS = ("-shared", "-fPIC")
 MAX_LIBRARIES = 256  # the cache keeps this many libraries (~0.5 MB each), the least used go
 COMPILE_SECONDS = 5  # [s] about what one structure's derivation and compile takes (2 cores)
+
+
+def compiler_flags() -> tuple[str, ...]:
+    """The compiler's flags: ``$DOORWAY_CFLAGS`` (default ``-O1``) and those of a library.
+
+    The test suite sets ``-O0``: on 2 cores gcc takes ~3 s for a structure instead of ~8 s and
+    the solves are ~1.3x slower (husky-pull 175 ms instead of 120 ms), a fair trade where each
+    structure is solved a few times. The flags are part of a library's key, so libraries built
+    with other flags are never mixed up.
+    """
+    return (*os.environ.get(OPTIMIZE_ENV, OPTIMIZE_FLAGS).split(), *LIBRARY_FLAGS)
 
 
 def compiler() -> str | None:
@@ -233,15 +246,19 @@ class _MappedStages:
 _BUILT: dict[tuple[Structure, str], str | None] = {}
 
 
-@lru_cache(maxsize=8)
 def _toolchain(cc: str) -> str:
     """What, besides the source, decides the library: machine, compiler and its version, flags."""
+    return "|".join([_compiler_version(cc), *compiler_flags(), ca.__version__])
+
+
+@lru_cache(maxsize=8)
+def _compiler_version(cc: str) -> str:
     try:
         version = subprocess.run([cc, "--version"], capture_output=True, text=True).stdout
     except OSError:
         version = ""
     first = version.splitlines()[0] if version else cc
-    return "|".join([platform.machine(), platform.system(), first, *COMPILER_FLAGS, ca.__version__])
+    return "|".join([platform.machine(), platform.system(), first])
 
 
 def forget(tp: Template, backend: str) -> None:
@@ -357,7 +374,7 @@ def _build(tp: Template, backend: str, cc: str) -> str | None:
         with tempfile.TemporaryDirectory(prefix="doorway-build-") as tmp:  # removed on Ctrl-C too
             gen.generate(tmp + os.sep)
             built = Path(tmp, out.name)
-            error = cache.compile_library(cc, COMPILER_FLAGS, Path(tmp, f"{name}.c"), built)
+            error = cache.compile_library(cc, compiler_flags(), Path(tmp, f"{name}.c"), built)
             if error:
                 raise OSError(error[:300])
             stored = cache.store(built, out.name)
