@@ -49,7 +49,7 @@ OPTIMIZE_ENV = cache.OPTIMIZE_ENV  # e.g. "-O0": compiles in 3 s instead of 8, s
 OPTIMIZE_FLAGS = "-O1"  # the default: the planning benchmark's times are for these
 LIBRARY_FLAGS = ("-shared", "-fPIC")
 MAX_LIBRARIES = 256  # the cache keeps this many libraries (~0.5 MB each), the least used go
-COMPILE_SECONDS = 5  # [s] about what one structure's derivation and compile takes (2 cores)
+COMPILE_SECONDS = 8  # [s] about what one structure's derivation and compile takes (2 cores, -O1)
 
 
 def compiler_flags() -> tuple[str, ...]:
