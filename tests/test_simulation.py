@@ -264,3 +264,27 @@ def test_the_husky_preset_pushes_through_a_standard_door(hinge_y):
     assert m["collisions"] == 0
     assert m["final_door_angle_deg"] >= 0.8 * math.degrees(abs(scene.door.swing))
     assert m["goal_error_m"] <= 0.15
+
+
+@pytest.mark.slow
+def test_the_hold_lookahead_lowers_the_grasp_force_and_keeps_the_held_door_on_the_plan():
+    """While the handle is held the IK aims for the base one period ahead: the grasp's force
+    falls (husky-pull p95 135 N without, 80 N with it), and the held door stays on the plan.
+    Two periods (35 N) let the door trail the plan by 3-5 deg: scene-0027 of bench --simulate
+    --n 100 --seed 0, a push, then grazed the panel with the base at 18.4 s (2026-12-22)."""
+    from doorway.benchmark import FamilySettings, generate_scenes
+    from doorway.faults import Faults
+
+    scene, p = husky("husky-pull")
+    without = simulate(scene, p, SimSettings(hold_lookahead=0.0)).metrics
+    default = simulate(scene, p, SimSettings()).metrics
+    assert default["success"] is True, default
+    assert default["grasp_force_n_p95"] < 0.8 * without["grasp_force_n_p95"]
+
+    scene = generate_scenes(28, 0, FamilySettings(arm_reach=True))[27]
+    assert scene.name == "scene-0027" and scene.door_type == "push"
+    p = plan(scene)
+    assert p.status == "solved", p.message
+    m = simulate(scene, p, SimSettings(faults=Faults(seed=3))).metrics
+    assert m["collisions"] == 0, m["collision_events"]
+    assert m["success"] is True, m

@@ -904,14 +904,15 @@ def fault_table(rows: list[dict[str, Any]]) -> list[str]:
 
 
 def plot_faults(rows: list[dict[str, Any]], path: Path) -> Path:
-    """Success rate (of verified plans) against each fault's magnitude, the nominal group at
-    the no-fault value of every panel."""
+    """Success rate (of verified plans) against each fault's magnitude, one panel a fault; the
+    nominal group a dashed line in every panel (not a point: for a slip force or a closing time
+    the no-fault value is infinity, not the 0 that stands for it in the settings)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from .faults import KINDS, Faults
+    from .faults import KINDS
 
     def rate(rs: list[dict[str, Any]]) -> float:
         ver = [r for r in rs if r.get("verified")]
@@ -919,22 +920,29 @@ def plot_faults(rows: list[dict[str, Any]], path: Path) -> Path:
 
     nominal = rate([r for r in rows if r.get("fault_kind", "nominal") == "nominal"])
     kinds = sorted({r.get("fault_kind") for r in rows} - {"nominal", None})
-    fig, axes = plt.subplots(1, max(1, len(kinds)), figsize=(3.2 * max(1, len(kinds)), 3.2),
-                             squeeze=False)  # fmt: skip
-    for ax, kind in zip(axes[0], kinds, strict=False):
+    cols = min(4, max(1, len(kinds)))
+    n_rows = max(1, math.ceil(len(kinds) / cols))
+    fig, axes = plt.subplots(n_rows, cols, figsize=(3.4 * cols, 3.0 * n_rows), squeeze=False)
+    flat = [ax for row in axes for ax in row]
+    for ax, kind in zip(flat, kinds, strict=False):
         levels = sorted({float(r["fault_level"]) for r in rows if r.get("fault_kind") == kind})
         rates = [rate([r for r in rows if r.get("fault_kind") == kind
                        and float(r["fault_level"]) == v]) for v in levels]  # fmt: skip
-        f = KINDS[kind]
-        x0 = float(getattr(Faults, f.fields[0]))
-        ax.plot([x0, *levels], [nominal, *rates], "o-")
-        ax.set_ylim(0, 105)
-        ax.set_xlabel(f"{kind} [{f.units[0]}]")
+        ax.axhline(nominal, color="0.5", ls="--", lw=1, label="no fault")
+        ax.plot(levels, rates, "o-", label="open loop")
+        if len(levels) == 1:  # one level: a point in the middle, not at an edge
+            ax.set_xlim(levels[0] * 0.5, levels[0] * 1.5 if levels[0] else 1.0)
+        ax.set_ylim(-4, 104)  # a point at 0 % stays visible
+        ax.set_xlabel(f"{kind} [{KINDS[kind].units[0]}]")
         ax.grid(alpha=0.3)
-    axes[0][0].set_ylabel("success of verified plans [%]")
-    fig.suptitle("doorway bench --simulate --faults: success against fault magnitude (open loop)")
+    for ax in flat[len(kinds) :]:
+        ax.set_visible(False)
+    for row in axes:
+        row[0].set_ylabel("success of verified [%]")
+    flat[0].legend(loc="lower left", fontsize=8)
+    fig.suptitle("doorway bench --simulate --faults: success against fault magnitude")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=100)
     plt.close(fig)
     return path
 

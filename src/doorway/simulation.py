@@ -86,10 +86,12 @@ class SimSettings:
     # pose this far ahead: the IK closes part of the grip's error each period (the posture task
     # pulls too), so one period left it 2.2 cm behind a base driving 0.3 m/s and turning
     # 0.45 rad/s, and the grasp (2 cm) never closed (seed 2 scene-0076 of bench --simulate)
-    hold_lookahead: float = 2.0  # [control periods] the same while it holds the handle: aimed
+    hold_lookahead: float = 1.0  # [control periods] the same while it holds the handle: aimed
     # at the measured pose, the arm's targets lag the moving base and the grasp carries the
     # difference (husky-pull's grasp force at p95: 135 N with none, 80 N with one period, 35 N
-    # with two; every example still succeeds)
+    # with two). Two lag the held door 3-5 deg behind the plan (the base is aimed ahead, the
+    # handle is not), and scene-0027 of bench --simulate --n 100 --seed 0 (a push) then grazed
+    # the panel with the base: 99/100 with two, 100/100 with one or none
     max_approach: float = 1.0  # [rad] largest turn of the grasp about the handle bar (turned
     # further, the wrist's offset swings the wrist 1 link into a panel pulled towards the arm)
     approach_rate: float = 1.0  # [rad/s] how fast the grasp may turn about the bar
