@@ -80,6 +80,15 @@ def test_a_bad_fault_names_its_key_and_value(token, named):
         (["simulate", str(HUSKY_PULL), "--closer", "abc"], "--closer abc: 'abc' is not a num"),
         (["bench", "--n", "2", "--faults", "noise=0.1"], "give --simulate too"),
         (["bench", "--n", "2", "--simulate", "--faults", "wheel=0.1"], "did you mean 'wheel_slip'"),
+        # a token that is no fault, or a group given twice, would overwrite the other's rows
+        (
+            ["bench", "--n", "2", "--simulate", "--faults", "delay=0"],
+            "'delay=0' is the same group as the nominal group",
+        ),
+        (
+            ["bench", "--n", "2", "--simulate", "--faults", "noise=0.02", "noise=0.02,0.02"],
+            "'noise=0.02,0.02' is the same group as 'noise=0.02'",
+        ),
     ],
 )
 def test_bad_fault_options_exit_2_naming_them(argv, named, tmp_path):
@@ -88,7 +97,23 @@ def test_bad_fault_options_exit_2_naming_them(argv, named, tmp_path):
     assert named in err
 
 
+def test_a_fault_with_only_its_second_value_set_is_that_fault_not_nominal():
+    assert magnitude(Faults(hinge_rotation=0.035)) == ("hinge", 0.0)
+    assert magnitude(Faults(noise_heading=0.05)) == ("noise", 0.0)
+    assert magnitude(Faults(delay=2)) == ("delay", 2.0)
+    assert magnitude(Faults(seed=7)) == ("nominal", 0.0)
+
+
 # ---- the world that is simulated -------------------------------------------------------------
+
+
+def test_a_handle_offset_that_leaves_the_panel_either_way_is_refused_naming_it():
+    scene = load_scene(HUSKY_PULL)  # a 0.915 m panel, the handle 0.845 m from the hinge
+    moved = Faults(handle_offset=0.3, seed=1).world_scene(scene).door.handle_distance
+    assert moved == pytest.approx(0.545)  # towards the free edge it would leave: the other way
+    middle = replace(scene, door=replace(scene.door, width=0.8, handle_distance=0.4))
+    with pytest.raises(UsageError, match=r"handle=0.4: the handle 0.4 m from the hinge of a 0.8"):
+        Faults(handle_offset=0.4).world_scene(middle)
 
 
 def test_the_hinge_fault_moves_the_door_and_wall_by_its_magnitude_and_nothing_else():
@@ -223,17 +248,21 @@ def test_delayed_commands_reach_the_actuators_that_many_periods_late(husky_pull)
 
     scene, p = husky_pull
     run = _Run(scene, p, SimSettings(faults=Faults(delay=3, wheel_slip=0.25)))
-    sent = []
+    held = run.world.data.ctrl[run.world.arm_act].copy()  # the stowed arm's targets
+    drive, arm = [], []
     for k in range(8):
         run.u = (0.1 * (k + 1), 0.0) if p.drive == "unicycle" else (0.1 * (k + 1), 0.0, 0.0)
         run.q_arm = np.full(6, 0.01 * k)
         run._actuate()
         ctrl = run.world.data.ctrl
-        sent.append((ctrl[run.world.drive_act][0], ctrl[run.world.arm_act][0]))
-    drive, arm = np.array(sent).T
-    assert drive[:3] == pytest.approx(0.0)  # nothing arrived yet
+        drive.append(ctrl[run.world.drive_act][0])
+        arm.append(ctrl[run.world.arm_act].copy())
+    assert drive[:3] == pytest.approx(np.zeros(3))  # nothing arrived yet
     assert drive[3:] == pytest.approx(0.75 * 0.1 * np.arange(1, 6))  # k - 3, less the slip
-    assert arm[3:] == pytest.approx(0.01 * np.arange(0, 5))
+    assert np.abs(held).max() > 0.1
+    for q in arm[:3]:  # the servos hold what they had, not this period's targets
+        assert q == pytest.approx(held)
+    assert [q[0] for q in arm[3:]] == pytest.approx(0.01 * np.arange(0, 5))
 
 
 @pytest.mark.slow
@@ -241,10 +270,25 @@ def test_a_grasp_that_slips_is_grasped_again_then_given_up_cleanly(husky_pull):
     from doorway.simulation import SimSettings, simulate
 
     scene, p = husky_pull
-    m = simulate(scene, p, SimSettings(faults=Faults(slip_force=60.0), max_slips=2)).metrics
+    # husky-pull's grasp carries ~60 N (median) while it pulls: 20 N slips at every grasp
+    m = simulate(scene, p, SimSettings(faults=Faults(slip_force=20.0), max_slips=2)).metrics
     assert m["slips"] == 3  # two grasps again, the third slip gives up
     assert not m["success"]
-    assert m["faults"] == "slip=60"
+    assert m["faults"] == "slip=20"
+
+
+@pytest.mark.slow
+def test_the_pull_of_the_grasp_closing_is_not_a_slip(husky_pull):
+    """The equality pulls the bar into the gripper when it closes (732 N on the first physics
+    step of husky-pull's grasp): a slip limit above the held load is never reached. Before
+    slip_settle every run with a slip limit under ~700 N slipped as it grasped."""
+    from doorway.simulation import SimSettings, simulate
+
+    scene, p = husky_pull
+    m = simulate(scene, p, SimSettings(faults=Faults(slip_force=300.0))).metrics
+    assert m["grasp_force_n_max"] < 300.0
+    assert m["slips"] == 0
+    assert m["success"] is True, m
 
 
 def test_the_fault_table_and_figure_of_a_sweep(tmp_path):

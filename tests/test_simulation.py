@@ -193,7 +193,7 @@ def test_bench_pushes_by_a_handle_near_the_latch_keep_the_wrist_off_the_wall(ind
         (1, 63),
         # an omni rectangle with its arm mount 0.14 m from its side: the stowed arm stood 0.1 m
         # out of the base and the upper arm touched the wall as the base drove on (17.1 s), with
-        # the 100 knots of then (at today's 50 it fails otherwise: test_known_failures)
+        # the 100 knots of then (at 50 knots: test_a_fast_push_held_one_period_ahead_...)
         (2, 77),
         # the Husky preset turns towards a pull's handle while the arm reaches: the grip trailed
         # the base by 2.2 cm, the grasp (2 cm) never closed and the base drove into the door
@@ -217,12 +217,12 @@ def test_bench_runs_the_executor_failed_now_succeed(seed, index):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="known failure at 50 knots, benchmarks/simulation.md")
-def test_known_failures():
-    """Seed 2 scene-0077 of bench --simulate at the default 50 knots: the door lags its grasp
-    at the end of a fast push (3.6 deg at 0.24 rad/s), is let go that short of the plan, and
-    the base touches the panel's edge at 17.9 s. Holding the grasp until the door caught up
-    fixed it but broke two pulls whose doors coasted open after the release; not kept."""
+def test_a_fast_push_held_one_period_ahead_is_let_go_on_the_plan():
+    """Seed 2 scene-0077 of bench --simulate at the default 50 knots, a known failure until
+    2026-12-22: the door lagged its grasp at the end of a fast push (3.6 deg at 0.24 rad/s), was
+    let go that short of the plan, and the base touched the panel's edge at 17.9 s. With the IK
+    aimed one period ahead while it holds the handle (SimSettings.hold_lookahead) it passes;
+    with none it still touches (17.85 s)."""
     from doorway.benchmark import FamilySettings, generate_scenes
 
     scene = generate_scenes(78, 2, FamilySettings(arm_reach=True))[77]

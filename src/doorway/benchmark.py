@@ -326,6 +326,7 @@ SIM_COLUMNS = (
     "fault",
     "fault_kind",
     "fault_level",
+    "fault_seed",
     "replan",
     "door_type",
     "robot",
@@ -443,6 +444,25 @@ def schedule_name(p) -> str:
     return "+".join(c.mode for c in p.contacts) or "-"
 
 
+def fault_columns(name: str, token: str, seed: int):
+    """(the :class:`~doorway.faults.Faults` of one run, its row's fault columns) for the scene
+    ``name``, one ``--faults`` token (empty: nominal) and the bench's ``seed``: the draws are
+    seeded from the scene's name and ``seed`` (the same whichever worker runs it)."""
+    from .faults import Faults, magnitude, parse_fault
+
+    faults = Faults(
+        seed=zlib.crc32(f"{name}/{seed}".encode()), **(parse_fault(token) if token else {})
+    )
+    kind, level = magnitude(faults)
+    return faults, {
+        "fault": faults.label,
+        "fault_kind": kind,
+        "fault_level": level,
+        "fault_seed": faults.seed,  # doorway simulate --fault-seed repeats the run
+        "replan": "off",  # receding-horizon replanning is not built yet (issue 12)
+    }
+
+
 def run_simulated(
     path: str | Scene, solver: str = "auto", fault: str = "", seed: int = 0
 ) -> dict[str, Any]:
@@ -450,21 +470,14 @@ def run_simulated(
 
     ``fault``: one ``--faults`` token (empty: nominal), its draws seeded from ``seed`` and the
     scene's name (the same whichever worker runs it)."""
-    from .faults import Faults, magnitude, parse_fault
     from .simulation import SimSettings, simulate
 
     scene = _scene(path)
-    faults = Faults(
-        seed=zlib.crc32(f"{scene.name}/{seed}".encode()), **(parse_fault(fault) if fault else {})
-    )
-    kind, level = magnitude(faults)
+    faults, columns = fault_columns(scene.name, fault, seed)
     p = make_plan(scene, solver=solver)
     row: dict[str, Any] = {
         "scene": scene.name,
-        "fault": faults.label,
-        "fault_kind": kind,
-        "fault_level": level,
-        "replan": "off",  # receding-horizon replanning is not built yet (issue 12)
+        **columns,
         "door_type": scene.door_type,
         "robot": robot_kind(scene),
         "drive": scene.robot.drive,
@@ -544,7 +557,7 @@ def _worker(job: Job) -> dict[str, Any]:
             return {"scene": name, "baseline_verified": False, "baseline_message": repr(exc)}
         return {
             "scene": name,
-            "fault": fault or "nominal",
+            **(fault_columns(name, fault, seed)[1] if kind == "simulate" else {}),
             "solved": False,
             "verified": False,
             "success": False,
@@ -678,7 +691,15 @@ def _map_dask(passes: list[list[Job]], address: str) -> Iterable[dict[str, Any]]
             remote = [(load_scene(j[0]), *j[1:]) for j in jobs]
             futures = client.map(_worker, remote, pure=False)
             for future in as_completed(futures):
-                yield future.result()
+                try:
+                    row = future.result()
+                except Exception as exc:  # a lost connection, a killed worker: not a row's crash
+                    raise DoorwayError(
+                        f"the Dask cluster at {address} failed during the run "
+                        f"({type(exc).__name__}: {exc}); check the scheduler's and the workers' "
+                        "logs, then run again"
+                    ) from exc
+                yield row
     finally:
         client.close()
 
@@ -918,16 +939,18 @@ def plot_faults(rows: list[dict[str, Any]], path: Path) -> Path:
         ver = [r for r in rs if r.get("verified")]
         return 100.0 * sum(bool(r.get("success")) for r in ver) / len(ver) if ver else math.nan
 
-    nominal = rate([r for r in rows if r.get("fault_kind", "nominal") == "nominal"])
+    nominal = rate([r for r in rows if r.get("fault", "nominal") == "nominal"])
     kinds = sorted({r.get("fault_kind") for r in rows} - {"nominal", None})
     cols = min(4, max(1, len(kinds)))
     n_rows = max(1, math.ceil(len(kinds) / cols))
     fig, axes = plt.subplots(n_rows, cols, figsize=(3.4 * cols, 3.0 * n_rows), squeeze=False)
     flat = [ax for row in axes for ax in row]
     for ax, kind in zip(flat, kinds, strict=False):
-        levels = sorted({float(r["fault_level"]) for r in rows if r.get("fault_kind") == kind})
-        rates = [rate([r for r in rows if r.get("fault_kind") == kind
-                       and float(r["fault_level"]) == v]) for v in levels]  # fmt: skip
+        # a group per label: hinge=0.03,0.01 and hinge=0.03,0.035 are two points at 0.03
+        groups = sorted({(float(r["fault_level"]), r["fault"]) for r in rows
+                         if r.get("fault_kind") == kind})  # fmt: skip
+        levels = [v for v, _ in groups]
+        rates = [rate([r for r in rows if r.get("fault") == label]) for _, label in groups]
         ax.axhline(nominal, color="0.5", ls="--", lw=1, label="no fault")
         ax.plot(levels, rates, "o-", label="open loop")
         if len(levels) == 1:  # one level: a point in the middle, not at an edge

@@ -501,10 +501,12 @@ def build_parser() -> argparse.ArgumentParser:
     pb.add_argument(
         "--faults",
         nargs="+",
+        action="extend",  # --faults given twice: both lists
         metavar="KEY=VALUES",
         help="with --simulate: also run every scene under each of these faults, one group each "
-        "(noise=M,RAD hinge=M,RAD handle=M damping=FACTOR closer=S slip=N delay=PERIODS "
-        "wheel_slip=FRACTION; a key twice is two levels); writes faults.png; the exit code "
+        "(noise=M[,RAD] hinge=M[,RAD] handle=M damping=FACTOR closer=SECONDS slip=NEWTONS "
+        "delay=PERIODS wheel_slip=FRACTION; a key twice is two levels); writes faults.png; "
+        "the exit code "
         "counts the nominal runs only",
     )
     pb.set_defaults(func=cmd_bench)
@@ -537,7 +539,7 @@ def build_parser() -> argparse.ArgumentParser:
     for kind in KINDS.values():
         faults.add_argument(
             kind.flag,
-            metavar=",".join(kind.units).upper().replace(" ", "_"),
+            metavar=kind.metavar,
             help=f"{kind.help} [{', '.join(kind.units)}]",
         )
     faults.add_argument(
@@ -587,10 +589,9 @@ def cmd_bench(args: argparse.Namespace) -> int:
     if args.faults and not args.simulate:
         raise UsageError("--faults act on execution; give --simulate too")
     if args.faults:
-        from .faults import parse_fault
+        from .faults import fault_groups
 
-        for token in args.faults:
-            parse_fault(token)  # a bad one exits 2 before any work, naming it
+        fault_groups(args.faults)  # a bad or repeated token exits 2 before any work, naming it
     if args.simulate and args.baseline:
         print("doorway bench: error: --simulate and --baseline do not go together; run them "
               "apart", file=sys.stderr)  # fmt: skip

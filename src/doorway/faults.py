@@ -22,8 +22,9 @@ The faults by name (:data:`KINDS`, the keys of ``doorway simulate --faults`` and
   ``SECONDS`` (ADA 2010 sec. 404.2.8.1 asks for at least 5 s): a spring of
   :data:`CLOSER_LATCH` times the hinge's friction at 12 deg, and the hydraulic damping that
   paces it (:func:`closer_for`).
-- ``slip=FORCE`` [N]: the grasp breaks when it carries more than ``FORCE``; the supervisor
-  grasps again (at most ``SimSettings.max_slips`` times, on a paused plan clock) or gives up.
+- ``slip=FORCE`` [N]: the grasp breaks when it carries more than ``FORCE`` (its mean over a
+  control period, from ``SimSettings.slip_settle`` after it closed); the supervisor grasps
+  again (at most ``SimSettings.max_slips`` times, on a paused plan clock) or gives up.
 - ``delay=PERIODS`` [control periods]: every command reaches the actuators this late.
 - ``wheel_slip=FRACTION`` [-]: the base makes only ``1 - FRACTION`` of its commanded velocity.
 """
@@ -38,14 +39,13 @@ import numpy as np
 
 from .exceptions import UsageError
 from .scene import Scene
-from .world import door_inertia
+from .world import WorldSettings, door_inertia
 
 CLOSER_START = math.radians(90.0)  # [rad] the closer's test: released at 90 deg ...
 CLOSER_END = math.radians(12.0)  # [rad] ... timed to 12 deg (ADA 2010 sec. 404.2.8.1)
 CLOSER_LATCH = 2.0  # [-] the closer's spring torque at 12 deg over the hinge's dry friction
 CLOSER_LEAST_STIFFNESS = 2.0  # [N m/rad] the spring of a door without friction
 HANDLE_MARGIN = 0.05  # [m] a moved handle stays this far from the hinge and the free edge
-_PANEL_HEIGHT = 2.0  # [m] the simulated panel's height (WorldSettings.door_height)
 
 
 @dataclass(frozen=True)
@@ -98,8 +98,15 @@ class Faults:
             door = scene.transformed(turn, shift).door
         if self.handle_offset:
             along = self.handle_offset * (1.0 if rng.uniform() < 0.5 else -1.0)
-            if not HANDLE_MARGIN <= door.handle_distance + along <= door.width - HANDLE_MARGIN:
+            lo, hi = HANDLE_MARGIN, door.width - HANDLE_MARGIN
+            if not lo <= door.handle_distance + along <= hi:
                 along = -along  # off the panel that way: the other way
+            if not lo <= door.handle_distance + along <= hi:
+                raise UsageError(
+                    f"handle={self.handle_offset:g}: the handle {door.handle_distance:g} m from "
+                    f"the hinge of a {door.width:g} m panel leaves it moved either way; give an "
+                    f"offset that keeps it {lo:g} to {hi:g} m from the hinge"
+                )
             door = replace(door, handle_distance=door.handle_distance + along)
         if self.damping_scale != 1.0:
             door = replace(
@@ -128,6 +135,7 @@ class FaultKind:
     help: str
     integer: bool = False
     least_values: int = 1  # values that must be given; the rest default (noise: to the first)
+    metavar: str = "VALUE"  # how --help writes the values
 
     @property
     def flag(self) -> str:
@@ -169,32 +177,33 @@ KINDS = {
     for k in (
         FaultKind(
             "noise", ("noise_position", "noise_heading"), ("m", "rad"), ((0, 1), (0, 1)),
-            "localisation noise sigma of position and heading",
+            "localisation noise sigma of position and heading", metavar="M[,RAD]",
         ),
         FaultKind(
             "hinge", ("hinge_offset", "hinge_rotation"), ("m", "rad"), ((0, 0.5), (0, 0.5)),
-            "the real hinge off the scene's and the wall turned about it",
+            "the real hinge off the scene's and the wall turned about it", metavar="M[,RAD]",
         ),
         FaultKind(
             "handle", ("handle_offset",), ("m",), ((0, 0.5),),
-            "the real handle off the scene's along the panel",
+            "the real handle off the scene's along the panel", metavar="M",
         ),
         FaultKind(
             "damping", ("damping_scale",), ("-",), ((0, 100),),
-            "the hinge's damping and friction times this",
+            "the hinge's damping and friction times this", metavar="FACTOR",
         ),
         FaultKind(
             "closer", ("closer_time",), ("s",), ((0.5, 120),),
-            "a closer that closes the door from 90 to 12 deg in this time",
+            "a closer that closes the door from 90 to 12 deg in this time", metavar="SECONDS",
         ),
-        FaultKind("slip", ("slip_force",), ("N",), ((1, 1e5),), "the grasp breaks above this"),
+        FaultKind("slip", ("slip_force",), ("N",), ((1, 1e5),), "the grasp breaks above this",
+                  metavar="NEWTONS"),
         FaultKind(
             "delay", ("delay",), ("control periods",), ((0, 50),),
-            "commands reach the actuators this late", integer=True,
+            "commands reach the actuators this late", integer=True, metavar="PERIODS",
         ),
         FaultKind(
             "wheel_slip", ("wheel_slip",), ("-",), ((0, 0.9),),
-            "fraction of the base's commanded velocity lost",
+            "fraction of the base's commanded velocity lost", metavar="FRACTION",
         ),
     )
 }  # fmt: skip
@@ -228,16 +237,29 @@ def parse_faults(tokens: list[str], seed: int = 0) -> Faults:
 
 def fault_groups(tokens: list[str]) -> list[Faults]:
     """The groups of ``bench --simulate --faults``: nominal first, then one per token (a key
-    given twice is two levels of that fault)."""
-    return [Faults(), *(Faults(**parse_fault(t)) for t in tokens)]
+    given twice is two levels of that fault). A token that is no fault (``delay=0``,
+    ``damping=1``) or repeats an earlier group (``noise=0.02`` beside ``noise=0.02,0.02``)
+    raises :class:`UsageError` naming it: its rows would overwrite the other group's."""
+    groups = [Faults()]
+    seen = {"nominal": "the nominal group"}
+    for token in tokens:
+        f = Faults(**parse_fault(token))
+        if f.label in seen:
+            raise UsageError(
+                f"--faults {token!r} is the same group as {seen[f.label]} ({f.label}); "
+                "give each fault level once, and no level that is no fault"
+            )
+        seen[f.label] = repr(token)
+        groups.append(f)
+    return groups
 
 
 def magnitude(f: Faults) -> tuple[str, float]:
-    """(fault name, its first value) of a one-fault group; ("nominal", 0.0) without one."""
+    """(fault name, its first value) of a one-fault group; ("nominal", 0.0) without one. A
+    fault is named when any of its values is set (``hinge=0,0.035`` is a hinge fault at 0 m)."""
     for kind in KINDS.values():
-        v = getattr(f, kind.fields[0])
-        if v != getattr(Faults, kind.fields[0]):
-            return kind.name, float(v)
+        if any(getattr(f, name) != getattr(Faults, name) for name in kind.fields):
+            return kind.name, float(getattr(f, kind.fields[0]))
     return "nominal", 0.0
 
 
@@ -273,14 +295,21 @@ def closing_time(
 
 @functools.lru_cache(maxsize=64)
 def closer_for(
-    seconds: float, mass: float, width: float, thickness: float, damping: float, friction: float
+    seconds: float,
+    mass: float,
+    width: float,
+    thickness: float,
+    damping: float,
+    friction: float,
+    height: float = WorldSettings.door_height,
 ) -> tuple[float, float]:
     """(closer stiffness [N m/rad], the hinge's damping with the closer's [N m s/rad]) that take
     a panel of ``mass`` [kg], ``width`` and ``thickness`` [m] with hinge ``damping`` and
-    ``friction`` from 90 to 12 deg in ``seconds``. The spring holds :data:`CLOSER_LATCH` times
+    ``friction`` from 90 to 12 deg in ``seconds`` (``height`` [m]: the simulated panel's,
+    ``WorldSettings.door_height``). The spring holds :data:`CLOSER_LATCH` times
     the friction at 12 deg (so that it latches); the damping is found by bisection and is never
     below the hinge's own (a door that its own damping slows beyond ``seconds`` keeps it)."""
-    inertia = door_inertia(mass, width, _PANEL_HEIGHT, thickness)[2] + mass * (width / 2) ** 2
+    inertia = door_inertia(mass, width, height, thickness)[2] + mass * (width / 2) ** 2
     stiffness = max(CLOSER_LATCH * friction / CLOSER_END, CLOSER_LEAST_STIFFNESS)
     lo, hi = damping, max(4.0 * damping, 10.0)
     if closing_time(stiffness, lo, inertia, friction) >= seconds:

@@ -72,6 +72,9 @@ class SimSettings:
     settle_time: float = 3.0  # [s] simulated after the plan's end
     faults: Faults = field(default_factory=Faults)  # doorway.faults: noise, hinge error, ...
     max_slips: int = 3  # [-] grasps again after this many slips (faults.slip_force), then gives up
+    slip_settle: float = 0.2  # [s] after the grasp closes, a slip is not judged: the equality
+    # pulls the bar into the gripper (husky-pull: 732 N on the first 2 ms step, 205 N at most
+    # over the next 0.16 s, 61 N median after), which is no load a real gripper would feel
     pregrasp_time: float = REACH_TIME  # [s] before the door's first motion the arm starts
     # reaching (the planner's REACH_TIME: robust plans never move the door earlier)
     standoff: float = 0.10  # [m] pre-grasp distance back from the handle along the approach
@@ -333,6 +336,7 @@ class _Run:
         self.tracker_times: list[float] = []
         self.ik_failures = self.tracker_failures = 0
         self.max_ee_error = 0.0
+        self.held_since: float | None = None  # [s] simulated time the grasp last closed
 
     def step(self, t: float) -> float:
         """One control period from simulated time ``t``; returns the measured door angle."""
@@ -366,19 +370,35 @@ class _Run:
         self._actuate()
         # 6. physics until the next control time
         m, d = world.model, world.data
-        slip = f.slip_force
+        if not world.grasped:
+            self.held_since = None
+        elif self.held_since is None:
+            self.held_since = t
+        load, judged = 0.0, f.slip_force > 0  # [N] the grasp's mean force over the period
         for _ in range(self.substeps):
             self._mj_step(m, d)
             if d.ncon:
                 sup = self.supervisor
                 self.contacts.update(d, float(d.time), sup.on_the_face, sup.push_index)
-            if slip > 0 and world.grasped and world.grasp_force() > slip:
-                self.slips.append(float(d.time))
-                self.supervisor.slipped(float(d.time), give_up=len(self.slips) > s.max_slips)
+            if judged and world.grasped:
+                load += world.grasp_force() / self.substeps
         if world.grasped:
             self.grasp_forces.append(world.grasp_force())
+            self._slip(load, float(d.time))
         self._record(ref, ik_grip, ik_error)
         return door
+
+    def _slip(self, load: float, now: float) -> None:
+        """A ``slip`` fault: the grasp breaks when its load [N], the mean over the control
+        period, passes ``faults.slip_force``, once ``slip_settle`` has passed since it closed."""
+        s = self.s
+        limit = s.faults.slip_force
+        if limit <= 0 or self.held_since is None or now - self.held_since < s.slip_settle:
+            return
+        if load > limit:
+            self.slips.append(now)
+            self.held_since = None  # grasped again from the next period on: settles again
+            self.supervisor.slipped(now, give_up=len(self.slips) > s.max_slips)
 
     def _actuate(self) -> None:
         """Send this period's commands (``self.u`` and the arm's joint targets), or, with
@@ -387,8 +407,9 @@ class _Run:
         u = self.u
         drive = np.array((u[0], 0.0, u[1]) if self.plan.drive == "unicycle" else u, dtype=float)
         self.pending.append((drive * (1.0 - f.wheel_slip), self.q_arm.copy()))
-        if len(self.pending) <= f.delay:  # the first commands are still on their way
-            drive, q_arm = np.zeros(3), self.pending[0][1]
+        if len(self.pending) <= f.delay:  # the first commands are still on their way: the
+            # base stands, the arm's servos hold the targets they had (at first the stowed arm)
+            drive, q_arm = np.zeros(3), world.data.ctrl[world.arm_act].copy()
         else:
             drive, q_arm = self.pending.pop(0)
         world.data.ctrl[world.drive_act] = drive
@@ -502,6 +523,7 @@ class _Run:
                 "pushes_missed": missed,
                 "regrasps": sup.regrasps,
                 "faults": s.faults.label,
+                "fault_seed": s.faults.seed,  # with the label, repeats the run (--fault-seed)
                 "slips": len(self.slips),
                 "grasp_force_n_p95": _p95(self.grasp_forces),
                 "grasp_force_n_max": round(max(self.grasp_forces, default=0.0), 2),

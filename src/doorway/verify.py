@@ -1083,7 +1083,7 @@ def check_panel_sweep(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) ->
     return check, {"min_panel_obstacle_clearance_m": worst}
 
 
-CLOSER_ANGLES = 24  # [-] panel angles sampled between the release angle and closed
+CLOSER_STEP = 0.01  # [m] the free edge moves at most this far between two sampled panel angles
 
 
 def check_closer(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> Result:
@@ -1108,7 +1108,8 @@ def check_closer(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> Resu
     t, x, y, heading, angle = _sample_points(plan, substeps)
     after = t >= released - 1e-9
     at_release = float(np.interp(released, t[np.argsort(t)], angle[np.argsort(t)]))
-    angles = np.linspace(door.closed_angle, at_release, CLOSER_ANGLES)
+    count = max(2, math.ceil(door.width * abs(at_release - door.closed_angle) / CLOSER_STEP) + 1)
+    angles = np.linspace(door.closed_angle, at_release, count)
     hinge = np.asarray(door.hinge, dtype=float)
     pose = (x[after], y[after], heading[after])
     table = np.vstack(
@@ -1120,9 +1121,6 @@ def check_closer(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> Resu
             for a in angles
         ]
     )  # fmt: skip
-    if table.size == 0:
-        check = Check("closer", True, math.inf, -CLEARANCE_TOL, "m", None, "released at the end")
-        return check, {"min_closer_clearance_m": None}
     flat = _worst_index(table.ravel(), largest=False)
     i, k = divmod(flat, table.shape[1])
     worst, tk = float(table[i, k]), float(t[after][k])
