@@ -275,6 +275,10 @@ def test_a_grasp_that_slips_is_grasped_again_then_given_up_cleanly(husky_pull):
     assert m["slips"] == 3  # two grasps again, the third slip gives up
     assert not m["success"]
     assert m["faults"] == "slip=20"
+    # cleanly: the base stopped where it was (before 2026-12-22 it drove on into the panel)
+    assert m["gave_up_s"] == pytest.approx(m["slip_times_s"][-1], abs=0.05)
+    assert m["collisions"] == 0, m["collision_events"]
+    assert m["sim_time_s"] <= m["gave_up_s"] + SimSettings().give_up_time + 0.1
 
 
 @pytest.mark.slow

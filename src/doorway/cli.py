@@ -345,7 +345,12 @@ def _failure(m: dict, goal_tolerance: float) -> str:
         reasons.append(f"{m['collisions']} forbidden contacts")
     if m["grasp_time_s"] is None:
         reasons.append("the handle was never grasped")
-    if m.get("slips"):
+    if m.get("gave_up_s") is not None:
+        reasons.append(
+            f"the grasp slipped {m['slips']} times; gave up at t = {m['gave_up_s']:.1f} s (the "
+            "base stopped, the arm let go)"
+        )
+    elif m.get("slips"):
         reasons.append(f"the grasp slipped {m['slips']} times")
     return "; ".join(reasons)
 

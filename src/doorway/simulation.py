@@ -103,6 +103,8 @@ class SimSettings:
     regrasp_face_distance: float = 0.05  # [m] base centre to the held face's plane that starts it
     regrasp_leg_time: float = 0.8  # [s] per leg of the move around the free edge
     regrasp_clearance: float = 0.15  # [m] gripper past the free edge while changing faces
+    give_up_time: float = 3.0  # [s] a run that gave up (the grasp slipped too often) ends this
+    # long after: the plan clock and the base stand still, the arm lets go and stows
     regrasp_timeout: float = 8.0  # [s] after the release, give up the regrasp after this long
     regrasp_brake_time: float = 0.4  # [s] least time the door is held still before release
     regrasp_brake_max: float = 1.5  # [s] release after this long even if the door still turns
@@ -259,6 +261,9 @@ def simulate(
         i = 0
         while run.supervisor.plan_time < run.t_end and i * run.dt < run.t_end + s.max_pause:
             t = i * run.dt
+            stopped = run.supervisor.stopped_at
+            if stopped is not None and t > stopped + s.give_up_time:
+                break
             i += 1
             door = run.step(t)
             if frames is not None:
@@ -525,6 +530,7 @@ class _Run:
                 "faults": s.faults.label,
                 "fault_seed": s.faults.seed,  # with the label, repeats the run (--fault-seed)
                 "slips": len(self.slips),
+                "gave_up_s": None if sup.stopped_at is None else round(sup.stopped_at, 3),
                 "grasp_force_n_p95": _p95(self.grasp_forces),
                 "grasp_force_n_max": round(max(self.grasp_forces, default=0.0), 2),
                 "slip_times_s": [round(t, 3) for t in self.slips[:20]],

@@ -184,6 +184,7 @@ class Supervisor:
         self.regrasps = 0  # bar changes started
         self.regrasp_events: list[dict[str, float]] = []  # requested, released, grasped/gave up
         self.slipped_at: float | None = None  # [s] the grasp slipped; GRASP closes it again
+        self.stopped_at: float | None = None  # [s] gave up (slipped too often): the base stands
         self.rng = np.random.default_rng([settings.faults.seed, 2])  # the handle's sensing noise
         # [rad] added to the hinge encoder's angle: the panel where the sensed bar puts it
         self.door_offset = 0.0
@@ -212,7 +213,12 @@ class Supervisor:
         # one does not: the base drives on with the plan and the hand on with it (stopped, an
         # arm at the end of its reach pushed no further: a feed-forward run waited for ever)
         lagging = self.mode.contact and abs(planned_door - door) > self.s.max_door_lag
-        self.paused = self.mode.phase in _PAUSED or lagging or self.slipped_at is not None
+        self.paused = (
+            self.mode.phase in _PAUSED
+            or lagging
+            or self.slipped_at is not None
+            or self.stopped_at is not None
+        )
         if not self.paused:
             self.plan_time += self.dt
         return command
@@ -221,8 +227,9 @@ class Supervisor:
         """The grasp broke at ``t`` (a ``slip`` fault): grasp the same bar again on a paused
         plan clock (GRASP), or, with ``give_up`` (too many slips), let go and stow."""
         mode = self.mode
-        if give_up:
+        if give_up:  # a clean failure: the base stops where it is, the arm lets go and stows
             self.slipped_at = None
+            self.stopped_at = t
             self.release_door = self.world.door_angle()
             self.t_release = self.plan_time  # no contact of this grasp any more
             self._enter(Mode(Phase.RELEASE, t, mode.face), t)
