@@ -403,7 +403,17 @@ class _Run:
         if load > limit:
             self.slips.append(now)
             self.held_since = None  # grasped again from the next period on: settles again
-            self.supervisor.slipped(now, give_up=len(self.slips) > s.max_slips)
+            give_up = len(self.slips) > s.max_slips
+            stop = give_up and not self._opened_as_planned()
+            self.supervisor.slipped(now, give_up=give_up, stop=stop)
+
+    def _opened_as_planned(self) -> bool:
+        """The door is already as open as the plan lets go of it in this contact (to within
+        ``max_door_lag``): a grasp given up there is not needed any more, the plan goes on."""
+        sup, door = self.supervisor, self.scene.door
+        planned = self.reference.at(sup.t_release).door
+        measured = self.world.door_angle() + sup.door_offset
+        return math.copysign(1.0, door.swing) * (measured - planned) >= -self.s.max_door_lag
 
     def _actuate(self) -> None:
         """Send this period's commands (``self.u`` and the arm's joint targets), or, with

@@ -223,13 +223,16 @@ class Supervisor:
             self.plan_time += self.dt
         return command
 
-    def slipped(self, t: float, give_up: bool = False) -> None:
+    def slipped(self, t: float, give_up: bool = False, stop: bool = True) -> None:
         """The grasp broke at ``t`` (a ``slip`` fault): grasp the same bar again on a paused
-        plan clock (GRASP), or, with ``give_up`` (too many slips), let go and stow."""
+        plan clock (GRASP), or, with ``give_up`` (too many slips), let go and stow; with
+        ``stop`` too the base stops where it is (a clean failure), without it the plan goes on
+        (the door is already where the plan lets go of it)."""
         mode = self.mode
-        if give_up:  # a clean failure: the base stops where it is, the arm lets go and stows
+        if give_up:
             self.slipped_at = None
-            self.stopped_at = t
+            if stop:
+                self.stopped_at = t
             self.release_door = self.world.door_angle()
             self.t_release = self.plan_time  # no contact of this grasp any more
             self._enter(Mode(Phase.RELEASE, t, mode.face), t)
