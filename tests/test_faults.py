@@ -83,7 +83,8 @@ def test_a_bad_fault_names_its_key_and_value(token, named):
         # a token that is no fault, or a group given twice, would overwrite the other's rows
         (
             ["bench", "--n", "2", "--simulate", "--faults", "delay=0"],
-            "'delay=0' is the same group as the nominal group",
+            "'delay=0' is no fault (the nominal runs are always included); give a level that is "
+            "one, e.g. delay=1",
         ),
         (
             ["bench", "--n", "2", "--simulate", "--faults", "noise=0.02", "noise=0.02,0.02"],

@@ -326,7 +326,8 @@ def _print_run(m: dict) -> None:
         f"real-time factor {m['real_time_factor']} (simulated / wall time)"
     )
     if m.get("faults", "nominal") != "nominal":
-        print(f"  faults: {m['faults']}; the grasp slipped {m['slips']} times")
+        slips = f"; the grasp slipped {m['slips']} times" if "slip=" in m["faults"] else ""
+        print(f"  faults: {m['faults']}{slips}")
     for event in m["collision_events"][:5]:
         print(
             f"  contact at t = {event['t_s']:.2f} s: {event['robot']} with "
@@ -494,7 +495,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--simulate",
         action="store_true",
         help="also execute every verified plan in MuJoCo, headless (needs the 'sim' extra; "
-        "reach annuli then from the UR10); exit 0 only if every run succeeds",
+        "reach annuli then from the UR10); exit 0 only if every nominal run succeeds (runs "
+        "under --faults are measurements and do not change the exit code)",
     )
     pb.add_argument(
         "--scheduler",

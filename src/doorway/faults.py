@@ -241,17 +241,29 @@ def fault_groups(tokens: list[str]) -> list[Faults]:
     ``damping=1``) or repeats an earlier group (``noise=0.02`` beside ``noise=0.02,0.02``)
     raises :class:`UsageError` naming it: its rows would overwrite the other group's."""
     groups = [Faults()]
-    seen = {"nominal": "the nominal group"}
+    seen: dict[str, str] = {}
     for token in tokens:
         f = Faults(**parse_fault(token))
+        if f.label == "nominal":
+            raise UsageError(
+                f"--faults {token!r} is no fault (the nominal runs are always included); "
+                f"give a level that is one, e.g. {_example(token)}"
+            )
         if f.label in seen:
             raise UsageError(
                 f"--faults {token!r} is the same group as {seen[f.label]} ({f.label}); "
-                "give each fault level once, and no level that is no fault"
+                "give each fault level once"
             )
         seen[f.label] = repr(token)
         groups.append(f)
     return groups
+
+
+def _example(token: str) -> str:
+    key = token.partition("=")[0].strip()
+    return {"damping": "damping=3", "delay": "delay=1", "noise": "noise=0.02,0.035",
+            "hinge": "hinge=0.03,0.035", "handle": "handle=0.03", "wheel_slip": "wheel_slip=0.1"
+            }.get(key, f"{key}=…")  # fmt: skip
 
 
 def magnitude(f: Faults) -> tuple[str, float]:
