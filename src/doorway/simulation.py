@@ -71,6 +71,10 @@ class SimSettings:
     tracker_horizon: int = 20  # [-] NMPC tracker horizon steps
     settle_time: float = 3.0  # [s] simulated after the plan's end
     faults: Faults = field(default_factory=Faults)  # doorway.faults: noise, hinge error, ...
+    pose_filter: float = 0.9  # [-] the measured pose is fused with the wheels' odometry (a
+    # complementary filter, as robots fuse localisation with odometry): each period the pose
+    # odometry predicts moves 1 - pose_filter of the way to the measured one; 0: the raw pose.
+    # bench --simulate --n 30 --seed 0 under noise=0.02,0.035: 17/30 raw
     max_slips: int = 3  # [-] grasps again after this many slips (faults.slip_force), then gives up
     slip_settle: float = 0.2  # [s] after the grasp closes, a slip is not judged: the equality
     # pulls the bar into the gripper (husky-pull: 732 N on the first 2 ms step, 205 N at most
@@ -342,6 +346,8 @@ class _Run:
         self.ik_failures = self.tracker_failures = 0
         self.max_ee_error = 0.0
         self.held_since: float | None = None  # [s] simulated time the grasp last closed
+        self.estimate: np.ndarray | None = None  # the fused base pose (x, y, theta)
+        self.odometry = np.zeros(3)  # the true base pose a period ago (the encoders' origin)
 
     def step(self, t: float) -> float:
         """One control period from simulated time ``t``; returns the measured door angle."""
@@ -352,6 +358,7 @@ class _Run:
         if f.noise_position > 0 or f.noise_heading > 0:
             sigma = [f.noise_position, f.noise_position, f.noise_heading]
             pose = pose + self.rng.normal(0.0, sigma)
+        pose = self._fuse(pose)
         # the hinge's encoder, corrected by where the hand's camera saw the handle (supervisor)
         door = world.door_angle() + self.supervisor.door_offset
         # 3. base tracker, on the plan clock
@@ -392,6 +399,26 @@ class _Run:
             self._slip(load, float(d.time))
         self._record(ref, ik_grip, ik_error)
         return door
+
+    def _fuse(self, measured: np.ndarray) -> np.ndarray:
+        """The base pose the tracker and the IK use: the last estimate moved on by the wheels'
+        odometry over the period, then ``1 - pose_filter`` of the way to the ``measured`` pose.
+        The odometry is the base's true displacement (ideal encoders), over-read by a
+        ``wheel_slip`` fault as wheels that turn as commanded while the base slips would. With
+        white localisation noise the estimate keeps sqrt((1 - a) / (1 + a)) of its sigma
+        (a = 0.9: 0.23); without noise or slip it is the true pose."""
+        a = self.s.pose_filter
+        true = self.world.base_pose()
+        if self.estimate is None or a <= 0.0:
+            self.estimate = np.array(measured, dtype=float)
+        else:
+            moved = (true - self.odometry) / (1.0 - self.s.faults.wheel_slip)
+            predicted = self.estimate + moved
+            innovation = measured - predicted
+            innovation[2] = math.remainder(innovation[2], 2.0 * math.pi)
+            self.estimate = predicted + (1.0 - a) * innovation
+        self.odometry = true
+        return self.estimate.copy()
 
     def _slip(self, load: float, now: float) -> None:
         """A ``slip`` fault: the grasp breaks when its load [N], the mean over the control
