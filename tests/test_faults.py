@@ -266,6 +266,33 @@ def test_delayed_commands_reach_the_actuators_that_many_periods_late(husky_pull)
     assert [q[0] for q in arm[3:]] == pytest.approx(0.01 * np.arange(0, 5))
 
 
+def test_the_pose_fused_with_odometry_is_the_true_pose_without_noise_and_filters_noise(
+    husky_pull,
+):
+    import mujoco
+
+    from doorway.simulation import SimSettings, _Run
+
+    scene, p = husky_pull
+    run = _Run(scene, p, SimSettings())
+    world, rng = run.world, np.random.default_rng(0)
+    for k in range(50):  # the base moved by hand, no noise: the estimate follows it exactly
+        world.data.qpos[world.base_qpos] += (0.01, -0.004, 0.02 * math.sin(k))
+        mujoco.mj_forward(world.model, world.data)
+        assert run._fuse(world.base_pose()) == pytest.approx(world.base_pose(), abs=1e-12)
+    sigma, errors = 0.02, []
+    for _ in range(4000):  # standing still, white noise: sqrt((1 - a) / (1 + a)) of sigma left
+        noisy = world.base_pose() + rng.normal(0.0, sigma, 3)
+        errors.append(run._fuse(noisy) - world.base_pose())
+    left = np.std(np.array(errors)[500:], axis=0) / sigma
+    a = SimSettings().pose_filter
+    assert 0.0 < a < 1.0
+    assert left == pytest.approx(np.full(3, math.sqrt((1 - a) / (1 + a))), rel=0.15)
+    raw = _Run(scene, p, SimSettings(pose_filter=0.0))
+    raw._fuse(world.base_pose())
+    assert raw._fuse(world.base_pose() + 0.05) == pytest.approx(world.base_pose() + 0.05)
+
+
 @pytest.mark.slow
 def test_a_grasp_that_slips_is_grasped_again_then_given_up_cleanly(husky_pull):
     from doorway.simulation import SimSettings, simulate

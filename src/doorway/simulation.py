@@ -71,10 +71,12 @@ class SimSettings:
     tracker_horizon: int = 20  # [-] NMPC tracker horizon steps
     settle_time: float = 3.0  # [s] simulated after the plan's end
     faults: Faults = field(default_factory=Faults)  # doorway.faults: noise, hinge error, ...
-    pose_filter: float = 0.9  # [-] the measured pose is fused with the wheels' odometry (a
+    pose_filter: float = 0.7  # [-] the measured pose is fused with the wheels' odometry (a
     # complementary filter, as robots fuse localisation with odometry): each period the pose
     # odometry predicts moves 1 - pose_filter of the way to the measured one; 0: the raw pose.
-    # bench --simulate --n 30 --seed 0 under noise=0.02,0.035: 17/30 raw
+    # bench --simulate --n 30 --seed 0, noise=0.02,0.035: 17/30 raw, 30/30 at 0.7, 0.8, 0.9;
+    # wheel_slip=0.1 / 0.2 (the odometry over-reads): 30 / 30 raw and at 0.7, 30 / 29 at 0.8,
+    # 28 / 20 at 0.9
     max_slips: int = 3  # [-] grasps again after this many slips (faults.slip_force), then gives up
     slip_settle: float = 0.2  # [s] after the grasp closes, a slip is not judged: the equality
     # pulls the bar into the gripper (husky-pull: 732 N on the first 2 ms step, 205 N at most
@@ -406,7 +408,7 @@ class _Run:
         The odometry is the base's true displacement (ideal encoders), over-read by a
         ``wheel_slip`` fault as wheels that turn as commanded while the base slips would. With
         white localisation noise the estimate keeps sqrt((1 - a) / (1 + a)) of its sigma
-        (a = 0.9: 0.23); without noise or slip it is the true pose."""
+        (a = 0.7: 0.42); without noise or slip it is the true pose."""
         a = self.s.pose_filter
         true = self.world.base_pose()
         if self.estimate is None or a <= 0.0:
