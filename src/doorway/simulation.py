@@ -5,7 +5,8 @@ base's collision shape, a UR10 at its ``arm_mount``).
 
 The loop (paper Sec. 3), at the control rate:
 
-1. localisation: the base pose from the simulator (with the noise of ``settings.faults``);
+1. localisation: the base pose from the simulator (with the noise of ``settings.faults``),
+   fused with the wheels' odometry (``SimSettings.pose_filter``);
 2. door angle measurement: the hinge joint;
 3. base tracking: ``u, info = tracker.step(t, pose)`` (a :class:`~doorway.tracker.Tracker`: the
    NMPC tracker of :mod:`doorway.base_tracker` when installed, else
