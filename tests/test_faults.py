@@ -73,6 +73,12 @@ def test_a_bad_fault_names_its_key_and_value(token, named):
     assert err.value.exit_code == 2
 
 
+def test_a_factor_out_of_range_is_named_without_a_unit():
+    with pytest.raises(UsageError) as err:
+        parse_fault("wheel_slip=1.5")
+    assert str(err.value) == "--faults wheel_slip=1.5: 1.5 must be in [0, 0.9]"
+
+
 @pytest.mark.parametrize(
     ("argv", "named"),
     [

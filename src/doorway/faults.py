@@ -167,7 +167,8 @@ class FaultKind:
                 kind = "an integer" if self.integer else "a number"
                 raise UsageError(f"{where}: {parts[i]!r} is not {kind} [{unit}]") from None
             if not (math.isfinite(value) and lo <= value <= hi):
-                raise UsageError(f"{where}: {parts[i]} must be in [{lo:g}, {hi:g}] {unit}")
+                units = "" if unit == "-" else f" {unit}"  # a factor or a fraction: none
+                raise UsageError(f"{where}: {parts[i]} must be in [{lo:g}, {hi:g}]{units}")
             out[field] = value
         return out
 

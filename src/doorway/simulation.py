@@ -665,9 +665,9 @@ def _metrics(
         "scene": scene.name,
         "door_type": scene.door_type,
         "drive": scene.robot.drive,
-        "final_door_angle_deg": round(math.degrees(opening), 3),
+        "final_door_angle_deg": round(math.degrees(opening), 3) + 0.0,  # no "-0"
         "door_swing_deg": round(math.degrees(abs(door.swing)), 3),
-        "max_door_angle_deg": round(math.degrees(widest), 3),
+        "max_door_angle_deg": round(math.degrees(widest), 3) + 0.0,
         "door_opened": bool(widest >= s.open_fraction * abs(door.swing)),
         "goal_error_m": round(goal_err, 4),
         "goal_heading_error_deg": round(math.degrees(abs(heading_err)), 3),
