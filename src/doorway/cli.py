@@ -513,8 +513,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="with --simulate: also run every scene under each of these faults, one group each "
         "(noise=M[,RAD] hinge=M[,RAD] handle=M damping=FACTOR closer=SECONDS slip=NEWTONS "
         "delay=PERIODS wheel_slip=FRACTION; a key twice is two levels); writes faults.png; "
-        "the exit code "
-        "counts the nominal runs only",
+        "the exit code counts the nominal runs only",
     )
     pb.set_defaults(func=cmd_bench)
     ps = sub.add_parser(

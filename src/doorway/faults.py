@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import functools
 import math
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -245,7 +245,7 @@ def fault_groups(tokens: list[str]) -> list[Faults]:
     seen: dict[str, str] = {}
     for token in tokens:
         f = Faults(**parse_fault(token))
-        if f.label == "nominal":
+        if f.nominal:
             raise UsageError(
                 f"--faults {token!r} is no fault (the nominal runs are always included); "
                 f"give a level that is one, e.g. {_example(token)}"
@@ -274,10 +274,6 @@ def magnitude(f: Faults) -> tuple[str, float]:
         if any(getattr(f, name) != getattr(Faults, name) for name in kind.fields):
             return kind.name, float(getattr(f, kind.fields[0]))
     return "nominal", 0.0
-
-
-def field_names() -> tuple[str, ...]:
-    return tuple(f.name for f in fields(Faults))
 
 
 # ---- the closer ----------------------------------------------------------------------------

@@ -362,8 +362,7 @@ class _Run:
             sigma = [f.noise_position, f.noise_position, f.noise_heading]
             pose = pose + self.rng.normal(0.0, sigma)
         pose = self._fuse(pose)
-        # the hinge's encoder, corrected by where the hand's camera saw the handle (supervisor)
-        door = world.door_angle() + self.supervisor.door_offset
+        door = self._measured_door()
         # 3. base tracker, on the plan clock
         self._drive(pose)
         # 4. supervisor: phase, grasp, plan clock
@@ -440,10 +439,14 @@ class _Run:
     def _opened_as_planned(self) -> bool:
         """The door is already as open as the plan lets go of it in this contact (to within
         ``max_door_lag``): a grasp given up there is not needed any more, the plan goes on."""
-        sup, door = self.supervisor, self.scene.door
-        planned = self.reference.at(sup.t_release).door
-        measured = self.world.door_angle() + sup.door_offset
-        return math.copysign(1.0, door.swing) * (measured - planned) >= -self.s.max_door_lag
+        planned = self.reference.at(self.supervisor.t_release).door
+        sign = math.copysign(1.0, self.scene.door.swing)
+        return sign * (self._measured_door() - planned) >= -self.s.max_door_lag
+
+    def _measured_door(self) -> float:
+        """The hinge encoder's angle [rad], corrected by where the hand's camera saw the
+        handle (``Supervisor.door_offset``)."""
+        return self.world.door_angle() + self.supervisor.door_offset
 
     def _actuate(self) -> None:
         """Send this period's commands (``self.u`` and the arm's joint targets), or, with

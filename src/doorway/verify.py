@@ -1097,17 +1097,20 @@ def check_closer(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> Resu
     if door.closer_stiffness <= 0.0:
         check = Check("closer", True, math.inf, -CLEARANCE_TOL, "m", None, "no door closer")
         return check, {"min_closer_clearance_m": None}
-    moving = _door_moving(plan)
     if plan.contacts:
         released = max(c.t_end for c in plan.contacts)
-    elif np.any(moving):
+    else:  # a plan without a schedule: the door's last motion ends its contact
+        moving = _door_moving(plan)
+        if not np.any(moving):  # never opened: nothing to close
+            check = Check(
+                "closer", True, math.inf, -CLEARANCE_TOL, "m", None, "the door never moves"
+            )
+            return check, {"min_closer_clearance_m": None}
         released = float(plan.t[np.flatnonzero(moving)[-1] + 1])
-    else:  # never opened: nothing to close
-        check = Check("closer", True, math.inf, -CLEARANCE_TOL, "m", None, "the door never moves")
-        return check, {"min_closer_clearance_m": None}
     t, x, y, heading, angle = _sample_points(plan, substeps)
     after = t >= released - 1e-9
-    at_release = float(np.interp(released, t[np.argsort(t)], angle[np.argsort(t)]))
+    order = np.argsort(t)
+    at_release = float(np.interp(released, t[order], angle[order]))
     count = max(2, math.ceil(door.width * abs(at_release - door.closed_angle) / CLOSER_STEP) + 1)
     angles = np.linspace(door.closed_angle, at_release, count)
     hinge = np.asarray(door.hinge, dtype=float)
