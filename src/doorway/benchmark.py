@@ -472,8 +472,8 @@ def run_simulated(
     scene's name (the same whichever worker runs it)."""
     from .simulation import SimSettings, simulate
 
-    scene = _scene(path)
-    faults, columns = fault_columns(scene.name, fault, seed)
+    faults, columns = fault_columns(_scene(path).name, fault, seed)
+    scene = faults.planned_scene(_scene(path))  # a closer fault's closer is the planner's too
     p = make_plan(scene, solver=solver)
     row: dict[str, Any] = {
         "scene": scene.name,

@@ -261,7 +261,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     if args.output is not None:
         _check_output(args.output / "metrics.json", "-o")
     toolchain.check_simulate_options(args)
-    scene = load_scene(args.scene)
+    scene = faults.planned_scene(load_scene(args.scene))  # a --closer is the planner's too
     if args.plan is not None:
         plan = _plan_for(scene, args.plan)
     else:

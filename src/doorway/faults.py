@@ -79,6 +79,14 @@ class Faults:
                 parts.append(f"{kind.name}={','.join(f'{v:g}' for v in values)}")
         return " ".join(parts) or "nominal"
 
+    def planned_scene(self, scene: Scene) -> Scene:
+        """The scene the planner is given: ``scene``, with a closer fault's closer on its door
+        (a closer hangs on the door for anyone to see; the planner keeps the let-go panel from
+        swinging shut onto the robot). Every other fault stays unknown to the planner."""
+        if self.closer_time <= 0:
+            return scene
+        return Faults(closer_time=self.closer_time).world_scene(scene)
+
     def world_scene(self, scene: Scene) -> Scene:
         """The scene MuJoCo simulates: ``scene`` with the hinge, handle, damping and closer
         faults applied (the same scene when there are none)."""

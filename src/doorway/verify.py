@@ -11,6 +11,7 @@ Every check reports its worst value even when it passes, so a report doubles as 
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -1090,13 +1091,29 @@ def check_closer(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> Resu
     """A door with a closer (``[door] closer_stiffness`` > 0) swings shut once it is let go:
     after the schedule's last contact ends, the base keeps clear of the panel at every angle
     between the angle it was let go at and closed, on the fine grid [m] (the door is never left
-    free while it would close on the robot's path).
+    free while it would close on the robot's path); nor is it let go between two contacts (it
+    would swing meanwhile).
 
     worst = smallest clearance of the base to that swept panel after the release [m]."""
     door = scene.door
     if door.closer_stiffness <= 0.0:
         check = Check("closer", True, math.inf, -CLEARANCE_TOL, "m", None, "no door closer")
         return check, {"min_closer_clearance_m": None}
+    gaps = [
+        (a.t_end, b.t_start)
+        for a, b in itertools.pairwise(plan.contacts)
+        if b.t_start > a.t_end + 1e-9
+    ]
+    if gaps:  # the door is free between two contacts, and its closer swings it meanwhile
+        t_free, t_next = gaps[0]
+        detail = (
+            f"the door is let go at t = {t_free:.2f} s and taken again at {t_next:.2f} s: its "
+            "closer swings it shut in between; hold a door with a closer from its first motion "
+            "until the base has cleared the panel's sweep"
+        )
+        return Check("closer", False, -math.inf, -CLEARANCE_TOL, "m", t_free, detail), {
+            "min_closer_clearance_m": None
+        }
     if plan.contacts:
         released = max(c.t_end for c in plan.contacts)
     else:  # a plan without a schedule: the door's last motion ends its contact

@@ -162,7 +162,42 @@ def three_phase_guess(
     n, T = world.planner.steps, world.planner.duration
     t = np.linspace(0.0, T, n + 1)
     controls = _controls_from_states(scene, states, t)  # the scene's own drive
-    return Guess(states, controls, t, (n_app, n_man, n_exit), n_hold)
+    contacts: tuple[GuessContact, ...] = ()
+    if door.closer_stiffness > 0.0:  # held until the base has left the closing panel's way
+        last = closer_release(world, states, n_app + n_man)
+        contacts = (GuessContact(n_app, last, release=n_hold),)
+    return Guess(states, controls, t, (n_app, n_man, n_exit), n_hold, contacts)
+
+
+def closer_release(scene: Scene, states: np.ndarray, opened: int) -> int:
+    """The first knot from ``opened`` (the door open) after which the base's covering discs keep
+    ``R + d_s`` off the panel at every angle between closed and its own (a door closer swings
+    it shut when it is let go; the grasp is held until then). Raises PlanningError when the
+    base never leaves that sweep (the goal is in it)."""
+    robot, door = scene.robot, scene.door
+    hinge = np.asarray(door.hinge, dtype=float)
+    need = robot.clearance_radius + 0.5 * door.thickness + GUESS_BUFFER
+    centers = np.asarray(robot.cover.centers, dtype=float)  # (c, 2) base frame
+    x, y, heading, angle = (states[:, i] for i in range(4))
+    c, sn = np.cos(heading)[:, None], np.sin(heading)[:, None]
+    q = np.stack([x[:, None] + c * centers[:, 0] - sn * centers[:, 1],
+                  y[:, None] + sn * centers[:, 0] + c * centers[:, 1]], axis=-1)  # fmt: skip
+    count = max(2, math.ceil(door.width * abs(door.swing) / 0.02) + 1)
+    fractions = np.linspace(0.0, 1.0, count)
+    clear = np.ones(len(states), dtype=bool)
+    for k in range(opened, len(states)):
+        a = door.closed_angle + fractions * (angle[k] - door.closed_angle)
+        edge = hinge + door.width * np.column_stack([np.cos(a), np.sin(a)])
+        gap = points_segments_distance(q[k][:, None, :], hinge, edge[None, :, :])
+        clear[k] = bool(np.all(gap >= need))
+    blocked = np.flatnonzero(~clear[opened:])
+    if blocked.size and blocked[-1] + opened == len(states) - 1:
+        raise PlanningError(
+            "the goal is in the way of the door's closer ([door] closer_stiffness > 0): the "
+            "panel would swing shut onto the base when it is let go; put the goal more than "
+            f"about {door.width + robot.cover.radius:.2f} m from the hinge, past the panel's sweep"
+        )
+    return opened + (int(blocked[-1]) + 1 if blocked.size else 0)
 
 
 def _as_unicycle(scene: Scene) -> Scene:

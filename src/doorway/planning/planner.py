@@ -86,6 +86,17 @@ SWITCH_CASCADE: tuple[Attempt, ...] = (
 )
 
 
+# a pull door with a closer: the one grasp lets go in the pocket behind the open panel and a
+# switch lets go to reach round the free edge, both while the base still has to pass the
+# doorway, which the released panel swings shut across (docs/formulation.md, "Door closers")
+PULL_CLOSER = (
+    "a pull door with a closer ([door] closer_stiffness > 0) is not planned: one arm has to let "
+    "go of the handle before the base has passed the doorway, and the closer swings the panel "
+    "shut across it; hold the door open (closer_stiffness = 0) or plan it from the other side "
+    "(a push)"
+)
+
+
 def backend_for(attempt: Attempt, choice: str) -> str:
     """The NLP backend of ``attempt`` when the scene asks for ``choice``."""
     if choice != "auto":
@@ -114,6 +125,10 @@ def plan(
         attempts: tuple[Attempt, ...] = (Attempt(0.0, 0, warm=False, solver="ipopt"),)
     else:
         attempts = cascade or CASCADE
+    if form.reach == "phases" and scene.door_type == "pull" and scene.door.closer_stiffness > 0:
+        out = _failed_plan(scene, form, backend_for(attempts[0], backend), PULL_CLOSER)
+        out.solve_time_s = _since(t0)
+        return out
     log: list[dict] = []
     out: Plan | None = None
     tried: dict[bool, Plan] = {}  # the last plan of the one grasp (False) and of the switch

@@ -33,6 +33,7 @@ class Structure:
     push: bool = False  # the contact schedule has a push (set from the guess's: build_nlp)
     switch: bool = False  # the schedule has more than one contact (set from the guess's)
     n_pieces: int = 0  # pieces of the guess's schedule (Guess.pieces; set with free steps)
+    closer: bool = False  # the door has a closer: the let-go panel's sweep is kept clear
 
     @property
     def phased(self) -> bool:
@@ -75,6 +76,7 @@ def structure_of(scene: Scene, form: Formulation) -> Structure:
         len(scene.robot.cover),
         scene.robot.arm_radius > 0.0,
         len(scene.robot.shape.vertices) if scene.bounds and form.bounds == "footprint" else 0,
+        closer=form.reach == "phases" and scene.door.closer_stiffness > 0.0,
     )
 
 
@@ -95,6 +97,8 @@ def problem_for(st: Structure) -> Problem:
     add(clearance.clearance(form, st.cover, st.obstacles))
     if st.bounded:
         add(clearance.bounds(form, st.vertices))
+    if st.closer:
+        add(clearance.closer_sweep(st.cover))
     if st.phased:
         add(grasp.REACH)
         add(grasp.CONTACT_SIDE)

@@ -461,6 +461,7 @@ def _stage_parameters(
     inside[1:N] = moving[:-1] & moving[1:]
     inside[schedule[0].last : schedule[-1].first + 1] = True
     stage[:, MOVING + 2] = inside
+    stage[schedule[-1].last :, MOVING + 3] = 1.0  # PHASES[2]: let go, from the last contact on
     return stage, phase_of_step, moving, np.flatnonzero(manip)
 
 

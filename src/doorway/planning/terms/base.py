@@ -40,8 +40,9 @@ STAGE_KINDS = (FIRST, MIDDLE, LAST)
 EVERY = STAGE_KINDS
 STEPS = (FIRST, MIDDLE)  # the knots with an input (all but the last)
 PATH = (MIDDLE, LAST)  # the knots after the start (the start is a fixed, checked pose)
-PHASES = ("manipulate", "manipulate_interior")  # knots of the manipulation phase (both ends
-# included), and the knots strictly inside it
+PHASES = ("manipulate", "manipulate_interior", "released")  # knots of the manipulation phase
+# (both ends included), the knots strictly inside it, and the knots from the schedule's last
+# contact's last one on (the door is let go; a door closer's rows hold there)
 # The per-stage parameters, one column per knot: the one-hot piece of the step, the door moves
 # on the step, the indicator of each of PHASES at the knot, the base is held on the step (the
 # release, see guess.Guess.release), then the contact of the knot (doorway.contacts): its face
@@ -239,7 +240,7 @@ class Stage:
         self.phased, self.free_phases = phased, pieces > 0
         self.x, self.u, self.x_next = x, u, x_next
         self.onehot, self.moving = ps[:N_PIECES], ps[MOVING]
-        self.indicator = {PHASES[0]: ps[MOVING + 1], PHASES[1]: ps[MOVING + 2]}
+        self.indicator = {name: ps[MOVING + 1 + i] for i, name in enumerate(PHASES)}
         self.base_held = ps[BASE_HELD]  # the base stands still on the step
         self.tau = x[model.nx : model.nx + pieces]  # the free pieces' steps, in units of T / N
         # the knot's contact: the sign of its face's normal, its point along the panel [m], off

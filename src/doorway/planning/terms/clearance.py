@@ -199,3 +199,39 @@ def bounds(form: Formulation, vertices: int) -> Term:
 
     params = (BOX, RADIUS, MARGIN, *vertex_params(vertices))
     return constraint("bounds", in_box, 0.0, math.inf, PATH, params)
+
+
+# A door closer (``[door] closer_stiffness`` > 0) swings the let-go panel shut: from the
+# schedule's last contact on, the footprint keeps clear of every angle between the one the door
+# was let go at and closed. The sweep is sampled at CLOSER_SAMPLES panel angles; the discs'
+# clearance to the sampled panels leaves at most CLOSER_MARGIN of the sweep between two of them
+# uncovered (a disc of radius R against the arc's sag between two samples at the free edge,
+# rho W alpha^2 / 2R for half the spacing alpha: 6.7 mm for 90 deg over 12 spacings, W 0.915 m,
+# R 0.35 m), so the discs keep that much more.
+CLOSER_SAMPLES = 13
+CLOSER_MARGIN = 0.015  # [m]
+WIDTH = Param("door_width", 1, lambda d: d.scene.door.width)
+CLOSER_RADIUS = Param(
+    "closer_radius",
+    1,
+    lambda d: d.scene.robot.clearance_radius + 0.5 * d.scene.door.thickness + CLOSER_MARGIN,
+)
+
+
+def closer_sweep(covers: int) -> Term:
+    """Each covering disc clear of the panel at CLOSER_SAMPLES angles from closed to the knot's
+    door angle, on the knots after the door is let go (phase ``released``) [m^2]."""
+
+    def rows(s: Stage, p) -> ca.SX:
+        hinge, closed = p["hinge"], p["closed_angle"]
+        out = []
+        for j in range(CLOSER_SAMPLES):
+            a = closed + (j / (CLOSER_SAMPLES - 1)) * (s.xp[3] - closed)
+            edge = hinge + p["door_width"] * ca.vertcat(ca.cos(a), ca.sin(a))
+            for i in range(covers):
+                q = body_point(s.xp, p[f"cover{i}"])
+                out.append(door_clearance(q, hinge, edge, p["closer_radius"]))
+        return ca.vertcat(*out)
+
+    params = (HINGE, WIDTH, CLOSER_RADIUS, *cover_params(covers))
+    return constraint("closer_sweep", rows, 0.0, math.inf, PATH, params, phase="released")
