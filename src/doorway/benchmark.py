@@ -904,8 +904,9 @@ def fault_table(rows: list[dict[str, Any]]) -> list[str]:
     """Markdown lines: success per fault group (nominal first), the open-loop replay (replanning
     is not built yet: every row's ``replan`` is "off")."""
     lines = [
-        "Success per fault (the same scenes and plans; `replan` off: the plan replayed open "
-        "loop, the only mode built so far):",
+        "Success per fault (the same scenes and plans, but a closer fault's, planned knowing "
+        "the door's closer; `replan` off: the plan replayed open loop, the only mode built so "
+        "far):",
         "",
         "| fault | replan | runs | verified | success | success of verified | slips |",
         "|---|---|---|---|---|---|---|",
