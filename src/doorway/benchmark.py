@@ -280,6 +280,9 @@ class BenchmarkSettings:
     # with simulate: fault groups (doorway.faults tokens, "noise=0.02,0.035"), each executed on
     # every scene beside a nominal group
     faults: tuple[str, ...] = ()
+    # with simulate: each run once per mode, "on" (re-solved from the measured state,
+    # doorway.planning.replan) and/or "off" (the plan replayed open loop)
+    replan: tuple[str, ...] = ("on",)
     scheduler: str | None = None  # a Dask scheduler's address (tcp://HOST:PORT); None: local
 
 
@@ -350,6 +353,10 @@ SIM_COLUMNS = (
     "regrasps",
     "slips",
     "solver_failures",
+    "replans",
+    "replans_rejected",
+    "replan_solve_ms_p50",
+    "replan_solve_ms_p95",
     "sim_time_s",
     "real_time_factor",
     "message",
@@ -444,10 +451,11 @@ def schedule_name(p) -> str:
     return "+".join(c.mode for c in p.contacts) or "-"
 
 
-def fault_columns(name: str, token: str, seed: int):
+def fault_columns(name: str, token: str, seed: int, replan: str = "off"):
     """(the :class:`~doorway.faults.Faults` of one run, its row's fault columns) for the scene
-    ``name``, one ``--faults`` token (empty: nominal) and the bench's ``seed``: the draws are
-    seeded from the scene's name and ``seed`` (the same whichever worker runs it)."""
+    ``name``, one ``--faults`` token (empty: nominal), the bench's ``seed`` and the run's
+    ``replan`` mode ("on" or "off"): the draws are seeded from the scene's name and ``seed``
+    (the same whichever worker runs it, and for both modes)."""
     from .faults import Faults, magnitude, parse_fault
 
     faults = Faults(
@@ -459,12 +467,12 @@ def fault_columns(name: str, token: str, seed: int):
         "fault_kind": kind,
         "fault_level": level,
         "fault_seed": faults.seed,  # doorway simulate --fault-seed repeats the run
-        "replan": "off",  # receding-horizon replanning is not built yet (issue 12)
+        "replan": replan,
     }
 
 
 def run_simulated(
-    path: str | Scene, solver: str = "auto", fault: str = "", seed: int = 0
+    path: str | Scene, solver: str = "auto", fault: str = "", seed: int = 0, replan: str = "on"
 ) -> dict[str, Any]:
     """Plan, verify and (if verified) execute one scene file in MuJoCo headless; one row.
 
@@ -472,7 +480,7 @@ def run_simulated(
     scene's name (the same whichever worker runs it)."""
     from .simulation import SimSettings, simulate
 
-    faults, columns = fault_columns(_scene(path).name, fault, seed)
+    faults, columns = fault_columns(_scene(path).name, fault, seed, replan)
     scene = faults.planned_scene(_scene(path))  # a closer fault's closer is the planner's too
     p = make_plan(scene, solver=solver)
     row: dict[str, Any] = {
@@ -492,7 +500,7 @@ def run_simulated(
     if not row["verified"]:
         row["first_contact"] = "not verified"
         return row
-    m = simulate(scene, p, SimSettings(faults=faults)).metrics
+    m = simulate(scene, p, SimSettings(faults=faults, replan=replan == "on")).metrics
     first = m["collision_events"][0] if m["collision_events"] else None
     row.update(
         success=m["success"],
@@ -509,6 +517,10 @@ def run_simulated(
         regrasps=m["regrasps"],
         slips=m["slips"],
         solver_failures=m["solver_failures"],
+        replans=m["replans"],
+        replans_rejected=m["replans_rejected"],
+        replan_solve_ms_p50=m["replan_solve_ms_p50"],
+        replan_solve_ms_p95=m["replan_solve_ms_p95"],
         sim_time_s=m["sim_time_s"],
         real_time_factor=m["real_time_factor"],
     )
@@ -540,14 +552,15 @@ def _hinge_side(scene: Scene) -> str:
     return "left" if ex * left[0] + ey * left[1] < 0 else "right"
 
 
-Job = tuple[str, str, str, int, str, int]  # path, solver, kind, repeat, fault token, seed
+Job = tuple[str, str, str, int, str, int, str]  # path, solver, kind, repeat, fault token,
+# seed, replan mode
 
 
 def _worker(job: Job) -> dict[str, Any]:
-    path, solver, kind, repeat, fault, seed = job
+    path, solver, kind, repeat, fault, seed, replan = job
     try:
         if kind == "simulate":
-            return run_simulated(path, solver, fault, seed)
+            return run_simulated(path, solver, fault, seed, replan)
         if kind == "baseline":
             return run_baseline(path)
         return run_repeated(path, solver, repeat)
@@ -557,7 +570,7 @@ def _worker(job: Job) -> dict[str, Any]:
             return {"scene": name, "baseline_verified": False, "baseline_message": repr(exc)}
         return {
             "scene": name,
-            **(fault_columns(name, fault, seed)[1] if kind == "simulate" else {}),
+            **(fault_columns(name, fault, seed, replan)[1] if kind == "simulate" else {}),
             "solved": False,
             "verified": False,
             "success": False,
@@ -598,14 +611,16 @@ def run_benchmark(
     # baseline's long IPOPT runs evicted the default planner from the caches: +38 % median)
     kind = "simulate" if settings.simulate else "plan"
     groups = ["", *settings.faults] if settings.simulate else [""]
-    jobs = [(p, settings.solver, kind, settings.repeat, g, settings.seed) for p in paths
-            for g in groups]  # fmt: skip
+    modes = settings.replan if settings.simulate else ("off",)
+    jobs = [(p, settings.solver, kind, settings.repeat, g, settings.seed, r) for p in paths
+            for g in groups for r in modes]  # fmt: skip
     passes: list[list[Job]] = [jobs]
     if settings.baseline:
-        passes.append([(p, settings.solver, "baseline", 1, "", settings.seed) for p in paths])
+        passes.append([(p, settings.solver, "baseline", 1, "", settings.seed, "off")
+                       for p in paths])  # fmt: skip
     total = sum(len(jobs) for jobs in passes)
     t0 = time.perf_counter()
-    by_scene: dict[tuple[str, str], dict[str, Any]] = {}  # (scene, fault) -> its row
+    by_scene: dict[tuple[str, str, str], dict[str, Any]] = {}  # (scene, fault, replan) -> row
     ok = 0
     rows_in = (
         _map(passes, workers)
@@ -613,7 +628,8 @@ def run_benchmark(
         else _map_dask(passes, settings.scheduler)
     )
     for done, row in enumerate(rows_in, start=1):
-        by_scene.setdefault((row["scene"], row.get("fault", "nominal")), {}).update(row)
+        key = (row["scene"], row.get("fault", "nominal"), row.get("replan", "off"))
+        by_scene.setdefault(key, {}).update(row)
         ok += bool(row.get("success" if settings.simulate else "verified", False))
         if settings.simulate:  # runs are long: the rows so far are on disk at any time
             write_rows([by_scene[k] for k in sorted(by_scene)], out / "results.csv",
@@ -852,13 +868,20 @@ def simulation_summary(result: BenchmarkResult, command: str | None = None) -> s
         f" --workers {st.workers}" if st.workers else ""
     ) + (f" --contacts {st.contacts}" if st.contacts != "auto" else "") + (
         f" --faults {' '.join(st.faults)}" if st.faults else ""
-    ) + (f" --scheduler {st.scheduler}" if st.scheduler else "")
-    all_rows, rows = rows, [r for r in rows if r.get("fault", "nominal") == "nominal"]
+    ) + (f" --replan {','.join(st.replan)}" if st.replan != ("on",) else "") + (
+        f" --scheduler {st.scheduler}" if st.scheduler else ""
+    )
+    first = st.replan[0]  # the tables by robot are of the nominal runs in the first mode
+    all_rows, rows = rows, [r for r in rows if r.get("fault", "nominal") == "nominal"
+                            and r.get("replan", "off") == first]  # fmt: skip
     lines = [
         f"Command: `{cmd}`. Machine: {machine()}, 1-minute load average "
         f"{os.getloadavg()[0]:.1f} at the end. Wall time {result.wall_time_s:.0f} s. Success: "
         "door past 80 % of its swing, base within 0.15 m of the goal, no forbidden contact "
-        "(anything but the gripper on the handle), handle grasped.",
+        "(anything but the gripper on the handle), handle grasped. "
+        f"Replanning: {first}"
+        + (" (below, by robot and drive)" if len(st.replan) > 1 else "")
+        + ".",
         "",
         "| door type | robot | drive | scenes | verified | success | success of verified |",
         "|---|---|---|---|---|---|---|",
@@ -881,8 +904,11 @@ def simulation_summary(result: BenchmarkResult, command: str | None = None) -> s
         if rs:
             lines.append(line((f"**{door}**", "all", "all"), rs))
     lines.append(line(("**all**", "all", "all"), rows))
-    if st.faults:
+    if st.faults or len(st.replan) > 1:
         lines += ["", *fault_table(all_rows)]
+    replanned = [r for r in all_rows if r.get("replan") == "on" and r.get("replans")]
+    if replanned:
+        lines += ["", replan_line(replanned)]
     failed = [r for r in rows if r.get("verified") and not r.get("success")]
     kinds: dict[str, int] = {}
     for r in failed:
@@ -900,13 +926,27 @@ def simulation_summary(result: BenchmarkResult, command: str | None = None) -> s
     return "\n".join(lines) + "\n"
 
 
+def replan_line(rows: list[dict[str, Any]]) -> str:
+    """One sentence on the re-solves of the runs that replanned: how many, how many were
+    rejected, the spread of the runs' p50 and p95 re-solve times [ms]."""
+    n = sum(int(r["replans"]) for r in rows)
+    rejected = sum(int(r.get("replans_rejected") or 0) for r in rows)
+    p50 = [float(r["replan_solve_ms_p50"]) for r in rows if r.get("replan_solve_ms_p50")]
+    p95 = [float(r["replan_solve_ms_p95"]) for r in rows if r.get("replan_solve_ms_p95")]
+    return (
+        f"Re-solves: {n} in {len(rows)} runs, {rejected} rejected ({100 * rejected / n:.0f} %: "
+        "the solver stopped short or the verifier refused the plan; the old plan was kept); "
+        f"per run, median re-solve time {np.median(p50):.1f} ms (runs' p50), p95 "
+        f"{np.median(p95):.1f} ms (median of the runs' p95), {max(p95):.1f} ms at worst."
+    )
+
+
 def fault_table(rows: list[dict[str, Any]]) -> list[str]:
-    """Markdown lines: success per fault group (nominal first), the open-loop replay (replanning
-    is not built yet: every row's ``replan`` is "off")."""
+    """Markdown lines: success per fault group (nominal first) and replanning mode."""
     lines = [
         "Success per fault (the same scenes and plans, but a closer fault's, planned knowing "
-        "the door's closer; `replan` off: the plan replayed open loop, the only mode built so "
-        "far):",
+        "the door's closer; `replan` on: the rest of the plan re-solved from the measured "
+        "state, off: the plan replayed open loop):",
         "",
         "| fault | replan | runs | verified | success | success of verified | slips |",
         "|---|---|---|---|---|---|---|",
@@ -951,9 +991,12 @@ def plot_faults(rows: list[dict[str, Any]], path: Path) -> Path:
         groups = sorted({(float(r["fault_level"]), r["fault"]) for r in rows
                          if r.get("fault_kind") == kind})  # fmt: skip
         levels = [v for v, _ in groups]
-        rates = [rate([r for r in rows if r.get("fault") == label]) for _, label in groups]
         ax.axhline(nominal, color="0.5", ls="--", lw=1, label="no fault")
-        ax.plot(levels, rates, "o-", label="open loop")
+        for mode, style in (("off", "o-"), ("on", "s-")):
+            mine = [r for r in rows if r.get("replan", "off") == mode]
+            rates = [rate([r for r in mine if r.get("fault") == label]) for _, label in groups]
+            if any(r.get("fault_kind") == kind for r in mine):
+                ax.plot(levels, rates, style, label="open loop" if mode == "off" else "replan")
         if len(levels) == 1:  # one level: a point in the middle, not at an edge
             ax.set_xlim(levels[0] * 0.5, levels[0] * 1.5 if levels[0] else 1.0)
         ax.set_ylim(-4, 104)  # a point at 0 % stays visible

@@ -273,6 +273,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         control_rate_hz=args.control_rate,
         tracker=args.tracker,
         faults=faults,
+        replan=args.replan == "on",
     )
     live = _LiveViewer() if args.viewer else None
     callback = live.sync if live is not None else None
@@ -325,6 +326,14 @@ def _print_run(m: dict) -> None:
         f"{m['solver_failures']} solver failures, tracker {m['tracker']}, "
         f"real-time factor {m['real_time_factor']} (simulated / wall time)"
     )
+    if m.get("replans"):
+        print(
+            f"  replanning: {m['replans']} re-solves, {m['replans_rejected']} rejected (the old "
+            f"plan kept), re-solve time p50 {m['replan_solve_ms_p50']} ms, p95 "
+            f"{m['replan_solve_ms_p95']} ms"
+        )
+    elif m.get("replan", "off").startswith("off ("):
+        print(f"  replanning: {m['replan']}")
     if m.get("faults", "nominal") != "nominal":
         slips = f"; the grasp slipped {m['slips']} times" if "slip=" in m["faults"] else ""
         print(f"  faults: {m['faults']}{slips}")
@@ -515,6 +524,14 @@ def build_parser() -> argparse.ArgumentParser:
         "delay=PERIODS wheel_slip=FRACTION; a key twice is two levels); writes faults.png; "
         "the exit code counts the nominal runs only",
     )
+    pb.add_argument(
+        "--replan",
+        metavar="MODES",
+        default="on",
+        help="with --simulate: run every scene and fault with replanning on (the rest of the "
+        "plan re-solved from the measured state at 5 Hz, each new plan verified), off (the "
+        "plan replayed open loop), or both side by side (on,off); default on",
+    )
     pb.set_defaults(func=cmd_bench)
     ps = sub.add_parser(
         "simulate",
@@ -551,6 +568,13 @@ def build_parser() -> argparse.ArgumentParser:
     faults.add_argument(
         "--fault-seed", type=int, default=0, help="seed of the noise and of the offsets' signs"
     )
+    ps.add_argument(
+        "--replan",
+        choices=["on", "off"],
+        default="on",
+        help="re-solve the rest of the plan from the measured state at 5 Hz, each new plan "
+        "verified before it is taken (on, the default), or replay the plan open loop (off)",
+    )
     toolchain.add_simulate_options(ps)  # issue 13: --mcap, --export-world, --quiet, --json
     ps.set_defaults(func=cmd_simulate)
     # ---- toolchain (issue 13): export, robots, view ----
@@ -571,6 +595,18 @@ def _positive_int(text: str) -> int:
     return value
 
 
+def _replan_modes(text: str) -> tuple[str, ...]:
+    """``bench --replan``'s modes: "on", "off", or both, comma-separated, each once."""
+    modes = tuple(m.strip() for m in text.split(","))
+    bad = [m for m in modes if m not in ("on", "off")]
+    if bad or not modes or len(set(modes)) != len(modes):
+        raise UsageError(
+            f"--replan {text!r}: give on, off, or both (on,off), each once"
+            + (f"; {bad[0]!r} is neither" if bad else "")
+        )
+    return modes
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
     from .benchmark import BenchmarkSettings, run_benchmark
 
@@ -585,6 +621,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
         simulate=args.simulate,
         repeat=args.repeat,
         faults=tuple(args.faults or ()),
+        replan=_replan_modes(args.replan),
         scheduler=args.scheduler,
     )
     if args.scheduler is not None and not re.fullmatch(r"(tcp|tls|inproc|ws|wss)://\S+",

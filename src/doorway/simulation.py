@@ -52,6 +52,7 @@ from .faults import Faults
 from .feedforward_tracker import FeedforwardSettings, FeedforwardTracker
 from .plan import Plan
 from .planning.formulation import REACH_TIME
+from .planning.replan import Replanner, ReplanSettings, replannable
 from .reference import Reference, ReferencePoint
 from .robots import stowed_posture
 from .scene import Scene
@@ -123,6 +124,9 @@ class SimSettings:
     video_size: tuple[int, int] = (640, 480)  # [px] width, height
     world: WorldSettings = field(default_factory=WorldSettings)
     arm: ArmSettings = field(default_factory=ArmSettings)
+    replan: bool = False  # re-solve the rest of the plan from the measured state
+    # (doorway.planning.replan) at replanning.period, each new plan verified before it is taken
+    replanning: ReplanSettings = field(default_factory=ReplanSettings)
 
 
 @dataclass
@@ -298,6 +302,13 @@ class _Run:
         import mujoco
 
         self.scene, self.plan, self.s = scene, plan, s
+        self.current = plan  # the plan being executed: ``plan``, or the last accepted replan
+        self.replan_off = "" if s.replan else "off"  # why there is no replanning ("" if any)
+        self.replanner: Replanner | None = None
+        if s.replan:
+            self.replan_off = replannable(scene, plan)
+            if not self.replan_off:
+                self.replanner = Replanner(scene, plan, s.replanning)
         self.world = world = World(scene, s.world, physics=s.faults.world_scene(scene))
         m = world.model
         self.substeps = max(1, round(1.0 / s.control_rate_hz / m.opt.timestep))
@@ -363,6 +374,7 @@ class _Run:
             pose = pose + self.rng.normal(0.0, sigma)
         pose = self._fuse(pose)
         door = self._measured_door()
+        self._replan(pose, door)
         # 3. base tracker, on the plan clock
         self._drive(pose)
         # 4. supervisor: phase, grasp, plan clock
@@ -401,6 +413,23 @@ class _Run:
             self._slip(load, float(d.time))
         self._record(ref, ik_grip, ik_error)
         return door
+
+    def _replan(self, pose: np.ndarray, door: float) -> None:
+        """When one is due, re-solve the rest of the plan from the measured ``pose`` and
+        ``door`` angle; a verified new plan replaces the one the tracker and the IK follow (the
+        supervisor's schedule stays: a replan moves the door only inside it)."""
+        rp, clock = self.replanner, self.supervisor
+        if rp is None or clock.paused or not rp.due(clock.plan_time, pose):
+            return
+        new = rp.solve(clock.plan_time, self.current, tuple(float(v) for v in pose), door)
+        if new is not None:
+            self.current = new
+            self.reference = Reference(new)
+            self.tracker.plan = new
+
+    def _replan_metrics(self) -> dict[str, Any]:
+        log = self.replanner.log if self.replanner is not None else []
+        return _replan_metrics_of(log, self.replan_off)
 
     def _fuse(self, measured: np.ndarray) -> np.ndarray:
         """The base pose the tracker and the IK use: the last estimate moved on by the wheels'
@@ -579,6 +608,7 @@ class _Run:
                 "slip_times_s": [round(t, 3) for t in self.slips[:20]],
                 "regrasp_events": sup.regrasp_events,
                 "paused_s": round(max(sim_time - sup.plan_time, 0.0), 3),  # never "-0.0"
+                **self._replan_metrics(),
             }
         )
         metrics["success"] = bool(
@@ -589,6 +619,23 @@ class _Run:
             and not missed
         )
         return SimResult(metrics, series, None if video is None else Path(video))
+
+
+def _replan_metrics_of(log: list, off: str) -> dict[str, Any]:
+    """The re-solves of one run: how many, taken or not, their times [ms]."""
+    times = [1e3 * r.solve_time_s for r in log]
+    rejected = [r for r in log if not r.accepted]
+    return {
+        "replan": "on" if not off else f"off ({off})" if off != "off" else "off",
+        "replans": len(log),
+        "replans_rejected": len(rejected),
+        "replan_solve_ms_p50": round(float(np.median(times)), 2) if times else None,
+        "replan_solve_ms_p95": round(float(np.percentile(times, 95)), 2) if times else None,
+        "replan_verify_ms_p50": (
+            round(float(np.median([1e3 * r.verify_time_s for r in log])), 2) if log else None
+        ),
+        "replan_rejections": [[round(r.t, 2), r.reason[:160]] for r in rejected[:10]],
+    }
 
 
 def _p95(values: list[float]) -> float:

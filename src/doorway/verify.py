@@ -337,9 +337,13 @@ def interpolate(
 # ---- the verifier ----------------------------------------------------------------------------
 
 
-def verify(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> VerificationReport:
+def verify(
+    scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS, *, door_start: float | None = None
+) -> VerificationReport:
     """Check ``plan`` against ``scene`` on a fine grid of :func:`fine_substeps` sub-steps per
     interval (at least ``substeps`` and :data:`MIN_SUBSTEPS`, none longer than 0.02 s).
+    ``door_start`` [rad]: the door's angle at knot 0 (a replan from a part-open door; None:
+    closed).
 
     Raises ValueError only for a structurally broken plan (array lengths, missing controls);
     every other defect, NaN included, is reported as a failing check.
@@ -348,7 +352,7 @@ def verify(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> Verificati
     substeps = fine_substeps(plan, substeps)
     results = [
         check_time(plan),
-        check_start_pose(scene, plan),
+        check_start_pose(scene, plan, door_start),
         check_goal(scene, plan),
         check_door_opened(scene, plan),
         check_door_range(scene, plan),
@@ -408,12 +412,14 @@ def check_time(plan: Plan) -> Result:
     return check, {"duration_s": float(t[-1] - t[0]), "min_dt_s": min_dt}
 
 
-def check_start_pose(scene: Scene, plan: Plan) -> Result:
-    """Knot 0 is the scene's start pose, with the door closed; worst = position error [m]."""
+def check_start_pose(scene: Scene, plan: Plan, door_start: float | None = None) -> Result:
+    """Knot 0 is the scene's start pose, with the door closed (or at ``door_start`` [rad]);
+    worst = position error [m]."""
     start, door = scene.start, scene.door
     pos = math.hypot(plan.x[0] - start.x, plan.y[0] - start.y)
     heading = abs(_wrap(float(plan.theta_base[0] - start.heading)))
-    door_err = abs(float(plan.theta_door[0] - door.closed_angle))
+    expected = door.closed_angle if door_start is None else door_start
+    door_err = abs(float(plan.theta_door[0] - expected))
     problems = []
     if not pos <= START_POSITION_TOL:
         problems.append(
@@ -426,7 +432,8 @@ def check_start_pose(scene: Scene, plan: Plan) -> Result:
         )
     if not door_err <= START_DOOR_TOL:
         problems.append(
-            f"door angle is {door_err:.4g} rad from closed (allowed {START_DOOR_TOL:g} rad)"
+            f"door angle is {door_err:.4g} rad from "
+            f"{'closed' if door_start is None else 'its start'} (allowed {START_DOOR_TOL:g} rad)"
         )
     if problems:
         detail = "knot 0 " + "; ".join(problems)

@@ -447,8 +447,8 @@ def _stage_parameters(
     phase_of_step = np.repeat(np.arange(counts.size), counts)  # the piece of each step
     manip = np.zeros(N + 1, dtype=bool)
     moving = np.zeros(N, dtype=bool)
-    for c in schedule:
-        manip[c.first : c.last + 1] = True
+    for c in schedule:  # knot 0 is fixed (the start, or a replan's measured state): no rows
+        manip[max(c.first, 1) : c.last + 1] = True
         moving[c.first : c.last] = True  # the door is held outside the contacts
         stage[c.last : c.last + c.release, BASE_HELD] = 1.0  # the release: the base is held
     stage[:N, :N_PIECES] = np.eye(N_PIECES)[phase_of_step]

@@ -68,7 +68,17 @@ def steps_total(s: Stage, p) -> ca.SX:
 
 DYNAMICS = constraint("dynamics", _dynamics, 0.0, 0.0, STEPS, [INV_SWING])
 START_POSE = constraint("start", lambda s, p: s.x[:3] - p["start"], 0.0, 0.0, [FIRST], [START])
-DOOR_CLOSED = constraint("door_closed", lambda s, p: s.x[3], 0.0, 0.0, [FIRST])
+# sigma at the start: 0 (closed) for a plan, the measured opening for a replan from a door that
+# is part-open (doorway.planning.replan: the guess starts at the measured state)
+DOOR_START = Param(
+    "door_start",
+    1,
+    lambda d: min(max((d.guess.states[0, 3] - d.scene.door.closed_angle) / d.scene.door.swing,
+                      0.0), 1.0),
+)  # fmt: skip
+DOOR_CLOSED = constraint(
+    "door_closed", lambda s, p: s.x[3] - p["door_start"], 0.0, 0.0, [FIRST], [DOOR_START]
+)
 DOOR_OPEN = constraint("door_open", lambda s, p: s.x[3] - 1.0, 0.0, 0.0, [LAST])
 # 0 <= sigma <= 1 where the door moves (held, the row is 0: the middle of its range)
 DOOR_RANGE = constraint(
