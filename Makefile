@@ -12,7 +12,7 @@ $(BIN)/doorway: pyproject.toml
 
 demo: $(BIN)/doorway
 	MPLBACKEND=Agg $(BIN)/doorway demo -o doorway-demo
-	for s in husky-push husky-push-right husky-pull husky-pull-right husky-pull-corridor husky-pull-corridor-push; do \
+	for s in husky-push husky-push-right husky-pull husky-pull-right husky-pull-corridor husky-pull-corridor-push husky-push-closer; do \
 	  MPLBACKEND=Agg $(BIN)/doorway simulate examples/husky/$$s.toml --no-video -o doorway-demo/sim-$$s || exit 1; \
 	done
 

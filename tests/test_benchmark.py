@@ -237,20 +237,25 @@ def test_simulated_benchmark_executes_every_verified_plan(tmp_path, capsys):
 
     out = tmp_path / "sim"
     code = main(["bench", "--simulate", "--n", "2", "--seed", "0", "-o", str(out),
-                 "--workers", "2", "--faults", "delay=1"])  # fmt: skip
+                 "--workers", "2", "--faults", "delay=1", "--replan", "on,off"])  # fmt: skip
     capsys.readouterr()
     with (out / "results.csv").open() as fh:
         rows = list(csv.DictReader(fh))
-    # every scene nominal and under the fault, open loop
-    assert len(rows) == 4 and set(SIM_COLUMNS) <= set(rows[0])
-    assert sorted((r["scene"], r["fault"]) for r in rows) == sorted(
-        (s, f) for s in {r["scene"] for r in rows} for f in ("nominal", "delay=1")
+    # every scene nominal and under the fault, replanned and open loop
+    assert len(rows) == 8 and set(SIM_COLUMNS) <= set(rows[0])
+    assert sorted((r["scene"], r["fault"], r["replan"]) for r in rows) == sorted(
+        (s, f, m) for s in {r["scene"] for r in rows} for f in ("nominal", "delay=1")
+        for m in ("on", "off")
     )  # fmt: skip
-    assert {r["replan"] for r in rows} == {"off"}
+    for r in rows:  # replanned runs re-solved (the family's plans have one contact here)
+        if r["verified"] == "true" and r["contacts"] == "grasp":
+            assert (int(r["replans"]) > 0) == (r["replan"] == "on")
     nominal = [r for r in rows if r["fault"] == "nominal"]
     assert code == (0 if all(r["success"] == "true" for r in nominal) else 1)
     assert (out / "faults.png").stat().st_size > 10_000
-    assert "| delay=1 | off | 2 |" in (out / "summary.md").read_text()
+    summary = (out / "summary.md").read_text()
+    assert "| delay=1 | off | 2 |" in summary and "| delay=1 | on | 2 |" in summary
+    assert "Re-solves:" in summary
     for r in rows:
         assert r["robot"] in {"disc", "polygon", "husky-ur10"}
         if r["verified"] == "true":  # executed: its outcome is measured

@@ -11,12 +11,11 @@ import numpy as np
 import pytest
 
 from doorway import plan
-from doorway.contacts import Contact
 from doorway.exceptions import PlanningError
 from doorway.faults import Faults
 from doorway.planning.guess import closer_release, three_phase_guess
 from doorway.scene import load_scene
-from doorway.verify import check_closer, verify
+from doorway.verify import check_closer, check_reach, verify
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 HUSKY_PUSH = EXAMPLES / "husky" / "husky-push.toml"
@@ -87,7 +86,20 @@ def test_a_door_with_a_closer_let_go_between_two_contacts_fails_the_verifier(pus
     # without a closer the gap is the other rules' business, not this one's
     no_closer = replace(scene, door=replace(scene.door, closer_stiffness=0.0))
     assert check_closer(no_closer, two)[0].ok
-    assert isinstance(two.contacts[0], Contact)
+
+
+def test_reach_is_checked_while_a_still_door_is_held(push_plans):
+    """A grasp held past the door's last motion (a closer's) keeps the handle in reach: the
+    plan that lets go as the door is open, with its grasp stretched to 21 s while the base
+    drives on to the goal, fails the reach check (before, reach was checked only while the door
+    moved)."""
+    scene, held, plain = push_plans
+    (c,) = plain.contacts
+    stretched = replace(plain, contacts=(replace(c, t_end=held.contacts[0].t_end),))
+    assert check_reach(scene, plain)[0].ok
+    check, _ = check_reach(scene, stretched)
+    assert not check.ok and check.time_s > c.t_end and "while it is held" in check.detail
+    assert check_reach(scene, held)[0].ok  # the planned hold keeps it in reach
 
 
 def test_only_a_closer_fault_reaches_the_planners_scene():
@@ -100,6 +112,9 @@ def test_only_a_closer_fault_reaches_the_planners_scene():
     # both have a closer (the world's spring sized to its own, scaled, friction)
     assert planned.door.closer_stiffness > 0 and world.door.closer_stiffness > 0
     assert planned.door.hinge == scene.door.hinge  # the hinge error stays the world's
+    # only the closer's presence: the world made from the planner's scene is the same world
+    assert planned.door.damping == scene.door.damping
+    assert with_closer.world_scene(planned) == world
 
 
 def test_a_husky_pushes_through_a_door_with_a_5_s_closer_that_shuts_behind_it(push_plans):

@@ -54,12 +54,13 @@ def test_a_replan_starts_at_the_measured_state_and_is_verified_from_it(fixture, 
     assert new.t[0] == pytest.approx(t) and new.t[-1] == pytest.approx(p.t[-1])
     assert (new.x[0], new.y[0]) == pytest.approx(pose[:2], abs=1e-6)
     assert new.theta_door[0] == pytest.approx(door, abs=1e-6)
-    # the door moves only inside the executor's contact, which the replan's contact lies in
+    # the replan's contact covers the executor's (its reach and arm rows hold while the
+    # supervisor holds the handle), the door moves only inside the executor's
     (nc,) = new.contacts
-    assert c.t_start - 1e-9 <= nc.t_start and nc.t_end <= c.t_end + 1e-9
+    assert nc.t_start <= max(c.t_start, t) + 1e-9 and nc.t_end >= c.t_end - 1e-9
     moving = np.abs(np.diff(new.theta_door)) > 1e-6
-    assert np.all(new.t[:-1][moving] >= nc.t_start - 1e-9)
-    assert np.all(new.t[1:][moving] <= nc.t_end + 1e-9)
+    assert np.all(new.t[:-1][moving] >= c.t_start - 1e-9)
+    assert np.all(new.t[1:][moving] <= c.t_end + 1e-9)
     # an independent check of the plan, moved back to its own clock
     back = replace(new, t=new.t - t, contacts=(replace(nc, t_start=nc.t_start - t,
                                                        t_end=nc.t_end - t),))  # fmt: skip
@@ -107,3 +108,51 @@ def test_what_cannot_be_replanned_says_why(husky_push):
     assert "objective" in replannable(timed, p)
     with pytest.raises(ValueError, match="cannot be replanned"):
         Replanner(scene, two)
+
+
+# ---- in the closed loop --------------------------------------------------------------------
+
+
+def test_a_tracker_follows_the_plan_it_is_given():
+    from doorway.feedforward_tracker import FeedforwardTracker
+
+    scene = load_scene(EXAMPLES / "husky" / "husky-push.toml")
+    p = plan(scene)
+    moved = replace(p, y=p.y + 0.5)
+    tracker = FeedforwardTracker(p)
+    pose = (float(p.x[5]), float(p.y[5]), float(p.theta_base[5]))
+    before, _ = tracker.step(float(p.t[5]), pose)
+    tracker.set_plan(moved)
+    after, _ = tracker.step(float(p.t[5]), pose)
+    assert tracker.plan is moved and before != after  # steers towards the new plan
+
+
+@pytest.mark.parametrize("tracker", ["mpc", "feedforward"])
+def test_husky_push_replanned_in_the_loop_succeeds_on_verified_replans(husky_push, tracker):
+    from doorway.simulation import SimSettings, simulate
+
+    scene, p = husky_push
+    m = simulate(scene, p, SimSettings(replan=True, tracker=tracker)).metrics
+    assert m["tracker"] == tracker
+    assert m["success"] and m["collisions"] == 0
+    assert m["replan"] == "on" and m["replans"] > 20
+    assert m["replans_rejected"] <= m["replans"] // 2
+    assert m["replan_solve_ms_p50"] > 0 and len(m["replan_rejections"]) <= 10
+    off = simulate(scene, p, SimSettings(replan=False)).metrics
+    assert off["replan"] == "off" and off["replans"] == 0
+
+
+@pytest.mark.slow
+def test_replanning_gets_a_disc_base_past_a_hinge_3_cm_off_that_the_open_loop_hits():
+    """Scene 5 of bench --simulate --seed 0 under hinge=0.03,0.035: open loop the base touches
+    the panel at 11.4 s; replanned from the measured door it passes."""
+    from doorway.benchmark import FamilySettings, fault_columns, generate_scenes
+    from doorway.simulation import SimSettings, simulate
+
+    scene = generate_scenes(6, 0, FamilySettings(arm_reach=True))[5]
+    faults, _ = fault_columns(scene.name, "hinge=0.03,0.035", 0)
+    p = plan(scene)
+    off = simulate(scene, p, SimSettings(faults=faults, replan=False)).metrics
+    assert not off["success"] and off["collision_events"][0]["environment"] == "door_panel"
+    on = simulate(scene, p, SimSettings(faults=faults, replan=True)).metrics
+    assert on["success"], on["collision_events"][:2]

@@ -237,6 +237,12 @@ class BaseTracker:
         """[Hz] the re-solve rate, ``settings.rate_hz``."""
         return self.settings.rate_hz
 
+    def set_plan(self, plan: Plan) -> None:
+        """Follow ``plan`` from the next step on (a replan, on the same plan clock: the
+        reference is sampled from it at every step; the warm start is kept, the new plan being
+        the old one re-solved from the measured pose)."""
+        self.plan = plan
+
     # ---- problem pieces ------------------------------------------------------------------------
 
     def _input_box(self) -> tuple[Array, Array]:

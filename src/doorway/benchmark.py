@@ -451,7 +451,7 @@ def schedule_name(p) -> str:
     return "+".join(c.mode for c in p.contacts) or "-"
 
 
-def fault_columns(name: str, token: str, seed: int, replan: str = "off"):
+def fault_columns(name: str, token: str, seed: int, replan: str = "on"):
     """(the :class:`~doorway.faults.Faults` of one run, its row's fault columns) for the scene
     ``name``, one ``--faults`` token (empty: nominal), the bench's ``seed`` and the run's
     ``replan`` mode ("on" or "off"): the draws are seeded from the scene's name and ``seed``

@@ -527,7 +527,7 @@ def build_parser() -> argparse.ArgumentParser:
     pb.add_argument(
         "--replan",
         metavar="MODES",
-        default="on",
+        default=None,
         help="with --simulate: run every scene and fault with replanning on (the rest of the "
         "plan re-solved from the measured state at 5 Hz, each new plan verified), off (the "
         "plan replayed open loop), or both side by side (on,off); default on",
@@ -621,7 +621,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
         simulate=args.simulate,
         repeat=args.repeat,
         faults=tuple(args.faults or ()),
-        replan=_replan_modes(args.replan),
+        replan=_replan_modes(args.replan or "on"),
         scheduler=args.scheduler,
     )
     if args.scheduler is not None and not re.fullmatch(r"(tcp|tls|inproc|ws|wss)://\S+",
@@ -631,6 +631,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
         )
     if args.faults and not args.simulate:
         raise UsageError("--faults act on execution; give --simulate too")
+    if args.replan is not None and not args.simulate:
+        raise UsageError(f"--replan {args.replan} acts on execution; give --simulate too")
     if args.faults:
         from .faults import fault_groups
 

@@ -85,7 +85,8 @@ class Faults:
         swinging shut onto the robot). Every other fault stays unknown to the planner."""
         if self.closer_time <= 0:
             return scene
-        return Faults(closer_time=self.closer_time).world_scene(scene)
+        door = Faults(closer_time=self.closer_time).world_scene(scene).door
+        return replace(scene, door=replace(scene.door, closer_stiffness=door.closer_stiffness))
 
     def world_scene(self, scene: Scene) -> Scene:
         """The scene MuJoCo simulates: ``scene`` with the hinge, handle, damping and closer

@@ -57,6 +57,11 @@ class FeedforwardTracker:
         """[Hz] how often the command is recomputed, ``settings.rate_hz``."""
         return self.settings.rate_hz
 
+    def set_plan(self, plan: Plan) -> None:
+        """Follow ``plan`` from the next step on (a replan, on the same plan clock)."""
+        self.plan = plan
+        self.reference = Reference(plan)
+
     def step(self, t: float, pose: Sequence[float]) -> tuple[tuple[float, ...], TrackerInfo]:
         t0 = time.perf_counter()
         s = self.settings

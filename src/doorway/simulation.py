@@ -124,7 +124,7 @@ class SimSettings:
     video_size: tuple[int, int] = (640, 480)  # [px] width, height
     world: WorldSettings = field(default_factory=WorldSettings)
     arm: ArmSettings = field(default_factory=ArmSettings)
-    replan: bool = False  # re-solve the rest of the plan from the measured state
+    replan: bool = True  # re-solve the rest of the plan from the measured state
     # (doorway.planning.replan) at replanning.period, each new plan verified before it is taken
     replanning: ReplanSettings = field(default_factory=ReplanSettings)
 
@@ -419,13 +419,15 @@ class _Run:
         ``door`` angle; a verified new plan replaces the one the tracker and the IK follow (the
         supervisor's schedule stays: a replan moves the door only inside it)."""
         rp, clock = self.replanner, self.supervisor
-        if rp is None or clock.paused or not rp.due(clock.plan_time, pose):
+        if rp is None or (clock.paused and not clock.waiting_for_door):
+            return  # a bar change, a slip or a give-up: the plan waits (a lagging door: replan)
+        if not rp.due(clock.plan_time, pose, self.current, door):
             return
         new = rp.solve(clock.plan_time, self.current, tuple(float(v) for v in pose), door)
         if new is not None:
             self.current = new
             self.reference = Reference(new)
-            self.tracker.plan = new
+            self.tracker.set_plan(new)
 
     def _replan_metrics(self) -> dict[str, Any]:
         log = self.replanner.log if self.replanner is not None else []

@@ -179,6 +179,7 @@ class Supervisor:
         self.history: list[tuple[float, Phase]] = [(0.0, Phase.READY)]
         self.plan_time = 0.0  # [s] the plan clock
         self.paused = False  # the plan clock stood still at the last step: stop the base
+        self.waiting_for_door = False  # ... only because the held door lags the plan
         self.approach = 0.0  # [rad] turn of the grasp about the bar (see World.handle_pose)
         self.closings = 0  # times a grasp closed (a bar change's or a schedule's next too)
         self.regrasps = 0  # bar changes started
@@ -213,12 +214,11 @@ class Supervisor:
         # one does not: the base drives on with the plan and the hand on with it (stopped, an
         # arm at the end of its reach pushed no further: a feed-forward run waited for ever)
         lagging = self.mode.contact and abs(planned_door - door) > self.s.max_door_lag
-        self.paused = (
-            self.mode.phase in _PAUSED
-            or lagging
-            or self.slipped_at is not None
-            or self.stopped_at is not None
+        other = (
+            self.mode.phase in _PAUSED or self.slipped_at is not None or self.stopped_at is not None
         )
+        self.paused = lagging or other
+        self.waiting_for_door = lagging and not other  # only the door's lag stops the clock
         if not self.paused:
             self.plan_time += self.dt
         return command

@@ -10,7 +10,10 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Protocol, runtime_checkable
+
+if TYPE_CHECKING:
+    from .plan import Plan
 
 
 @dataclass(frozen=True)
@@ -48,4 +51,8 @@ class Tracker(Protocol):
 
     def step(self, t: float, pose: Sequence[float]) -> tuple[Sequence[float], TrackerInfo]:
         """Command for the measured ``pose`` (x [m], y [m], theta [rad]) at plan time ``t``."""
+        ...
+
+    def set_plan(self, plan: Plan) -> None:
+        """Follow ``plan`` from the next step on (a replan, on the same plan clock)."""
         ...

@@ -557,9 +557,10 @@ def check_clearance(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> R
 
 
 def check_reach(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> Result:
-    """While the door moves, the handle is within [r_min, r_max] of the arm mount.
+    """While the door moves or is held, the handle is within [r_min, r_max] of the arm mount.
 
-    Checked on the fine grid of every interval in which the door moves (both ends included), and
+    Checked on the fine grid of every interval in which the door moves or that lies inside a
+    contact of the schedule (both ends included), and
     the door's total motion over intervals with an end out of reach, however slow, is bounded.
     worst = largest distance outside the annulus [m].
     """
@@ -588,7 +589,7 @@ def check_reach(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> Resul
         return Check("reach", bool(creep_ok), 0.0, REACH_TOL, "m", None, detail), metrics
 
     t, x, y, heading, door = interpolate(plan, substeps)
-    sel = _moving_samples(moving, len(t), substeps)
+    sel = _moving_samples(_door_held(plan), len(t), substeps)
     handles = _handle(scene, door[sel], _contact_faces(scene, plan, t[sel])[1])
     dist = np.linalg.norm(_body_point(mount, x[sel], y[sel], heading[sel]) - handles, axis=-1)
     off = _outside_reach(scene, dist)
@@ -597,7 +598,7 @@ def check_reach(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> Resul
     ok = worst <= REACH_TOL and creep_ok
     who = "the base centre" if mount == (0.0, 0.0) else "the arm mount"
     point = "handle" if all(c.mode == "grasp" for c in plan.contacts) else "contact point"
-    where = f"{who} is {dist[j]:.3f} m from the {point} at t = {tj:.2f} s while the door moves"
+    where = f"{who} is {dist[j]:.3f} m from the {point} at t = {tj:.2f} s while it is held"
     if ok:
         detail = f"within reach [{robot.r_min:g}, {robot.r_max:g}] m; closest to its edge: {where}"
     elif worst <= REACH_TOL:
@@ -640,7 +641,7 @@ def check_contact(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> Res
     window = (float(plan.t[steps[0]]), float(plan.t[steps[-1] + 1]))
     contacts = plan.contacts or single_grasp(window, scene.door.handle_distance)
     t, x, y, heading, door = interpolate(plan, substeps)
-    sel = _moving_samples(moving, len(t), substeps)
+    sel = _moving_samples(_door_held(plan), len(t), substeps)
     t, door = t[sel], door[sel]
     which = np.full(sel.size, -1)
     for i, c in enumerate(contacts):
@@ -734,13 +735,22 @@ def _door_moving(plan: Plan) -> Array:
     return ~((step <= DOOR_MOVING_TOL) & (rate <= DOOR_MOVING_TOL))
 
 
+def _door_held(plan: Plan) -> Array:
+    """(N,) intervals in which the door moves or lies inside a contact of the schedule (a door
+    with a closer is held still while the base leaves its sweep: reach and arm hold there too)."""
+    held = _door_moving(plan)
+    for c in plan.contacts:
+        held |= (plan.t[:-1] >= c.t_start - 1e-9) & (plan.t[1:] <= c.t_end + 1e-9)
+    return held
+
+
 def check_arm(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> Result:
     """The planar arm (segment arm mount -> contact point, ``arm_radius`` thick) while the door
-    moves, on the face of the schedule's contact at each sample: clear of both walls (slabs
-    ``[wall] thickness`` thick) up to the wrist (ARM_HAND_LENGTH before the contact point),
-    within ARM_FACE_MAX_ANGLE of the contacted face's normal (on that face's side: a shallower
-    arm lays the forearm on the panel), and its wrist-1 disc (WRIST_1_CENTRE, WRIST_1_RADIUS)
-    clear of the walls.
+    moves or is held (:func:`_door_held`), on the face of the schedule's contact at each
+    sample: clear of both walls (slabs ``[wall] thickness`` thick) up to the wrist
+    (ARM_HAND_LENGTH before the contact point), within ARM_FACE_MAX_ANGLE of the contacted
+    face's normal (on that face's side: a shallower arm lays the forearm on the panel), and its
+    wrist-1 disc (WRIST_1_CENTRE, WRIST_1_RADIUS) clear of the walls.
 
     worst = the smaller of the jamb and the wrist-1 clearance [m]; the angle is reported in the
     detail and metrics.
@@ -754,7 +764,7 @@ def check_arm(scene: Scene, plan: Plan, substeps: int = MIN_SUBSTEPS) -> Result:
         detail = "the door never moves, so the arm never holds it"
         return Check("arm", True, math.inf, -CLEARANCE_TOL, "m", None, detail), {}
     t, x, y, heading, door = interpolate(plan, substeps)
-    sel = _moving_samples(moving, len(t), substeps)
+    sel = _moving_samples(_door_held(plan), len(t), substeps)
     geo = _door_geometry(scene)
     face, along, offset = _contact_faces(scene, plan, t[sel])
     normal = face[:, None] * np.column_stack([-np.sin(door[sel]), np.cos(door[sel])])  # held face

@@ -54,6 +54,8 @@ class GuessContact:
     mode: str = "grasp"  # "grasp" or "push" (doorway.contacts.MODES)
     face: str = "start_side"  # "start_side" or "goal_side"
     release: int = 0
+    moving: tuple[int, int] | None = None  # (first, last) knot of the steps the door may move
+    # on, inside the contact (a replan's: inside the executor's contact); None: the contact's
 
 
 @dataclass(frozen=True)

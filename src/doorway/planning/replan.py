@@ -44,7 +44,9 @@ class ReplanSettings:
     tolerance: float = 1e-4  # [-] the NLP tolerance (the planner's quick attempt's)
     feasible: float = 1e-4  # [-] a re-solve stopped at the cap with no row violated by more
     # is verified all the same (a plan need not be optimal, only verified)
-    least_steps_left: float = 1.0  # [s] no re-solve closer than this to the contact's end
+    least_time_left: float = 1.0  # [s] no re-solve closer than this to the contact's end
+    base_error: float = 0.03  # [m] a re-solve is due when the base is this far off the plan ...
+    door_error: float = 0.05  # [rad] ... or the door this far off it (0 and 0: at every period)
 
 
 @dataclass(frozen=True)
@@ -94,16 +96,25 @@ class Replanner:
             self.held_after = min(math.ceil(RELEASE_TIME / dt - 1e-9), self.steps // 4) * dt
         self.log: list[Replan] = []
 
-    def due(self, t: float, pose: tuple[float, float, float]) -> bool:
+    def due(
+        self, t: float, pose: tuple[float, float, float], current: Plan | None = None,
+        door: float | None = None,
+    ) -> bool:  # fmt: skip
         """A re-solve is due at plan time ``t`` [s] with the base at ``pose``: its period has
         passed since the last one, enough of the contact is left, and the base is still on the
         start's side of the wall (the planner and the verifier tell a push from a pull by the
         start's side)."""
-        if t > self.contact.t_end - self.settings.least_steps_left:
+        if t > self.contact.t_end - self.settings.least_time_left:
             return False
         if self.scene.side_of_wall((pose[0], pose[1])) * self.scene.start_side <= 0.0:
             return False
-        return not self.log or t >= self.log[-1].t + self.settings.period - 1e-9
+        if self.log and t < self.log[-1].t + self.settings.period - 1e-9:
+            return False
+        if current is None or door is None:
+            return True
+        s, ref = self.settings, Reference(current).at(t)
+        off = math.hypot(pose[0] - ref.x, pose[1] - ref.y)
+        return off >= s.base_error or abs(door - ref.door) >= s.door_error
 
     def solve(self, t: float, current: Plan, pose: tuple[float, float, float],
               door: float) -> Plan | None:  # fmt: skip
@@ -123,7 +134,8 @@ class Replanner:
         backend = "fatrop" if "fatrop" in BACKENDS else "ipopt"
         result = solve_nlp(nlp, backend, s.max_iterations, warm=True, tolerance=s.tolerance)
         knots, states, controls = nlp.unpack(result.w)
-        solved = time.perf_counter() - t0
+        solved = time.perf_counter() - t0 - result.build_time_s  # the solver's one-time build
+        # (its first use with these options, once per structure and process) is not a re-solve's
         usable = result.found or (  # stopped early at a feasible point: the verifier decides
             bool(np.all(np.isfinite(result.w))) and result.max_constraint_violation <= s.feasible
         )
@@ -182,10 +194,17 @@ class Replanner:
         else:
             controls = np.array([[p.forward, p.lateral, p.omega, p.omega_door] for p in mid])
         c = self.contact
-        first = max(0, math.ceil((c.t_start - t) / dt - 1e-9))
-        last = max(first + 1, math.floor((c.t_end - t) / dt + 1e-9))
-        hold = min(math.ceil(self.held_after / dt - 1e-9), n - last) if self.held_after else 0
-        contact = GuessContact(first, last, c.mode, c.face, release=hold)
+        # the contact's rows (reach, arm) over knots that cover the executor's contact, the
+        # door's motion on steps inside it (the supervisor holds the handle over its own times)
+        first = max(0, math.floor((c.t_start - t) / dt + 1e-9))
+        last = min(n, max(first + 1, math.ceil((c.t_end - t) / dt - 1e-9)))
+        move_first = min(max(0, math.ceil((c.t_start - t) / dt - 1e-9)), last - 1)
+        move_last = max(move_first + 1, math.floor((c.t_end - t) / dt + 1e-9))
+        hold = 0  # a pull's standing still: to the end of the plan's own, at least
+        if self.held_after:
+            hold = min(math.ceil((c.t_end + self.held_after - t) / dt - 1e-9) - last, n - last)
+        contact = GuessContact(first, last, c.mode, c.face, max(hold, 0),
+                               (move_first, move_last))  # fmt: skip
         phases = (first, last - first, n - last)
         return Guess(states, controls, knots - t, phases, hold, (contact,))
 

@@ -449,7 +449,8 @@ def _stage_parameters(
     moving = np.zeros(N, dtype=bool)
     for c in schedule:  # knot 0 is fixed (the start, or a replan's measured state): no rows
         manip[max(c.first, 1) : c.last + 1] = True
-        moving[c.first : c.last] = True  # the door is held outside the contacts
+        lo, hi = c.moving or (c.first, c.last)
+        moving[lo:hi] = True  # the door is held outside the contacts
         stage[c.last : c.last + c.release, BASE_HELD] = 1.0  # the release: the base is held
     stage[:N, :N_PIECES] = np.eye(N_PIECES)[phase_of_step]
     stage[:N, MOVING] = moving

@@ -203,19 +203,26 @@ def bounds(form: Formulation, vertices: int) -> Term:
 
 # A door closer (``[door] closer_stiffness`` > 0) swings the let-go panel shut: from the
 # schedule's last contact on, the footprint keeps clear of every angle between the one the door
-# was let go at and closed. The sweep is sampled at CLOSER_SAMPLES panel angles; the discs'
-# clearance to the sampled panels leaves at most CLOSER_MARGIN of the sweep between two of them
-# uncovered (a disc of radius R against the arc's sag between two samples at the free edge,
-# rho W alpha^2 / 2R for half the spacing alpha: 6.7 mm for 90 deg over 12 spacings, W 0.915 m,
-# R 0.35 m), so the discs keep that much more.
+# was let go at and closed. The sweep is sampled at CLOSER_SAMPLES panel angles; between two of
+# them a disc of radius R kept R off both sampled panels can still reach into the sweep by the
+# sag (W + R) W alpha^2 / 2R near the free edge (alpha half the spacing): 6.8 mm for a 90 deg
+# swing of a 0.915 m door over 12 spacings and R = 0.37 m, 27 mm for 180 deg. The discs keep
+# 1.5 times that more, at least CLOSER_MARGIN.
 CLOSER_SAMPLES = 13
 CLOSER_MARGIN = 0.015  # [m]
 WIDTH = Param("door_width", 1, lambda d: d.scene.door.width)
-CLOSER_RADIUS = Param(
-    "closer_radius",
-    1,
-    lambda d: d.scene.robot.clearance_radius + 0.5 * d.scene.door.thickness + CLOSER_MARGIN,
-)
+
+
+def closer_radius(scene) -> float:
+    """R + d_s, half the panel and the sampling's margin [m] (see CLOSER_SAMPLES)."""
+    door = scene.door
+    radius = scene.robot.clearance_radius + 0.5 * door.thickness
+    alpha = 0.5 * abs(door.swing) / (CLOSER_SAMPLES - 1)
+    sag = (door.width + radius) * door.width * alpha**2 / (2.0 * radius)
+    return radius + max(CLOSER_MARGIN, 1.5 * sag)
+
+
+CLOSER_RADIUS = Param("closer_radius", 1, lambda d: closer_radius(d.scene))
 
 
 def closer_sweep(covers: int) -> Term:
