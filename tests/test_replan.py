@@ -97,6 +97,11 @@ def test_replans_are_due_at_their_period_before_the_contacts_end_on_the_starts_s
     assert not rp.due(end - 0.5, _measured(p, end - 0.5)[0])  # too little of the contact left
     past = (p.x[-1], p.y[-1], p.theta_base[-1])  # the goal is past the wall
     assert not rp.due(3.0, past)
+    # given the plan and the door: due only when the base or the door is off the plan
+    on, door = _measured(p, 3.0)
+    assert not rp.due(3.0, on, p, door)
+    assert rp.due(3.0, (on[0] + 0.04, on[1], on[2]), p, door)  # 4 cm off (threshold 3 cm)
+    assert rp.due(3.0, on, p, door + 0.06)  # the door 0.06 rad off (0.05)
 
 
 def test_what_cannot_be_replanned_says_why(husky_push):
@@ -132,7 +137,8 @@ def test_husky_push_replanned_in_the_loop_succeeds_on_verified_replans(husky_pus
     from doorway.simulation import SimSettings, simulate
 
     scene, p = husky_push
-    m = simulate(scene, p, SimSettings(replan=True, tracker=tracker)).metrics
+    every = ReplanSettings(base_error=0.0, door_error=0.0)  # at every period, errors or not
+    m = simulate(scene, p, SimSettings(replan=True, tracker=tracker, replanning=every)).metrics
     assert m["tracker"] == tracker
     assert m["success"] and m["collisions"] == 0
     assert m["replan"] == "on" and m["replans"] > 20
@@ -140,6 +146,9 @@ def test_husky_push_replanned_in_the_loop_succeeds_on_verified_replans(husky_pus
     assert m["replan_solve_ms_p50"] > 0 and len(m["replan_rejections"]) <= 10
     off = simulate(scene, p, SimSettings(replan=False)).metrics
     assert off["replan"] == "off" and off["replans"] == 0
+    # by default a re-solve is due only off the plan: nominal, the base tracks within 3 cm
+    default = simulate(scene, p, SimSettings(replan=True)).metrics
+    assert default["success"] and default["replans"] < m["replans"] // 4
 
 
 @pytest.mark.slow
