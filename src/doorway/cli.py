@@ -528,9 +528,10 @@ def build_parser() -> argparse.ArgumentParser:
         "--replan",
         metavar="MODES",
         default=None,
-        help="with --simulate: run every scene and fault with replanning on (the rest of the "
-        "plan re-solved from the measured state at 5 Hz, each new plan verified), off (the "
-        "plan replayed open loop), or both side by side (on,off); default on",
+        help="with --simulate: run every scene and fault with replanning on (off the plan, the "
+        "rest of it re-solved from the measured state, at most at 5 Hz, each new plan "
+        "verified), off (the plan replayed open loop), or both side by side (on,off); "
+        "default on",
     )
     pb.set_defaults(func=cmd_bench)
     ps = sub.add_parser(
@@ -572,8 +573,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--replan",
         choices=["on", "off"],
         default="on",
-        help="re-solve the rest of the plan from the measured state at 5 Hz, each new plan "
-        "verified before it is taken (on, the default), or replay the plan open loop (off)",
+        help="when the base (3 cm) or the door (0.05 rad) is off the plan, re-solve the rest "
+        "of it from the measured state, at most at 5 Hz, each new plan verified before it is "
+        "taken (on, the default), or replay the plan open loop (off)",
     )
     toolchain.add_simulate_options(ps)  # issue 13: --mcap, --export-world, --quiet, --json
     ps.set_defaults(func=cmd_simulate)
