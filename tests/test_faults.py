@@ -96,7 +96,7 @@ def test_a_factor_out_of_range_is_named_without_a_unit():
             ["bench", "--n", "2", "--simulate", "--faults", "noise=0.02", "noise=0.02,0.02"],
             "'noise=0.02,0.02' is the same group as 'noise=0.02'",
         ),
-        (["bench", "--n", "2", "--simulate", "--replan", "on,maybe"], "'maybe' is neither"),
+        (["bench", "--n", "2", "--simulate", "--replan", "on,maybe"], "'maybe' is not one of them"),
         (["bench", "--n", "2", "--simulate", "--replan", "on,on"], "each once"),
         (["simulate", str(HUSKY_PULL), "--replan", "yes"], "invalid choice: 'yes'"),
     ],

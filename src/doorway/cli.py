@@ -604,7 +604,7 @@ def _replan_modes(text: str) -> tuple[str, ...]:
     if bad or not modes or len(set(modes)) != len(modes):
         raise UsageError(
             f"--replan {text!r}: give on, off, or both (on,off), each once"
-            + (f"; {bad[0]!r} is neither" if bad else "")
+            + (f"; {bad[0]!r} is not one of them" if bad else "")
         )
     return modes
 

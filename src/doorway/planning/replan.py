@@ -140,7 +140,7 @@ class Replanner:
             bool(np.all(np.isfinite(result.w))) and result.max_constraint_violation <= s.feasible
         )
         if not usable:
-            why = (f"{result.return_status} after {result.iterations} iterations (largest "
+            why = (f"{result.return_status} (cap {s.max_iterations} iterations; largest "
                    f"violation {result.max_constraint_violation:.2g} in "
                    f"'{result.worst_constraint}')")  # fmt: skip
             self._note(t, False, solved, 0.0, result.iterations, why)
