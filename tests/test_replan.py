@@ -99,9 +99,10 @@ def test_replans_are_due_at_their_period_before_the_contacts_end_on_the_starts_s
     assert not rp.due(3.0, past)
     # given the plan and the door: due only when the base or the door is off the plan
     on, door = _measured(p, 3.0)
-    assert not rp.due(3.0, on, p, door)
-    assert rp.due(3.0, (on[0] + 0.04, on[1], on[2]), p, door)  # 4 cm off (threshold 3 cm)
-    assert rp.due(3.0, on, p, door + 0.06)  # the door 0.06 rad off (0.05)
+    ref = Reference(p)
+    assert not rp.due(3.0, on, ref, door)
+    assert rp.due(3.0, (on[0] + 0.04, on[1], on[2]), ref, door)  # 4 cm off (threshold 3 cm)
+    assert rp.due(3.0, on, ref, door + 0.06)  # the door 0.06 rad off (0.05)
 
 
 def test_what_cannot_be_replanned_says_why(husky_push):

@@ -303,11 +303,13 @@ class _Run:
 
         self.scene, self.plan, self.s = scene, plan, s
         self.current = plan  # the plan being executed: ``plan``, or the last accepted replan
-        self.replan_off = "" if s.replan else "off"  # why there is no replanning ("" if any)
+        self.replan_mode = "on" if s.replan else "off"  # "off (why)" for a plan it cannot take
         self.replanner: Replanner | None = None
         if s.replan:
-            self.replan_off = replannable(scene, plan)
-            if not self.replan_off:
+            why = replannable(scene, plan)
+            if why:
+                self.replan_mode = f"off ({why})"
+            else:
                 self.replanner = Replanner(scene, plan, s.replanning)
         self.world = world = World(scene, s.world, physics=s.faults.world_scene(scene))
         m = world.model
@@ -421,7 +423,7 @@ class _Run:
         rp, clock = self.replanner, self.supervisor
         if rp is None or (clock.paused and not clock.waiting_for_door):
             return  # a bar change, a slip or a give-up: the plan waits (a lagging door: replan)
-        if not rp.due(clock.plan_time, pose, self.current, door):
+        if not rp.due(clock.plan_time, pose, self.reference, door):
             return
         new = rp.solve(clock.plan_time, self.current, tuple(float(v) for v in pose), door)
         if new is not None:
@@ -431,7 +433,7 @@ class _Run:
 
     def _replan_metrics(self) -> dict[str, Any]:
         log = self.replanner.log if self.replanner is not None else []
-        return _replan_metrics_of(log, self.replan_off)
+        return _replan_metrics_of(log, self.replan_mode)
 
     def _fuse(self, measured: np.ndarray) -> np.ndarray:
         """The base pose the tracker and the IK use: the last estimate moved on by the wheels'
@@ -623,12 +625,13 @@ class _Run:
         return SimResult(metrics, series, None if video is None else Path(video))
 
 
-def _replan_metrics_of(log: list, off: str) -> dict[str, Any]:
-    """The re-solves of one run: how many, taken or not, their times [ms]."""
+def _replan_metrics_of(log: list, mode: str) -> dict[str, Any]:
+    """The re-solves of one run (replanning ``mode``: "on", "off" or "off (why)"): how many,
+    taken or not, their times [ms]."""
     times = [1e3 * r.solve_time_s for r in log]
     rejected = [r for r in log if not r.accepted]
     return {
-        "replan": "on" if not off else f"off ({off})" if off != "off" else "off",
+        "replan": mode,
         "replans": len(log),
         "replans_rejected": len(rejected),
         "replan_solve_ms_p50": round(float(np.median(times)), 2) if times else None,

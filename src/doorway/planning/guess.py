@@ -180,10 +180,8 @@ def closer_release(scene: Scene, states: np.ndarray, opened: int) -> int:
     hinge = np.asarray(door.hinge, dtype=float)
     need = robot.clearance_radius + 0.5 * door.thickness + GUESS_BUFFER
     centers = np.asarray(robot.cover.centers, dtype=float)  # (c, 2) base frame
-    x, y, heading, angle = (states[:, i] for i in range(4))
-    c, sn = np.cos(heading)[:, None], np.sin(heading)[:, None]
-    q = np.stack([x[:, None] + c * centers[:, 0] - sn * centers[:, 1],
-                  y[:, None] + sn * centers[:, 0] + c * centers[:, 1]], axis=-1)  # fmt: skip
+    angle = states[:, 3]
+    q = states[:, None, :2] + rotate(centers[None], states[:, 2:3])  # (N+1, c, 2) world
     count = max(2, math.ceil(door.width * abs(door.swing) / 0.02) + 1)
     fractions = np.linspace(0.0, 1.0, count)
     clear = np.ones(len(states), dtype=bool)

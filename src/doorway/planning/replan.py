@@ -3,15 +3,16 @@
 At plan time ``t`` the robot measures its base pose and the door's angle. :class:`Replanner`
 solves the same NLP as the plan (the same structure, so the same compiled solver) over what is
 left: ``N`` knots over ``[t, T]``, knot 0 the measured state (``start`` and ``door_start`` are
-parameters), the contact schedule's events moved onto the new knots *inside* the old
-contact (its first knot rounded up, its last rounded down: the door moves only while the
-executor holds it, whose schedule does not change), warm-started from the current plan
+parameters), the contact moved onto the new knots: its rows (reach, arm, contact side) on
+knots that cover the executor's contact, the door's motion on steps inside it (the executor's
+schedule does not change), warm-started from the current plan
 sampled on the new knots, with Fatrop started warm. The result is verified
 (:func:`doorway.verify` with the measured door angle at knot 0) before it is offered; a failed
 solve or verification is reported and the old plan kept.
 
 Replanned: plans of one contact on fixed steps (``objective = "effort"``, no contact switch),
-from the approach to the end of the contact. Not replanned: a contact switch (its pieces'
+from the approach to 1 s before the end of the contact, when the base or the door is off the
+plan (:meth:`Replanner.due`). Not replanned: a contact switch (its pieces'
 steps are decision variables), and the way on after the last contact (the base tracker
 follows the plan there).
 """
@@ -86,7 +87,6 @@ class Replanner:
         attempts = plan.solver.get("attempts") or [{}]
         if not attempts[-1].get("midpoint_clearance", True):  # as the attempt that made it
             self.form = replace(self.form, midpoint_clearance=False)
-        self.original = plan
         (self.contact,) = plan.contacts
         self.steps = len(plan.t) - 1
         self.end = float(plan.t[-1])
@@ -97,13 +97,14 @@ class Replanner:
         self.log: list[Replan] = []
 
     def due(
-        self, t: float, pose: tuple[float, float, float], current: Plan | None = None,
+        self, t: float, pose: tuple[float, float, float], current: Reference | None = None,
         door: float | None = None,
     ) -> bool:  # fmt: skip
         """A re-solve is due at plan time ``t`` [s] with the base at ``pose``: its period has
-        passed since the last one, enough of the contact is left, and the base is still on the
+        passed since the last one, enough of the contact is left, the base is still on the
         start's side of the wall (the planner and the verifier tell a push from a pull by the
-        start's side)."""
+        start's side) and, given the executed plan's ``current`` reference and the measured
+        ``door`` angle [rad], the base or the door is off that plan by its threshold."""
         if t > self.contact.t_end - self.settings.least_time_left:
             return False
         if self.scene.side_of_wall((pose[0], pose[1])) * self.scene.start_side <= 0.0:
@@ -112,7 +113,7 @@ class Replanner:
             return False
         if current is None or door is None:
             return True
-        s, ref = self.settings, Reference(current).at(t)
+        s, ref = self.settings, current.at(t)
         off = math.hypot(pose[0] - ref.x, pose[1] - ref.y)
         return off >= s.base_error or abs(door - ref.door) >= s.door_error
 
