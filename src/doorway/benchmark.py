@@ -283,6 +283,9 @@ class BenchmarkSettings:
     # with simulate: each run once per mode, "on" (re-solved from the measured state,
     # doorway.planning.replan) and/or "off" (the plan replayed open loop)
     replan: tuple[str, ...] = ("on",)
+    # with simulate: "known", every run's executor compensates the delay fault's periods
+    # (SimSettings.latency: a robot whose command latency was measured), or "unknown"
+    latency: str = "unknown"
     scheduler: str | None = None  # a Dask scheduler's address (tcp://HOST:PORT); None: local
 
 
@@ -472,12 +475,18 @@ def fault_columns(name: str, token: str, seed: int, replan: str = "on"):
 
 
 def run_simulated(
-    path: str | Scene, solver: str = "auto", fault: str = "", seed: int = 0, replan: str = "on"
+    path: str | Scene,
+    solver: str = "auto",
+    fault: str = "",
+    seed: int = 0,
+    replan: str = "on",
+    latency: str = "unknown",
 ) -> dict[str, Any]:
     """Plan, verify and (if verified) execute one scene file in MuJoCo headless; one row.
 
     ``fault``: one ``--faults`` token (empty: nominal), its draws seeded from ``seed`` and the
-    scene's name (the same whichever worker runs it)."""
+    scene's name (the same whichever worker runs it); ``latency`` "known": the executor
+    compensates the fault's delay (``SimSettings.latency``)."""
     from .simulation import SimSettings, simulate
 
     faults, columns = fault_columns(_scene(path).name, fault, seed, replan)
@@ -500,7 +509,9 @@ def run_simulated(
     if not row["verified"]:
         row["first_contact"] = "not verified"
         return row
-    m = simulate(scene, p, SimSettings(faults=faults, replan=replan == "on")).metrics
+    known = faults.delay if latency == "known" else 0
+    m = simulate(scene, p, SimSettings(faults=faults, replan=replan == "on", latency=known))
+    m = m.metrics
     first = m["collision_events"][0] if m["collision_events"] else None
     row.update(
         success=m["success"],
@@ -552,15 +563,15 @@ def _hinge_side(scene: Scene) -> str:
     return "left" if ex * left[0] + ey * left[1] < 0 else "right"
 
 
-Job = tuple[str, str, str, int, str, int, str]  # path, solver, kind, repeat, fault token,
-# seed, replan mode
+Job = tuple[str, str, str, int, str, int, str, str]  # path, solver, kind, repeat, fault
+# token, seed, replan mode, latency ("known" or "unknown")
 
 
 def _worker(job: Job) -> dict[str, Any]:
-    path, solver, kind, repeat, fault, seed, replan = job
+    path, solver, kind, repeat, fault, seed, replan, latency = job
     try:
         if kind == "simulate":
-            return run_simulated(path, solver, fault, seed, replan)
+            return run_simulated(path, solver, fault, seed, replan, latency)
         if kind == "baseline":
             return run_baseline(path)
         return run_repeated(path, solver, repeat)
@@ -612,11 +623,11 @@ def run_benchmark(
     kind = "simulate" if settings.simulate else "plan"
     groups = ["", *settings.faults] if settings.simulate else [""]
     modes = settings.replan if settings.simulate else ("off",)
-    jobs = [(p, settings.solver, kind, settings.repeat, g, settings.seed, r) for p in paths
-            for g in groups for r in modes]  # fmt: skip
+    jobs = [(p, settings.solver, kind, settings.repeat, g, settings.seed, r, settings.latency)
+            for p in paths for g in groups for r in modes]  # fmt: skip
     passes: list[list[Job]] = [jobs]
     if settings.baseline:
-        passes.append([(p, settings.solver, "baseline", 1, "", settings.seed, "off")
+        passes.append([(p, settings.solver, "baseline", 1, "", settings.seed, "off", "unknown")
                        for p in paths])  # fmt: skip
     total = sum(len(jobs) for jobs in passes)
     t0 = time.perf_counter()
@@ -869,8 +880,8 @@ def simulation_summary(result: BenchmarkResult, command: str | None = None) -> s
     ) + (f" --contacts {st.contacts}" if st.contacts != "auto" else "") + (
         f" --faults {' '.join(st.faults)}" if st.faults else ""
     ) + (f" --replan {','.join(st.replan)}" if st.replan != ("on",) else "") + (
-        f" --scheduler {st.scheduler}" if st.scheduler else ""
-    )
+        f" --latency {st.latency}" if st.latency != "unknown" else ""
+    ) + (f" --scheduler {st.scheduler}" if st.scheduler else "")
     first = st.replan[0]  # the tables by robot are of the nominal runs in the first mode
     all_rows, rows = rows, [r for r in rows if r.get("fault", "nominal") == "nominal"
                             and r.get("replan", "off") == first]  # fmt: skip

@@ -257,6 +257,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         )
     if not 5.0 <= args.control_rate <= 1000.0:
         raise UsageError(f"--control-rate {args.control_rate:g} must be in [5, 1000] Hz")
+    if not 0 <= args.latency <= 50:
+        raise UsageError(f"--latency {args.latency} must be in [0, 50] control periods")
     faults = _simulate_faults(args)
     if args.output is not None:
         _check_output(args.output / "metrics.json", "-o")
@@ -274,6 +276,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         tracker=args.tracker,
         faults=faults,
         replan=args.replan == "on",
+        latency=args.latency,
     )
     live = _LiveViewer() if args.viewer else None
     callback = live.sync if live is not None else None
@@ -533,6 +536,14 @@ def build_parser() -> argparse.ArgumentParser:
         "verified), off (the plan replayed open loop), or both side by side (on,off); "
         "default on",
     )
+    pb.add_argument(
+        "--latency",
+        choices=["known", "unknown"],
+        default=None,
+        help="with --simulate: the executor knows a delay fault's latency and aims the "
+        "tracker and the IK at where the commands on their way will have taken the base "
+        "(known), or does not (unknown, the default)",
+    )
     pb.set_defaults(func=cmd_bench)
     ps = sub.add_parser(
         "simulate",
@@ -576,6 +587,15 @@ def build_parser() -> argparse.ArgumentParser:
         help="when the base (3 cm) or the door (0.05 rad) is off the plan, re-solve the rest "
         "of it from the measured state, at most at 5 Hz, each new plan verified before it is "
         "taken (on, the default), or replay the plan open loop (off)",
+    )
+    ps.add_argument(
+        "--latency",
+        type=int,
+        default=0,
+        metavar="PERIODS",
+        help="the robot's command latency [control periods] the executor compensates: the "
+        "tracker and the IK aim at where the commands already on their way will have taken "
+        "the base (default 0; with --delay N, --latency N is a robot that knows its latency)",
     )
     toolchain.add_simulate_options(ps)  # issue 13: --mcap, --export-world, --quiet, --json
     ps.set_defaults(func=cmd_simulate)
@@ -624,6 +644,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
         repeat=args.repeat,
         faults=tuple(args.faults or ()),
         replan=_replan_modes(args.replan or "on"),
+        latency=args.latency or "unknown",
         scheduler=args.scheduler,
     )
     if args.scheduler is not None and not re.fullmatch(r"(tcp|tls|inproc|ws|wss)://\S+",
@@ -635,6 +656,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
         raise UsageError("--faults act on execution; give --simulate too")
     if args.replan is not None and not args.simulate:
         raise UsageError(f"--replan {args.replan} acts on execution; give --simulate too")
+    if args.latency is not None and not args.simulate:
+        raise UsageError(f"--latency {args.latency} acts on execution; give --simulate too")
     if args.faults:
         from .faults import fault_groups
 

@@ -47,6 +47,7 @@ from typing import Any
 import numpy as np
 
 from .arm_controller import ArmController, ArmSettings
+from .compliance import ComplianceSettings, HoldCompliance
 from .exceptions import DoorwayError
 from .faults import Faults
 from .feedforward_tracker import FeedforwardSettings, FeedforwardTracker
@@ -103,6 +104,8 @@ class SimSettings:
     # with two). Two lag the held door 3-5 deg behind the plan (the base is aimed ahead, the
     # handle is not), and scene-0027 of bench --simulate --n 100 --seed 0 (a push) then grazed
     # the panel with the base: 99/100 with two, 100/100 with one or none
+    hold: ComplianceSettings = field(default_factory=ComplianceSettings)  # the held hand gives
+    # way to the hinge's reaction along the panel and the vertical (doorway.compliance)
     max_approach: float = 1.0  # [rad] largest turn of the grasp about the handle bar (turned
     # further, the wrist's offset swings the wrist 1 link into a panel pulled towards the arm)
     approach_rate: float = 1.0  # [rad/s] how fast the grasp may turn about the bar
@@ -124,6 +127,8 @@ class SimSettings:
     video_size: tuple[int, int] = (640, 480)  # [px] width, height
     world: WorldSettings = field(default_factory=WorldSettings)
     arm: ArmSettings = field(default_factory=ArmSettings)
+    latency: int = 0  # [control periods] the command latency the executor knows: the tracker
+    # and the IK aim at the base pose that the commands already on their way will have made
     replan: bool = True  # re-solve the rest of the plan from the measured state
     # (doorway.planning.replan) at replanning.period, each new plan verified before it is taken
     replanning: ReplanSettings = field(default_factory=ReplanSettings)
@@ -337,9 +342,11 @@ class _Run:
             panel_half_thickness=scene.door.thickness / 2,
             q_arm=stowed,
         )
+        self.compliance = HoldCompliance(s.hold, self.dt)
         self.rng = np.random.default_rng([s.faults.seed, 0])
         # the commands on their way to the actuators (faults.delay control periods long)
         self.pending: list[tuple[np.ndarray, np.ndarray]] = []
+        self.sent: list[np.ndarray] = []  # the last SimSettings.latency base commands (body frame)
         self.slips: list[float] = []  # [s] times the grasp slipped (faults.slip_force)
         self.grasp_forces: list[float] = []  # [N] the grasp's force at each held control step
         self.contacts = _ContactCounter(world)
@@ -377,8 +384,9 @@ class _Run:
         pose = self._fuse(pose)
         door = self._measured_door()
         self._replan(pose, door)
-        # 3. base tracker, on the plan clock
-        self._drive(pose)
+        # 3. base tracker, on the plan clock, for where the base will be when this command arrives
+        predicted = self._predict(pose)
+        self._drive(predicted)
         # 4. supervisor: phase, grasp, plan clock
         ref = self.reference.at(self.supervisor.plan_time)
         command = self.supervisor.step(t, pose, door, ref.door)
@@ -393,7 +401,7 @@ class _Run:
             lookahead = s.hold_lookahead
         else:
             lookahead = s.ik_lookahead
-        ahead = pose + lookahead * self.dt * world.base_velocity()
+        ahead = predicted + lookahead * self.dt * world.base_velocity()
         ik_grip, ik_error = self._arm(command, ahead, door)
         self._actuate()
         # 6. physics until the next control time
@@ -481,6 +489,11 @@ class _Run:
         handle (``Supervisor.door_offset``)."""
         return self.world.door_angle() + self.supervisor.door_offset
 
+    def _predict(self, pose: np.ndarray) -> np.ndarray:
+        """Where the base will be when this period's command arrives (``SimSettings.latency``
+        periods on): :func:`predict_base` over the commands already on their way."""
+        return predict_base(pose, self.sent, self.dt)
+
     def _actuate(self) -> None:
         """Send this period's commands (``self.u`` and the arm's joint targets), or, with
         ``faults.delay``, those of that many periods ago; the base's scaled by the wheel slip."""
@@ -488,6 +501,9 @@ class _Run:
         u = self.u
         drive = np.array((u[0], 0.0, u[1]) if self.plan.drive == "unicycle" else u, dtype=float)
         self.pending.append((drive * (1.0 - f.wheel_slip), self.q_arm.copy()))
+        if self.s.latency > 0:
+            self.sent.append(drive.copy())
+            del self.sent[: -self.s.latency]
         if len(self.pending) <= f.delay:  # the first commands are still on their way: the
             # base stands, the arm's servos hold the targets they had (at first the stowed arm)
             drive, q_arm = np.zeros(3), world.data.ctrl[world.arm_act].copy()
@@ -502,15 +518,25 @@ class _Run:
         if clock.paused:
             self.u = (0.0,) * len(self.u)
         elif clock.plan_time + 1e-9 >= self.next_tracker:
-            self.u, info = self.tracker.step(clock.plan_time, tuple(float(v) for v in pose))
+            ahead = clock.plan_time + self.s.latency * self.dt  # when the command arrives
+            self.u, info = self.tracker.step(ahead, tuple(float(v) for v in pose))
             self.tracker_times.append(float(info.step_time_s))
             self.tracker_failures += 0 if info.success else 1
             self.next_tracker = clock.plan_time + self.tracker_period
 
     def _arm(self, command: Command, pose: np.ndarray, door: float) -> tuple[np.ndarray, float]:
         """Aim the IK as the supervisor says, step it, send the joint targets to the servos."""
-        arm, held = self.arm, self.world.grasped or command.pushing
-        if command.grip is not None:
+        world = self.world
+        arm, held = self.arm, world.grasped or command.pushing
+        if command.grip is not None and world.grasped:
+            # a held handle: the target gives way along the panel and the vertical
+            offset = self.compliance.update(
+                world.grasp_wrench(), world.grip_position(), np.asarray(self.scene.door.hinge)
+            )
+            arm.set_ee_target(command.grip[0] + offset, command.grip[1])
+        else:
+            self.compliance.reset()
+        if command.grip is not None and not world.grasped:
             arm.set_ee_target(*command.grip)
         elif command.posture is not None:
             arm.set_posture(command.posture)
@@ -525,8 +551,8 @@ class _Run:
             # planned (the barriers see the panel at the IK's aim). With the base's motion
             # while held, 5 of the 46 pushes of bench --simulate --n 100 --seed 0 failed (the
             # base on the panel or the wall, the upper arm on the handle)
-            door_rate=0.0 if held else self.world.door_rate(),
-            base_velocity=np.zeros(3) if held else self.world.base_velocity(),
+            door_rate=0.0 if held else world.door_rate(),
+            base_velocity=np.zeros(3) if held else world.base_velocity(),
         )
         ik_grip = arm.grip_pose()[0]
         target = arm.target_position if arm.reaching else None
@@ -605,6 +631,7 @@ class _Run:
                 "regrasps": sup.regrasps,
                 "faults": s.faults.label,
                 "fault_seed": s.faults.seed,  # with the label, repeats the run (--fault-seed)
+                "latency_periods": s.latency,  # the command latency the executor compensated
                 "slips": len(self.slips),
                 "gave_up_s": None if sup.stopped_at is None else round(sup.stopped_at, 3),
                 "grasp_force_n_p95": _p95(self.grasp_forces),
@@ -623,6 +650,21 @@ class _Run:
             and not missed
         )
         return SimResult(metrics, series, None if video is None else Path(video))
+
+
+def predict_base(
+    pose: Sequence[float], commands: Sequence[Sequence[float]], dt: float
+) -> np.ndarray:
+    """The base pose (x [m], y [m], theta [rad]) after each of ``commands`` (body-frame forward,
+    lateral [m/s] and yaw [rad/s] velocities) has acted for ``dt`` [s], in order: the model of a
+    Smith predictor, exact for a constant command on a straight line and second order on an arc
+    (each period's motion along the heading at its middle)."""
+    p = np.array(pose, dtype=float)
+    for vx, vy, w in commands:
+        mid = p[2] + 0.5 * w * dt
+        c, sn = math.cos(mid), math.sin(mid)
+        p += dt * np.array([c * vx - sn * vy, sn * vx + c * vy, w])
+    return p
 
 
 def _replan_metrics_of(log: list, mode: str) -> dict[str, Any]:

@@ -181,18 +181,28 @@ class World:
             for e in self.grasp_eqs.values():
                 self.data.eq_active[e] = 0
 
-    def grasp_force(self) -> float:
-        """[N] the force the active grasp equality carries (0 when nothing is grasped)."""
+    def grasp_wrench(self) -> np.ndarray:
+        """[N] the force the handle puts on the hand through the active grasp, in the world frame
+        (zeros when nothing is grasped, or before the closed grasp's first physics step). A
+        ``connect`` equality's three rows are the world-frame force on its first site, the grip
+        point; it stands in for a wrist force/torque sensor."""
         import mujoco
 
         d = self.data
         active = [e for e in self.grasp_eqs.values() if d.eq_active[e]]
         if not active or d.nefc == 0:
-            return 0.0
-        rows = (d.efc_type[: d.nefc] == mujoco.mjtConstraint.mjCNSTR_EQUALITY) & np.isin(
-            d.efc_id[: d.nefc], active
+            return np.zeros(3)
+        rows = np.flatnonzero(
+            (d.efc_type[: d.nefc] == mujoco.mjtConstraint.mjCNSTR_EQUALITY)
+            & np.isin(d.efc_id[: d.nefc], active)
         )
-        return float(np.linalg.norm(d.efc_force[: d.nefc][rows]))
+        if len(rows) != 3:
+            return np.zeros(3)
+        return np.array(d.efc_force[rows], dtype=float)
+
+    def grasp_force(self) -> float:
+        """[N] the magnitude of :meth:`grasp_wrench`."""
+        return float(np.linalg.norm(self.grasp_wrench()))
 
     def face_distance(self, door_angle: float, xy: np.ndarray) -> float:
         """Signed distance of ``xy`` from the panel's mid-plane, positive on the start-side
