@@ -279,6 +279,30 @@ def test_delayed_commands_reach_the_actuators_that_many_periods_late(husky_pull)
     assert [q[0] for q in arm[3:]] == pytest.approx(0.01 * np.arange(0, 5))
 
 
+@pytest.mark.parametrize("delay", [0, 2])
+def test_the_grippers_command_is_delayed_with_the_others(husky_pull, delay):
+    """A grasp the supervisor closes (or opens) takes effect ``delay`` periods later, as the
+    arm's joint targets do; without a delay at once."""
+    from doorway.simulation import SimSettings, _Run
+
+    scene, p = husky_pull
+    run = _Run(scene, p, SimSettings(faults=Faults(delay=delay)))
+    world = run.world
+    states = []
+    for k in range(6):
+        before = world.data.eq_active[run.grasp_ids].copy()
+        if k in (0, 3):  # close at period 0, open at period 3
+            world.set_grasp(k == 0, 1)
+        if delay:
+            run._delay_grasp(before)
+        run._actuate()
+        states.append(world.grasped)
+    if delay == 0:
+        assert states == [True, True, True, False, False, False]
+    else:
+        assert states == [False, False, True, True, True, False]
+
+
 def test_the_pose_fused_with_odometry_is_the_true_pose_without_noise_and_filters_noise(
     husky_pull,
 ):

@@ -59,3 +59,25 @@ def test_a_known_latency_keeps_the_base_on_its_plan_under_a_delay():
     assert unknown["max_base_error_m"] > 0.5
     assert known["max_base_error_m"] < 0.05
     assert known["latency_periods"] == 2
+
+
+@pytest.mark.slow
+def test_a_pull_released_while_the_door_turns_no_longer_hits_the_hand():
+    """scene-0006 of bench --simulate (a pull), commands two periods late and the latency
+    known: the hand let go as the plan said while the door still turned at 0.27 rad/s, and the
+    door coasted into the opening gripper 0.16 s later. Holding on until the door has stopped
+    (Supervisor._let_go) lets go at a still door, and nothing is touched."""
+    from doorway.benchmark import FamilySettings, generate_scenes
+    from doorway.faults import Faults
+    from doorway.planning.planner import plan
+    from doorway.simulation import SimSettings, simulate
+
+    scene = generate_scenes(7, 0, FamilySettings(arm_reach=True))[6]
+    assert scene.name == "scene-0006" and scene.door_type == "pull"
+    p = plan(scene)
+    assert p.status == "solved", p.message
+    m = simulate(scene, p, SimSettings(faults=Faults(delay=2), latency=2)).metrics
+    assert m["collisions"] == 0, m["collision_events"]
+    assert m["success"] is True, m
+    # let go after the plan's end of the contact, once the door had stopped
+    assert m["release_time_s"] > m["planned_door_window_s"][1]

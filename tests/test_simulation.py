@@ -119,7 +119,9 @@ def test_pull_door_is_opened_from_the_front_of_its_face_and_passed():
     assert m["max_ee_error_m"] < 0.02
     assert abs(m["paused_s"]) < 1e-9  # the plan clock never stood still
     (contact,) = p.contacts
-    assert m["release_time_s"] == pytest.approx(contact.t_end, abs=0.1)
+    # let go when the contact ends, once the door has stopped (at most release_brake_max on)
+    late = m["release_time_s"] - contact.t_end
+    assert -0.1 <= late <= SimSettings().release_brake_max + 0.05
 
 
 def _family_scene(index: int):

@@ -253,3 +253,18 @@ def test_a_bar_change_that_gives_up_closes_on_the_bar_when_the_gripper_gets_ther
     world.gap = 0.0
     drive.step()
     assert sup.mode.contact and world.switches[-1] == (True, -1)
+
+
+@pytest.mark.parametrize(("rate", "released_after"), [(0.0, 0.0), (0.02, 0.0), (0.3, 0.6)])
+def test_a_held_door_is_let_go_once_it_has_stopped(rate, released_after):
+    """At the plan's release the hand holds on while the door still turns (the door coasted
+    into the opening hand: scene-0006 under a 2-period delay, the gripper on the panel 0.16 s
+    after the release), at most release_brake_max; the plan clock runs on meanwhile."""
+    drive = Driver(regrasp=False)
+    sup, world = drive.sup, drive.world
+    drive.run(lambda s: s.mode.phase is Phase.HOLD)
+    world.door_rate = lambda: rate
+    drive.run(lambda s: s.mode.phase is Phase.RELEASE)
+    assert sup.entered(Phase.RELEASE) == pytest.approx(WINDOW[1] + released_after, abs=2.5 * DT)
+    assert sup.plan_time == pytest.approx(sup.entered(Phase.RELEASE), abs=2.5 * DT)
+    assert world.switches == [(True, 1), (False, 1)]

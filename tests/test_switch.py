@@ -217,16 +217,17 @@ def test_a_planned_push_is_executed_as_a_contact_on_the_plan_clock(hinge, tmp_pa
 
 
 def test_a_run_whose_planned_push_never_touches_the_door_fails():
-    """The released door coasts to 73 deg, past the 72 deg (0.8 of the swing) that counts as
-    open: without its push the run would pass for a success. With the push's target 0.3 m off
-    the face the fingertips never touch it, and the run fails on the missed push."""
+    """Let go while it still turns (release_brake_max 0: the release before 2026-12-22), the
+    released door coasts to 73 deg, past the 72 deg (0.8 of the swing) that counts as open:
+    without its push the run would pass for a success. With the push's target 0.3 m off the
+    face the fingertips never touch it, and the run fails on the missed push."""
     pytest.importorskip("mujoco")
     pytest.importorskip("pink")
     from doorway.simulation import SimSettings, simulate
 
     scene = load_scene(CORRIDOR.with_name("husky-pull-corridor-push.toml"))
     plan = make_plan(with_planner(scene, contacts="switch"))
-    m = simulate(scene, plan, SimSettings(push_depth=-0.3)).metrics
+    m = simulate(scene, plan, SimSettings(push_depth=-0.3, release_brake_max=0.0)).metrics
     assert m["pushes_missed"] == [1] and m["success"] is False
     assert m["door_opened"] and m["collisions"] == 0  # nothing else would have failed it
 

@@ -31,8 +31,9 @@ is due to move); *hold*: the IK aims at the handle of the door angle
 ``measured + clip(planned - measured, +-max_door_lead)``, so the arm pulls or pushes the door
 along the plan through the grasp, never faster than ``max_door_lead`` ahead of where it is;
 *brake* and *regrasp* (pull doors): the bar change on a paused plan clock; *release* when the
-plan stops moving the door: the grasp is switched off and the gripper backs off; *exit*: the arm
-tucks.
+plan stops moving the door and the held door has stopped (``release_door_rate``, at most
+``release_brake_max`` later): the grasp is switched off and the gripper backs off; *exit*: the
+arm tucks.
 """
 
 from __future__ import annotations
@@ -120,6 +121,8 @@ class SimSettings:
     regrasp_brake_time: float = 0.4  # [s] least time the door is held still before release
     regrasp_brake_max: float = 1.5  # [s] release after this long even if the door still turns
     regrasp_door_rate: float = 0.01  # [rad/s] door rate below which it counts as still
+    release_door_rate: float = 0.05  # [rad/s] a held handle is let go once the door turns slower
+    release_brake_max: float = 0.6  # [s] ... or this long after the plan let go of it
     regrasp_approach: float | None = 0.8  # [rad] approach on the other bar; None: towards base
     open_fraction: float = 0.8  # [-] success: least final opening, as a fraction of the swing
     goal_tolerance: float = 0.15  # [m] success: final base position to the goal
@@ -345,7 +348,11 @@ class _Run:
         self.compliance = HoldCompliance(s.hold, self.dt)
         self.rng = np.random.default_rng([s.faults.seed, 0])
         # the commands on their way to the actuators (faults.delay control periods long)
-        self.pending: list[tuple[np.ndarray, np.ndarray]] = []
+        self.pending: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+        # the grasp equalities' states as the supervisor last commanded them (the gripper's
+        # command is delayed with the others; a slip breaks the grasp at once)
+        self.grasp_ids = np.array(sorted(world.grasp_eqs.values()), dtype=int)
+        self.grasp_wanted = world.data.eq_active[self.grasp_ids].copy()
         self.sent: list[np.ndarray] = []  # the last SimSettings.latency base commands (body frame)
         self.slips: list[float] = []  # [s] times the grasp slipped (faults.slip_force)
         self.grasp_forces: list[float] = []  # [N] the grasp's force at each held control step
@@ -389,7 +396,10 @@ class _Run:
         self._drive(predicted)
         # 4. supervisor: phase, grasp, plan clock
         ref = self.reference.at(self.supervisor.plan_time)
+        before = world.data.eq_active[self.grasp_ids].copy()
         command = self.supervisor.step(t, pose, door, ref.door)
+        if f.delay > 0:
+            self._delay_grasp(before)
         # 5. the arm's IK, while it reaches, for the base where it will be ik_lookahead periods
         # on (odometry): aimed at the measured pose, the grip point lags a moving base by a
         # period's motion and more. While it holds the handle, hold_lookahead periods: the
@@ -476,6 +486,10 @@ class _Run:
             give_up = len(self.slips) > s.max_slips
             stop = give_up and not self._opened_as_planned()
             self.supervisor.slipped(now, give_up=give_up, stop=stop)
+            # the hand came off the bar now: the closed grasps still on their way are void
+            self.grasp_wanted = self.world.data.eq_active[self.grasp_ids].copy()
+            for _, _, grasp in self.pending:
+                grasp[:] = self.grasp_wanted
 
     def _opened_as_planned(self) -> bool:
         """The door is already as open as the plan lets go of it in this contact (to within
@@ -489,6 +503,16 @@ class _Run:
         handle (``Supervisor.door_offset``)."""
         return self.world.door_angle() + self.supervisor.door_offset
 
+    def _delay_grasp(self, before: np.ndarray) -> None:
+        """A ``delay`` fault: what the supervisor just switched on the grasp equalities is a
+        gripper command like the others, applied ``faults.delay`` periods later
+        (:meth:`_actuate`); until then the grasp stays as it was (``before``)."""
+        eq = self.world.data.eq_active
+        now = eq[self.grasp_ids]
+        changed = now != before
+        self.grasp_wanted[changed] = now[changed]
+        eq[self.grasp_ids] = before
+
     def _predict(self, pose: np.ndarray) -> np.ndarray:
         """Where the base will be when this period's command arrives (``SimSettings.latency``
         periods on): :func:`predict_base` over the commands already on their way."""
@@ -500,7 +524,9 @@ class _Run:
         world, f = self.world, self.s.faults
         u = self.u
         drive = np.array((u[0], 0.0, u[1]) if self.plan.drive == "unicycle" else u, dtype=float)
-        self.pending.append((drive * (1.0 - f.wheel_slip), self.q_arm.copy()))
+        self.pending.append(
+            (drive * (1.0 - f.wheel_slip), self.q_arm.copy(), self.grasp_wanted.copy())
+        )
         if self.s.latency > 0:
             self.sent.append(drive.copy())
             del self.sent[: -self.s.latency]
@@ -508,7 +534,9 @@ class _Run:
             # base stands, the arm's servos hold the targets they had (at first the stowed arm)
             drive, q_arm = np.zeros(3), world.data.ctrl[world.arm_act].copy()
         else:
-            drive, q_arm = self.pending.pop(0)
+            drive, q_arm, grasp = self.pending.pop(0)
+            if f.delay > 0:
+                world.data.eq_active[self.grasp_ids] = grasp
         world.data.ctrl[world.drive_act] = drive
         world.data.ctrl[world.arm_act] = q_arm
 
@@ -545,7 +573,8 @@ class _Run:
             pose,
             command.panel,
             gripper_off_panel=command.gripper_off_panel,
-            measured_door=door,
+            # where the panel will be when these joint targets arrive (a known latency)
+            measured_door=door if held else door + self.s.latency * self.dt * world.door_rate(),
             # a free panel and the base move on their own: the arm gives way to them. Not while
             # the handle is held: the held panel moves with the hand and the base with it as
             # planned (the barriers see the panel at the IK's aim). With the base's motion

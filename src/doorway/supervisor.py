@@ -189,6 +189,7 @@ class Supervisor:
         self.rng = np.random.default_rng([settings.faults.seed, 2])  # the handle's sensing noise
         # [rad] added to the hinge encoder's angle: the panel where the sensed bar puts it
         self.door_offset = 0.0
+        self.brake_since: float | None = None  # [s] the plan let go of the held door (_let_go)
         self._act = {
             Phase.READY: self._ready,
             Phase.APPROACH: self._approach,
@@ -206,7 +207,7 @@ class Supervisor:
     def step(self, t: float, pose: np.ndarray, door: float, planned_door: float) -> Command:
         """Decide at simulated time ``t`` from the measured ``pose`` and ``door`` angle and the
         plan's door angle at the plan clock; then advance the plan clock unless it waits."""
-        if self.mode.phase in _HELD and self.plan_time >= self.t_release:
+        if self.mode.phase in _HELD and self.plan_time >= self.t_release and self._let_go(t):
             self.release_door = door
             self._enter(Mode(Phase.RELEASE, t, self.mode.face), t)
         command = self._act[self.mode.phase](t, pose, door, planned_door)
@@ -222,6 +223,23 @@ class Supervisor:
         if not self.paused:
             self.plan_time += self.dt
         return command
+
+    def _let_go(self, t: float) -> bool:
+        """Whether a contact the plan ends now may end: a held handle once the door has
+        (nearly) stopped (``release_door_rate``), at most ``release_brake_max`` after the plan
+        let go; until then the hold goes on, aimed at the plan's last door angle, so that the
+        door does not coast into the opening hand. A push ends at once."""
+        s = self.s
+        if self.mode.phase is not Phase.HOLD or not self.mode.contact:
+            self.brake_since = None
+            return True
+        if self.brake_since is None:
+            self.brake_since = t
+        still = abs(self.world.door_rate()) < s.release_door_rate
+        if still or t - self.brake_since >= s.release_brake_max:
+            self.brake_since = None
+            return True
+        return False
 
     def slipped(self, t: float, give_up: bool = False, stop: bool = True) -> None:
         """The grasp broke at ``t`` (a ``slip`` fault): grasp the same bar again on a paused
