@@ -103,6 +103,10 @@ def test_a_factor_out_of_range_is_named_without_a_unit():
         (["simulate", str(HUSKY_PULL), "--latency", "two"], "invalid int value: 'two'"),
         (["bench", "--n", "2", "--latency", "known"], "--latency known acts on execution"),
         (["bench", "--n", "2", "--simulate", "--latency", "yes"], "invalid choice: 'yes'"),
+        (
+            ["bench", "--n", "2", "--simulate", "--latency", "known", "--faults", "noise=0.02"],
+            "--latency known compensates a delay fault's latency; give one too",
+        ),
     ],
 )
 def test_bad_fault_options_exit_2_naming_them(argv, named, tmp_path):
@@ -279,28 +283,41 @@ def test_delayed_commands_reach_the_actuators_that_many_periods_late(husky_pull)
     assert [q[0] for q in arm[3:]] == pytest.approx(0.01 * np.arange(0, 5))
 
 
-@pytest.mark.parametrize("delay", [0, 2])
-def test_the_grippers_command_is_delayed_with_the_others(husky_pull, delay):
+class _ScriptedSupervisor:
+    """Switches the grasp as ``script`` says at each period (True: close, False: open)."""
+
+    def __init__(self, world, script):
+        self.world, self.script, self.k = world, script, 0
+
+    def step(self, t, pose, door, planned):
+        if self.k in self.script:
+            self.world.set_grasp(self.script[self.k], 1)
+        self.k += 1
+
+
+@pytest.mark.parametrize(
+    ("delay", "script", "expected"),
+    [
+        (0, {0: True, 3: False}, [1, 1, 1, 0, 0, 0]),
+        (2, {0: True, 3: False}, [0, 0, 1, 1, 1, 0]),
+        # opened again while the closing is still on its way: both arrive, in order
+        (2, {0: True, 1: False}, [0, 0, 1, 0, 0, 0]),
+    ],
+)
+def test_the_grippers_command_is_delayed_with_the_others(husky_pull, delay, script, expected):
     """A grasp the supervisor closes (or opens) takes effect ``delay`` periods later, as the
     arm's joint targets do; without a delay at once."""
     from doorway.simulation import SimSettings, _Run
 
     scene, p = husky_pull
     run = _Run(scene, p, SimSettings(faults=Faults(delay=delay)))
-    world = run.world
+    run.supervisor = _ScriptedSupervisor(run.world, script)
     states = []
     for k in range(6):
-        before = world.data.eq_active[run.grasp_ids].copy()
-        if k in (0, 3):  # close at period 0, open at period 3
-            world.set_grasp(k == 0, 1)
-        if delay:
-            run._delay_grasp(before)
+        run._supervise(k * run.dt, np.zeros(3), 0.0, 0.0)
         run._actuate()
-        states.append(world.grasped)
-    if delay == 0:
-        assert states == [True, True, True, False, False, False]
-    else:
-        assert states == [False, False, True, True, True, False]
+        states.append(int(run.world.grasped))
+    assert states == expected
 
 
 def test_the_pose_fused_with_odometry_is_the_true_pose_without_noise_and_filters_noise(

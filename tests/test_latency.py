@@ -2,6 +2,7 @@
 already on their way will have taken the base (SimSettings.latency, a Smith predictor)."""
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -24,7 +25,7 @@ def test_a_turning_command_follows_its_arc_and_lateral_motion_is_sideways():
     end = predict_base([0.0, 0.0, 0.0], [(v, 0.0, w)] * n, DT)
     t = n * DT  # the exact arc of radius v / w
     exact = [v / w * math.sin(w * t), v / w * (1 - math.cos(w * t)), w * t]
-    assert end == pytest.approx(exact, abs=1e-5)
+    assert end == pytest.approx(exact, abs=1e-12)
     side = predict_base([0.0, 0.0, math.pi / 2], [(0.0, 0.3, 0.0)], DT)
     assert side == pytest.approx([-0.012, 0.0, math.pi / 2], abs=1e-12)
     assert predict_base([1.0, 2.0, 3.0], [], DT) == pytest.approx([1.0, 2.0, 3.0])
@@ -76,8 +77,11 @@ def test_a_pull_released_while_the_door_turns_no_longer_hits_the_hand():
     assert scene.name == "scene-0006" and scene.door_type == "pull"
     p = plan(scene)
     assert p.status == "solved", p.message
-    m = simulate(scene, p, SimSettings(faults=Faults(delay=2), latency=2)).metrics
+    delayed = SimSettings(faults=Faults(delay=2), latency=2)
+    m = simulate(scene, p, delayed).metrics
     assert m["collisions"] == 0, m["collision_events"]
     assert m["success"] is True, m
-    # let go after the plan's end of the contact, once the door had stopped
-    assert m["release_time_s"] > m["planned_door_window_s"][1]
+    # let go as the plan says (release_brake_max 0, before 2026-12-22): the gripper on the panel
+    old = simulate(scene, p, replace(delayed, release_brake_max=0.0)).metrics
+    assert old["collision_events"][0]["robot"].startswith("gripper"), old["collision_events"]
+    assert old["success"] is False

@@ -268,3 +268,18 @@ def test_a_held_door_is_let_go_once_it_has_stopped(rate, released_after):
     assert sup.entered(Phase.RELEASE) == pytest.approx(WINDOW[1] + released_after, abs=2.5 * DT)
     assert sup.plan_time == pytest.approx(sup.entered(Phase.RELEASE), abs=2.5 * DT)
     assert world.switches == [(True, 1), (False, 1)]
+
+
+def test_holding_on_never_delays_the_reach_for_the_next_contact():
+    """A schedule whose next grasp is reached for (pregrasp_time) right after this one's
+    backoff: the door still turns, yet the hand lets go when the plan says."""
+    schedule = [(4.0, 8.0, 1), (12.0, 15.0, -1)]  # the next reach at 9 s, the backoff 1 s
+    drive = Driver(window=schedule)
+    sup, world = drive.sup, drive.world
+    drive.run(lambda s: s.mode.phase is Phase.HOLD)
+    world.door_rate = lambda: 0.3
+    drive.run(lambda s: s.mode.phase is Phase.RELEASE)
+    assert sup.entered(Phase.RELEASE) == pytest.approx(8.0, abs=1.5 * DT)
+    world.door_rate = lambda: 0.0
+    drive.run(lambda s: s.mode.phase is Phase.HOLD and s.mode.face == -1)
+    assert sup.entered(Phase.APPROACH) is not None

@@ -334,6 +334,7 @@ SIM_COLUMNS = (
     "fault_level",
     "fault_seed",
     "replan",
+    "latency_periods",
     "door_type",
     "robot",
     "drive",
@@ -490,6 +491,8 @@ def run_simulated(
     from .simulation import SimSettings, simulate
 
     faults, columns = fault_columns(_scene(path).name, fault, seed, replan)
+    known = faults.delay if latency == "known" else 0  # [control periods] compensated
+    columns["latency_periods"] = known
     scene = faults.planned_scene(_scene(path))  # a closer fault's closer is the planner's too
     p = make_plan(scene, solver=solver)
     row: dict[str, Any] = {
@@ -509,7 +512,6 @@ def run_simulated(
     if not row["verified"]:
         row["first_contact"] = "not verified"
         return row
-    known = faults.delay if latency == "known" else 0
     m = simulate(scene, p, SimSettings(faults=faults, replan=replan == "on", latency=known))
     m = m.metrics
     first = m["collision_events"][0] if m["collision_events"] else None

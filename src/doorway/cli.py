@@ -658,6 +658,10 @@ def cmd_bench(args: argparse.Namespace) -> int:
         raise UsageError(f"--replan {args.replan} acts on execution; give --simulate too")
     if args.latency is not None and not args.simulate:
         raise UsageError(f"--latency {args.latency} acts on execution; give --simulate too")
+    if args.latency == "known" and not any(f.startswith("delay=") for f in args.faults or ()):
+        raise UsageError(
+            "--latency known compensates a delay fault's latency; give one too (--faults delay=2)"
+        )
     if args.faults:
         from .faults import fault_groups
 

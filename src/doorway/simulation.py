@@ -52,6 +52,7 @@ from .compliance import ComplianceSettings, HoldCompliance
 from .exceptions import DoorwayError
 from .faults import Faults
 from .feedforward_tracker import FeedforwardSettings, FeedforwardTracker
+from .kinematics import arc_displacement
 from .plan import Plan
 from .planning.formulation import REACH_TIME
 from .planning.replan import Replanner, ReplanSettings, replannable
@@ -268,6 +269,11 @@ def simulate(
     ``callback(t, world)`` runs after every control period (the live viewer uses it).
     """
     s = settings or SimSettings()
+    if not 0 <= s.latency <= 50:
+        raise DoorwayError(
+            f"SimSettings.latency = {s.latency}: give the command latency the executor "
+            "compensates in control periods, 0 to 50"
+        )
     if plan.drive != scene.robot.drive:
         raise DoorwayError(
             f"the plan is for a {plan.drive} base but the scene's [robot] drive is "
@@ -396,10 +402,7 @@ class _Run:
         self._drive(predicted)
         # 4. supervisor: phase, grasp, plan clock
         ref = self.reference.at(self.supervisor.plan_time)
-        before = world.data.eq_active[self.grasp_ids].copy()
-        command = self.supervisor.step(t, pose, door, ref.door)
-        if f.delay > 0:
-            self._delay_grasp(before)
+        command = self._supervise(t, pose, door, ref.door)
         # 5. the arm's IK, while it reaches, for the base where it will be ik_lookahead periods
         # on (odometry): aimed at the measured pose, the grip point lags a moving base by a
         # period's motion and more. While it holds the handle, hold_lookahead periods: the
@@ -480,16 +483,20 @@ class _Run:
         limit = s.faults.slip_force
         if limit <= 0 or self.held_since is None or now - self.held_since < s.slip_settle:
             return
-        if load > limit:
+        if load <= limit:
+            return
+        self.held_since = None  # grasped again from the next period on: settles again
+        if self.supervisor.mode.contact:
             self.slips.append(now)
-            self.held_since = None  # grasped again from the next period on: settles again
             give_up = len(self.slips) > s.max_slips
             stop = give_up and not self._opened_as_planned()
             self.supervisor.slipped(now, give_up=give_up, stop=stop)
-            # the hand came off the bar now: the closed grasps still on their way are void
-            self.grasp_wanted = self.world.data.eq_active[self.grasp_ids].copy()
-            for _, _, grasp in self.pending:
-                grasp[:] = self.grasp_wanted
+        else:  # let go already, the opening still on its way (a delay): it opens now
+            self.world.set_grasp(False)
+        # the hand came off the bar now: no grasp is wanted, the closings on their way are void
+        self.grasp_wanted[:] = 0
+        for _, _, grasp in self.pending:
+            grasp[:] = np.minimum(grasp, self.world.data.eq_active[self.grasp_ids])
 
     def _opened_as_planned(self) -> bool:
         """The door is already as open as the plan lets go of it in this contact (to within
@@ -503,15 +510,21 @@ class _Run:
         handle (``Supervisor.door_offset``)."""
         return self.world.door_angle() + self.supervisor.door_offset
 
-    def _delay_grasp(self, before: np.ndarray) -> None:
-        """A ``delay`` fault: what the supervisor just switched on the grasp equalities is a
-        gripper command like the others, applied ``faults.delay`` periods later
-        (:meth:`_actuate`); until then the grasp stays as it was (``before``)."""
+    def _supervise(self, t: float, pose: np.ndarray, door: float, planned: float) -> Command:
+        """The supervisor's step. Under a ``delay`` fault the grasp it switches is a gripper
+        command like the others: it switches the grasp as commanded so far
+        (``grasp_wanted``), and the world's grasp follows ``faults.delay`` periods later
+        (:meth:`_actuate`)."""
+        if self.s.faults.delay <= 0:
+            return self.supervisor.step(t, pose, door, planned)
         eq = self.world.data.eq_active
-        now = eq[self.grasp_ids]
-        changed = now != before
-        self.grasp_wanted[changed] = now[changed]
-        eq[self.grasp_ids] = before
+        actual = eq[self.grasp_ids].copy()
+        eq[self.grasp_ids] = self.grasp_wanted
+        try:
+            return self.supervisor.step(t, pose, door, planned)
+        finally:
+            self.grasp_wanted = eq[self.grasp_ids].copy()
+            eq[self.grasp_ids] = actual
 
     def _predict(self, pose: np.ndarray) -> np.ndarray:
         """Where the base will be when this period's command arrives (``SimSettings.latency``
@@ -556,15 +569,15 @@ class _Run:
         """Aim the IK as the supervisor says, step it, send the joint targets to the servos."""
         world = self.world
         arm, held = self.arm, world.grasped or command.pushing
+        if command.grip is None or not world.grasped:
+            self.compliance.reset()
         if command.grip is not None and world.grasped:
             # a held handle: the target gives way along the panel and the vertical
             offset = self.compliance.update(
                 world.grasp_wrench(), world.grip_position(), np.asarray(self.scene.door.hinge)
             )
             arm.set_ee_target(command.grip[0] + offset, command.grip[1])
-        else:
-            self.compliance.reset()
-        if command.grip is not None and not world.grasped:
+        elif command.grip is not None:
             arm.set_ee_target(*command.grip)
         elif command.posture is not None:
             arm.set_posture(command.posture)
@@ -685,14 +698,12 @@ def predict_base(
     pose: Sequence[float], commands: Sequence[Sequence[float]], dt: float
 ) -> np.ndarray:
     """The base pose (x [m], y [m], theta [rad]) after each of ``commands`` (body-frame forward,
-    lateral [m/s] and yaw [rad/s] velocities) has acted for ``dt`` [s], in order: the model of a
-    Smith predictor, exact for a constant command on a straight line and second order on an arc
-    (each period's motion along the heading at its middle)."""
+    lateral [m/s] and yaw [rad/s] velocities) has acted for ``dt`` [s], in order, each on its
+    exact arc (:func:`doorway.kinematics.arc_displacement`): the model of a Smith predictor."""
     p = np.array(pose, dtype=float)
     for vx, vy, w in commands:
-        mid = p[2] + 0.5 * w * dt
-        c, sn = math.cos(mid), math.sin(mid)
-        p += dt * np.array([c * vx - sn * vy, sn * vx + c * vy, w])
+        dx, dy = arc_displacement(p[2], w, vx, vy, dt)
+        p += (float(dx), float(dy), w * dt)
     return p
 
 

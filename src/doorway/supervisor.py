@@ -227,19 +227,20 @@ class Supervisor:
     def _let_go(self, t: float) -> bool:
         """Whether a contact the plan ends now may end: a held handle once the door has
         (nearly) stopped (``release_door_rate``), at most ``release_brake_max`` after the plan
-        let go; until then the hold goes on, aimed at the plan's last door angle, so that the
-        door does not coast into the opening hand. A push ends at once."""
+        let go, and not so late that the backoff would run into the reach for the schedule's
+        next contact; until then the hold goes on (the plan's door stands still after its
+        contact), so that the door does not coast into the opening hand. A push ends at once."""
         s = self.s
         if self.mode.phase is not Phase.HOLD or not self.mode.contact:
-            self.brake_since = None
             return True
+        if self.next_grasp < len(self.grasps):
+            reach = self.grasps[self.next_grasp][0] - s.pregrasp_time
+            if self.plan_time + s.backoff_time + self.dt >= reach:
+                return True
         if self.brake_since is None:
             self.brake_since = t
         still = abs(self.world.door_rate()) < s.release_door_rate
-        if still or t - self.brake_since >= s.release_brake_max:
-            self.brake_since = None
-            return True
-        return False
+        return still or t - self.brake_since >= s.release_brake_max
 
     def slipped(self, t: float, give_up: bool = False, stop: bool = True) -> None:
         """The grasp broke at ``t`` (a ``slip`` fault): grasp the same bar again on a paused
@@ -278,6 +279,7 @@ class Supervisor:
             self.closings += 1
         if mode.phase is not old.phase:
             self.history.append((t, mode.phase))
+            self.brake_since = None  # a hold that goes on past the plan's release starts anew
         self.mode = mode
 
     def _gap(self, face: int) -> float:
