@@ -153,13 +153,15 @@ def test_husky_push_replanned_in_the_loop_succeeds_on_verified_replans(husky_pus
 
 
 @pytest.mark.slow
-def test_replanning_gets_a_disc_base_past_a_hinge_3_cm_off_that_the_open_loop_hits():
-    """Scene 5 of bench --simulate --seed 0 under hinge=0.03,0.035: open loop the base touches
-    the panel at 11.4 s; replanned from the measured door it passes."""
+def test_replanning_gets_a_husky_past_a_hinge_3_cm_off_that_the_open_loop_hits():
+    """Scene 13 of bench --simulate --seed 0 under hinge=0.03,0.035 (a Husky pulling): open
+    loop the base touches the panel at 18.7 s; replanned from the measured door it passes.
+    (Scene 5, this test's until the compliant hold of 2026-12-22, now passes open loop too.)"""
     from doorway.benchmark import FamilySettings, fault_columns, generate_scenes
     from doorway.simulation import SimSettings, simulate
 
-    scene = generate_scenes(6, 0, FamilySettings(arm_reach=True))[5]
+    scene = generate_scenes(14, 0, FamilySettings(arm_reach=True))[13]
+    assert scene.robot.preset == "husky-ur10" and scene.door_type == "pull"
     faults, _ = fault_columns(scene.name, "hinge=0.03,0.035", 0)
     p = plan(scene)
     off = simulate(scene, p, SimSettings(faults=faults, replan=False)).metrics
