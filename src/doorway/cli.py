@@ -248,7 +248,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         os.environ.setdefault("MUJOCO_GL", "egl")
     _require_sim()
 
-    from .simulation import SimSettings, simulate, write_outputs
+    from .simulation import MAX_LATENCY, SimSettings, simulate, write_outputs
 
     if args.viewer and not _has_display():
         raise UsageError(
@@ -257,8 +257,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         )
     if not 5.0 <= args.control_rate <= 1000.0:
         raise UsageError(f"--control-rate {args.control_rate:g} must be in [5, 1000] Hz")
-    if not 0 <= args.latency <= 50:
-        raise UsageError(f"--latency {args.latency} must be in [0, 50] control periods")
+    if not 0 <= args.latency <= MAX_LATENCY:
+        raise UsageError(f"--latency {args.latency} must be in [0, {MAX_LATENCY}] control periods")
     faults = _simulate_faults(args)
     if args.output is not None:
         _check_output(args.output / "metrics.json", "-o")

@@ -64,6 +64,7 @@ from .tracker import Tracker
 from .world import World, WorldSettings
 
 TRACKERS = ("auto", "mpc", "feedforward")
+MAX_LATENCY = 50  # [control periods] the largest SimSettings.latency (as a delay fault's)
 
 
 @dataclass(frozen=True)
@@ -269,10 +270,10 @@ def simulate(
     ``callback(t, world)`` runs after every control period (the live viewer uses it).
     """
     s = settings or SimSettings()
-    if not 0 <= s.latency <= 50:
+    if not 0 <= s.latency <= MAX_LATENCY:
         raise DoorwayError(
             f"SimSettings.latency = {s.latency}: give the command latency the executor "
-            "compensates in control periods, 0 to 50"
+            f"compensates in control periods, 0 to {MAX_LATENCY}"
         )
     if plan.drive != scene.robot.drive:
         raise DoorwayError(
@@ -398,7 +399,7 @@ class _Run:
         door = self._measured_door()
         self._replan(pose, door)
         # 3. base tracker, on the plan clock, for where the base will be when this command arrives
-        predicted = self._predict(pose)
+        predicted = predict_base(pose, self.sent, self.dt)  # the commands on their way
         self._drive(predicted)
         # 4. supervisor: phase, grasp, plan clock
         ref = self.reference.at(self.supervisor.plan_time)
@@ -526,11 +527,6 @@ class _Run:
             self.grasp_wanted = eq[self.grasp_ids].copy()
             eq[self.grasp_ids] = actual
 
-    def _predict(self, pose: np.ndarray) -> np.ndarray:
-        """Where the base will be when this period's command arrives (``SimSettings.latency``
-        periods on): :func:`predict_base` over the commands already on their way."""
-        return predict_base(pose, self.sent, self.dt)
-
     def _actuate(self) -> None:
         """Send this period's commands (``self.u`` and the arm's joint targets), or, with
         ``faults.delay``, those of that many periods ago; the base's scaled by the wheel slip."""
@@ -569,19 +565,19 @@ class _Run:
         """Aim the IK as the supervisor says, step it, send the joint targets to the servos."""
         world = self.world
         arm, held = self.arm, world.grasped or command.pushing
-        if command.grip is None or not world.grasped:
-            self.compliance.reset()
         if command.grip is not None and world.grasped:
             # a held handle: the target gives way along the panel and the vertical
             offset = self.compliance.update(
                 world.grasp_wrench(), world.grip_position(), np.asarray(self.scene.door.hinge)
             )
             arm.set_ee_target(command.grip[0] + offset, command.grip[1])
-        elif command.grip is not None:
-            arm.set_ee_target(*command.grip)
-        elif command.posture is not None:
-            arm.set_posture(command.posture)
-            arm.set_ee_target(None)
+        else:
+            self.compliance.reset()
+            if command.grip is not None:
+                arm.set_ee_target(*command.grip)
+            elif command.posture is not None:
+                arm.set_posture(command.posture)
+                arm.set_ee_target(None)
         step = arm.step(
             pose,
             command.panel,

@@ -233,10 +233,9 @@ class Supervisor:
         s = self.s
         if self.mode.phase is not Phase.HOLD or not self.mode.contact:
             return True
-        if self.next_grasp < len(self.grasps):
-            reach = self.grasps[self.next_grasp][0] - s.pregrasp_time
-            if self.plan_time + s.backoff_time + self.dt >= reach:
-                return True
+        reach = self._next_reach()
+        if reach is not None and self.plan_time + s.backoff_time + self.dt >= reach:
+            return True
         if self.brake_since is None:
             self.brake_since = t
         still = abs(self.world.door_rate()) < s.release_door_rate
@@ -451,16 +450,23 @@ class Supervisor:
         )
 
     def _exit(self, t: float, pose: np.ndarray, door: float, planned: float) -> Command:
-        if self.next_grasp < len(self.grasps):  # the schedule's next contact, on the plan clock
+        reach = self._next_reach()  # the schedule's next contact, on the plan clock
+        if reach is not None and self.plan_time >= reach:
             start, end, face, kind, distance = self.grasps[self.next_grasp]
-            if self.plan_time >= start - self.s.pregrasp_time:
-                self.next_grasp += 1
-                self.t_grasp = start + (t - self.plan_time)  # in simulated time
-                self.t_release, self.face, self.approach = end, face, 0.0
-                self.kind, self.distance = kind, distance
-                self._enter(Mode(Phase.APPROACH, t, face), t)
-                return self._approach(t, pose, door, planned)
+            self.next_grasp += 1
+            self.t_grasp = start + (t - self.plan_time)  # in simulated time
+            self.t_release, self.face, self.approach = end, face, 0.0
+            self.kind, self.distance = kind, distance
+            self._enter(Mode(Phase.APPROACH, t, face), t)
+            return self._approach(t, pose, door, planned)
         return Command(panel=door, posture=self.stowed, gripper_off_panel=True)
+
+    def _next_reach(self) -> float | None:
+        """[s] plan time the arm reaches for the schedule's next contact (``pregrasp_time``
+        before it); None after the last one."""
+        if self.next_grasp >= len(self.grasps):
+            return None
+        return self.grasps[self.next_grasp][0] - self.s.pregrasp_time
 
 
 _STOWED = np.array(STOWED)
