@@ -100,7 +100,10 @@ def test_a_factor_out_of_range_is_named_without_a_unit():
         (["bench", "--n", "2", "--simulate", "--replan", "on,on"], "each once"),
         (["simulate", str(HUSKY_PULL), "--replan", "yes"], "invalid choice: 'yes'"),
         (["simulate", str(HUSKY_PULL), "--latency", "51"], "--latency 51 must be in [0, 50]"),
-        (["simulate", str(HUSKY_PULL), "--latency", "two"], "invalid int value: 'two'"),
+        (
+            ["simulate", str(HUSKY_PULL), "--latency", "two"],
+            "--latency: invalid value: 'two' (give a whole number of control periods, or auto)",
+        ),
         (["bench", "--n", "2", "--latency", "known"], "--latency known acts on execution"),
         (["bench", "--n", "2", "--simulate", "--latency", "yes"], "invalid choice: 'yes'"),
         (

@@ -85,3 +85,132 @@ def test_a_pull_released_while_the_door_turns_no_longer_hits_the_hand():
     old = simulate(scene, p, replace(delayed, release_brake_max=0.0)).metrics
     assert old["collision_events"][0]["robot"].startswith("gripper"), old["collision_events"]
     assert old["success"] is False
+
+
+# --- the latency estimated online (doorway.latency) -----------------------------------------
+
+
+def _commands(n, seed=0):
+    """A base's drive commands (forward, lateral [m/s], yaw [rad/s]) that vary as a tracker's
+    do: a smooth speed profile with turns and some period-to-period jitter."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(n) * DT
+    forward = 0.4 * np.sin(0.7 * t) + 0.05 * rng.standard_normal(n)
+    yaw = 0.5 * np.sin(1.3 * t + 0.4) + 0.05 * rng.standard_normal(n)
+    return np.column_stack([forward, np.zeros(n), yaw])
+
+
+def _estimate(commands, delay, noise=0.0, prior=0, settings=None, seed=1):
+    """Feed a LatencyEstimator the motion of a base whose commands arrive ``delay`` periods
+    late: the velocity measured over period j is the command sent in period j - 1 - delay."""
+    from doorway.latency import LatencyEstimator
+
+    rng = np.random.default_rng(seed)
+    est = LatencyEstimator(settings, prior=prior)
+    for j, command in enumerate(commands):
+        k = j - 1 - delay
+        moved = commands[k] if k >= 0 else np.zeros(3)
+        est.update(moved + noise * rng.standard_normal(3), command)
+    return est
+
+
+@pytest.mark.parametrize("delay", [0, 1, 2, 4, 9])
+def test_the_estimator_finds_the_delay_of_the_commands_in_the_motion(delay):
+    est = _estimate(_commands(200), delay, noise=0.02)
+    assert est.latency == delay
+    # it moves once, to the delay, when the first window is full, and stays there on noise
+    assert [n for _, n in est.changes] == ([] if delay == 0 else [delay])
+    assert all(k >= est.settings.window - 1 for k, _ in est.changes)  # 0-based periods
+
+
+def test_the_estimator_leaves_a_wrong_prior_for_the_delay_the_motion_shows():
+    est = _estimate(_commands(200), 1, noise=0.02, prior=5)
+    assert est.latency == 1 and est.changes[-1][1] == 1
+
+
+def test_a_start_from_rest_shows_the_delay_and_cruising_leaves_the_estimate_alone():
+    """The step from standing to one speed shows when the commands arrive; after it the base
+    cruises, which any delay explains as well as another: the estimate moves once, on the
+    step, and not again on noise (switch_ratio, min_excitation)."""
+    steady = np.tile([0.3, 0.0, 0.1], (300, 1))
+    est = _estimate(steady, 3, noise=0.02, prior=1)
+    assert est.latency == 3 and [n for _, n in est.changes] == [3]
+
+
+def test_a_latency_that_changes_is_followed_within_a_window():
+    """One period of delay for 6 s, then four (a loaded computer): the estimate follows within
+    the 50-period window, and its errors are least at the delay the motion shows."""
+    from doorway.latency import LatencyEstimator
+
+    commands = _commands(300, seed=5)
+    est = LatencyEstimator()
+    found = {}
+    for j, command in enumerate(commands):
+        delay = 1 if j < 150 else 4
+        k = j - 1 - delay
+        est.update(commands[k] if k >= 0 else np.zeros(3), command)
+        found[j] = est.latency
+    assert found[149] == 1 and found[299] == 4
+    switched = min(j for j in range(150, 300) if found[j] == 4)
+    assert switched < 150 + est.settings.window
+    assert int(np.argmin(est.errors())) == 4
+
+
+def test_bad_estimator_settings_are_named():
+    from doorway.exceptions import DoorwayError
+    from doorway.latency import LatencyEstimator, LatencySettings
+
+    with pytest.raises(DoorwayError, match="window = 1 >= 2"):
+        LatencyEstimator(LatencySettings(window=1))
+
+
+def test_the_body_velocity_of_an_arc_is_its_speed_and_turn_rate():
+    """A base that drives an arc at (v, w) for one period: the displacement turned into the
+    period's mean heading is all forward, none sideways, whichever way the base faces."""
+    from doorway.latency import body_velocity
+
+    v, w = 0.4, 0.8
+    for heading in (0.0, 1.0, -2.8):
+        start = np.array([0.5, -0.2, heading])
+        end = predict_base(start, [(v, 0.0, w)], DT)
+        assert body_velocity(end - start, end[2], DT) == pytest.approx([v, 0.0, w], abs=1e-9)
+    # a straight line and a turn on the spot
+    assert body_velocity(np.array([0.0, 0.02, 0.0]), math.pi / 2, DT) == pytest.approx([0.5, 0, 0])
+    assert body_velocity(np.array([0.0, 0.0, 0.04]), 0.2, DT) == pytest.approx([0, 0, 1.0])
+
+
+def test_the_body_velocity_is_invariant_under_rigid_motions_of_the_plane():
+    from doorway.latency import body_velocity
+
+    moved, heading = np.array([0.012, -0.004, 0.02]), 0.3
+    a = 1.1
+    R = np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]])
+    turned = np.array([*(R @ moved[:2]), moved[2]])
+    assert body_velocity(turned, heading + a, DT) == pytest.approx(
+        body_velocity(moved, heading, DT)
+    )
+
+
+@pytest.mark.slow
+def test_an_estimated_latency_takes_the_base_through_a_delayed_pull():
+    """husky-pull with every command two periods late: without the latency the tracker lost
+    the base and the run failed (2026-12-24); estimating it from the encoders finds 2 within
+    2 s and the run succeeds. With no delay the estimate stays 0."""
+    from doorway.cli import example_scenes
+    from doorway.faults import Faults
+    from doorway.latency import LatencySettings
+    from doorway.planning.planner import plan
+    from doorway.scene import load_scene
+    from doorway.simulation import SimSettings, simulate
+
+    scene = load_scene(example_scenes()[0].parent / "husky" / "husky-pull.toml")
+    p = plan(scene)
+    auto = SimSettings(faults=Faults(delay=2), latency_estimation=LatencySettings())
+    m = simulate(scene, p, auto).metrics
+    assert m["success"] is True, m["collision_events"]
+    assert m["latency_estimated"] is True and m["latency_periods"] == 2
+    assert [n for _, n in m["latency_changes"]] == [2]
+    unknown = simulate(scene, p, replace(auto, latency_estimation=None)).metrics
+    assert unknown["success"] is False and unknown["latency_periods"] == 0
+    nominal = simulate(scene, p, replace(auto, faults=Faults())).metrics
+    assert nominal["success"] is True and nominal["latency_changes"] == []

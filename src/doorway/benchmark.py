@@ -284,7 +284,9 @@ class BenchmarkSettings:
     # doorway.planning.replan) and/or "off" (the plan replayed open loop)
     replan: tuple[str, ...] = ("on",)
     # with simulate: "known", every run's executor compensates the delay fault's periods
-    # (SimSettings.latency: a robot whose command latency was measured), or "unknown"
+    # (SimSettings.latency: a robot whose command latency was measured), "estimated", it
+    # estimates the latency online (SimSettings.latency_estimation, doorway.latency), or
+    # "unknown"
     latency: str = "unknown"
     scheduler: str | None = None  # a Dask scheduler's address (tcp://HOST:PORT); None: local
 
@@ -487,12 +489,16 @@ def run_simulated(
 
     ``fault``: one ``--faults`` token (empty: nominal), its draws seeded from ``seed`` and the
     scene's name (the same whichever worker runs it); ``latency`` "known": the executor
-    compensates the fault's delay (``SimSettings.latency``)."""
+    compensates the fault's delay (``SimSettings.latency``), "estimated": the latency it
+    estimates online (``SimSettings.latency_estimation``), "unknown": none. The row's
+    ``latency_periods`` is the latency compensated at the run's end."""
+    from .latency import LatencySettings
     from .simulation import SimSettings, simulate
 
     faults, columns = fault_columns(_scene(path).name, fault, seed, replan)
     known = faults.delay if latency == "known" else 0  # [control periods] compensated
     columns["latency_periods"] = known
+    estimation = LatencySettings() if latency == "estimated" else None
     scene = faults.planned_scene(_scene(path))  # a closer fault's closer is the planner's too
     p = make_plan(scene, solver=solver)
     row: dict[str, Any] = {
@@ -512,8 +518,10 @@ def run_simulated(
     if not row["verified"]:
         row["first_contact"] = "not verified"
         return row
-    m = simulate(scene, p, SimSettings(faults=faults, replan=replan == "on", latency=known))
-    m = m.metrics
+    settings = SimSettings(
+        faults=faults, replan=replan == "on", latency=known, latency_estimation=estimation
+    )
+    m = simulate(scene, p, settings).metrics
     first = m["collision_events"][0] if m["collision_events"] else None
     row.update(
         success=m["success"],
@@ -536,6 +544,7 @@ def run_simulated(
         replan_solve_ms_p95=m["replan_solve_ms_p95"],
         sim_time_s=m["sim_time_s"],
         real_time_factor=m["real_time_factor"],
+        latency_periods=m["latency_periods"],
     )
     return row
 
@@ -566,7 +575,7 @@ def _hinge_side(scene: Scene) -> str:
 
 
 Job = tuple[str, str, str, int, str, int, str, str]  # path, solver, kind, repeat, fault
-# token, seed, replan mode, latency ("known" or "unknown")
+# token, seed, replan mode, latency ("known", "estimated" or "unknown")
 
 
 def _worker(job: Job) -> dict[str, Any]:

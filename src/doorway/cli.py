@@ -248,6 +248,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         os.environ.setdefault("MUJOCO_GL", "egl")
     _require_sim()
 
+    from .latency import LatencySettings
     from .simulation import MAX_LATENCY, SimSettings, simulate, write_outputs
 
     if args.viewer and not _has_display():
@@ -257,8 +258,10 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         )
     if not 5.0 <= args.control_rate <= 1000.0:
         raise UsageError(f"--control-rate {args.control_rate:g} must be in [5, 1000] Hz")
-    if not 0 <= args.latency <= MAX_LATENCY:
-        raise UsageError(f"--latency {args.latency} must be in [0, {MAX_LATENCY}] control periods")
+    if args.latency != "auto" and not 0 <= args.latency <= MAX_LATENCY:
+        raise UsageError(
+            f"--latency {args.latency} must be in [0, {MAX_LATENCY}] control periods, or auto"
+        )
     faults = _simulate_faults(args)
     if args.output is not None:
         _check_output(args.output / "metrics.json", "-o")
@@ -276,7 +279,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         tracker=args.tracker,
         faults=faults,
         replan=args.replan == "on",
-        latency=args.latency,
+        latency=0 if args.latency == "auto" else args.latency,
+        latency_estimation=LatencySettings() if args.latency == "auto" else None,
     )
     live = _LiveViewer() if args.viewer else None
     callback = live.sync if live is not None else None
@@ -538,11 +542,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     pb.add_argument(
         "--latency",
-        choices=["known", "unknown"],
+        choices=["known", "estimated", "unknown"],
         default=None,
         help="with --simulate: the executor knows a delay fault's latency and aims the "
         "tracker and the IK at where the commands on their way will have taken the base "
-        "(known), or does not (unknown, the default)",
+        "(known), estimates the latency online from the wheel encoders and does the same "
+        "(estimated), or neither (unknown, the default)",
     )
     pb.set_defaults(func=cmd_bench)
     ps = sub.add_parser(
@@ -590,12 +595,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     ps.add_argument(
         "--latency",
-        type=int,
+        type=_latency,
         default=0,
-        metavar="PERIODS",
+        metavar="PERIODS|auto",
         help="the robot's command latency [control periods] the executor compensates: the "
         "tracker and the IK aim at where the commands already on their way will have taken "
-        "the base (default 0; with --delay N, --latency N is a robot that knows its latency)",
+        "the base (default 0; with --delay N, --latency N is a robot that knows its latency); "
+        "auto: estimated online, from which delay of the commands best explains the motion "
+        "the wheel encoders measure",
     )
     toolchain.add_simulate_options(ps)  # issue 13: --mcap, --export-world, --quiet, --json
     ps.set_defaults(func=cmd_simulate)
@@ -615,6 +622,18 @@ def _positive_int(text: str) -> int:
     if value < 1:
         raise argparse.ArgumentTypeError(f"{value} must be at least 1")
     return value
+
+
+def _latency(text: str) -> int | str:
+    """``simulate --latency``: a whole number of control periods, or auto."""
+    if text == "auto":
+        return text
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"invalid value: {text!r} (give a whole number of control periods, or auto)"
+        ) from None
 
 
 def _replan_modes(text: str) -> tuple[str, ...]:

@@ -53,6 +53,7 @@ from .exceptions import DoorwayError
 from .faults import Faults
 from .feedforward_tracker import FeedforwardSettings, FeedforwardTracker
 from .kinematics import arc_displacement
+from .latency import LatencyEstimator, LatencySettings, body_velocity
 from .plan import Plan
 from .planning.formulation import REACH_TIME
 from .planning.replan import Replanner, ReplanSettings, replannable
@@ -134,6 +135,9 @@ class SimSettings:
     arm: ArmSettings = field(default_factory=ArmSettings)
     latency: int = 0  # [control periods] the command latency the executor knows: the tracker
     # and the IK aim at the base pose that the commands already on their way will have made
+    latency_estimation: LatencySettings | None = None  # estimate the latency online instead
+    # (doorway.latency), from ``latency`` on: which delay of the commands sent best explains
+    # the base motion the wheel encoders measured
     replan: bool = True  # re-solve the rest of the plan from the measured state
     # (doorway.planning.replan) at replanning.period, each new plan verified before it is taken
     replanning: ReplanSettings = field(default_factory=ReplanSettings)
@@ -275,6 +279,13 @@ def simulate(
             f"SimSettings.latency = {s.latency}: give the command latency the executor "
             f"compensates in control periods, 0 to {MAX_LATENCY}"
         )
+    e = s.latency_estimation
+    if e is not None and not s.latency <= e.max_periods <= MAX_LATENCY:
+        raise DoorwayError(
+            f"SimSettings.latency_estimation.max_periods = {e.max_periods}: the largest "
+            f"latency estimated must be in [SimSettings.latency = {s.latency}, {MAX_LATENCY}] "
+            "control periods"
+        )
     if plan.drive != scene.robot.drive:
         raise DoorwayError(
             f"the plan is for a {plan.drive} base but the scene's [robot] drive is "
@@ -360,7 +371,15 @@ class _Run:
         # command is delayed with the others; a slip breaks the grasp at once)
         self.grasp_ids = np.array(sorted(world.grasp_eqs.values()), dtype=int)
         self.grasp_wanted = world.data.eq_active[self.grasp_ids].copy()
-        self.sent: list[np.ndarray] = []  # the last SimSettings.latency base commands (body frame)
+        self.sent: list[np.ndarray] = []  # the last base commands sent (body frame), as many
+        # as the latency compensated can be
+        self.latency = s.latency  # [control periods] compensated: known, or estimated online
+        self.estimator = (
+            None
+            if s.latency_estimation is None
+            else LatencyEstimator(s.latency_estimation, prior=s.latency)
+        )
+        self.encoders = np.zeros(3)  # [m/s, m/s, rad/s] body-frame velocity over the last period
         self.slips: list[float] = []  # [s] times the grasp slipped (faults.slip_force)
         self.grasp_forces: list[float] = []  # [N] the grasp's force at each held control step
         self.contacts = _ContactCounter(world)
@@ -399,7 +418,8 @@ class _Run:
         door = self._measured_door()
         self._replan(pose, door)
         # 3. base tracker, on the plan clock, for where the base will be when this command arrives
-        predicted = predict_base(pose, self.sent, self.dt)  # the commands on their way
+        on_the_way = self.sent[len(self.sent) - self.latency :] if self.latency else []
+        predicted = predict_base(pose, on_the_way, self.dt)  # the commands on their way
         self._drive(predicted)
         # 4. supervisor: phase, grasp, plan clock
         ref = self.reference.at(self.supervisor.plan_time)
@@ -466,14 +486,17 @@ class _Run:
         (a = 0.7: 0.42); without noise or slip it is the true pose."""
         a = self.s.pose_filter
         true = self.world.base_pose()
-        if self.estimate is None or a <= 0.0:
+        first = self.estimate is None  # the encoders count from the first call on
+        moved = (true - self.odometry) / (1.0 - self.s.faults.wheel_slip)
+        if first or a <= 0.0:
             self.estimate = np.array(measured, dtype=float)
         else:
-            moved = (true - self.odometry) / (1.0 - self.s.faults.wheel_slip)
             predicted = self.estimate + moved
             innovation = measured - predicted
             innovation[2] = math.remainder(innovation[2], 2.0 * math.pi)
             self.estimate = predicted + (1.0 - a) * innovation
+        if not first:  # the body-frame velocity over the period, for the latency estimate
+            self.encoders = body_velocity(moved, true[2], self.dt)
         self.odometry = true
         return self.estimate.copy()
 
@@ -536,9 +559,12 @@ class _Run:
         self.pending.append(
             (drive * (1.0 - f.wheel_slip), self.q_arm.copy(), self.grasp_wanted.copy())
         )
-        if self.s.latency > 0:
+        if self.estimator is not None:
+            self.latency = self.estimator.update(self.encoders, drive)
+        keep = self.latency if self.estimator is None else self.estimator.settings.max_periods
+        if keep > 0:
             self.sent.append(drive.copy())
-            del self.sent[: -self.s.latency]
+            del self.sent[:-keep]
         if len(self.pending) <= f.delay:  # the first commands are still on their way: the
             # base stands, the arm's servos hold the targets they had (at first the stowed arm)
             drive, q_arm = np.zeros(3), world.data.ctrl[world.arm_act].copy()
@@ -555,7 +581,7 @@ class _Run:
         if clock.paused:
             self.u = (0.0,) * len(self.u)
         elif clock.plan_time + 1e-9 >= self.next_tracker:
-            ahead = clock.plan_time + self.s.latency * self.dt  # when the command arrives
+            ahead = clock.plan_time + self.latency * self.dt  # when the command arrives
             self.u, info = self.tracker.step(ahead, tuple(float(v) for v in pose))
             self.tracker_times.append(float(info.step_time_s))
             self.tracker_failures += 0 if info.success else 1
@@ -583,7 +609,7 @@ class _Run:
             command.panel,
             gripper_off_panel=command.gripper_off_panel,
             # where the panel will be when these joint targets arrive (a known latency)
-            measured_door=door if held else door + self.s.latency * self.dt * world.door_rate(),
+            measured_door=door if held else door + self.latency * self.dt * world.door_rate(),
             # a free panel and the base move on their own: the arm gives way to them. Not while
             # the handle is held: the held panel moves with the hand and the base with it as
             # planned (the barriers see the panel at the IK's aim). With the base's motion
@@ -669,7 +695,14 @@ class _Run:
                 "regrasps": sup.regrasps,
                 "faults": s.faults.label,
                 "fault_seed": s.faults.seed,  # with the label, repeats the run (--fault-seed)
-                "latency_periods": s.latency,  # the command latency the executor compensated
+                "latency_periods": self.latency,  # the command latency compensated at the end
+                "latency_estimated": self.estimator is not None,
+                # (plan-clock-free) simulated time [s] and the estimate each time it moved
+                "latency_changes": (
+                    []
+                    if self.estimator is None
+                    else [[round(k * self.dt, 2), n] for k, n in self.estimator.changes[:20]]
+                ),
                 "slips": len(self.slips),
                 "gave_up_s": None if sup.stopped_at is None else round(sup.stopped_at, 3),
                 "grasp_force_n_p95": _p95(self.grasp_forces),
