@@ -70,7 +70,7 @@ def test_wall_barrier_sees_the_walls_as_the_worlds_boxes_flat_at_the_jambs():
         q[:3] = (rng.uniform(-0.9, -0.3), rng.uniform(-0.4, 0.4), rng.uniform(-0.6, 0.6))
         q[3:] += rng.uniform(-0.8, 0.8, 6)
         arm.configuration.update(q)
-        h, _, pts, _ = walls._closest(arm.configuration)
+        h, _, pts, *_ = walls._closest(arm.configuration)
         for i, p in enumerate(pts[:, :2]):
             boxes = [_box_distance(p, np.array(a), np.array(b), scene.wall_thickness)
                      for a, b in scene.wall_segments]  # fmt: skip
@@ -211,3 +211,36 @@ def test_ik_reaches_on_the_branch_of_the_reach_band(tmp_path, held_to_branch):
         assert lift > -2.0  # upper arm well above level
     else:
         assert lift < -2.9  # the other branch: the upper arm level towards the gripper
+
+
+def test_self_collision_barrier_matches_finite_differences_and_pinks():
+    """The arm-versus-base barrier's rows against its values' finite differences, and its
+    values and rows against Pink's own SelfCollisionBarrier (the same pairs, any order)."""
+    from pink.barriers import SelfCollisionBarrier
+
+    scene = load_scene(PUSH)
+    arm = ArmController(scene, 0.02)
+    ours = arm.self_collision
+    pinks = SelfCollisionBarrier(n_collision_pairs=ours.dim, d_min=ours.d_min)
+    rng = np.random.default_rng(7)
+    checked = 0
+    for _ in range(30):
+        q = arm.q.copy()
+        q[3:] += rng.uniform(-1.2, 1.2, 6)
+        arm.configuration.update(q)
+        h0 = ours.compute_barrier(arm.configuration)
+        J = ours.compute_jacobian(arm.configuration)
+        theirs_h = pinks.compute_barrier(arm.configuration)
+        theirs_J = pinks.compute_jacobian(arm.configuration)
+        order, their_order = np.argsort(h0), np.argsort(theirs_h)
+        np.testing.assert_allclose(h0[order], theirs_h[their_order], atol=1e-12)
+        if len(set(np.round(h0, 9))) == len(h0):  # no ties: the rows pair up one to one
+            np.testing.assert_allclose(J[order], theirs_J[their_order], atol=1e-9)
+        pairs = set(ours._closest_pairs(arm.configuration)[0])
+        dq = rng.normal(size=arm.model.nv) * 1e-7
+        arm.configuration.update(pin.integrate(arm.model, q, dq))
+        if set(ours._closest_pairs(arm.configuration)[0]) != pairs or min(h0) < -ours.d_min:
+            continue  # another pair became one of the closest, or a pair is in contact
+        np.testing.assert_allclose(ours.compute_barrier(arm.configuration) - h0, J @ dq, atol=1e-8)
+        checked += 1
+    assert checked >= 20

@@ -8,9 +8,10 @@ One quadratic program per control step (paper Sec. 3, eq. "Differential Inverse 
   handle, or nothing when the arm is stowed);
 * a posture task towards a reference arm posture (regularisation, and the stow target);
 * joint position and velocity limits (UR10 numbers);
-* barriers: Pink's ``SelfCollisionBarrier`` on the arm-versus-base capsule
-  pairs of :func:`doorway.manipulator.pinocchio_models`, and :class:`WallBarrier` (below)
-  keeping points along the arm off the walls (boxes) and the door panel (a capsule).
+* barriers: :class:`ArmSelfCollisionBarrier` (a Pink ``SelfCollisionBarrier``) on the
+  arm-versus-base capsule pairs of :func:`doorway.manipulator.pinocchio_models`, and
+  :class:`WallBarrier` (below) keeping points along the arm off the walls (boxes) and the door
+  panel (a capsule).
 
 The arm part of the IK configuration is integrated from step to step; it is the joint-position
 target of the MuJoCo position servos. The base part is reset to the measured pose every step.
@@ -117,7 +118,51 @@ class _NoSafeDisplacement:
 
 class ArmSelfCollisionBarrier(_NoSafeDisplacement, SelfCollisionBarrier):
     """Pink's self-collision barrier on the arm-versus-base pairs, without the safe-displacement
-    cost (which acts as a heavy damping on every task)."""
+    cost (which acts as a heavy damping on every task): h_i = distance of the i-th closest
+    capsule pair - d_min >= 0.
+
+    The closest pairs are chosen once for the values and the rows alike, and a row is n .
+    (v1 + w1 x r1) - n . (v2 + w2 x r2): the rate at which the pair's nearest points separate
+    along their unit offset n, from each capsule's joint twist (LOCAL_WORLD_ALIGNED) and the
+    lever arm r of its nearest point. Pink's own computes the same with more Python per pair
+    (a third of the IK's time on the examples, 2026-12-24)."""
+
+    def _closest_pairs(self, configuration) -> tuple[np.ndarray, np.ndarray]:
+        """Indices of the ``dim`` closest collision pairs and their distances [m]."""
+        results = configuration.collision_data.distanceResults
+        distances = np.array([r.min_distance for r in results])
+        if self.dim < len(distances):
+            pairs = np.argpartition(distances, self.dim - 1)[: self.dim]
+        else:
+            pairs = np.arange(len(distances))
+        return pairs, distances[pairs]
+
+    def compute_barrier(self, configuration) -> np.ndarray:
+        return self._closest_pairs(configuration)[1] - self.d_min
+
+    def compute_jacobian(self, configuration) -> np.ndarray:
+        model, data = configuration.model, configuration.data
+        geometry = configuration.collision_model
+        results = configuration.collision_data.distanceResults
+        frame = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        rows = np.zeros((self.dim, model.nv))
+        for i, k in enumerate(self._closest_pairs(configuration)[0]):
+            pair, result = geometry.collisionPairs[int(k)], results[int(k)]
+            near = (np.asarray(result.getNearestPoint1()), np.asarray(result.getNearestPoint2()))
+            gap = near[0] - near[1]
+            length = math.sqrt(float(gap @ gap))
+            if not length > 1e-9:  # touching (or undefined): no direction to separate along
+                continue
+            nx, ny, nz = gap / length
+            for geom, point, sign in ((pair.first, near[0], 1.0), (pair.second, near[1], -1.0)):
+                joint = geometry.geometryObjects[geom].parentJoint
+                lx, ly, lz = point - data.oMi[joint].translation  # the lever arm
+                # (n, lever x n): the weights of the joint twist's linear and angular rows
+                weights = np.array(
+                    [nx, ny, nz, ly * nz - lz * ny, lz * nx - lx * nz, lx * ny - ly * nx]
+                )
+                rows[i] += sign * (weights @ pin.getJointJacobian(model, data, joint, frame))
+        return np.nan_to_num(rows)
 
 
 class WallBarrier(_NoSafeDisplacement, Barrier):
@@ -152,17 +197,20 @@ class WallBarrier(_NoSafeDisplacement, Barrier):
         points = wall_points(robot)
         super().__init__(dim=len(points), gain=gain, safe_displacement_gain=0.0)
         self.n_hand = sum(1 for p in points if not p[3])
-        self.walls = [(np.array(a), np.array(b)) for a, b in scene.wall_segments]
+        self._wall_start = np.array([a for a, _ in scene.wall_segments], dtype=float)  # (W, 2)
+        self._wall_dir = np.array([b for _, b in scene.wall_segments], dtype=float)
+        self._wall_dir -= self._wall_start  # (W, 2) [m] start to end
+        self._wall_length2 = np.einsum("sk,sk->s", self._wall_dir, self._wall_dir)
+        self._wall_across = np.stack([-self._wall_dir[:, 1], self._wall_dir[:, 0]], axis=1)
+        self._wall_across /= np.sqrt(self._wall_length2)[:, None]  # (W, 2) unit normals
         self.hinge = np.array(scene.door.hinge)
         self.width = scene.door.width
         self.half_thickness = half_thickness
         self.panel_half_thickness = panel_half_thickness
-        self.frame_ids = [model.getFrameId(p[0]) for p in points]
-        self.offsets = [np.asarray(p[1], dtype=float) for p in points]
-        self.frame_groups: dict[int, np.ndarray] = {}
-        for i, fid in enumerate(self.frame_ids):
-            self.frame_groups.setdefault(fid, np.zeros(0, dtype=int))
-            self.frame_groups[fid] = np.append(self.frame_groups[fid], i)
+        ids = [model.getFrameId(p[0]) for p in points]
+        self.frames = list(dict.fromkeys(ids))  # the distinct frames, in the points' order
+        self.frame_of = np.array([self.frames.index(f) for f in ids])  # (P,) into self.frames
+        self.offsets = np.array([p[1] for p in points], dtype=float)  # (P, 3) [m] in the frame
         self.radii = np.array([p[2] for p in points])
         self.use_panel = np.array([p[3] for p in points])
         self.margins = np.array([margin if p[4] else 0.0 for p in points])
@@ -184,65 +232,69 @@ class WallBarrier(_NoSafeDisplacement, Barrier):
         self.door_rate = float(door_rate)
         self.base_velocity = np.asarray(base_velocity, dtype=float)
 
-    def _segments(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Segment starts (S, 2), ends (S, 2) and half thicknesses (S,); the panels are last."""
-        panels = [self.hinge + self.width * np.array([math.cos(a), math.sin(a)])
-                  for a in self.door_angles]  # fmt: skip
-        starts = np.array([a for a, _ in self.walls] + [self.hinge] * len(panels))
-        ends = np.array([b for _, b in self.walls] + panels)
-        half = np.array(
-            [self.half_thickness] * len(self.walls) + [self.panel_half_thickness] * len(panels)
-        )
-        return starts, ends, half
+    def _to_walls(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Planar distances (P, W) [m] of points ``p`` (P, 2) to the walls' boxes and unit
+        directions away from them (P, W, 2).
 
-    def _closest(self, configuration) -> tuple[np.ndarray, ...]:
-        """Barrier values (P,) [m], unit planar directions away from the segments (P, 2), the
-        points (P, 3) [m], and the planar velocity of each one's closest segment point per unit
-        panel rate (P, 2) [m/rad] (zero on the walls)."""
-        key = (id(configuration.q), self.door_angles)
-        if self._cache_key == key:
-            return self._cache
-        data = configuration.data
-        pts = np.array(
-            [
-                data.oMf[fid].translation + data.oMf[fid].rotation @ off
-                for fid, off in zip(self.frame_ids, self.offsets, strict=True)
-            ]
-        )
-        a, b, half = self._segments()
-        d = b - a  # (S, 2)
-        w = pts[:, None, :2] - a[None]  # (P, S, 2)
-        s = np.clip(np.einsum("psk,sk->ps", w, d) / np.einsum("sk,sk->s", d, d), 0.0, 1.0)
+        The walls are boxes (the world's), flat at the jambs: the point's offset from the
+        nearest point of the box, not of a capsule round its mid-line, which would stand half a
+        wall's thickness into the doorway at each jamb."""
+        a, d, across = self._wall_start, self._wall_dir, self._wall_across
+        w = p[:, None] - a[None]  # (P, W, 2)
+        s = np.clip(np.einsum("psk,sk->ps", w, d) / self._wall_length2, 0.0, 1.0)
         r = w - s[..., None] * d[None]
-        # the walls are boxes (the world's), flat at the jambs: the point's offset from the
-        # nearest point of the box, not of a capsule round its mid-line, which would stand half a
-        # wall's thickness into the doorway at each jamb. The panels stay capsules.
-        n_walls = len(self.walls)
-        across = np.stack([-d[:n_walls, 1], d[:n_walls, 0]], axis=-1)
-        across /= np.linalg.norm(across, axis=-1, keepdims=True)
-        lateral = np.einsum("psk,sk->ps", r[:, :n_walls], across)
-        inside = np.clip(lateral, -half[:n_walls], half[:n_walls])
-        r[:, :n_walls] -= inside[..., None] * across[None]
+        lateral = np.einsum("psk,sk->ps", r, across)
+        r -= np.clip(lateral, -self.half_thickness, self.half_thickness)[..., None] * across
         dist = np.linalg.norm(r, axis=-1)
         unit = r / np.maximum(dist, 1e-9)[..., None]
         # a point inside a wall's box (rare): out through the nearer long face, at minus its
         # depth, so that the barrier still pushes it out
-        sunk = dist[:, :n_walls] < 1e-9
-        side = np.where(lateral >= 0.0, 1.0, -1.0)[..., None] * across[None]
-        unit[:, :n_walls] = np.where(sunk[..., None], side, unit[:, :n_walls])
-        dist[:, :n_walls] = np.where(sunk, np.abs(lateral) - half[:n_walls], dist[:, :n_walls])
-        is_wall = np.arange(len(half)) < n_walls
-        rounded = np.where(is_wall, 0.0, half)  # capsules: the panels
-        h = dist - rounded[None] - self.radii[:, None] - self.margins[:, None]
-        h = np.where(self.use_panel[:, None] | is_wall, h, np.inf)
-        j = np.argmin(h, axis=1)
+        sunk = dist < 1e-9
+        if sunk.any():
+            side = np.where(lateral >= 0.0, 1.0, -1.0)[..., None] * across[None]
+            unit = np.where(sunk[..., None], side, unit)
+            dist = np.where(sunk, np.abs(lateral) - self.half_thickness, dist)
+        return dist, unit
+
+    def _to_panels(self, p: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Planar distances (P, K) [m] of points ``p`` (P, 2) to the panel's capsules at the
+        ``door_angles``, unit directions away from them (P, K, 2), and each closest point's
+        offset from the hinge (P, K, 2) [m]."""
+        edges = self.width * np.array([[math.cos(a), math.sin(a)] for a in self.door_angles])
+        w = p[:, None] - self.hinge  # (P, 1, 2)
+        s = np.clip(np.einsum("pok,sk->ps", w, edges) / self.width**2, 0.0, 1.0)
+        closest = s[..., None] * edges[None]  # (P, K, 2)
+        r = w - closest
+        dist = np.linalg.norm(r, axis=-1)
+        unit = r / np.maximum(dist, 1e-9)[..., None]
+        return dist - self.panel_half_thickness, unit, closest
+
+    def _closest(self, configuration) -> tuple[np.ndarray, ...]:
+        """Barrier values (P,) [m], unit planar directions away from the segments (P, 2), the
+        points (P, 3) [m], the planar velocity of each one's closest segment point per unit
+        panel rate (P, 2) [m/rad] (zero on the walls), and each point's lever arm from its
+        frame's origin (P, 3) [m]."""
+        key = (id(configuration.q), self.door_angles)
+        if self._cache_key == key:
+            return self._cache
+        data = configuration.data
+        placements = [data.oMf[f] for f in self.frames]
+        origins = np.array([m.translation for m in placements])[self.frame_of]  # (P, 3)
+        turns = np.array([m.rotation for m in placements])[self.frame_of]  # (P, 3, 3)
+        pts = origins + np.einsum("pij,pj->pi", turns, self.offsets)
+        to_wall, away_wall = self._to_walls(pts[:, :2])
+        to_panel, away_panel, on_panel = self._to_panels(pts[:, :2])
+        to_panel = np.where(self.use_panel[:, None], to_panel, np.inf)
+        dist = np.concatenate([to_wall, to_panel], axis=1)  # (P, W + K), the panels last
+        j = np.argmin(dist, axis=1)
         rows = np.arange(len(pts))
-        n = unit[rows, j]
-        # the closest point of a panel turns about the hinge: its planar velocity
-        arm = (a[j] + s[rows, j, None] * d[j]) - self.hinge  # (only used on the panels)
-        on_panel = ~is_wall[j]
-        v_seg = np.where(on_panel[:, None], np.stack([-arm[:, 1], arm[:, 0]], axis=1), 0.0)
-        self._cache_key, self._cache = key, (h[rows, j], n, pts, v_seg)
+        h = dist[rows, j] - self.radii - self.margins
+        n = np.concatenate([away_wall, away_panel], axis=1)[rows, j]
+        # the closest point of a panel turns about the hinge: its planar velocity per rad/s
+        n_walls = to_wall.shape[1]
+        arm = on_panel[rows, np.maximum(j - n_walls, 0)]
+        v_seg = np.where((j >= n_walls)[:, None], np.stack([-arm[:, 1], arm[:, 0]], axis=1), 0.0)
+        self._cache_key, self._cache = key, (h, n, pts, v_seg, pts - origins)
         return self._cache
 
     def compute_barrier(self, configuration) -> np.ndarray:
@@ -255,23 +307,26 @@ class WallBarrier(_NoSafeDisplacement, Barrier):
         ``door_rate`` takes from each row's rate, the base's motion (its own Jacobian columns
         times ``base_velocity``) adds to it; not on rows the arm's joints cannot change."""
         J = self.compute_jacobian(configuration)
-        h, n, _, v_seg = self._closest(configuration)
+        h, n, _, v_seg, _ = self._closest(configuration)
         moving = -self.door_rate * np.einsum("pk,pk->p", n, v_seg) + J[:, :3] @ self.base_velocity
         reachable = np.linalg.norm(J[:, 3:], axis=1) > 1e-9
         return -J / dt, self.gain * h + np.where(reachable, moving, 0.0)
 
     def compute_jacobian(self, configuration) -> np.ndarray:
+        """Row j: the rate of h_j per joint velocity, n_j . (v + w x r_j) in the plane, with
+        (v, w) the frame's LOCAL_WORLD_ALIGNED twist per joint velocity, r_j the point's lever
+        arm from the frame's origin and n_j the unit direction away from the nearest segment."""
         model, data = configuration.model, configuration.data
-        _, n, pts, _ = self._closest(configuration)
-        rows = np.empty((len(pts), model.nv))
-        for fid, idx in self.frame_groups.items():
-            J = pin.getFrameJacobian(model, data, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
-            r = pts[idx] - data.oMf[fid].translation  # (k, 3) lever arms
-            # planar velocity of each point: v + w x r, first two rows
-            jx = J[0][None] + np.outer(r[:, 2], J[4]) - np.outer(r[:, 1], J[5])
-            jy = J[1][None] + np.outer(r[:, 0], J[5]) - np.outer(r[:, 2], J[3])
-            rows[idx] = n[idx, :1] * jx + n[idx, 1:] * jy
-        return rows
+        _, n, _, _, r = self._closest(configuration)
+        frame = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        twists = np.array([pin.getFrameJacobian(model, data, f, frame) for f in self.frames])
+        # n . (v + w x r), planar: the weights of the twist's six rows, one set per point
+        nx, ny = n[:, 0], n[:, 1]
+        zero = np.zeros_like(nx)
+        weights = np.stack(
+            [nx, ny, zero, -ny * r[:, 2], nx * r[:, 2], ny * r[:, 0] - nx * r[:, 1]], axis=1
+        )
+        return np.einsum("pk,pkv->pv", weights, twists[self.frame_of])
 
 
 @dataclass
