@@ -244,3 +244,18 @@ def test_self_collision_barrier_matches_finite_differences_and_pinks():
         np.testing.assert_allclose(ours.compute_barrier(arm.configuration) - h0, J @ dq, atol=1e-8)
         checked += 1
     assert checked >= 20
+
+
+def test_the_barriers_inequalities_are_their_rows_and_values():
+    """Each barrier's QP rows are -J / dt and its bounds gain h (plus, for the walls, the rate
+    of the motion the IK does not command, zero here), as Pink's inequalities are."""
+    scene = load_scene(PUSH)
+    arm = ArmController(scene, 0.02)
+    arm.walls.set_motion(0.0, (0.0, 0.0, 0.0))
+    q = arm.q.copy()
+    q[3:] += np.random.default_rng(2).uniform(-0.5, 0.5, 6)
+    arm.configuration.update(q)
+    for barrier in (arm.self_collision, arm.walls):
+        G, h = barrier.compute_qp_inequalities(arm.configuration, dt=0.04)
+        np.testing.assert_allclose(G, -barrier.compute_jacobian(arm.configuration) / 0.04)
+        np.testing.assert_allclose(h, barrier.gain * barrier.compute_barrier(arm.configuration))

@@ -443,3 +443,17 @@ def test_the_sensed_handle_puts_the_belief_on_the_real_bar(seed):
     p, _ = world.handle_pose(raw + correction, 0.0, 1)
     assert p == pytest.approx(world.handle_position(1), abs=1e-9)
     assert abs(correction) < 0.1
+
+
+def test_a_delay_beyond_the_estimates_reach_is_warned_of(tmp_path):
+    """--latency auto (the default) finds at most LatencySettings.max_periods (10): a longer
+    --delay is said before the run. (The run is stopped by a bad -o: its metrics.json is a
+    folder.)"""
+    (tmp_path / "run" / "metrics.json").mkdir(parents=True)
+    argv = ["simulate", str(HUSKY_PULL), "--delay", "12", "-o", str(tmp_path / "run")]
+    rc, _, err, _ = run_cli(argv)
+    assert rc == 2 and "cannot be written" in err
+    assert "--delay 12 is beyond the 10 control periods the latency estimate" in err
+    assert "give --latency 12" in err
+    rc, _, err, _ = run_cli([*argv, "--latency", "12"])
+    assert rc == 2 and "latency estimate" not in err

@@ -160,8 +160,12 @@ def test_bad_estimator_settings_are_named():
     from doorway.exceptions import DoorwayError
     from doorway.latency import LatencyEstimator, LatencySettings
 
-    with pytest.raises(DoorwayError, match="window = 1 >= 2"):
+    with pytest.raises(DoorwayError, match=r"LatencySettings.window = 1: give a value >= 2"):
         LatencyEstimator(LatencySettings(window=1))
+    with pytest.raises(DoorwayError, match=r"switch_ratio = 1.5: give a value in \(0, 1\]"):
+        LatencyEstimator(LatencySettings(switch_ratio=1.5))
+    with pytest.raises(DoorwayError, match=r"max_periods = -1: .* \(default 10\)"):
+        LatencyEstimator(LatencySettings(max_periods=-1))
 
 
 def test_the_body_velocity_of_an_arc_is_its_speed_and_turn_rate():
@@ -214,3 +218,20 @@ def test_an_estimated_latency_takes_the_base_through_a_delayed_pull():
     assert unknown["success"] is False and unknown["latency_periods"] == 0
     nominal = simulate(scene, p, replace(auto, faults=Faults())).metrics
     assert nominal["success"] is True and nominal["latency_changes"] == []
+
+
+def test_an_estimate_that_cannot_reach_the_known_prior_is_refused_naming_both():
+    from doorway.cli import example_scenes
+    from doorway.exceptions import DoorwayError
+    from doorway.latency import LatencySettings
+    from doorway.planning.planner import plan
+    from doorway.scene import load_scene
+    from doorway.simulation import SimSettings, simulate
+
+    scene = load_scene(example_scenes()[0].parent / "husky" / "husky-pull.toml")
+    p = plan(scene)
+    bad = SimSettings(latency=12, latency_estimation=LatencySettings())
+    with pytest.raises(
+        DoorwayError, match=r"max_periods = 10: .* \[SimSettings.latency = 12, 50\]"
+    ):
+        simulate(scene, p, bad)

@@ -141,19 +141,31 @@ class ArmSelfCollisionBarrier(_NoSafeDisplacement, SelfCollisionBarrier):
         return self._closest_pairs(configuration)[1] - self.d_min
 
     def compute_jacobian(self, configuration) -> np.ndarray:
+        return self._rows(configuration, self._closest_pairs(configuration)[0])
+
+    def compute_qp_inequalities(
+        self, configuration, dt: float = 1e-3
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """``-J dq / dt <= gain h``, the closest pairs found once for both."""
+        pairs, distances = self._closest_pairs(configuration)
+        return -self._rows(configuration, pairs) / dt, self.gain * (distances - self.d_min)
+
+    def _rows(self, configuration, pairs: np.ndarray) -> np.ndarray:
+        """The Jacobian's rows of the collision pairs ``pairs``."""
         model, data = configuration.model, configuration.data
         geometry = configuration.collision_model
         results = configuration.collision_data.distanceResults
         frame = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
         rows = np.zeros((self.dim, model.nv))
-        for i, k in enumerate(self._closest_pairs(configuration)[0]):
+        for i, k in enumerate(pairs):
             pair, result = geometry.collisionPairs[int(k)], results[int(k)]
             near = (np.asarray(result.getNearestPoint1()), np.asarray(result.getNearestPoint2()))
             gap = near[0] - near[1]
-            length = math.sqrt(float(gap @ gap))
-            if not length > 1e-9:  # touching (or undefined): no direction to separate along
+            # touching (the points equal to 1e-8 m + 1e-5 of their size, as Pink's test):
+            # no direction to separate along
+            if all(abs(g) <= 1e-8 + 1e-5 * abs(b) for g, b in zip(gap, near[1], strict=True)):
                 continue
-            nx, ny, nz = gap / length
+            nx, ny, nz = gap / math.sqrt(float(gap @ gap))
             for geom, point, sign in ((pair.first, near[0], 1.0), (pair.second, near[1], -1.0)):
                 joint = geometry.geometryObjects[geom].parentJoint
                 lx, ly, lz = point - data.oMi[joint].translation  # the lever arm
@@ -217,8 +229,8 @@ class WallBarrier(_NoSafeDisplacement, Barrier):
         self.door_angles: tuple[float, ...] = (scene.door.closed_angle,)
         self.door_rate = 0.0  # [rad/s] the panel's rate (set_motion)
         self.base_velocity = np.zeros(3)  # [m/s, m/s, rad/s] world-frame base rate (set_motion)
-        self._cache_key: tuple[int, float] | None = None
-        self._cache: tuple[np.ndarray, ...] = (np.zeros(0),) * 4
+        self._cache_key: tuple[int, tuple[float, ...]] | None = None
+        self._cache: tuple[np.ndarray, ...] = (np.zeros(0),) * 5  # _closest's five arrays
 
     def set_door_angle(self, *angles: float) -> None:
         """The panel's angles [rad] the arm is kept off (one or more)."""

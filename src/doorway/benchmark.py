@@ -283,11 +283,11 @@ class BenchmarkSettings:
     # with simulate: each run once per mode, "on" (re-solved from the measured state,
     # doorway.planning.replan) and/or "off" (the plan replayed open loop)
     replan: tuple[str, ...] = ("on",)
-    # with simulate: "known", every run's executor compensates the delay fault's periods
-    # (SimSettings.latency: a robot whose command latency was measured), "estimated", it
-    # estimates the latency online (SimSettings.latency_estimation, doorway.latency), or
-    # "unknown"
-    latency: str = "unknown"
+    # with simulate: "estimated", every run's executor estimates its command latency online
+    # (SimSettings.latency_estimation, doorway.latency; as doorway simulate does by default),
+    # "known", it compensates the delay fault's periods (SimSettings.latency: a robot whose
+    # command latency was measured), or "unknown", neither
+    latency: str = "estimated"
     scheduler: str | None = None  # a Dask scheduler's address (tcp://HOST:PORT); None: local
 
 
@@ -483,7 +483,7 @@ def run_simulated(
     fault: str = "",
     seed: int = 0,
     replan: str = "on",
-    latency: str = "unknown",
+    latency: str = "estimated",
 ) -> dict[str, Any]:
     """Plan, verify and (if verified) execute one scene file in MuJoCo headless; one row.
 
@@ -891,7 +891,7 @@ def simulation_summary(result: BenchmarkResult, command: str | None = None) -> s
     ) + (f" --contacts {st.contacts}" if st.contacts != "auto" else "") + (
         f" --faults {' '.join(st.faults)}" if st.faults else ""
     ) + (f" --replan {','.join(st.replan)}" if st.replan != ("on",) else "") + (
-        f" --latency {st.latency}" if st.latency != "unknown" else ""
+        f" --latency {st.latency}" if st.latency != "estimated" else ""
     ) + (f" --scheduler {st.scheduler}" if st.scheduler else "")
     first = st.replan[0]  # the tables by robot are of the nominal runs in the first mode
     all_rows, rows = rows, [r for r in rows if r.get("fault", "nominal") == "nominal"

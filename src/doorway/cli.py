@@ -263,6 +263,14 @@ def cmd_simulate(args: argparse.Namespace) -> int:
             f"--latency {args.latency} must be in [0, {MAX_LATENCY}] control periods, or auto"
         )
     faults = _simulate_faults(args)
+    estimated = LatencySettings().max_periods  # [control periods] the most --latency auto finds
+    if args.latency == "auto" and faults.delay > estimated:
+        print(
+            f"doorway simulate: warning: --delay {faults.delay} is beyond the {estimated} control "
+            f"periods the latency estimate (--latency auto) covers: it will settle at "
+            f"{estimated} at most; give --latency {faults.delay} for a robot that knows it",
+            file=sys.stderr,
+        )
     if args.output is not None:
         _check_output(args.output / "metrics.json", "-o")
     toolchain.check_simulate_options(args)
@@ -544,10 +552,10 @@ def build_parser() -> argparse.ArgumentParser:
         "--latency",
         choices=["known", "estimated", "unknown"],
         default=None,
-        help="with --simulate: the executor knows a delay fault's latency and aims the "
-        "tracker and the IK at where the commands on their way will have taken the base "
-        "(known), estimates the latency online from the wheel encoders and does the same "
-        "(estimated), or neither (unknown, the default)",
+        help="with --simulate: the executor estimates the command latency online from the "
+        "wheel encoders and aims the tracker and the IK at where the commands on their way "
+        "will have taken the base (estimated, the default), knows a delay fault's latency "
+        "and does the same (known), or neither (unknown)",
     )
     pb.set_defaults(func=cmd_bench)
     ps = sub.add_parser(
@@ -596,13 +604,13 @@ def build_parser() -> argparse.ArgumentParser:
     ps.add_argument(
         "--latency",
         type=_latency,
-        default=0,
+        default="auto",
         metavar="PERIODS|auto",
         help="the robot's command latency [control periods] the executor compensates: the "
         "tracker and the IK aim at where the commands already on their way will have taken "
-        "the base (default 0; with --delay N, --latency N is a robot that knows its latency); "
-        "auto: estimated online, from which delay of the commands best explains the motion "
-        "the wheel encoders measure",
+        "the base; auto (the default): estimated online, from which delay of the commands "
+        "best explains the motion the wheel encoders measure; a number: a robot that knows "
+        "its latency (0: none)",
     )
     toolchain.add_simulate_options(ps)  # issue 13: --mcap, --export-world, --quiet, --json
     ps.set_defaults(func=cmd_simulate)
@@ -663,7 +671,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
         repeat=args.repeat,
         faults=tuple(args.faults or ()),
         replan=_replan_modes(args.replan or "on"),
-        latency=args.latency or "unknown",
+        latency=args.latency or "estimated",
         scheduler=args.scheduler,
     )
     if args.scheduler is not None and not re.fullmatch(r"(tcp|tls|inproc|ws|wss)://\S+",

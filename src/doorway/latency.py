@@ -35,7 +35,7 @@ class LatencySettings:
     max_periods: int = 10  # [control periods] the largest latency considered
     window: int = 50  # [control periods] measurements compared (2 s at 25 Hz)
     yaw_weight: float = 0.5  # [m/rad] weight of a yaw rate's error against a speed's
-    min_excitation: float = 0.02  # [(m/s)^2] least sum, over the window, of the squared
+    min_excitation: float = 0.005  # [(m/s)^2] least sum, over the window, of the squared
     # changes of the command from one period to the next (yaw weighted): below it the
     # commands are too steady to tell one delay from another
     switch_ratio: float = 0.5  # [-] the estimate moves to another delay whose squared error
@@ -47,12 +47,18 @@ class LatencyEstimator:
 
     def __init__(self, settings: LatencySettings | None = None, prior: int = 0) -> None:
         self.settings = s = settings or LatencySettings()
-        if s.max_periods < 0 or s.window < 2:
-            raise DoorwayError(
-                f"LatencySettings: max_periods = {s.max_periods} must be >= 0 and window = "
-                f"{s.window} >= 2 control periods; give LatencySettings(max_periods=..., "
-                "window=...) within them"
-            )
+        for name, value, ok, want in (
+            ("max_periods", s.max_periods, s.max_periods >= 0, ">= 0 control periods"),
+            ("window", s.window, s.window >= 2, ">= 2 control periods"),
+            ("yaw_weight", s.yaw_weight, s.yaw_weight >= 0.0, ">= 0 m/rad"),
+            ("min_excitation", s.min_excitation, s.min_excitation >= 0.0, ">= 0 (m/s)^2"),
+            ("switch_ratio", s.switch_ratio, 0.0 < s.switch_ratio <= 1.0, "in (0, 1]"),
+        ):
+            if not ok:
+                raise DoorwayError(
+                    f"LatencySettings.{name} = {value}: give a value {want} "
+                    f"(default {getattr(LatencySettings(), name)})"
+                )
         self.latency = int(np.clip(prior, 0, s.max_periods))  # [control periods] the estimate
         self.changes: list[tuple[int, int]] = []  # (period, new estimate) each time it moved
         self._period = 0
