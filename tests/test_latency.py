@@ -171,7 +171,7 @@ def test_bad_estimator_settings_are_named():
 def test_the_body_velocity_of_an_arc_is_its_speed_and_turn_rate():
     """A base that drives an arc at (v, w) for one period: the displacement turned into the
     period's mean heading is all forward, none sideways, whichever way the base faces."""
-    from doorway.latency import body_velocity
+    from doorway.kinematics import body_velocity
 
     v, w = 0.4, 0.8
     for heading in (0.0, 1.0, -2.8):
@@ -184,7 +184,7 @@ def test_the_body_velocity_of_an_arc_is_its_speed_and_turn_rate():
 
 
 def test_the_body_velocity_is_invariant_under_rigid_motions_of_the_plane():
-    from doorway.latency import body_velocity
+    from doorway.kinematics import body_velocity
 
     moved, heading = np.array([0.012, -0.004, 0.02]), 0.3
     a = 1.1

@@ -33,6 +33,19 @@ def arc_displacement(
     return scale * (c * v_forward - s * v_lateral), scale * (s * v_forward + c * v_lateral)
 
 
+def body_velocity(moved: ArrayLike, heading: float, dt: float) -> Array:
+    """The constant body velocity (forward, lateral [m/s], yaw [rad/s]) that moves a base by the
+    world-frame ``moved`` (dx, dy [m], dtheta [rad]) in ``dt`` [s], ending at ``heading``
+    [rad]: the inverse of :func:`arc_displacement` (the displacement turned into the frame of
+    the mean heading, its chord lengthened to the arc)."""
+    dx, dy, turn = (float(v) for v in moved)
+    half = 0.5 * turn
+    mid = heading - half
+    c, s = math.cos(mid), math.sin(mid)
+    scale = dt * float(np.sinc(half / np.pi))  # chord length per unit speed, as arc_displacement
+    return np.array([(c * dx + s * dy) / scale, (-s * dx + c * dy) / scale, turn / dt])
+
+
 def sample(plan: Plan, substeps: int) -> tuple[Array, Array, Array, Array, Array]:
     """``(t, x, y, theta_base, theta_door)`` on ``substeps`` points per interval plus the last
     knot; ``out[i][::substeps]`` are the knots (a knot that does not follow its predecessor's

@@ -20,7 +20,6 @@ on their way will have taken the base.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -110,18 +109,3 @@ def _push(buffer: np.ndarray, row: np.ndarray) -> None:
     """Shift ``buffer``'s rows one up and put ``row`` last (the newest)."""
     buffer[:-1] = buffer[1:]
     buffer[-1] = row
-
-
-def body_velocity(moved: np.ndarray, heading: float, dt: float) -> np.ndarray:
-    """The body-frame velocity (forward, lateral [m/s], yaw [rad/s]) of a base that moved by
-    the world-frame ``moved`` (dx, dy [m], dtheta [rad]) in ``dt`` [s] and ended at ``heading``
-    [rad]: the displacement turned into the frame of the period's mean heading, its chord
-    lengthened to the arc (the inverse of :func:`doorway.kinematics.arc_displacement` for a
-    constant command)."""
-    turn = float(moved[2])
-    mid = heading - 0.5 * turn
-    c, s = math.cos(mid), math.sin(mid)
-    half = 0.5 * turn
-    arc = 1.0 if abs(half) < 1e-9 else half / math.sin(half)  # arc length / chord length
-    dx, dy = float(moved[0]), float(moved[1])
-    return np.array([arc * (c * dx + s * dy), arc * (-s * dx + c * dy), turn]) / dt

@@ -52,8 +52,8 @@ from .compliance import ComplianceSettings, HoldCompliance
 from .exceptions import DoorwayError
 from .faults import Faults
 from .feedforward_tracker import FeedforwardSettings, FeedforwardTracker
-from .kinematics import arc_displacement
-from .latency import LatencyEstimator, LatencySettings, body_velocity
+from .kinematics import arc_displacement, body_velocity
+from .latency import LatencyEstimator, LatencySettings
 from .plan import Plan
 from .planning.formulation import REACH_TIME
 from .planning.replan import Replanner, ReplanSettings, replannable
