@@ -418,7 +418,7 @@ class _Run:
         door = self._measured_door()
         self._replan(pose, door)
         # 3. base tracker, on the plan clock, for where the base will be when this command arrives
-        on_the_way = self.sent[len(self.sent) - self.latency :] if self.latency else []
+        on_the_way = self.sent[-self.latency :] if self.latency else []
         predicted = predict_base(pose, on_the_way, self.dt)  # the commands on their way
         self._drive(predicted)
         # 4. supervisor: phase, grasp, plan clock
