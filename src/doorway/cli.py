@@ -263,12 +263,13 @@ def cmd_simulate(args: argparse.Namespace) -> int:
             f"--latency {args.latency} must be in [0, {MAX_LATENCY}] control periods, or auto"
         )
     faults = _simulate_faults(args)
-    estimated = LatencySettings().max_periods  # [control periods] the most --latency auto finds
-    if args.latency == "auto" and faults.delay > estimated:
+    estimation = LatencySettings() if args.latency == "auto" else None
+    if estimation is not None and faults.delay > estimation.max_periods:
+        most = estimation.max_periods  # [control periods] the most --latency auto finds
         print(
-            f"doorway simulate: warning: --delay {faults.delay} is beyond the {estimated} control "
+            f"doorway simulate: warning: --delay {faults.delay} is beyond the {most} control "
             f"periods the latency estimate (--latency auto) covers: it will settle at "
-            f"{estimated} at most; give --latency {faults.delay} for a robot that knows it",
+            f"{most} at most; give --latency {faults.delay} for a robot that knows it",
             file=sys.stderr,
         )
     if args.output is not None:
@@ -287,8 +288,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         tracker=args.tracker,
         faults=faults,
         replan=args.replan == "on",
-        latency=0 if args.latency == "auto" else args.latency,
-        latency_estimation=LatencySettings() if args.latency == "auto" else None,
+        latency=0 if estimation is not None else args.latency,
+        latency_estimation=estimation,
     )
     live = _LiveViewer() if args.viewer else None
     callback = live.sync if live is not None else None
