@@ -6,7 +6,8 @@ import pytest
 pin = pytest.importorskip("pinocchio")
 pytest.importorskip("pink")
 
-from doorway.arm_controller import ArmController  # noqa: E402
+from doorway.arm_controller import ArmController, ArmSettings  # noqa: E402
+from doorway.benchmark import FamilySettings, generate_scenes  # noqa: E402
 from doorway.cli import example_scenes  # noqa: E402
 from doorway.scene import load_scene  # noqa: E402
 from doorway.world import World  # noqa: E402
@@ -259,3 +260,59 @@ def test_the_barriers_inequalities_are_their_rows_and_values():
         G, h = barrier.compute_qp_inequalities(arm.configuration, dt=0.04)
         np.testing.assert_allclose(G, -barrier.compute_jacobian(arm.configuration) / 0.04)
         np.testing.assert_allclose(h, barrier.gain * barrier.compute_barrier(arm.configuration))
+
+
+# bench --simulate --seed 0 scene-0001 (a disc base with the UR10 pushing a 1.03 m door, its
+# handle 7 cm from the free edge): the plan's base pose and door angle over the first 2 s of the
+# push [s, m, m, rad, rad]
+_CARRIED = np.array(
+    [
+        (7.5, -3.9894, -1.8121, 0.7748, 3.7154),
+        (8.0, -3.9443, -1.7733, 0.6446, 3.5670),
+        (8.5, -3.9104, -1.7515, 0.5003, 3.4186),
+        (9.0, -3.8936, -1.7439, 0.3474, 3.2703),
+        (9.5, -3.8980, -1.7451, 0.1924, 3.1221),
+    ]
+)
+
+
+def _carried_lag(held_barrier_gain: float) -> float:
+    """The IK's largest grip error [m] while a handle moving with the plan's door (0.3 rad/s)
+    is held, its forearm and wrist 1 near the panel."""
+    scene = generate_scenes(2, 0, FamilySettings(arm_reach=True))[1]
+    world = World(scene)
+    dt = 0.04  # [s] the simulator's control period
+    arm = ArmController(
+        scene, dt, ArmSettings(held_barrier_gain=held_barrier_gain), world.robot,
+        wall_half_thickness=scene.wall_thickness / 2,
+        panel_half_thickness=scene.door.thickness / 2,
+    )  # fmt: skip
+
+    def at(t: float):
+        pose = np.array([np.interp(t, _CARRIED[:, 0], _CARRIED[:, k]) for k in (1, 2, 3)])
+        door = float(np.interp(t, _CARRIED[:, 0], _CARRIED[:, 4]))
+        grip = world.handle_pose(door, world.approach_angle(door, pose[:2], 1.0, 1), 1)
+        return pose, door, grip
+
+    pose, door, grip = at(_CARRIED[0, 0])
+    arm.set_ee_target(*grip)
+    for _ in range(100):  # onto the handle of the closed door
+        assert arm.step(pose, door).ok
+    assert np.linalg.norm(arm.grip_pose()[0] - grip[0]) < 2e-3
+    worst = 0.0
+    for t in np.arange(_CARRIED[0, 0], _CARRIED[-1, 0], dt):
+        pose, door, grip = at(t)
+        arm.set_ee_target(*grip)
+        assert arm.step(pose, door, held=True).ok
+        worst = max(worst, float(np.linalg.norm(arm.grip_pose()[0] - grip[0])))
+    return worst
+
+
+def test_a_held_handle_is_followed_near_the_panel():
+    """While the hand holds the door, the door carries it: the IK must keep up with the handle.
+    With the barriers' gain of a free arm (2/s) an arm point 5 cm off the panel could close on
+    it at only 10 cm/s, the IK's arm fell 6.5 cm behind the handle here, and in MuJoCo the
+    servos pulled the grasp with 424 N at p95 (a 60 N grasp slipped four times and the run
+    failed). The held gain (10/s) keeps it within 1.5 cm."""
+    assert _carried_lag(ArmSettings().held_barrier_gain) < 0.015
+    assert _carried_lag(ArmSettings().barrier_gain) > 0.04  # the free arm's gain: the bug

@@ -65,6 +65,12 @@ class ArmSettings:
     self_collision_distance: float = 0.03  # [m] least arm-base distance kept
     wall_distance: float = 0.03  # [m] least distance from arm surfaces to walls and panel
     barrier_gain: float = 2.0  # [1/s] class-K gain of the barriers
+    # [1/s] the same while the hand holds or pushes the door. The door then carries the hand, and
+    # a barrier lets an arm point close on a wall or the panel at most ``gain * h``: at 2/s the
+    # IK's arm fell 5-14 cm behind the held handle near the panel (a point 5 cm off may close
+    # at only 10 cm/s, the handle moves at up to 30), and the servos pulled the grasp with
+    # 100-430 N (p95) on 7 of 60 scenes of ``bench --simulate``, against 15-100 N at 10/s
+    held_barrier_gain: float = 10.0
     solver: str = "daqp"  # qpsolvers backend
 
 
@@ -489,6 +495,7 @@ class ArmController:
         measured_door: float | None = None,
         door_rate: float = 0.0,
         base_velocity: Sequence[float] = (0.0, 0.0, 0.0),
+        held: bool = False,
     ) -> IKStep:
         """Solve one IK step from the measured base pose and door angle; integrate the arm.
 
@@ -498,8 +505,14 @@ class ArmController:
         (normally they may come close: they hold its handle). ``door_rate`` [rad/s] and
         ``base_velocity`` (world xdot, ydot, thetadot [m/s, m/s, rad/s]) are the panel's and the
         base's motion, which the barriers give way to (:meth:`WallBarrier.set_motion`).
+        ``held``: the hand holds or pushes the door, the barriers use
+        ``ArmSettings.held_barrier_gain``.
         """
         t0 = time.perf_counter()
+        gain = self.settings.held_barrier_gain if held else self.settings.barrier_gain
+        for barrier in self.barriers:
+            if barrier.gain[0] != gain:
+                barrier.gain = np.full(barrier.dim, gain)
         q = self.q.copy()
         q[:3] = base_pose
         self.configuration.update(q)

@@ -617,6 +617,7 @@ class _Run:
             # base on the panel or the wall, the upper arm on the handle)
             door_rate=0.0 if held else world.door_rate(),
             base_velocity=np.zeros(3) if held else world.base_velocity(),
+            held=held,
         )
         ik_grip = arm.grip_pose()[0]
         target = arm.target_position if arm.reaching else None
