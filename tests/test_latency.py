@@ -235,3 +235,38 @@ def test_an_estimate_that_cannot_reach_the_known_prior_is_refused_naming_both():
         DoorwayError, match=r"max_periods = 10: .* \[SimSettings.latency = 12, 50\]"
     ):
         simulate(scene, p, bad)
+
+
+@pytest.mark.parametrize("delay", [0, 1, 3])
+def test_the_executor_pairs_the_encoders_with_the_commands_it_delayed(delay):
+    """The simulator's own loop, without the tracker, the supervisor or the IK: each period
+    its encoders (``_fuse``) and its actuation queue (``_actuate``) feed the estimator, the base
+    driven in MuJoCo by a varied command that reaches the wheels ``delay`` periods late. The
+    estimate is the delay: the measurement of each period is paired with the command that
+    moved the base in it, whatever the delay (the slow husky-pull test checks the same end to
+    end, at a delay of 2 only)."""
+    import mujoco
+
+    from doorway.cli import example_scenes
+    from doorway.faults import Faults
+    from doorway.latency import LatencySettings
+    from doorway.planning.planner import plan
+    from doorway.scene import load_scene
+    from doorway.simulation import SimSettings, _Run
+
+    scene = load_scene(example_scenes()[0].parent / "push-left.toml")
+    s = SimSettings(faults=Faults(delay=delay), latency_estimation=LatencySettings())
+    run = _Run(scene, plan(scene), s)
+    m, d = run.world.model, run.world.data
+    rng = np.random.default_rng(delay)
+    u = np.zeros(3 if run.plan.drive == "omni" else 2)
+    for k in range(150):
+        run._fuse(run.world.base_pose())
+        if k % 5 == 0:  # a new command every 0.2 s: forward/back and turning, small
+            u = rng.uniform(-0.15, 0.15, len(u))
+        run.u = u
+        run._actuate()
+        for _ in range(run.substeps):
+            mujoco.mj_step(m, d)
+    assert run.estimator.latency == delay
+    assert [n for _, n in run.estimator.changes] == ([delay] if delay else [])
