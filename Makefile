@@ -2,6 +2,8 @@
 PYTHON ?= python3
 VENV   ?= .venv
 BIN    := $(VENV)/bin
+# pytest worker processes (pytest-xdist): the suite's physics and NLP tests are one core each
+TEST_WORKERS ?= 2
 
 .PHONY: demo test test-slow lint clean
 
@@ -19,11 +21,11 @@ demo: $(BIN)/doorway
 test: $(BIN)/doorway
 	$(BIN)/ruff check src tests benchmarks
 	$(BIN)/ruff format --check src tests benchmarks
-	MPLBACKEND=Agg $(BIN)/python -m pytest -q
+	MPLBACKEND=Agg $(BIN)/python -m pytest -q -n $(TEST_WORKERS)
 
 # the headless-browser check of the HTML replay (needs Debian's chromium)
 test-slow: $(BIN)/doorway
-	MPLBACKEND=Agg $(BIN)/python -m pytest -q -m slow
+	MPLBACKEND=Agg $(BIN)/python -m pytest -q -n $(TEST_WORKERS) -m slow
 
 lint: $(BIN)/doorway
 	$(BIN)/ruff check src tests benchmarks
