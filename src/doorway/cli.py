@@ -427,7 +427,21 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--version", action="version", version=f"doorway {__version__}")
     sub = p.add_subparsers(dest="command", required=True)
+    _add_plan_parser(sub)
+    _add_verify_parser(sub)
+    _add_demo_parser(sub)
+    _add_bench_parser(sub)
+    _add_simulate_parser(sub)
+    # ---- toolchain (issue 13): export, robots, view ----
+    toolchain.add_export_parser(sub)
+    toolchain.add_robots_parser(sub)
+    toolchain.add_view_parser(sub)
+    # ---- end toolchain ----
+    return p
 
+
+def _add_plan_parser(sub) -> None:
+    """The ``plan`` command."""
     pp = sub.add_parser("plan", help="plan a scene; exit 0 only if solved and verified")
     pp.add_argument("scene", type=Path, help="scene TOML file")
     pp.add_argument("-o", "--output", type=Path, help="write the plan JSON here")
@@ -449,6 +463,9 @@ def build_parser() -> argparse.ArgumentParser:
     toolchain.add_output_options(pp)  # issue 13: --quiet, --json
     pp.set_defaults(func=cmd_plan)
 
+
+def _add_verify_parser(sub) -> None:
+    """The ``verify`` command."""
     pv = sub.add_parser("verify", help="check a plan against its scene; exit 0 only if it holds")
     pv.add_argument("scene", type=Path, help="scene TOML file the plan was made for")
     pv.add_argument("plan", type=Path, help="plan JSON file written by doorway plan -o")
@@ -461,6 +478,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     pv.set_defaults(func=cmd_verify)
 
+
+def _add_demo_parser(sub) -> None:
+    """The ``demo`` command."""
     pd = sub.add_parser("demo", help="plan the built-in example scenes, write JSONs and PNGs")
     pd.add_argument(
         "-o",
@@ -472,6 +492,9 @@ def build_parser() -> argparse.ArgumentParser:
     pd.add_argument("--formulation", choices=sorted(FORMULATIONS))
     pd.set_defaults(func=cmd_demo)
 
+
+def _add_bench_parser(sub) -> None:
+    """The ``bench`` command (planning, and with --simulate execution under faults)."""
     pb = sub.add_parser(
         "bench",
         help="plan and verify a seeded family of random scenes; exit 0 only if all verify",
@@ -559,6 +582,10 @@ def build_parser() -> argparse.ArgumentParser:
         "and does the same (known), or neither (unknown)",
     )
     pb.set_defaults(func=cmd_bench)
+
+
+def _add_simulate_parser(sub) -> None:
+    """The ``simulate`` command and its fault flags."""
     ps = sub.add_parser(
         "simulate",
         help="execute a plan in MuJoCo with the scene's robot (its [robot] outline, a UR10 at "
@@ -615,12 +642,6 @@ def build_parser() -> argparse.ArgumentParser:
     )
     toolchain.add_simulate_options(ps)  # issue 13: --mcap, --export-world, --quiet, --json
     ps.set_defaults(func=cmd_simulate)
-    # ---- toolchain (issue 13): export, robots, view ----
-    toolchain.add_export_parser(sub)
-    toolchain.add_robots_parser(sub)
-    toolchain.add_view_parser(sub)
-    # ---- end toolchain ----
-    return p
 
 
 def _positive_int(text: str) -> int:
