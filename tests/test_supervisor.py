@@ -55,6 +55,9 @@ class StandInWorld:
     def door_rate(self):
         return 0.0
 
+    def door_angle(self):
+        return 0.0
+
     def set_grasp(self, active, face=1):
         self.switches.append((active, face))
 
@@ -206,6 +209,37 @@ def test_a_door_behind_the_plan_stops_the_plan_clock_only_while_grasped():
     assert sup.paused and sup.plan_time == frozen
     drive.step(planned=0.0)  # the door caught up
     assert not sup.paused and sup.plan_time == pytest.approx(frozen + DT)
+
+
+def test_a_late_grasp_holds_the_plan_clock_until_the_hand_is_on_the_bar():
+    # the hand is 5 cm short at the planned grasp (a delayed arm): the plan clock, and with it
+    # the base, waits for it rather than driving the pull on without the door
+    drive = Driver(regrasp=False)
+    sup, world = drive.sup, drive.world
+    world.gap = 0.05
+    drive.run(lambda s: s.mode.phase is Phase.GRASP)
+    drive.run(lambda s: s.paused)
+    frozen = sup.plan_time
+    assert frozen == pytest.approx(WINDOW[0] - DT, abs=1.5 * DT)  # at the planned closing
+    for _ in range(round(0.5 / DT)):
+        drive.step()
+    assert sup.paused and sup.plan_time == frozen and sup.mode.phase is Phase.GRASP
+    world.gap = 0.0  # the hand gets there: the grasp closes and the clock runs on at once
+    drive.step()
+    assert sup.mode.phase is Phase.HOLD and world.switches == [(True, 1)]
+    assert not sup.paused and sup.plan_time == pytest.approx(frozen + DT)
+    drive.run(lambda s: s.mode.phase is Phase.EXIT)  # the rest of the contact as planned
+    assert sup.stopped_at is None
+
+
+def test_a_grasp_that_never_closes_gives_up_cleanly_after_the_wait():
+    drive = Driver(regrasp=False, grasp_wait=1.0)
+    sup, world = drive.sup, drive.world
+    world.gap = 0.05  # never on the bar
+    drive.run(lambda s: s.mode.phase is Phase.RELEASE)
+    assert sup.stopped_at == pytest.approx(WINDOW[0] + 1.0, abs=1.5 * DT)
+    assert sup.plan_time == pytest.approx(WINDOW[0] - DT, abs=1.5 * DT)  # never ran on
+    assert world.switches == [(False, 1)]  # never closed; the release opens the gripper
 
 
 def test_the_bar_change_holds_the_plan_clock_and_grasps_the_other_bar():
