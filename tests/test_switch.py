@@ -182,7 +182,8 @@ def test_a_planned_push_is_executed_as_a_contact_on_the_plan_clock(hinge, tmp_pa
     """examples/husky/husky-pull-corridor-push.toml (no goal-side handle) and its mirror image:
     the planned push of the goal-side face is executed, not refused (exit 2 until 2026-12-22):
     one grasp closes (the start-side handle), the fingertips then push the door open the rest
-    of the way without a grasp, the plan clock never stops, and nothing but the gripper touches
+    of the way without a grasp, the plan clock stops for nothing but a late first grasp, and
+    nothing but the gripper touches
     the door (on the right, the coasting panel touched a backing fingertip 0.06 s after the
     push until the hand's release from a push was allowed to touch the face it pushed)."""
     pytest.importorskip("mujoco")
@@ -206,13 +207,19 @@ def test_a_planned_push_is_executed_as_a_contact_on_the_plan_clock(hinge, tmp_pa
     result = simulate(scene, plan, SimSettings())
     m, series = result.metrics, result.series
     assert m["success"] is True, m
-    assert m["collisions"] == 0 and m["paused_s"] == 0.0 and m["grasps"] == 1
+    # the clock stops only while the first grasp is late (the arm reaches from stowed in the
+    # 3 s the plan gives it and closes 0.2 s after; since 2026-12-24 the plan waits for it)
+    assert m["collisions"] == 0 and m["paused_s"] <= 0.3 and m["grasps"] == 1
+    assert m["paused_s"] <= m["grasp_time_s"] - m["planned_door_window_s"][0] + 1e-9
     door = np.degrees(np.abs(series["door"] - scene.door.closed_angle))
-    at = np.interp([push.t_start, push.t_end + 1.0], series["t"], door)
+    late = m["paused_s"]  # simulated time = plan time + the grasp's wait
+    at = np.interp([push.t_start + late, push.t_end + late + 1.0], series["t"], door)
     assert at[1] - at[0] > 10.0  # the push opened it on (from about 70 to about 90 deg)
-    assert np.all(series["grasped"][series["t"] > push.t_start - 1.0] == 0.0)  # by contact
+    grasped = series["grasped"][series["t"] > push.t_start + late - 1.0]
+    assert np.all(grasped == 0.0)  # by contact
     ((t0, t1),) = m["push_windows_s"]  # the supervisor's push phase, on the plan's times
-    assert t0 == pytest.approx(push.t_start, abs=0.1) and t1 == pytest.approx(push.t_end, abs=0.1)
+    assert t0 == pytest.approx(push.t_start + late, abs=0.1)
+    assert t1 == pytest.approx(push.t_end + late, abs=0.1)
     assert m["pushes_missed"] == []  # the fingertips touched the face in the push
 
 
