@@ -232,14 +232,20 @@ def test_a_late_grasp_holds_the_plan_clock_until_the_hand_is_on_the_bar():
     assert sup.stopped_at is None
 
 
-def test_a_grasp_that_never_closes_gives_up_cleanly_after_the_wait():
+def test_a_grasp_still_open_after_the_wait_lets_the_plan_go_on():
     drive = Driver(regrasp=False, grasp_wait=1.0)
     sup, world = drive.sup, drive.world
-    world.gap = 0.05  # never on the bar
-    drive.run(lambda s: s.mode.phase is Phase.RELEASE)
-    assert sup.stopped_at == pytest.approx(WINDOW[0] + 1.0, abs=1.5 * DT)
-    assert sup.plan_time == pytest.approx(WINDOW[0] - DT, abs=1.5 * DT)  # never ran on
-    assert world.switches == [(False, 1)]  # never closed; the release opens the gripper
+    world.gap = 0.05  # not on the bar
+    drive.run(lambda s: s.paused)
+    frozen = sup.plan_time
+    drive.run(lambda s: not s.paused)
+    assert drive.t == pytest.approx(WINDOW[0] + 1.0, abs=1.5 * DT)  # waited grasp_wait
+    assert sup.plan_time == pytest.approx(frozen + DT) and sup.mode.phase is Phase.GRASP
+    drive.run(lambda s: s.plan_time > frozen + 1.0)  # the plan goes on without the grasp
+    world.gap = 0.0
+    drive.step()  # the hand gets there late: the grasp closes all the same
+    assert sup.mode.phase is Phase.HOLD and world.switches == [(True, 1)]
+    assert sup.stopped_at is None
 
 
 def test_the_bar_change_holds_the_plan_clock_and_grasps_the_other_bar():

@@ -95,10 +95,12 @@ class SimSettings:
     handle_sensing_noise: float = 0.003  # [m] sigma per axis of that handle detection
     grasp_distance: float = 0.02  # [m] grip point to handle distance that closes the grasp
     grasp_wait: float = 2.0  # [s] a grasp not closed at its planned time holds the plan clock
-    # (the base stands where the plan has it grasp) this long at most, then the run gives up
-    # cleanly. Until 2026-12-24 the clock ran on: under a 2-period delay the hand of seed-0
-    # scene-0035 of bench --simulate was 3 cm short at the plan's grasp, the pull then backed
-    # the base away from the bar, and it drove its disc into the closed panel at 19.3 s
+    # (the base stands where the plan has it grasp) this long at most; then the plan goes on
+    # and the grasp closes when the hand gets there. Until 2026-12-24 the clock never waited:
+    # under a 2-period delay the hand of seed-0 scene-0035 of bench --simulate was 3 cm short
+    # at the grasp, the pull backed the base away from the bar, and its disc hit the shut
+    # panel at 19.3 s. (Giving up after the wait lost scene-0004 under a hinge error, whose
+    # hand reached the real bar only once the base had moved on.)
     push_depth: float = 0.01  # [m] a push's grip target lies this far into the pushed face
     max_door_lead: float = 0.15  # [rad] IK door target ahead of the measured door angle
     max_door_lag: float = 0.12  # [rad] door behind the plan by more: the plan clock waits

@@ -9,7 +9,7 @@ plan's door angle and decides three things:
   the only place where a contact is made or broken;
 - the plan clock: it runs with simulated time except during the bar change, while the door
   is more than ``max_door_lag`` behind the plan, and while a grasp is late (the hand not yet on
-  the bar at the planned grasp, at most ``grasp_wait``); meanwhile the base stands still.
+  the bar at the planned grasp; at most ``grasp_wait``); meanwhile the base stands still.
 
 The phases, in order (docs/simulation.md, "Arm phases"): READY (stowed) until
 ``pregrasp_time`` before the plan moves the door; APPROACH to a pre-grasp pose ``standoff`` back
@@ -247,35 +247,33 @@ class Supervisor:
 
     def slipped(self, t: float, give_up: bool = False, stop: bool = True) -> None:
         """The grasp broke at ``t`` (a ``slip`` fault): grasp the same bar again on a paused
-        plan clock (GRASP), or, with ``give_up`` (too many slips), :meth:`give_up`."""
+        plan clock (GRASP), or, with ``give_up`` (too many slips), let go and stow; with
+        ``stop`` too the base stops where it is (a clean failure), without it the plan goes on
+        (the door is already where the plan lets go of it)."""
+        mode = self.mode
         if give_up:
-            self.give_up(t, stop)
+            self.slipped_at = None
+            if stop:
+                self.stopped_at = t
+            self.release_door = self.world.door_angle()
+            self.t_release = self.plan_time  # no contact of this grasp any more
+            self._enter(Mode(Phase.RELEASE, t, mode.face), t)
             return
-        if not self.mode.contact:
+        if not mode.contact:
             return
         self.slipped_at = t
-        self._enter(Mode(Phase.GRASP, t, self.mode.face), t)
-
-    def give_up(self, t: float, stop: bool = True) -> None:
-        """Let go of the present contact at ``t`` and stow; with ``stop`` the base stops where
-        it is too (a clean failure), without it the plan goes on (the door is already where the
-        plan lets go of it)."""
-        self.slipped_at = None
-        if stop:
-            self.stopped_at = t
-        self.release_door = self.world.door_angle()
-        self.t_release = self.plan_time  # no contact of this grasp any more
-        self._enter(Mode(Phase.RELEASE, t, self.mode.face), t)
+        self._enter(Mode(Phase.GRASP, t, mode.face), t)
 
     def grasp_late(self, t: float) -> bool:
         """The hand is not on the bar at the planned grasp (simulated time ``t`` past the
-        closing step): the plan clock waits for it (``SimSettings.grasp_wait``), as it does for
-        the re-grasp after a slip."""
+        closing step, at most ``SimSettings.grasp_wait``): the plan clock waits for it, as it
+        does for the re-grasp after a slip. After the wait the plan goes on, and the grasp
+        closes whenever the hand gets there."""
         return (
             self.mode.phase is Phase.GRASP
             and self.kind == "grasp"
             and self.slipped_at is None
-            and t >= self.t_grasp
+            and self.t_grasp <= t <= self.t_grasp + self.s.grasp_wait
         )
 
     def entered(self, phase: Phase) -> float | None:
@@ -377,9 +375,7 @@ class Supervisor:
             self._enter(Mode(Phase.HOLD, t, self.face, contact=True), t)
             return Command(panel=door, grip=grip)
         if self.slipped_at is not None and t - self.slipped_at > self.s.regrasp_timeout:
-            self.give_up(t)  # the hand never got back onto the bar
-        elif self.grasp_late(t) and t - self.t_grasp > self.s.grasp_wait:
-            self.give_up(t)  # nor onto it from where the plan has the base grasp
+            self.slipped(t, give_up=True)  # the hand never got back onto the bar
         return Command(panel=door, grip=grip, gripper_off_panel=True)
 
     def _hold(self, t: float, pose: np.ndarray, door: float, planned: float) -> Command:
