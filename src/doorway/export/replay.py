@@ -190,9 +190,9 @@ def replay_from_plan(plan: Plan, rate_hz: float = 20.0) -> Replay:
     # which must give the same 20 Hz grid as 24 s, not one sample more and every sample shifted)
     n = max(2, math.ceil((t1 - t0) * rate_hz - 1e-6) + 1)
     t = np.linspace(t0, t1, n)
-    points = [ref.at(float(ti)) for ti in t]
-    base = np.array([(p.x, p.y, p.theta) for p in points])
-    door = np.array([p.door for p in points])
+    on = ref.at_times(t)
+    base = np.column_stack([on.x, on.y, on.theta])
+    door = on.door
     schedule = planned_contacts(plan)
     grasped = np.zeros(n, bool)
     for c in schedule:

@@ -182,18 +182,18 @@ class Replanner:
         dt = (self.end - t) / n
         knots = t + dt * np.arange(n + 1)
         ref = Reference(current)
-        points = [ref.at(float(tk)) for tk in knots]
-        states = np.array([[p.x, p.y, p.theta, p.door] for p in points])
+        on = ref.at_times(knots)
+        states = np.column_stack([on.x, on.y, on.theta, on.door])
         turn = math.remainder(pose[2] - states[0, 2], 2.0 * math.pi)  # unwrapped as the plan
         offset = np.array([pose[0] - states[0, 0], pose[1] - states[0, 1], turn])
         fade = np.clip(1.0 - np.arange(n + 1) / max(n // 4, 1), 0.0, 1.0)  # back onto the plan
         states[:, :3] += fade[:, None] * offset
         states[0, 3] = door
-        mid = [ref.at(float(tk + 0.5 * dt)) for tk in knots[:-1]]
+        mid = ref.at_times(knots[:-1] + 0.5 * dt)
         if current.drive == "unicycle":
-            controls = np.array([[p.forward, p.omega, p.omega_door] for p in mid])
+            controls = np.column_stack([mid.forward, mid.omega, mid.omega_door])
         else:
-            controls = np.array([[p.forward, p.lateral, p.omega, p.omega_door] for p in mid])
+            controls = np.column_stack([mid.forward, mid.lateral, mid.omega, mid.omega_door])
         c = self.contact
         # the contact's rows (reach, arm) over knots that cover the executor's contact, the
         # door's motion on steps inside it (the supervisor holds the handle over its own times)
