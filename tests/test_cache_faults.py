@@ -2,8 +2,10 @@
 garbage entries, two processes compiling the same structure, a process killed, terminated or
 interrupted mid-compile. Each ends in a correct plan and a clean cache.
 
-The processes are real ``doorway`` runs on a fresh cache (each compiles, ~5 s); only the full
-disk is simulated (a write that fails with ENOSPC), as the issue allows.
+The processes are real ``doorway`` runs on a fresh cache (each compiles: 0.5-8 s, as fast as
+the machine's gcc); only the full disk is simulated (a write that fails with ENOSPC), as the
+issue allows. The tests that must catch a compile in progress (a signal, a second process) use
+the system's compiler behind a script that sleeps 3 s first (:func:`_slow_compiler`).
 """
 
 from __future__ import annotations
@@ -185,7 +187,7 @@ def test_a_damaged_entry_is_replaced(warm_cache, tmp_path, damage):
 
 def test_two_processes_compiling_the_same_structure(tmp_path):
     folder = tmp_path / "cache"
-    env = _env(folder)
+    env = _env(folder, CC=_slow_compiler(tmp_path / "bin"))  # both still compiling together
     procs = [
         subprocess.Popen(
             [sys.executable, "-m", "doorway.cli", "plan", str(SCENE), "-o", str(tmp_path / f"{i}")],
@@ -207,6 +209,20 @@ def _default_ctrl_c() -> None:
     # a job started in the background by a shell inherits SIGINT ignored (and so would Python
     # and the doorway under test): the test wants the interactive default
     signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
+def _slow_compiler(folder: Path) -> str:
+    """A C compiler that takes 3 s longer to compile (not to say its version): the system's,
+    behind a shell script that sleeps first. A real compile of a small structure can take under
+    half a second, so a signal sent after the notice could otherwise find the run done."""
+    cc = codegen.compiler()
+    if cc is None:
+        pytest.skip("no C compiler")
+    folder.mkdir(parents=True, exist_ok=True)
+    script = folder / "slow-cc"
+    script.write_text(f'#!/bin/sh\ncase " $* " in *" -o "*) sleep 3 ;; esac\nexec {cc} "$@"\n')
+    script.chmod(0o755)
+    return str(script)
 
 
 def _start_and_wait_for_compile(env: dict[str, str]) -> subprocess.Popen:
@@ -234,7 +250,8 @@ def _start_and_wait_for_compile(env: dict[str, str]) -> subprocess.Popen:
 
 def test_a_process_killed_mid_compile_leaves_a_clean_cache(tmp_path):
     folder = tmp_path / "cache"
-    proc = _start_and_wait_for_compile(_env(folder, tmp_path / "tmp"))
+    slow = _slow_compiler(tmp_path / "bin")
+    proc = _start_and_wait_for_compile(_env(folder, tmp_path / "tmp", CC=slow))
     proc.kill()
     proc.wait()
     (folder / "doorway_nlp_x.so.999999999.part").parent.mkdir(parents=True, exist_ok=True)
@@ -249,7 +266,7 @@ def test_a_process_killed_mid_compile_leaves_a_clean_cache(tmp_path):
 )
 def test_an_interrupted_compile_removes_its_files(tmp_path, sig, code, said):
     folder, tmp = tmp_path / "cache", tmp_path / "tmp"
-    proc = _start_and_wait_for_compile(_env(folder, tmp))
+    proc = _start_and_wait_for_compile(_env(folder, tmp, CC=_slow_compiler(tmp_path / "bin")))
     proc.send_signal(sig)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == code, err
