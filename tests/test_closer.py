@@ -131,3 +131,24 @@ def test_a_husky_pushes_through_a_door_with_a_5_s_closer_that_shuts_behind_it(pu
     assert not m["success"]
     assert m["collision_events"][0]["environment"] == "door_panel"
     assert m["collision_events"][0]["robot"].startswith("base")
+
+
+def test_the_hand_backs_off_a_released_panel_with_a_closer_before_it_swings_back():
+    """Seed-0 scene-0185 of `bench --simulate` under a 5 s closer: let go at the open door with
+    the base out of the sweep, the panel swings back at the hand. Backing off over the 1 s of a
+    door without a closer, the gripper was still on the panel's path 0.7 s after the release;
+    over ``closer_backoff_time`` (0.5 s) it is out of the way."""
+    from doorway.benchmark import FamilySettings, generate_scenes
+    from doorway.simulation import SimSettings, simulate
+
+    scene = generate_scenes(186, 0, FamilySettings(arm_reach=True))[185]
+    assert scene.name == "scene-0185" and scene.door.closer_stiffness == 0.0
+    faults = Faults(closer_time=5.0)
+    held = plan(faults.planned_scene(scene))
+    m = simulate(scene, held, SimSettings(faults=faults)).metrics
+    assert m["success"] and m["collisions"] == 0, m["collision_events"]
+    m = simulate(scene, held, SimSettings(faults=faults, closer_backoff_time=1.0)).metrics
+    assert not m["success"]
+    first = m["collision_events"][0]
+    assert (first["robot"], first["environment"]) == ("gripper_b1", "door_panel"), first
+    assert m["release_time_s"] < first["t_s"] < m["release_time_s"] + 1.0

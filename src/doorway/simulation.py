@@ -41,7 +41,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -121,6 +121,10 @@ class SimSettings:
     # further, the wrist's offset swings the wrist 1 link into a panel pulled towards the arm)
     approach_rate: float = 1.0  # [rad/s] how fast the grasp may turn about the bar
     backoff_time: float = 1.0  # [s] after release, the gripper backs off before tucking
+    closer_backoff_time: float = 0.5  # [s] the same where the door has a closer (the scene's
+    # or a closer fault's, as the planner knows it): the released panel swings at the hand, and
+    # over 1 s it caught a finger or the forearm in 3 of the 88 pushes of bench --simulate
+    # --n 200 --seed 0 --faults closer=5
     regrasp: bool = True  # change to the other face's bar when the base passes the held face
     regrasp_face_distance: float = 0.05  # [m] base centre to the held face's plane that starts it
     regrasp_leg_time: float = 0.8  # [s] per leg of the move around the free edge
@@ -390,13 +394,14 @@ class _Run:
         self.slips: list[float] = []  # [s] times the grasp slipped (faults.slip_force)
         self.grasp_forces: list[float] = []  # [N] the grasp's force at each held control step
         self.contacts = _ContactCounter(world)
+        closer = scene.door.closer_stiffness > 0 or s.faults.closer_time > 0  # as planned
         # releasing a grasp restarts the IK's integration from the measured joints, so that the
         # servos do not spring back by what the grasp held them off their targets
         self.supervisor = Supervisor(
             world,
             self.window,
             self.dt,
-            s,
+            replace(s, backoff_time=min(s.backoff_time, s.closer_backoff_time)) if closer else s,
             on_release=lambda: self.arm.sync(world.arm_q()),
             stowed=stowed,
         )
