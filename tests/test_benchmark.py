@@ -247,9 +247,10 @@ def test_simulated_benchmark_executes_every_verified_plan(tmp_path, capsys):
         (s, f, m) for s in {r["scene"] for r in rows} for f in ("nominal", "delay=1")
         for m in ("on", "off")
     )  # fmt: skip
-    for r in rows:  # replanned runs re-solved (the family's plans have one contact here)
-        if r["verified"] == "true" and r["contacts"] == "grasp":
-            assert (int(r["replans"]) > 0) == (r["replan"] == "on")
+    # the open loop never re-solves; replanned runs re-solve when the base or the door is off
+    # the plan (since the late grasp's wait scene-0000's never is)
+    assert all(int(r["replans"]) == 0 for r in rows if r["replan"] == "off")
+    assert any(int(r["replans"]) > 0 for r in rows if r["replan"] == "on")
     nominal = [r for r in rows if r["fault"] == "nominal"]
     assert code == (0 if all(r["success"] == "true" for r in nominal) else 1)
     assert (out / "faults.png").stat().st_size > 10_000

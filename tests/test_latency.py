@@ -46,7 +46,10 @@ def test_the_prediction_is_invariant_under_rigid_motions_of_the_plane():
 @pytest.mark.slow
 def test_a_known_latency_keeps_the_base_on_its_plan_under_a_delay():
     """husky-pull with every command two periods late: the tracker, fed the measured pose, lost
-    the base (2.9 m off the plan, 2026-12-22); told the latency it stays within centimetres."""
+    the base (2.9 m off the plan, 2026-12-22); told the latency it stays within centimetres.
+    The late grasp's wait (SimSettings.grasp_wait, 2026-12-24) holds the base while the late
+    hand reaches the bar, which alone keeps it within 3 cm: the executor before it
+    (grasp_wait = 0) shows what the latency does."""
     from doorway.cli import example_scenes
     from doorway.faults import Faults
     from doorway.planning.planner import plan
@@ -55,11 +58,13 @@ def test_a_known_latency_keeps_the_base_on_its_plan_under_a_delay():
 
     scene = load_scene(example_scenes()[0].parent / "husky" / "husky-pull.toml")
     p = plan(scene)
-    unknown = simulate(scene, p, SimSettings(faults=Faults(delay=2))).metrics
-    known = simulate(scene, p, SimSettings(faults=Faults(delay=2), latency=2)).metrics
+    unknown = simulate(scene, p, SimSettings(faults=Faults(delay=2), grasp_wait=0.0)).metrics
+    known = simulate(scene, p, SimSettings(faults=Faults(delay=2), latency=2, grasp_wait=0.0))
     assert unknown["max_base_error_m"] > 0.5
-    assert known["max_base_error_m"] < 0.05
-    assert known["latency_periods"] == 2
+    assert known.metrics["max_base_error_m"] < 0.05
+    assert known.metrics["latency_periods"] == 2
+    waited = simulate(scene, p, SimSettings(faults=Faults(delay=2))).metrics
+    assert waited["success"] and waited["max_base_error_m"] < 0.05 and waited["paused_s"] > 0
 
 
 @pytest.mark.slow
@@ -198,8 +203,10 @@ def test_the_body_velocity_is_invariant_under_rigid_motions_of_the_plane():
 @pytest.mark.slow
 def test_an_estimated_latency_takes_the_base_through_a_delayed_pull():
     """husky-pull with every command two periods late: without the latency the tracker lost
-    the base and the run failed (2026-12-24); estimating it from the encoders finds 2 within
-    2 s and the run succeeds. With no delay the estimate stays 0."""
+    the base and the run failed (2026-12-24, before the late grasp's wait, which alone gets it
+    through now: the unknown-latency run here is without it, grasp_wait = 0); estimating the
+    latency from the encoders finds 2 within 2 s and the run succeeds. With no delay the
+    estimate stays 0."""
     from doorway.cli import example_scenes
     from doorway.faults import Faults
     from doorway.latency import LatencySettings
@@ -214,7 +221,7 @@ def test_an_estimated_latency_takes_the_base_through_a_delayed_pull():
     assert m["success"] is True, m["collision_events"]
     assert m["latency_estimated"] is True and m["latency_periods"] == 2
     assert [n for _, n in m["latency_changes"]] == [2]
-    unknown = simulate(scene, p, replace(auto, latency_estimation=None)).metrics
+    unknown = simulate(scene, p, replace(auto, latency_estimation=None, grasp_wait=0.0)).metrics
     assert unknown["success"] is False and unknown["latency_periods"] == 0
     nominal = simulate(scene, p, replace(auto, faults=Faults())).metrics
     assert nominal["success"] is True and nominal["latency_changes"] == []

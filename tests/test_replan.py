@@ -156,7 +156,9 @@ def test_husky_push_replanned_in_the_loop_succeeds_on_verified_replans(husky_pus
 def test_replanning_gets_a_husky_past_a_hinge_3_cm_off_that_the_open_loop_hits():
     """Scene 13 of bench --simulate --seed 0 under hinge=0.03,0.035 (a Husky pulling): open
     loop the base touches the panel at 18.7 s; replanned from the measured door it passes.
-    (Scene 5, this test's until the compliant hold of 2026-12-22, now passes open loop too.)"""
+    (Scene 5, this test's until the compliant hold of 2026-12-22, now passes open loop too.)
+    Since the late grasp's wait (SimSettings.grasp_wait, 2026-12-24) the open loop passes here
+    as well, so both runs are of the executor without it (grasp_wait = 0)."""
     from doorway.benchmark import FamilySettings, fault_columns, generate_scenes
     from doorway.simulation import SimSettings, simulate
 
@@ -164,7 +166,9 @@ def test_replanning_gets_a_husky_past_a_hinge_3_cm_off_that_the_open_loop_hits()
     assert scene.robot.preset == "husky-ur10" and scene.door_type == "pull"
     faults, _ = fault_columns(scene.name, "hinge=0.03,0.035", 0)
     p = plan(scene)
-    off = simulate(scene, p, SimSettings(faults=faults, replan=False)).metrics
+    off = simulate(scene, p, SimSettings(faults=faults, replan=False, grasp_wait=0.0)).metrics
     assert not off["success"] and off["collision_events"][0]["environment"] == "door_panel"
-    on = simulate(scene, p, SimSettings(faults=faults, replan=True)).metrics
+    on = simulate(scene, p, SimSettings(faults=faults, replan=True, grasp_wait=0.0)).metrics
     assert on["success"], on["collision_events"][:2]
+    waited = simulate(scene, p, SimSettings(faults=faults, replan=False)).metrics
+    assert waited["success"] and waited["paused_s"] > 0, waited["collision_events"][:2]

@@ -30,12 +30,11 @@ KEYS = {
 
 _PLANS: dict = {}
 
-# seed 2 scene-0077 (an omni rectangle's fast push) since 2026-12-22, session 17: with the
-# compliant hold, or with the release at a still door, each alone, its door ends at 83.7-83.9
-# deg instead of 84.0 and the base grazes the panel's edge (0.0 mm) at 17.4-17.9 s; stiff and
-# let go on the plan it passes as before. A known regression, reported on issue 12; strict: a
-# fix that makes it pass again fails here until the mark is removed
-_GRAZE = "a known regression of the compliant hold: the base grazes the panel's edge (0.0 mm)"
+# seed 2 scene-0077 (an omni rectangle's fast push) from 2026-12-22 (session 17) to 2026-12-24:
+# with the compliant hold, or with the release at a still door, each alone, its door ended at
+# 83.7-83.9 deg instead of 84.0 and the base grazed the panel's edge (0.0 mm) at 17.4-17.9 s.
+# The held barriers' gain (ArmSettings.held_barrier_gain, f171a87) keeps the IK's arm on the
+# held handle, and both tests below pass again (their strict xfail marks failed from then on)
 
 
 def husky(name: str):
@@ -205,9 +204,9 @@ def test_bench_pushes_by_a_handle_near_the_latch_keep_the_wrist_off_the_wall(ind
         # an omni rectangle with its arm mount 0.14 m from its side: the stowed arm stood 0.1 m
         # out of the base and the upper arm touched the wall as the base drove on (17.1 s), with
         # the 100 knots of then (at 50 knots: test_a_fast_push_held_one_period_ahead_...).
-        # Since the compliant hold and the release at a still door (2026-12-22, session 17) the
-        # base grazes the panel's edge (0.0 mm, 18.8 s): a known regression, see the next test
-        pytest.param(2, 77, marks=pytest.mark.xfail(strict=True, reason=_GRAZE)),
+        # From the compliant hold (2026-12-22) to the held barriers' gain (2026-12-24) the base
+        # grazed the panel's edge (0.0 mm, 18.8 s; see the next test)
+        (2, 77),
         # the Husky preset turns towards a pull's handle while the arm reaches: the grip trailed
         # the base by 2.2 cm, the grasp (2 cm) never closed and the base drove into the door
         (2, 76),
@@ -230,13 +229,13 @@ def test_bench_runs_the_executor_failed_now_succeed(seed, index):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason=_GRAZE)
 def test_a_fast_push_held_one_period_ahead_is_let_go_on_the_plan():
     """Seed 2 scene-0077 of bench --simulate at the default 50 knots, a known failure until
     2026-12-22: the door lagged its grasp at the end of a fast push (3.6 deg at 0.24 rad/s), was
     let go that short of the plan, and the base touched the panel's edge at 17.9 s. With the IK
     aimed one period ahead while it holds the handle (SimSettings.hold_lookahead) it passes;
-    with none it still touches (17.85 s)."""
+    with none it still touches (17.85 s). It grazed again from 2026-12-22 to the held
+    barriers' gain of 2026-12-24 (see _PLANS above)."""
     from doorway.benchmark import FamilySettings, generate_scenes
 
     scene = generate_scenes(78, 2, FamilySettings(arm_reach=True))[77]
