@@ -10,9 +10,11 @@ the system's compiler behind a script that sleeps 3 s first (:func:`_slow_compil
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import hashlib
 import os
+import shlex
 import shutil
 import signal
 import subprocess
@@ -220,9 +222,21 @@ def _slow_compiler(folder: Path) -> str:
         pytest.skip("no C compiler")
     folder.mkdir(parents=True, exist_ok=True)
     script = folder / "slow-cc"
-    script.write_text(f'#!/bin/sh\ncase " $* " in *" -o "*) sleep 3 ;; esac\nexec {cc} "$@"\n')
+    # the compiler runs in a session of its own (cache.compile_library): its pid, written next
+    # to the script, is the group a test kills when it has killed doorway itself
+    script.write_text(
+        '#!/bin/sh\necho $$ > "$(dirname "$0")/pid"\n'
+        f'case " $* " in *" -o "*) sleep 3 ;; esac\nexec {shlex.quote(cc)} "$@"\n'
+    )
     script.chmod(0o755)
     return str(script)
+
+
+def _kill_compiler(folder: Path) -> None:
+    """Stop what :func:`_slow_compiler`'s script in ``folder`` left running (a SIGKILL of the
+    doorway process does not reach its compiler, as it would not on a user's machine)."""
+    with contextlib.suppress(FileNotFoundError, ValueError, ProcessLookupError, PermissionError):
+        os.killpg(int((folder / "pid").read_text()), signal.SIGKILL)
 
 
 def _start_and_wait_for_compile(env: dict[str, str]) -> subprocess.Popen:
@@ -254,6 +268,7 @@ def test_a_process_killed_mid_compile_leaves_a_clean_cache(tmp_path):
     proc = _start_and_wait_for_compile(_env(folder, tmp_path / "tmp", CC=slow))
     proc.kill()
     proc.wait()
+    _kill_compiler(tmp_path / "bin")
     (folder / "doorway_nlp_x.so.999999999.part").parent.mkdir(parents=True, exist_ok=True)
     (folder / "doorway_nlp_x.so.999999999.part").write_bytes(b"")  # a dead process's debris
     _plans_and_verifies(tmp_path, _env(folder))

@@ -204,9 +204,8 @@ def test_the_body_velocity_is_invariant_under_rigid_motions_of_the_plane():
 def test_an_estimated_latency_takes_the_base_through_a_delayed_pull():
     """husky-pull with every command two periods late: without the latency the tracker lost
     the base and the run failed (2026-12-24, before the late grasp's wait, which alone gets it
-    through now: the unknown-latency run here is without it, grasp_wait = 0); estimating the
-    latency from the encoders finds 2 within 2 s and the run succeeds. With no delay the
-    estimate stays 0."""
+    through now: the runs here are without it, grasp_wait = 0); estimating the latency from
+    the encoders finds 2 within 2 s and the run succeeds. With no delay the estimate stays 0."""
     from doorway.cli import example_scenes
     from doorway.faults import Faults
     from doorway.latency import LatencySettings
@@ -216,12 +215,13 @@ def test_an_estimated_latency_takes_the_base_through_a_delayed_pull():
 
     scene = load_scene(example_scenes()[0].parent / "husky" / "husky-pull.toml")
     p = plan(scene)
-    auto = SimSettings(faults=Faults(delay=2), latency_estimation=LatencySettings())
+    # without the late grasp's wait, which alone gets this run through (the test above)
+    auto = SimSettings(faults=Faults(delay=2), latency_estimation=LatencySettings(), grasp_wait=0)
     m = simulate(scene, p, auto).metrics
     assert m["success"] is True, m["collision_events"]
     assert m["latency_estimated"] is True and m["latency_periods"] == 2
     assert [n for _, n in m["latency_changes"]] == [2]
-    unknown = simulate(scene, p, replace(auto, latency_estimation=None, grasp_wait=0.0)).metrics
+    unknown = simulate(scene, p, replace(auto, latency_estimation=None)).metrics
     assert unknown["success"] is False and unknown["latency_periods"] == 0
     nominal = simulate(scene, p, replace(auto, faults=Faults())).metrics
     assert nominal["success"] is True and nominal["latency_changes"] == []

@@ -1,4 +1,5 @@
-"""The plan's reference: the many-times sampler gives the one-point sampler's numbers."""
+"""The plan's reference: the many-times sampler gives the one-point sampler's numbers, to the
+last bit."""
 
 from __future__ import annotations
 
@@ -30,12 +31,12 @@ def test_many_times_at_once_are_the_one_point_samples(name):
     for i, ti in enumerate(t):
         one, row = ref.at(float(ti)), many.point(i)
         for f in fields(one):
-            assert getattr(row, f.name) == pytest.approx(getattr(one, f.name), abs=1e-12), (
-                f"{f.name} at t = {ti}"
-            )
+            assert getattr(row, f.name) == getattr(one, f.name), f"{f.name} at t = {ti}"
     assert not np.any(many.forward[:4]) and not np.any(many.omega[:4])  # at rest out of its times
     if name == "pull-omni.toml":
         assert np.any(many.lateral != 0.0)
+    mid = float(0.5 * (p.t[3] + p.t[4]))
+    assert ref.at_times(mid).point(0) == ref.at(mid)  # one time, as a one-element sample
 
 
 def test_a_one_knot_plan_is_at_rest_on_its_knot():

@@ -91,14 +91,15 @@ class Reference:
         )
 
     def at_times(self, t: ArrayLike) -> ReferenceSamples:
-        """The reference at every time of ``t`` [s] at once (one array per quantity)."""
+        """The reference at every time of ``t`` [s] (a sequence, or one time) at once: one
+        array per quantity, as long as ``t``."""
         p = self.plan
-        t = np.asarray(t, dtype=float)
+        t = np.atleast_1d(np.asarray(t, dtype=float))
         if p.n_steps < 1:  # one knot: at rest on it
             k0 = np.zeros(t.shape, dtype=int)
             zero = np.zeros(t.shape)
             return ReferenceSamples(p.x[k0], p.y[k0], p.theta_base[k0], p.theta_door[k0],
-                                    zero, zero, zero, zero)  # fmt: skip
+                                    zero, zero.copy(), zero.copy(), zero.copy())  # fmt: skip
         k = np.clip(np.searchsorted(p.t, t, side="right") - 1, 0, p.n_steps - 1)
         moving = (t > p.t[0]) & (t < p.t[-1])  # at rest on the first knot before, last after
         rest = np.where(t <= p.t[0], 0, p.n_steps)
@@ -107,7 +108,8 @@ class Reference:
         vl = np.where(moving, self.lateral[k], 0.0)
         om = np.where(moving, self.omega[k], 0.0)
         dx, dy = arc_displacement(p.theta_base[k], om, vf, vl, tau)
-        frac = tau / (p.t[k + 1] - p.t[k])
+        with np.errstate(divide="ignore", invalid="ignore"):  # an empty interval is at rest
+            frac = np.where(moving, tau / (p.t[k + 1] - p.t[k]), 0.0)
         door = p.theta_door[k] + frac * (p.theta_door[k + 1] - p.theta_door[k])
         return ReferenceSamples(
             x=np.where(moving, p.x[k] + dx, p.x[rest]),
