@@ -394,7 +394,7 @@ class _Run:
         self.slips: list[float] = []  # [s] times the grasp slipped (faults.slip_force)
         self.grasp_forces: list[float] = []  # [N] the grasp's force at each held control step
         self.contacts = _ContactCounter(world)
-        closer = scene.door.closer_stiffness > 0 or s.faults.closer_time > 0  # as planned
+        closer = s.faults.planned_scene(scene).door.closer_stiffness > 0  # as the planner knows
         # releasing a grasp restarts the IK's integration from the measured joints, so that the
         # servos do not spring back by what the grasp held them off their targets
         self.supervisor = Supervisor(
