@@ -4,7 +4,7 @@
 
 The arm follows a handle that moves along a circle (a door opening) from a base that stands
 0.85 m in front of it; each configuration times ``ArmController.step`` with some of its parts
-switched off, to show where the time goes against the 0.2 ms target.
+switched off, to show where the time goes against the issue's 0.3 ms.
 """
 
 from __future__ import annotations
@@ -73,8 +73,9 @@ def main() -> None:
     about = (
         f"Machine: {machine_summary()}, "
         f"load average {os.getloadavg()[0]:.1f}. Command: `python benchmarks/ik.py -n {args.n}`."
-        " One step = configuration update (kinematics, Jacobians, capsule distances), QP build"
-        " by Pink, DAQP solve, integration."
+        " One step = configuration update (kinematics, Jacobians, capsule distances), the"
+        " QP's build (Pink's tasks, the barriers, the limits as bounds), DAQP's solve, the"
+        " integration."
     )
     write_report(args.output, "Pink IK step time", about, head, rows)
 

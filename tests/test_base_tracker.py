@@ -20,6 +20,8 @@ from doorway.base_tracker import (
     BaseTracker,
     TrackerError,
     TrackerSettings,
+    base_step,
+    base_step_function,
     kinematic_closed_loop,
     reference,
 )
@@ -254,3 +256,20 @@ def test_both_trackers_are_a_tracker_with_the_same_info_record(solved):
         assert info.tracking_error_m == pytest.approx(math.hypot(0.05, 0.08), abs=1e-9)
         assert info.heading_error_rad == pytest.approx(0.2, abs=1e-9)
         assert {f.name for f in fields(info)} >= {"solve_time_s", "step_time_s", "success"}
+
+
+@pytest.mark.parametrize("drive", ["unicycle", "omni"])
+def test_the_numeric_base_step_is_the_casadi_one(drive):
+    """The warm start's shift steps the base in numpy; it must be the NLP's own model (the CasADi
+    exact arc), straight and turning, forwards and backwards, and at a turn rate near zero."""
+    rng = np.random.default_rng(3)
+    casadi_step = base_step_function(drive)
+    nu = 2 if drive == "unicycle" else 3
+    for k in range(200):
+        pose = rng.uniform(-4.0, 4.0, 3)
+        u = rng.uniform(-1.0, 1.0, nu)
+        if k % 4 == 0:
+            u[-1] = 1e-9 * rng.uniform(-1.0, 1.0)  # (nearly) straight
+        dt = rng.uniform(0.01, 0.5)
+        expected = np.asarray(casadi_step(pose, u, dt)).ravel()
+        np.testing.assert_allclose(base_step(drive, pose, u, dt), expected, rtol=0, atol=1e-12)

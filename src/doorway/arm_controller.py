@@ -2,12 +2,12 @@
 
 One quadratic program per control step (paper Sec. 3, eq. "Differential Inverse Kinematics"):
 
-* a base task on ``base_link`` whose target is the measured base pose (the base is driven by the
-  base tracker, not by the IK, so the IK keeps it where localisation puts it);
+* the base where localisation puts it: it is driven by the base tracker, not by the IK, so the
+  QP is over the arm's joints (:meth:`ArmController._solve`) with the base's velocity zero;
 * an end-effector task on the grip point whose target the simulation sets (pre-grasp pose, the
   handle, or nothing when the arm is stowed);
 * a posture task towards a reference arm posture (regularisation, and the stow target);
-* joint position and velocity limits (UR10 numbers);
+* joint position and velocity limits (UR10 numbers), as the QP's box bounds;
 * barriers: :class:`ArmSelfCollisionBarrier` (a Pink ``SelfCollisionBarrier``) on the
   arm-versus-base capsule pairs of :func:`doorway.manipulator.pinocchio_models`, and
   :class:`WallBarrier` (below) keeping points along the arm off the walls (boxes) and the door
@@ -27,14 +27,14 @@ from dataclasses import dataclass
 import numpy as np
 import pink
 import pinocchio as pin
+import qpsolvers
 from pink.barriers import Barrier, SelfCollisionBarrier
-from pink.exceptions import PinkError
-from pink.limits import ConfigurationLimit, VelocityLimit
+from pink.limits import ConfigurationLimit
 from pink.tasks import FrameTask, PostureTask
 from qpsolvers.exceptions import QPError
 
 from .kinematics import unwrap_near
-from .manipulator import BASE_FRAME, GRIP_FRAME, HUSKY_UR10, READY, Manipulator, pinocchio_models
+from .manipulator import GRIP_FRAME, HUSKY_UR10, READY, Manipulator, pinocchio_models
 from .robots import reach_posture
 from .scene import Scene
 
@@ -48,7 +48,6 @@ class ArmSettings:
     position_cost: float = 1.0  # [cost/m] end-effector position
     orientation_cost: float = 0.3  # [cost/rad] end-effector tilt and roll about the approach
     yaw_cost: float = 0.3  # [cost/rad] end-effector yaw about the vertical (approach angle)
-    base_cost: float = 50.0  # [cost/m] base task (target: measured pose)
     posture_cost: float = 0.02  # [cost/rad] posture regularisation while reaching
     branch_cost: float = 1.0  # [cost/rad] shoulder pan, lift and elbow drawn to the reach
     # posture of the planner's reach band while the gripper is far from its target (it fades
@@ -100,6 +99,33 @@ def wall_points(robot: Manipulator) -> tuple[WallPoint, ...]:
     return (*body, *hand, _PALM, _FINGERTIPS)
 
 
+def joint_columns(model) -> np.ndarray:
+    """(njoints, nv) bool: the velocity columns that move joint j's body (its support)."""
+    masks = np.zeros((model.njoints, model.nv), dtype=bool)
+    for j in range(1, model.njoints):
+        for k in model.supports[j]:
+            if k:
+                joint = model.joints[k]
+                masks[j, joint.idx_v : joint.idx_v + joint.nv] = True
+    return masks
+
+
+def point_rows(data, points: np.ndarray, normals: np.ndarray, columns: np.ndarray) -> np.ndarray:
+    """Rows (P, nv): the rate of ``normals`` . (velocity of ``points``) per joint velocity,
+    points (P, 3) [m] and unit normals (P, 3) in the world, ``columns`` (P, nv) each point's
+    body's :func:`joint_columns`.
+
+    From the kinematic Jacobian ``data.J`` (WORLD: the twist (v, w) at the world's origin,
+    filled by ``computeJointJacobians``): a point p moves at v + w x p, so n . (v + w x p) =
+    n . v + (p x n) . w, one product for all the points instead of a Jacobian per body."""
+    px, py, pz = points.T
+    nx, ny, nz = normals.T
+    weights = np.stack(
+        [nx, ny, nz, py * nz - pz * ny, pz * nx - px * nz, px * ny - py * nx], axis=1
+    )
+    return (weights @ data.J) * columns
+
+
 class _NoSafeDisplacement:
     """Barriers without Pink's safe-displacement cost: their QP objective term is zero.
 
@@ -133,6 +159,8 @@ class ArmSelfCollisionBarrier(_NoSafeDisplacement, SelfCollisionBarrier):
     lever arm r of its nearest point. Pink's own computes the same with more Python per pair
     (a third of the IK's time on the examples, 2026-12-24)."""
 
+    _columns = None  # (collision model, (pairs, nv) columns of each pair's first and second)
+
     def _closest_pairs(self, configuration) -> tuple[np.ndarray, np.ndarray]:
         """Indices of the ``dim`` closest collision pairs and their distances [m]."""
         results = configuration.collision_data.distanceResults
@@ -157,30 +185,37 @@ class ArmSelfCollisionBarrier(_NoSafeDisplacement, SelfCollisionBarrier):
         return -self._rows(configuration, pairs) / dt, self.gain * (distances - self.d_min)
 
     def _rows(self, configuration, pairs: np.ndarray) -> np.ndarray:
-        """The Jacobian's rows of the collision pairs ``pairs``."""
+        """The Jacobian's rows of the collision pairs ``pairs``: each pair's two nearest
+        points, the first's row minus the second's (:func:`point_rows`)."""
         model, data = configuration.model, configuration.data
         geometry = configuration.collision_model
+        if self._columns is None or self._columns[0] is not geometry:
+            columns = joint_columns(model)
+            objects = geometry.geometryObjects
+            self._columns = (
+                geometry,
+                columns[[objects[p.first].parentJoint for p in geometry.collisionPairs]],
+                columns[[objects[p.second].parentJoint for p in geometry.collisionPairs]],
+            )
         results = configuration.collision_data.distanceResults
-        frame = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        chosen = [results[int(k)] for k in pairs]
+        m = len(chosen)
+        points = np.array(
+            [r.getNearestPoint1() for r in chosen] + [r.getNearestPoint2() for r in chosen]
+        ).reshape(2 * m, 3)
+        first, second = points[:m], points[m:]
+        gap = first - second
+        size = np.sqrt(np.einsum("pk,pk->p", gap, gap))
+        # touching (the points equal to 1e-8 m + 1e-5 of their size, as Pink's test): no
+        # direction to separate along, a zero row
+        apart = (np.abs(gap) > 1e-8 + 1e-5 * np.abs(second)).any(axis=1)
+        n = gap * (apart / np.maximum(size, 1e-300))[:, None]
+        _, on_first, on_second = self._columns
+        columns = np.concatenate([on_first[pairs], on_second[pairs]])
+        both = point_rows(data, points, np.concatenate([n, n]), columns)
         rows = np.zeros((self.dim, model.nv))
-        for i, k in enumerate(pairs):
-            pair, result = geometry.collisionPairs[int(k)], results[int(k)]
-            near = (np.asarray(result.getNearestPoint1()), np.asarray(result.getNearestPoint2()))
-            gap = near[0] - near[1]
-            # touching (the points equal to 1e-8 m + 1e-5 of their size, as Pink's test):
-            # no direction to separate along
-            if all(abs(g) <= 1e-8 + 1e-5 * abs(b) for g, b in zip(gap, near[1], strict=True)):
-                continue
-            nx, ny, nz = gap / math.sqrt(float(gap @ gap))
-            for geom, point, sign in ((pair.first, near[0], 1.0), (pair.second, near[1], -1.0)):
-                joint = geometry.geometryObjects[geom].parentJoint
-                lx, ly, lz = point - data.oMi[joint].translation  # the lever arm
-                # (n, lever x n): the weights of the joint twist's linear and angular rows
-                weights = np.array(
-                    [nx, ny, nz, ly * nz - lz * ny, lz * nx - lx * nz, lx * ny - ly * nx]
-                )
-                rows[i] += sign * (weights @ pin.getJointJacobian(model, data, joint, frame))
-        return np.nan_to_num(rows)
+        rows[:m] = both[:m] - both[m:]
+        return rows if np.isfinite(rows).all() else np.nan_to_num(rows)
 
 
 class WallBarrier(_NoSafeDisplacement, Barrier):
@@ -215,12 +250,9 @@ class WallBarrier(_NoSafeDisplacement, Barrier):
         points = wall_points(robot)
         super().__init__(dim=len(points), gain=gain, safe_displacement_gain=0.0)
         self.n_hand = sum(1 for p in points if not p[3])
-        self._wall_start = np.array([a for a, _ in scene.wall_segments], dtype=float)  # (W, 2)
-        self._wall_dir = np.array([b for _, b in scene.wall_segments], dtype=float)
-        self._wall_dir -= self._wall_start  # (W, 2) [m] start to end
-        self._wall_length2 = np.einsum("sk,sk->s", self._wall_dir, self._wall_dir)
-        self._wall_across = np.stack([-self._wall_dir[:, 1], self._wall_dir[:, 0]], axis=1)
-        self._wall_across /= np.sqrt(self._wall_length2)[:, None]  # (W, 2) unit normals
+        walls = np.array(scene.wall_segments, dtype=float)  # (W, 2, 2) [m] start, end
+        self._wall_start = walls[:, 0]
+        self._wall_dir = walls[:, 1] - walls[:, 0]  # (W, 2) [m] start to end
         self.hinge = np.array(scene.door.hinge)
         self.width = scene.door.width
         self.half_thickness = half_thickness
@@ -228,20 +260,28 @@ class WallBarrier(_NoSafeDisplacement, Barrier):
         ids = [model.getFrameId(p[0]) for p in points]
         self.frames = list(dict.fromkeys(ids))  # the distinct frames, in the points' order
         self.frame_of = np.array([self.frames.index(f) for f in ids])  # (P,) into self.frames
+        # (P, nv) the joint velocities that move each point (its frame's parent joint's support)
+        self.columns = joint_columns(model)[[model.frames[f].parentJoint for f in ids]]
         self.offsets = np.array([p[1] for p in points], dtype=float)  # (P, 3) [m] in the frame
         self.radii = np.array([p[2] for p in points])
         self.use_panel = np.array([p[3] for p in points])
         self.margins = np.array([margin if p[4] else 0.0 for p in points])
-        self.door_angles: tuple[float, ...] = (scene.door.closed_angle,)
+        self.door_angles: tuple[float, ...] = ()
+        self._fixed: dict[int, tuple[np.ndarray, ...]] = {}  # _make_segments' by panel count
         self.door_rate = 0.0  # [rad/s] the panel's rate (set_motion)
         self.base_velocity = np.zeros(3)  # [m/s, m/s, rad/s] world-frame base rate (set_motion)
         self._cache_key: tuple[int, tuple[float, ...]] | None = None
-        self._cache: tuple[np.ndarray, ...] = (np.zeros(0),) * 5  # _closest's five arrays
+        self._cache: tuple[np.ndarray, ...] = (np.zeros(0),) * 4  # _closest's four arrays
+        self.set_door_angle(scene.door.closed_angle)
 
     def set_door_angle(self, *angles: float) -> None:
         """The panel's angles [rad] the arm is kept off (one or more)."""
-        self.door_angles = tuple(float(a) for a in angles)
+        angles = tuple(float(a) for a in angles)
+        if angles == self.door_angles:
+            return
+        self.door_angles = angles
         self._Barrier__q_cache = None  # the panel moved: recompute even if q did not change
+        self._segments = self._make_segments()
 
     def set_motion(self, door_rate: float, base_velocity: Sequence[float]) -> None:
         """The panel's rate [rad/s] and the base's world-frame (xdot, ydot, thetadot) [m/s,
@@ -250,69 +290,83 @@ class WallBarrier(_NoSafeDisplacement, Barrier):
         self.door_rate = float(door_rate)
         self.base_velocity = np.asarray(base_velocity, dtype=float)
 
-    def _to_walls(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Planar distances (P, W) [m] of points ``p`` (P, 2) to the walls' boxes and unit
-        directions away from them (P, W, 2).
+    def _make_segments(self) -> tuple[np.ndarray, ...]:
+        """The walls' and the panels' mid-lines as segments, the walls first: starts (S, 2)
+        [m], start-to-end (S, 2) [m], their inverse squared lengths (S,) [1/m^2], unit normals
+        (S, 2), the half-thickness that is flat (S,) [m] and the half-thickness that is round
+        (S,) [m].
 
-        The walls are boxes (the world's), flat at the jambs: the point's offset from the
-        nearest point of the box, not of a capsule round its mid-line, which would stand half a
-        wall's thickness into the doorway at each jamb."""
-        a, d, across = self._wall_start, self._wall_dir, self._wall_across
-        w = p[:, None] - a[None]  # (P, W, 2)
-        s = np.clip(np.einsum("psk,sk->ps", w, d) / self._wall_length2, 0.0, 1.0)
-        r = w - s[..., None] * d[None]
-        lateral = np.einsum("psk,sk->ps", r, across)
-        r -= np.clip(lateral, -self.half_thickness, self.half_thickness)[..., None] * across
-        dist = np.linalg.norm(r, axis=-1)
-        unit = r / np.maximum(dist, 1e-9)[..., None]
-        # a point inside a wall's box (rare): out through the nearer long face, at minus its
-        # depth, so that the barrier still pushes it out
+        A wall is a box (the world's), flat at the jambs: a point's offset from the nearest
+        point of the box, not of a capsule round its mid-line, which would stand half a wall's
+        thickness into the doorway at each jamb. The panel is a capsule round its mid-plane,
+        from the hinge, at each of the ``door_angles``."""
+        n_walls, n_panels = len(self._wall_start), len(self.door_angles)
+        if n_panels not in self._fixed:  # what does not turn with the panel, once per count
+            wall_length2 = np.einsum("sk,sk->s", self._wall_dir, self._wall_dir)
+            start = np.concatenate([self._wall_start, np.tile(self.hinge, (n_panels, 1))])
+            inv_length2 = np.r_[1.0 / wall_length2, np.full(n_panels, self.width**-2)]
+            across = np.empty((n_walls + n_panels, 2))
+            across[:n_walls, 0], across[:n_walls, 1] = -self._wall_dir[:, 1], self._wall_dir[:, 0]
+            across[:n_walls] /= np.sqrt(wall_length2)[:, None]
+            along = np.concatenate([self._wall_dir, np.zeros((n_panels, 2))])
+            flat = np.r_[np.full(n_walls, self.half_thickness), np.zeros(n_panels)]
+            round_ = np.r_[np.zeros(n_walls), np.full(n_panels, self.panel_half_thickness)]
+            self._fixed[n_panels] = (start, along, inv_length2, across, flat, round_)
+        start, along, inv_length2, across, flat, round_ = self._fixed[n_panels]
+        along, across = along.copy(), across.copy()
+        cos = np.cos(self.door_angles)
+        sin = np.sin(self.door_angles)
+        along[n_walls:, 0], along[n_walls:, 1] = self.width * cos, self.width * sin
+        across[n_walls:, 0], across[n_walls:, 1] = -sin, cos
+        return start, along, inv_length2, across, flat, round_
+
+    def _to_segments(self, p: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Planar distances (P, S) [m] of points ``p`` (P, 2) to the :meth:`_make_segments`,
+        the x and y of the offsets from the nearest point of each (P, S) [m], where along
+        each the nearest mid-line point lies (P, S) [-, 0 at the start, 1 at the end], and
+        which points are inside a box or on a mid-line (P, S)."""
+        start, along, inv_length2, across, flat, round_ = self._segments
+        wx = p[:, 0:1] - start[:, 0]  # (P, S), x and y apart: fewer, faster array operations
+        wy = p[:, 1:2] - start[:, 1]
+        s = np.clip((wx * along[:, 0] + wy * along[:, 1]) * inv_length2, 0.0, 1.0)
+        rx, ry = wx - s * along[:, 0], wy - s * along[:, 1]
+        lateral = rx * across[:, 0] + ry * across[:, 1]
+        flat_part = np.clip(lateral, -flat, flat)
+        rx -= flat_part * across[:, 0]
+        ry -= flat_part * across[:, 1]
+        dist = np.sqrt(rx * rx + ry * ry)
+        # a point inside a box or on a mid-line (rare): out through the nearer long face, at
+        # minus its depth, so that the barrier still pushes it out
         sunk = dist < 1e-9
         if sunk.any():
-            side = np.where(lateral >= 0.0, 1.0, -1.0)[..., None] * across[None]
-            unit = np.where(sunk[..., None], side, unit)
-            dist = np.where(sunk, np.abs(lateral) - self.half_thickness, dist)
-        return dist, unit
-
-    def _to_panels(self, p: np.ndarray) -> tuple[np.ndarray, ...]:
-        """Planar distances (P, K) [m] of points ``p`` (P, 2) to the panel's capsules at the
-        ``door_angles``, unit directions away from them (P, K, 2), and each closest point's
-        offset from the hinge (P, K, 2) [m]."""
-        edges = self.width * np.array([[math.cos(a), math.sin(a)] for a in self.door_angles])
-        w = p[:, None] - self.hinge  # (P, 1, 2)
-        s = np.clip(np.einsum("pok,sk->ps", w, edges) / self.width**2, 0.0, 1.0)
-        closest = s[..., None] * edges[None]  # (P, K, 2)
-        r = w - closest
-        dist = np.linalg.norm(r, axis=-1)
-        unit = r / np.maximum(dist, 1e-9)[..., None]
-        return dist - self.panel_half_thickness, unit, closest
+            dist = np.where(sunk, np.abs(lateral) - flat, dist)
+            side = np.where(lateral >= 0.0, 1.0, -1.0)
+            rx = np.where(sunk, side * across[:, 0], rx)
+            ry = np.where(sunk, side * across[:, 1], ry)
+        return dist - round_, rx, ry, s, sunk
 
     def _closest(self, configuration) -> tuple[np.ndarray, ...]:
         """Barrier values (P,) [m], unit planar directions away from the segments (P, 2), the
-        points (P, 3) [m], the planar velocity of each one's closest segment point per unit
-        panel rate (P, 2) [m/rad] (zero on the walls), and each point's lever arm from its
-        frame's origin (P, 3) [m]."""
+        points (P, 3) [m], and the planar velocity of each one's closest segment point per
+        unit panel rate (P, 2) [m/rad] (zero on the walls)."""
         key = (id(configuration.q), self.door_angles)
         if self._cache_key == key:
             return self._cache
         data = configuration.data
-        placements = [data.oMf[f] for f in self.frames]
-        origins = np.array([m.translation for m in placements])[self.frame_of]  # (P, 3)
-        turns = np.array([m.rotation for m in placements])[self.frame_of]  # (P, 3, 3)
-        pts = origins + np.einsum("pij,pj->pi", turns, self.offsets)
-        to_wall, away_wall = self._to_walls(pts[:, :2])
-        to_panel, away_panel, on_panel = self._to_panels(pts[:, :2])
-        to_panel = np.where(self.use_panel[:, None], to_panel, np.inf)
-        dist = np.concatenate([to_wall, to_panel], axis=1)  # (P, W + K), the panels last
-        j = np.argmin(dist, axis=1)
+        frames = np.array([data.oMf[f].homogeneous for f in self.frames])[self.frame_of]
+        pts = frames[:, :3, 3] + np.einsum("pij,pj->pi", frames[:, :3, :3], self.offsets)
+        dist, rx, ry, s, sunk = self._to_segments(pts[:, :2])
+        n_walls = len(self._wall_start)
+        dist[:, n_walls:][~self.use_panel] = np.inf
+        j = np.argmin(dist, axis=1)  # the walls first: a tie goes to the wall
         rows = np.arange(len(pts))
         h = dist[rows, j] - self.radii - self.margins
-        n = np.concatenate([away_wall, away_panel], axis=1)[rows, j]
+        n = np.stack([rx[rows, j], ry[rows, j]], axis=1)
+        n /= np.where(sunk[rows, j], 1.0, np.maximum(np.hypot(n[:, 0], n[:, 1]), 1e-9))[:, None]
         # the closest point of a panel turns about the hinge: its planar velocity per rad/s
-        n_walls = to_wall.shape[1]
-        arm = on_panel[rows, np.maximum(j - n_walls, 0)]
-        v_seg = np.where((j >= n_walls)[:, None], np.stack([-arm[:, 1], arm[:, 0]], axis=1), 0.0)
-        self._cache_key, self._cache = key, (h, n, pts, v_seg, pts - origins)
+        along = self._segments[1][j] * (s[rows, j] * (j >= n_walls))[:, None]
+        v_seg = np.stack([-along[:, 1], along[:, 0]], axis=1)
+        self._cache_key, self._cache = key, (h, n, pts, v_seg)
         return self._cache
 
     def compute_barrier(self, configuration) -> np.ndarray:
@@ -325,26 +379,18 @@ class WallBarrier(_NoSafeDisplacement, Barrier):
         ``door_rate`` takes from each row's rate, the base's motion (its own Jacobian columns
         times ``base_velocity``) adds to it; not on rows the arm's joints cannot change."""
         J = self.compute_jacobian(configuration)
-        h, n, _, v_seg, _ = self._closest(configuration)
+        h, n, _, v_seg = self._closest(configuration)
         moving = -self.door_rate * np.einsum("pk,pk->p", n, v_seg) + J[:, :3] @ self.base_velocity
         reachable = np.linalg.norm(J[:, 3:], axis=1) > 1e-9
         return -J / dt, self.gain * h + np.where(reachable, moving, 0.0)
 
     def compute_jacobian(self, configuration) -> np.ndarray:
-        """Row j: the rate of h_j per joint velocity, n_j . (v + w x r_j) in the plane, with
-        (v, w) the frame's LOCAL_WORLD_ALIGNED twist per joint velocity, r_j the point's lever
-        arm from the frame's origin and n_j the unit direction away from the nearest segment."""
-        model, data = configuration.model, configuration.data
-        _, n, _, _, r = self._closest(configuration)
-        frame = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-        twists = np.array([pin.getFrameJacobian(model, data, f, frame) for f in self.frames])
-        # n . (v + w x r), planar: the weights of the twist's six rows, one set per point
-        nx, ny = n[:, 0], n[:, 1]
-        zero = np.zeros_like(nx)
-        weights = np.stack(
-            [nx, ny, zero, -ny * r[:, 2], nx * r[:, 2], ny * r[:, 0] - nx * r[:, 1]], axis=1
-        )
-        return np.einsum("pk,pkv->pv", weights, twists[self.frame_of])
+        """Row j: the rate of h_j per joint velocity, n_j . (velocity of point j) in the plane
+        (:func:`point_rows`), n_j the unit direction away from the nearest segment."""
+        _, n, pts, _ = self._closest(configuration)
+        normals = np.zeros((len(n), 3))
+        normals[:, :2] = n
+        return point_rows(configuration.data, pts, normals, self.columns)
 
 
 @dataclass
@@ -391,20 +437,17 @@ class ArmController:
             orientation_cost=[s.yaw_cost, s.orientation_cost, s.orientation_cost],
         )
         self.ee_task.gain = s.task_gain
-        self.base_task = FrameTask(
-            BASE_FRAME, position_cost=s.base_cost, orientation_cost=s.base_cost
-        )
         self.posture_task = PostureTask(cost=s.posture_cost)
         self.posture_task.gain = s.task_gain
         self.set_posture(np.asarray(q_arm, dtype=float))
-        # The base is driven by the base tracker, not by the IK: its joints get a (near) zero
-        # velocity limit so that neither the tasks nor the barriers can lean on base motion.
+        # The base is driven by the base tracker, not by the IK: the QP has no base columns
+        # (_solve), and its joints a (near) zero velocity limit for anyone using Pink's own.
         self.model.velocityLimit[:3] = 1e-9
         lift = self.model.joints[self.model.getJointId("shoulder_lift")].idx_q
         lo, hi = s.shoulder_lift_range
         self.model.lowerPositionLimit[lift] = max(self.model.lowerPositionLimit[lift], lo)
         self.model.upperPositionLimit[lift] = min(self.model.upperPositionLimit[lift], hi)
-        self.limits = [ConfigurationLimit(self.model), VelocityLimit(self.model)]
+        self._limit_gain = ConfigurationLimit(self.model).config_limit_gain  # [-] Pink's
         self.self_collision = ArmSelfCollisionBarrier(
             n_collision_pairs=min(s.self_collision_pairs, len(self.geom.collisionPairs)),
             gain=s.barrier_gain,
@@ -486,6 +529,36 @@ class ArmController:
         ref[0] = unwrap_near(ref[0], q[3])
         return ref
 
+    def _solve(self, tasks: list) -> np.ndarray:
+        """The arm's joint velocities [rad/s] (6,) of the step's QP; NaN if it has no solution.
+
+        The QP is Pink's (:func:`pink.build_ik`: its tasks' objectives, the barriers'
+        inequalities, the configuration and velocity limits) with the base's velocity fixed at
+        zero, which is what the base's (near) zero velocity limit made of the full one: so over
+        the arm's joints only, its limits as the box bounds the QP solver keeps apart from the
+        barriers' rows. The base task (target: where the base is) drops out with the base's
+        columns, and the barriers' objective terms are zero (``_NoSafeDisplacement``)."""
+        c, dt = self.configuration, self.dt
+        H = np.diag(np.full(6, self.settings.damping))
+        f = np.zeros(6)
+        for task in tasks:
+            H_task, c_task = task.compute_qp_objective(c)
+            H += H_task[3:, 3:]
+            f += c_task[3:]
+        rows = [barrier.compute_qp_inequalities(c, dt) for barrier in self.barriers]
+        G = np.vstack([g[:, 3:] for g, _ in rows]) if rows else None
+        h = np.concatenate([b for _, b in rows]) if rows else None
+        # ConfigurationLimit (the gain of Pink's) and VelocityLimit, the arm's joints revolute
+        q = c.q[3:]
+        step = self.model.velocityLimit[3:] * dt
+        lb = np.maximum(self._limit_gain * (self.model.lowerPositionLimit[3:] - q), -step)
+        ub = np.minimum(self._limit_gain * (self.model.upperPositionLimit[3:] - q), step)
+        try:
+            dq = qpsolvers.solve_qp(H, f, G, h, lb=lb, ub=ub, solver=self.settings.solver)
+        except (QPError, ValueError):
+            dq = None
+        return np.full(6, np.nan) if dq is None else dq / dt
+
     # ---- one step --------------------------------------------------------------------------
     def step(
         self,
@@ -516,7 +589,6 @@ class ArmController:
         q = self.q.copy()
         q[:3] = base_pose
         self.configuration.update(q)
-        self.base_task.set_target(self.configuration.get_transform_frame_to_world(BASE_FRAME))
         posture_target = self.posture_task.target_q
         if posture_target is not None:
             posture_target = posture_target.copy()
@@ -531,27 +603,12 @@ class ArmController:
             self.walls.set_door_angle(door_angle, measured_door)
         self.walls.use_panel[-self.walls.n_hand :] = gripper_off_panel
         self.walls.set_motion(door_rate, base_velocity)
-        tasks = [self.base_task, self.posture_task]
-        if self.reaching:
-            tasks.append(self.ee_task)
-        ok = True
-        try:
-            v = pink.solve_ik(
-                self.configuration,
-                tasks,
-                self.dt,
-                solver=self.settings.solver,
-                damping=self.settings.damping,
-                limits=self.limits,
-                barriers=self.barriers,
-                safety_break=False,
-            )
-        except (PinkError, QPError, ValueError):
-            ok = False
-            v = np.zeros(self.model.nv)
-        if not np.all(np.isfinite(v)):
-            ok, v = False, np.zeros(self.model.nv)
-        v[:3] = 0.0  # the base follows the tracker; the IK only moves the arm
+        tasks = [self.posture_task, self.ee_task] if self.reaching else [self.posture_task]
+        v = np.zeros(self.model.nv)
+        v[3:] = self._solve(tasks)
+        ok = bool(np.all(np.isfinite(v)))
+        if not ok:
+            v[:] = 0.0
         self.q = pin.integrate(self.model, q, v * self.dt)
         lo = self.model.lowerPositionLimit[3:]
         hi = self.model.upperPositionLimit[3:]

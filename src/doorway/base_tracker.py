@@ -144,6 +144,15 @@ def reference(plan: Plan, times: Array) -> tuple[Array, Array]:
     return pose, inputs
 
 
+def base_step(drive: str, pose: Sequence[float], u: Sequence[float], dt: float) -> Array:
+    """``pose_next`` (x [m], y [m], theta [rad]) after ``dt`` [s] of constant base input ``u``
+    (the ``drive``'s, :data:`BASE_INPUT_NAMES`): :func:`base_step_function` in numbers, for
+    the warm start's shift, where a CasADi call from Python would cost ten times the step."""
+    vf, vl, om = (u[0], 0.0, u[1]) if drive == "unicycle" else (u[0], u[1], u[2])
+    dx, dy = arc_displacement(pose[2], om, vf, vl, dt)
+    return np.array([pose[0] + dx, pose[1] + dy, pose[2] + om * dt], dtype=float)
+
+
 def base_step_function(drive: str) -> ca.Function:
     """``F(pose, u, dt) -> pose_next``: exact arc under constant base input (as the planner's
     model, :mod:`doorway.planning.model`)."""
@@ -550,7 +559,7 @@ class BaseTracker:
         blk[-1, :nx] = last_x
         blk[-1, nx:] = old[-1, nx:]
         u = old[-1, nx:]
-        nxt = np.asarray(self._step(last_x[:NX_POSE], u, self.dt)).ravel()
+        nxt = base_step(self.drive, last_x[:NX_POSE], u, self.dt)
         out[H * (nx + nu) :] = np.concatenate([nxt, u])
         return out
 
@@ -651,9 +660,7 @@ def kinematic_closed_loop(
             u, info = tracker.step(float(t[i]), pose[i])
             inputs.append(u)
             infos.append(info)
-        vf, vl, om = (u[0], 0.0, u[1]) if tracker.drive == "unicycle" else (u[0], u[1], u[2])
-        dx, dy = arc_displacement(pose[i, 2], om, vf, vl, h)
-        pose[i + 1] = pose[i] + [dx, dy, om * h]
+        pose[i + 1] = base_step(tracker.drive, pose[i], u, h)
     ref, _ = reference(plan, t)
     error = np.hypot(pose[:, 0] - ref[:, 0], pose[:, 1] - ref[:, 1])
     return ClosedLoopRun(t, pose, error, np.array(inputs), tuple(infos))
