@@ -286,6 +286,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     settings = SimSettings(
         control_rate_hz=args.control_rate,
         tracker=args.tracker,
+        tracker_solver=args.tracker_solver,
         faults=faults,
         replan=args.replan == "on",
         latency=0 if estimation is not None else args.latency,
@@ -603,6 +604,13 @@ def _add_simulate_parser(sub) -> None:
         choices=["auto", "mpc", "feedforward"],
         default="auto",
         help="base tracker: the NMPC (mpc), feed-forward + P, or auto (mpc if available)",
+    )
+    ps.add_argument(
+        "--tracker-solver",
+        choices=["rti", "fatrop", "ipopt"],
+        default="rti",
+        help="the NMPC's solver: rti, one Gauss-Newton QP per tick, compiled once per machine "
+        "when there is a C compiler (the default); fatrop or ipopt, the NLP solved each tick",
     )
     ps.add_argument(
         "--control-rate", type=float, default=25.0, help="IK and tracker rate [Hz] (default 25)"

@@ -76,6 +76,11 @@ class SimSettings:
     tracker: str = "auto"  # "mpc" (doorway.base_tracker), "feedforward", or "auto"
     tracker_rate_hz: float = 25.0  # [Hz] NMPC tracker re-solve rate (feedforward: control rate)
     tracker_horizon: int = 20  # [-] NMPC tracker horizon steps
+    tracker_solver: str = "rti"  # the NMPC's (doorway.base_tracker.TRACKER_SOLVERS): "rti",
+    # one Gauss-Newton QP per tick (the real-time iteration), its QP's data compiled once per
+    # machine when there is a C compiler; "fatrop" or "ipopt", the NLP solved each tick.
+    # 2026-12-25, the seven Husky examples side by side: tracker step 0.38-0.46 ms against
+    # Fatrop's 0.83-1.16, real-time factor 24-33 against 15-22, the same runs' base errors
     settle_time: float = 3.0  # [s] simulated after the plan's end
     faults: Faults = field(default_factory=Faults)  # doorway.faults: noise, hinge error, ...
     pose_filter: float = 0.7  # [-] the measured pose is fused with the wheels' odometry (a
@@ -182,8 +187,15 @@ def make_tracker(scene: Scene, plan: Plan, settings: SimSettings) -> Tracker:
                     "use --tracker feedforward"
                 ) from exc
         else:
+            from .planning.codegen import compiler
+
+            solver = settings.tracker_solver
             ts = TrackerSettings.from_scene(
-                scene, rate_hz=settings.tracker_rate_hz, horizon=settings.tracker_horizon
+                scene,
+                rate_hz=settings.tracker_rate_hz,
+                horizon=settings.tracker_horizon,
+                solver=solver,
+                jit=solver == "rti" and compiler() is not None,  # the NLPs would compile per build
             )
             return BaseTracker(plan, ts)
     return FeedforwardTracker(plan, FeedforwardSettings(rate_hz=settings.control_rate_hz))
@@ -688,6 +700,7 @@ class _Run:
                 "ik_failures": self.ik_failures,
                 "tracker_failures": self.tracker_failures,
                 "tracker": self.tracker.name,
+                "tracker_solver": s.tracker_solver if self.tracker.name == "mpc" else None,
                 "sim_time_s": round(sim_time, 4),
                 "wall_time_s": round(wall, 4),
                 "real_time_factor": round(sim_time / wall, 2) if wall > 0 else None,
