@@ -273,3 +273,23 @@ def test_the_numeric_base_step_is_the_casadi_one(drive):
         dt = rng.uniform(0.01, 0.5)
         expected = np.asarray(casadi_step(pose, u, dt)).ravel()
         np.testing.assert_allclose(base_step(drive, pose, u, dt), expected, rtol=0, atol=1e-12)
+
+
+def test_the_simulations_tracker_is_the_compiled_real_time_iteration(solved, monkeypatch):
+    """SimSettings.tracker_solver picks the NMPC's solver: the real-time iteration by default,
+    compiled when there is a C compiler and not without one; Fatrop on request; a bad name is
+    an error that names the setting."""
+    from doorway.exceptions import DoorwayError
+    from doorway.planning import codegen
+    from doorway.simulation import SimSettings, make_tracker
+
+    scene, p = solved("push-left")
+    default = make_tracker(scene, p, SimSettings())
+    assert default.name == "mpc" and default.settings.solver == "rti"
+    assert default.settings.jit == (codegen.compiler() is not None)
+    assert make_tracker(scene, p, SimSettings(tracker_solver="fatrop")).settings.solver == "fatrop"
+    monkeypatch.setenv("DOORWAY_COMPILE", "0")
+    assert codegen.compiler() is None
+    assert not make_tracker(scene, p, SimSettings()).settings.jit
+    with pytest.raises(DoorwayError, match=r"SimSettings\.tracker_solver = 'qp'"):
+        make_tracker(scene, p, SimSettings(tracker_solver="qp"))

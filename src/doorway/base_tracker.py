@@ -19,7 +19,6 @@ from __future__ import annotations
 import hashlib
 import math
 import os
-import shutil
 import tempfile
 import time
 from collections.abc import Sequence
@@ -35,6 +34,7 @@ from . import cache
 from .exceptions import DoorwayError
 from .kinematics import arc_displacement
 from .plan import Plan
+from .planning.codegen import compiler
 from .planning.model import CoupledModel
 from .scene import Scene
 from .tracker import TrackerInfo
@@ -175,9 +175,12 @@ def compiled(fn: ca.Function) -> ca.Function:
     the same problem (same horizon, rate, weights, drive) loads it without compiling again; it
     is checked before it is loaded and kept as :mod:`doorway.cache` keeps the planner's.
     """
-    cc = shutil.which(os.environ.get("CC", "cc"))
+    cc = compiler()  # the planner's: $CC, else gcc or cc; none with DOORWAY_COMPILE=0
     if cc is None:
-        raise TrackerError("TrackerSettings.jit = True needs a C compiler; set CC or jit = False")
+        raise TrackerError(
+            "TrackerSettings.jit = True needs a C compiler (and DOORWAY_COMPILE not 0); set CC "
+            "or jit = False"
+        )
     with tempfile.TemporaryDirectory(prefix="doorway-build-") as tmp:
         gen = ca.CodeGenerator(f"{fn.name()}.c", {"with_header": False})
         gen.add(fn)

@@ -177,6 +177,12 @@ def make_tracker(scene: Scene, plan: Plan, settings: SimSettings) -> Tracker:
     kind = settings.tracker
     if kind not in TRACKERS:
         raise DoorwayError(f"tracker {kind!r} is unknown; use one of {', '.join(TRACKERS)}")
+    solvers = ("rti", "fatrop", "ipopt")  # doorway.base_tracker.TRACKER_SOLVERS
+    if settings.tracker_solver not in solvers:
+        raise DoorwayError(
+            f"SimSettings.tracker_solver = {settings.tracker_solver!r} is unknown; use one of "
+            f"{', '.join(solvers)}"
+        )
     if kind in ("auto", "mpc"):
         try:
             from .base_tracker import BaseTracker, TrackerSettings
