@@ -316,3 +316,55 @@ def test_a_held_handle_is_followed_near_the_panel():
     failed). The held gain (10/s) keeps it within 1.5 cm."""
     assert _carried_lag(ArmSettings().held_barrier_gain) < 0.015
     assert _carried_lag(ArmSettings().barrier_gain) > 0.04  # the free arm's gain: the bug
+
+
+def test_the_arm_only_qp_is_pinks_qp_with_the_base_held():
+    """ArmController._solve drops the base's columns, the base task and the limits' rows for the
+    base; with the base's velocity limited to 1e-9 (as the controller sets it) Pink's own
+    nine-joint QP (solve_ik, a base task at the measured pose, ConfigurationLimit and
+    VelocityLimit) is the same problem, so the arm's velocities agree, reaching or stowed, with
+    the barriers near and far."""
+    import pink
+    from pink.limits import ConfigurationLimit, VelocityLimit
+    from pink.tasks import FrameTask
+
+    from doorway.manipulator import BASE_FRAME
+
+    scene = load_scene(PUSH)
+    world = World(scene)
+    arm = ArmController(scene, 0.04)
+    rng = np.random.default_rng(11)
+    door0 = scene.door.closed_angle
+    handle, _ = world.handle_pose(door0)
+    base_task = FrameTask(BASE_FRAME, position_cost=50.0, orientation_cost=50.0)
+    limits = [ConfigurationLimit(arm.model), VelocityLimit(arm.model)]
+    compared = 0
+    for k in range(40):
+        door = door0 + rng.uniform(0.0, 0.6) * scene.door.swing
+        if k % 4 == 3:
+            arm.set_ee_target(None)
+        else:
+            arm.set_ee_target(*world.handle_pose(door))
+        q = arm.q.copy()
+        q[:3] = (handle[0] - rng.uniform(0.6, 1.0), handle[1] + rng.uniform(-0.3, 0.3), 0.0)
+        q[3:] += rng.uniform(-0.4, 0.4, 6)
+        q[3:] = np.clip(q[3:], arm.model.lowerPositionLimit[3:], arm.model.upperPositionLimit[3:])
+        arm.configuration.update(q)
+        arm.walls.set_door_angle(door)
+        arm.walls.set_motion(0.0, (0.0, 0.0, 0.0))
+        tasks = [arm.posture_task, arm.ee_task] if arm.reaching else [arm.posture_task]
+        ours = arm._solve(tasks)
+        base_task.set_target(arm.configuration.get_transform_frame_to_world(BASE_FRAME))
+        try:
+            theirs = pink.solve_ik(
+                arm.configuration, [base_task, *tasks], arm.dt, solver="daqp",
+                damping=arm.settings.damping, limits=limits, barriers=arm.barriers,
+                safety_break=False,
+            )  # fmt: skip
+        except Exception:  # no solution to Pink's either: ours must say so too
+            assert not np.all(np.isfinite(ours))
+            continue
+        assert np.all(np.abs(theirs[:3]) <= 1e-9 + 1e-12)
+        np.testing.assert_allclose(ours, theirs[3:], rtol=0, atol=1e-6)  # [rad/s], up to 3.1
+        compared += 1
+    assert compared >= 30
