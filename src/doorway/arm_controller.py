@@ -153,11 +153,11 @@ class ArmSelfCollisionBarrier(_NoSafeDisplacement, SelfCollisionBarrier):
     cost (which acts as a heavy damping on every task): h_i = distance of the i-th closest
     capsule pair - d_min >= 0.
 
-    The closest pairs are chosen once for the values and the rows alike, and a row is n .
-    (v1 + w1 x r1) - n . (v2 + w2 x r2): the rate at which the pair's nearest points separate
-    along their unit offset n, from each capsule's joint twist (LOCAL_WORLD_ALIGNED) and the
-    lever arm r of its nearest point. Pink's own computes the same with more Python per pair
-    (a third of the IK's time on the examples, 2026-12-24)."""
+    The closest pairs are chosen once for the values and the rows alike, and a row is the
+    rate at which the pair's nearest points p1, p2 separate along their unit offset n: n .
+    (velocity of p1) - n . (velocity of p2), both from the one kinematic Jacobian
+    (:func:`point_rows`). Pink's own computes the same with a Jacobian per body and more
+    Python per pair (a third of the IK's time on the examples, 2026-12-24)."""
 
     _columns = None  # (collision model, (pairs, nv) columns of each pair's first and second)
 
