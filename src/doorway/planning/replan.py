@@ -41,7 +41,11 @@ class ReplanSettings:
     """How often and how hard the rest of the plan is re-solved."""
 
     period: float = 0.2  # [s] of plan time between two re-solves (5 Hz)
-    max_iterations: int = 12  # [-] Fatrop's cap per re-solve
+    max_iterations: int = 9  # [-] Fatrop's cap per re-solve. 12 until 2026-12-25: side by side on
+    # bench --simulate --n 100 × seven fault groups, 9 had the same outcomes (one more success,
+    # seed-0 scene-0040 under a 2-period delay), 37 % of the re-solves rejected against 33 %,
+    # and the median of the runs' re-solve p95 at 10.0 ms against 10.9 (a re-solve that runs
+    # to the cap is the slowest kind: 1-1.5 ms an iteration on the larger NLPs)
     tolerance: float = 1e-4  # [-] the NLP tolerance (the planner's quick attempt's)
     feasible: float = 1e-4  # [-] a re-solve stopped at the cap with no row violated by more
     # is verified all the same (a plan need not be optimal, only verified)
