@@ -172,3 +172,40 @@ def test_replanning_gets_a_husky_past_a_hinge_3_cm_off_that_the_open_loop_hits()
     assert on["success"], on["collision_events"][:2]
     waited = simulate(scene, p, SimSettings(faults=faults, replan=False)).metrics
     assert waited["success"] and waited["paused_s"] > 0, waited["collision_events"][:2]
+
+
+def test_a_delayed_robot_re_solves_from_where_and_when_its_commands_arrive(husky_push):
+    """With a latency of 2 periods compensated, a re-solve starts where the tracker aims: the
+    base moved on by the two commands on their way and the plan time they arrive at, not the
+    measured base now (which those commands leave behind)."""
+    from doorway.faults import Faults
+    from doorway.simulation import SimSettings, _Run, predict_base
+
+    scene, p = husky_push
+    run = _Run(scene, p, SimSettings(faults=Faults(delay=2), latency=2))
+    run.sent = [np.array([0.4, 0.0, 0.3]), np.array([0.4, 0.0, 0.3])]  # body frame, on the way
+    seen = {}
+    step, solve = run.tracker.step, run.replanner.solve
+
+    def tracker_step(t, pose):
+        seen["tracker"] = (t, np.array(pose))
+        return step(t, pose)
+
+    def replanner_solve(t, current, pose, door):
+        seen["replan"] = (t, np.array(pose))
+        seen["now"] = run.supervisor.plan_time
+        return solve(t, current, pose, door)
+
+    run.tracker.step, run.replanner.solve = tracker_step, replanner_solve
+    run.replanner.due = lambda *args: True  # a re-solve at the first period
+    measured = run.world.base_pose()
+    run.step(0.0)
+    (t_replan, at_replan), (t_tracker, at_tracker) = seen["replan"], seen["tracker"]
+    assert t_replan == pytest.approx(seen["now"] + 2 * run.dt)
+    assert t_replan == pytest.approx(t_tracker)
+    np.testing.assert_allclose(at_replan, at_tracker, atol=1e-12)
+    # the base stands still; the two commands on their way move it 3.2 cm and 1.4 deg on
+    # (the measured pose's estimate blends it with the odometry's: 1 cm off at the start)
+    moved = predict_base(measured, run.sent, run.dt) - measured
+    np.testing.assert_allclose(at_replan - measured, moved, atol=0.012)
+    assert np.hypot(*(at_replan[:2] - measured[:2])) > 0.025
