@@ -446,10 +446,10 @@ class _Run:
             pose = pose + self.rng.normal(0.0, sigma)
         pose = self._fuse(pose)
         door = self._measured_door()
+        self._replan(pose, door)
+        # 3. base tracker, on the plan clock, for where the base will be when this command arrives
         on_the_way = self.sent[-self.latency :] if self.latency else []
         predicted = predict_base(pose, on_the_way, self.dt)  # the commands on their way
-        self._replan(predicted, door + self.latency * self.dt * world.door_rate())
-        # 3. base tracker, on the plan clock, for where the base will be when this command arrives
         self._drive(predicted)
         # 4. supervisor: phase, grasp, plan clock
         ref = self.reference.at(self.supervisor.plan_time)
@@ -489,19 +489,15 @@ class _Run:
         return door
 
     def _replan(self, pose: np.ndarray, door: float) -> None:
-        """When one is due, re-solve the rest of the plan from the base ``pose`` and ``door``
-        angle where the commands on their way will have taken them (the measured ones moved on
-        by the latency compensated), at the plan time those commands arrive; a verified new
-        plan replaces the one the tracker and the IK follow (the supervisor's schedule stays: a
-        replan moves the door only inside it). Until 2026-12-25 it re-solved from the measured
-        state at the present plan time, which the commands already sent leave behind."""
+        """When one is due, re-solve the rest of the plan from the measured ``pose`` and
+        ``door`` angle; a verified new plan replaces the one the tracker and the IK follow (the
+        supervisor's schedule stays: a replan moves the door only inside it)."""
         rp, clock = self.replanner, self.supervisor
         if rp is None or (clock.paused and not clock.waiting_for_door):
             return  # a bar change, a slip or a give-up: the plan waits (a lagging door: replan)
-        t = clock.plan_time + self.latency * self.dt  # [s] of plan time: when it takes effect
-        if not rp.due(t, pose, self.reference, door):
+        if not rp.due(clock.plan_time, pose, self.reference, door):
             return
-        new = rp.solve(t, self.current, tuple(float(v) for v in pose), door)
+        new = rp.solve(clock.plan_time, self.current, tuple(float(v) for v in pose), door)
         if new is not None:
             self.current = new
             self.reference = Reference(new)
