@@ -340,7 +340,8 @@ def _print_run(m: dict) -> None:
         f" deg of {m['door_swing_deg']:.0f}, goal error {m['goal_error_m']:.3f} m, "
         f"max base error {m['max_base_error_m']:.3f} m, max grip error "
         f"{m['max_ee_error_m']:.4f} m, {m['collisions']} collisions, "
-        f"{m['solver_failures']} solver failures, tracker {m['tracker']}, "
+        f"{m['solver_failures']} solver failures, tracker {m['tracker']}"
+        f"{' (' + m['tracker_solver'] + ')' if m.get('tracker_solver') else ''}, "
         f"real-time factor {m['real_time_factor']} (simulated / wall time)"
     )
     if m.get("replans"):
