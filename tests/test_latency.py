@@ -49,7 +49,8 @@ def test_a_known_latency_keeps_the_base_on_its_plan_under_a_delay():
     the base (2.9 m off the plan, 2026-12-22); told the latency it stays within centimetres.
     The late grasp's wait (SimSettings.grasp_wait, 2026-12-24) holds the base while the late
     hand reaches the bar, which alone keeps it within 3 cm: the executor before it
-    (grasp_wait = 0) shows what the latency does."""
+    (grasp_wait = 0) shows what the latency does. Open loop: since the re-solve's cap of 9
+    iterations (2026-12-25) the replanner alone brings this run back onto the plan (2.6 cm)."""
     from doorway.cli import example_scenes
     from doorway.faults import Faults
     from doorway.planning.planner import plan
@@ -58,8 +59,9 @@ def test_a_known_latency_keeps_the_base_on_its_plan_under_a_delay():
 
     scene = load_scene(example_scenes()[0].parent / "husky" / "husky-pull.toml")
     p = plan(scene)
-    unknown = simulate(scene, p, SimSettings(faults=Faults(delay=2), grasp_wait=0.0)).metrics
-    known = simulate(scene, p, SimSettings(faults=Faults(delay=2), latency=2, grasp_wait=0.0))
+    late = SimSettings(faults=Faults(delay=2), grasp_wait=0.0, replan=False)
+    unknown = simulate(scene, p, late).metrics
+    known = simulate(scene, p, replace(late, latency=2))
     assert unknown["max_base_error_m"] > 0.5
     assert known.metrics["max_base_error_m"] < 0.05
     assert known.metrics["latency_periods"] == 2
@@ -205,7 +207,9 @@ def test_an_estimated_latency_takes_the_base_through_a_delayed_pull():
     """husky-pull with every command two periods late: without the latency the tracker lost
     the base and the run failed (2026-12-24, before the late grasp's wait, which alone gets it
     through now: the runs here are without it, grasp_wait = 0); estimating the latency from
-    the encoders finds 2 within 2 s and the run succeeds. With no delay the estimate stays 0."""
+    the encoders finds 2 within 2 s and the run succeeds. With no delay the estimate stays 0.
+    Open loop: since the re-solve's cap of 9 iterations (2026-12-25) the replanner alone gets
+    this run through without the latency."""
     from doorway.cli import example_scenes
     from doorway.faults import Faults
     from doorway.latency import LatencySettings
@@ -216,7 +220,9 @@ def test_an_estimated_latency_takes_the_base_through_a_delayed_pull():
     scene = load_scene(example_scenes()[0].parent / "husky" / "husky-pull.toml")
     p = plan(scene)
     # without the late grasp's wait, which alone gets this run through (the test above)
-    auto = SimSettings(faults=Faults(delay=2), latency_estimation=LatencySettings(), grasp_wait=0)
+    auto = SimSettings(
+        faults=Faults(delay=2), latency_estimation=LatencySettings(), grasp_wait=0, replan=False
+    )
     m = simulate(scene, p, auto).metrics
     assert m["success"] is True, m["collision_events"]
     assert m["latency_estimated"] is True and m["latency_periods"] == 2

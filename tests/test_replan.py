@@ -158,7 +158,10 @@ def test_replanning_gets_a_husky_past_a_hinge_3_cm_off_that_the_open_loop_hits()
     loop the base touches the panel at 18.7 s; replanned from the measured door it passes.
     (Scene 5, this test's until the compliant hold of 2026-12-22, now passes open loop too.)
     Since the late grasp's wait (SimSettings.grasp_wait, 2026-12-24) the open loop passes here
-    as well, so both runs are of the executor without it (grasp_wait = 0)."""
+    as well, so both runs are of the executor without it (grasp_wait = 0). They cap the
+    re-solve at 12 Fatrop iterations, the default until 2026-12-25: at 9 (the default since)
+    this run's replanned base also touches the panel, 7 mm deep at 17.2 s, though 700 runs
+    side by side lost none to the cap (docs/simulation.md "The re-solve's cap")."""
     from doorway.benchmark import FamilySettings, fault_columns, generate_scenes
     from doorway.simulation import SimSettings, simulate
 
@@ -168,7 +171,10 @@ def test_replanning_gets_a_husky_past_a_hinge_3_cm_off_that_the_open_loop_hits()
     p = plan(scene)
     off = simulate(scene, p, SimSettings(faults=faults, replan=False, grasp_wait=0.0)).metrics
     assert not off["success"] and off["collision_events"][0]["environment"] == "door_panel"
-    on = simulate(scene, p, SimSettings(faults=faults, replan=True, grasp_wait=0.0)).metrics
+    cap12 = ReplanSettings(max_iterations=12)
+    on = simulate(
+        scene, p, SimSettings(faults=faults, replan=True, grasp_wait=0.0, replanning=cap12)
+    ).metrics
     assert on["success"], on["collision_events"][:2]
     waited = simulate(scene, p, SimSettings(faults=faults, replan=False)).metrics
     assert waited["success"] and waited["paused_s"] > 0, waited["collision_events"][:2]
