@@ -218,7 +218,12 @@ def test_refuses_a_failed_plan(solved):
 
 
 def test_jit_build_is_cached_and_matches(solved, tmp_path, monkeypatch):
+    from doorway.planning import codegen
+
     monkeypatch.setenv("DOORWAY_CACHE", str(tmp_path))
+    monkeypatch.delenv("DOORWAY_COMPILE", raising=False)  # the suite may run with it at 0
+    if codegen.compiler() is None:
+        pytest.skip("no C compiler")
     scene, plan = solved("push-left")
     pose, t = (plan.x[30] + 0.03, plan.y[30], plan.theta_base[30]), float(plan.t[30])
     u_plain, _ = BaseTracker(plan, settings_for(scene, solver="rti")).step(t, pose)
@@ -293,3 +298,31 @@ def test_the_simulations_tracker_is_the_compiled_real_time_iteration(solved, mon
     assert not make_tracker(scene, p, SimSettings()).settings.jit
     with pytest.raises(DoorwayError, match=r"SimSettings\.tracker_solver = 'qp'"):
         make_tracker(scene, p, SimSettings(tracker_solver="qp"))
+
+
+def test_the_tracker_solver_names_agree_everywhere():
+    """simulate --tracker-solver's choices, SimSettings' and the tracker's own are one list."""
+    from doorway.cli import build_parser
+    from doorway.simulation import NMPC_SOLVERS
+
+    parser = build_parser()
+    (commands,) = [a for a in parser._actions if a.dest == "command" or a.choices]
+    simulate = commands.choices["simulate"]
+    (option,) = [a for a in simulate._actions if "--tracker-solver" in a.option_strings]
+    assert set(option.choices) == set(NMPC_SOLVERS) == set(TRACKER_SOLVERS)
+
+
+def test_a_tracker_whose_compile_fails_runs_uncompiled(solved, monkeypatch, tmp_path, capsys):
+    """A broken compiler (one that always fails) does not stop the simulation's default
+    tracker: it warns and evaluates the real-time iteration's QP data uncompiled."""
+    from doorway.simulation import SimSettings, make_tracker
+
+    scene, p = solved("push-left")
+    monkeypatch.setenv("DOORWAY_CACHE", str(tmp_path))  # nothing compiled there yet
+    monkeypatch.delenv("DOORWAY_COMPILE", raising=False)
+    monkeypatch.setenv("CC", "false")  # /bin/false: every compile fails
+    tracker = make_tracker(scene, p, SimSettings())
+    assert tracker.settings.solver == "rti" and not tracker.settings.jit
+    assert "the tracker runs uncompiled" in capsys.readouterr().err
+    _, info = tracker.step(float(p.t[10]), (p.x[10], p.y[10], p.theta_base[10]))
+    assert info.success

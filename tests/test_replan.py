@@ -178,3 +178,19 @@ def test_replanning_gets_a_husky_past_a_hinge_3_cm_off_that_the_open_loop_hits()
     assert on["success"], on["collision_events"][:2]
     waited = simulate(scene, p, SimSettings(faults=faults, replan=False)).metrics
     assert waited["success"] and waited["paused_s"] > 0, waited["collision_events"][:2]
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="a known loss of the re-solve's cap of 9 (2026-12-25)")
+def test_the_hinge_contrast_at_the_default_cap():
+    """The run above at the default cap of 9 Fatrop iterations: its replanned base touches the
+    panel (7 mm deep at 17.2 s), the one run measured that the cap costs (outside the
+    defaults: without the late grasp's wait). Strict: when a change gets it through, this
+    test says so and the cap-12 pin above can go."""
+    from doorway.benchmark import FamilySettings, fault_columns, generate_scenes
+    from doorway.simulation import SimSettings, simulate
+
+    scene = generate_scenes(14, 0, FamilySettings(arm_reach=True))[13]
+    faults, _ = fault_columns(scene.name, "hinge=0.03,0.035", 0)
+    m = simulate(scene, plan(scene), SimSettings(faults=faults, grasp_wait=0.0)).metrics
+    assert m["success"], m["collision_events"][:1]

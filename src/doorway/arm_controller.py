@@ -29,6 +29,7 @@ import pink
 import pinocchio as pin
 import qpsolvers
 from pink.barriers import Barrier, SelfCollisionBarrier
+from pink.exceptions import PinkError
 from pink.limits import ConfigurationLimit
 from pink.tasks import FrameTask, PostureTask
 from qpsolvers.exceptions import QPError
@@ -555,7 +556,7 @@ class ArmController:
         ub = np.minimum(self._limit_gain * (self.model.upperPositionLimit[3:] - q), step)
         try:
             dq = qpsolvers.solve_qp(H, f, G, h, lb=lb, ub=ub, solver=self.settings.solver)
-        except (QPError, ValueError):
+        except (PinkError, QPError, ValueError):
             dq = None
         return np.full(6, np.nan) if dq is None else dq / dt
 

@@ -608,7 +608,7 @@ def _add_simulate_parser(sub) -> None:
     )
     ps.add_argument(
         "--tracker-solver",
-        choices=["rti", "fatrop", "ipopt"],
+        choices=["rti", "fatrop", "ipopt"],  # simulation.NMPC_SOLVERS (not imported: MuJoCo)
         default="rti",
         help="the NMPC's solver: rti, one Gauss-Newton QP per tick, compiled once per machine "
         "when there is a C compiler (the default); fatrop or ipopt, the NLP solved each tick",

@@ -39,6 +39,7 @@ arm tucks.
 from __future__ import annotations
 
 import math
+import sys
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
@@ -65,6 +66,7 @@ from .tracker import Tracker
 from .world import World, WorldSettings
 
 TRACKERS = ("auto", "mpc", "feedforward")
+NMPC_SOLVERS = ("rti", "fatrop", "ipopt")  # SimSettings.tracker_solver (base_tracker's own)
 MAX_LATENCY = 50  # [control periods] the largest SimSettings.latency (as a delay fault's)
 
 
@@ -177,15 +179,14 @@ def make_tracker(scene: Scene, plan: Plan, settings: SimSettings) -> Tracker:
     kind = settings.tracker
     if kind not in TRACKERS:
         raise DoorwayError(f"tracker {kind!r} is unknown; use one of {', '.join(TRACKERS)}")
-    solvers = ("rti", "fatrop", "ipopt")  # doorway.base_tracker.TRACKER_SOLVERS
-    if settings.tracker_solver not in solvers:
+    if settings.tracker_solver not in NMPC_SOLVERS:
         raise DoorwayError(
             f"SimSettings.tracker_solver = {settings.tracker_solver!r} is unknown; use one of "
-            f"{', '.join(solvers)}"
+            f"{', '.join(NMPC_SOLVERS)}"
         )
     if kind in ("auto", "mpc"):
         try:
-            from .base_tracker import BaseTracker, TrackerSettings
+            from . import base_tracker  # noqa: F401 (the NMPC needs CasADi)
         except ImportError as exc:
             if kind == "mpc":
                 raise DoorwayError(
@@ -193,18 +194,32 @@ def make_tracker(scene: Scene, plan: Plan, settings: SimSettings) -> Tracker:
                     "use --tracker feedforward"
                 ) from exc
         else:
-            from .planning.codegen import compiler
-
-            solver = settings.tracker_solver
-            ts = TrackerSettings.from_scene(
-                scene,
-                rate_hz=settings.tracker_rate_hz,
-                horizon=settings.tracker_horizon,
-                solver=solver,
-                jit=solver == "rti" and compiler() is not None,  # the NLPs would compile per build
-            )
-            return BaseTracker(plan, ts)
+            return _nmpc(scene, plan, settings)
     return FeedforwardTracker(plan, FeedforwardSettings(rate_hz=settings.control_rate_hz))
+
+
+def _nmpc(scene: Scene, plan: Plan, settings: SimSettings) -> Tracker:
+    """The NMPC tracker with ``settings.tracker_solver``; the real-time iteration's QP data
+    compiled when there is a C compiler (the NLP solvers' would compile at every build), and
+    evaluated by CasADi's virtual machine if that compile fails (with a warning)."""
+    from .base_tracker import BaseTracker, TrackerError, TrackerSettings
+    from .planning.codegen import compiler
+
+    solver = settings.tracker_solver
+    ts = TrackerSettings.from_scene(
+        scene,
+        rate_hz=settings.tracker_rate_hz,
+        horizon=settings.tracker_horizon,
+        solver=solver,
+        jit=solver == "rti" and compiler() is not None,
+    )
+    try:
+        return BaseTracker(plan, ts)
+    except TrackerError as exc:
+        if not ts.jit:
+            raise
+        print(f"doorway: warning: {exc}; the tracker runs uncompiled", file=sys.stderr)
+        return BaseTracker(plan, replace(ts, jit=False))
 
 
 class _ContactCounter:
