@@ -326,3 +326,16 @@ def test_a_tracker_whose_compile_fails_runs_uncompiled(solved, monkeypatch, tmp_
     assert "the tracker runs uncompiled" in capsys.readouterr().err
     _, info = tracker.step(float(p.t[10]), (p.x[10], p.y[10], p.theta_base[10]))
     assert info.success
+
+
+def test_a_failed_plan_is_refused_without_the_compile_warning(solved, capsys):
+    """Only a failed compile falls back to the uncompiled tracker; any other refusal (here a
+    plan that is not solved) is raised as it is, with no warning about compiling."""
+    from dataclasses import replace
+
+    from doorway.simulation import SimSettings, make_tracker
+
+    scene, p = solved("push-left")
+    with pytest.raises(TrackerError, match="status 'failed'"):
+        make_tracker(scene, replace(p, status="failed"), SimSettings())
+    assert "uncompiled" not in capsys.readouterr().err

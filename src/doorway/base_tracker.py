@@ -59,6 +59,10 @@ class TrackerError(DoorwayError):
     """Bad tracker settings or a plan the tracker cannot follow."""
 
 
+class TrackerCompileError(TrackerError):
+    """``TrackerSettings.jit = True`` and no C compiler, or its compile failed."""
+
+
 @dataclass(frozen=True)
 class TrackerSettings:
     """How the base NMPC is set up. Weights make every cost term dimensionless."""
@@ -177,7 +181,7 @@ def compiled(fn: ca.Function) -> ca.Function:
     """
     cc = compiler()  # the planner's: $CC, else gcc or cc; none with DOORWAY_COMPILE=0
     if cc is None:
-        raise TrackerError(
+        raise TrackerCompileError(
             "TrackerSettings.jit = True needs a C compiler (and DOORWAY_COMPILE not 0); set CC "
             "or jit = False"
         )
@@ -193,7 +197,7 @@ def compiled(fn: ca.Function) -> ca.Function:
             built = Path(tmp, name)
             error = cache.compile_library(cc, (_CFLAGS, "-shared", "-fPIC"), source, built)
             if error:
-                raise TrackerError(
+                raise TrackerCompileError(
                     f"compiling {fn.name()} with {cc} failed ({error[:300]}); "
                     "set TrackerSettings.jit = False"
                 )

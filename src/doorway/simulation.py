@@ -202,7 +202,7 @@ def _nmpc(scene: Scene, plan: Plan, settings: SimSettings) -> Tracker:
     """The NMPC tracker with ``settings.tracker_solver``; the real-time iteration's QP data
     compiled when there is a C compiler (the NLP solvers' would compile at every build), and
     evaluated by CasADi's virtual machine if that compile fails (with a warning)."""
-    from .base_tracker import BaseTracker, TrackerError, TrackerSettings
+    from .base_tracker import BaseTracker, TrackerCompileError, TrackerSettings
     from .planning.codegen import compiler
 
     solver = settings.tracker_solver
@@ -215,9 +215,7 @@ def _nmpc(scene: Scene, plan: Plan, settings: SimSettings) -> Tracker:
     )
     try:
         return BaseTracker(plan, ts)
-    except TrackerError as exc:
-        if not ts.jit:
-            raise
+    except TrackerCompileError as exc:
         print(f"doorway: warning: {exc}; the tracker runs uncompiled", file=sys.stderr)
         return BaseTracker(plan, replace(ts, jit=False))
 
